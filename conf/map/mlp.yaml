@@ -1,0 +1,15 @@
+# The inverse map: kinematics row (6) -> 3 activations, trained like scikit-learn's
+# MLPRegressor defaults (Adam, squared error, L2, tolerance-based stopping).
+hidden: 15
+activation: logistic
+learning_rate: 1.0e-3
+batch_size: 200
+alpha: 1.0e-4          # L2 penalty
+max_epochs: 200
+tol: 1.0e-4
+n_iter_no_change: 10
+beta1: 0.9
+beta2: 0.999
+epsilon: 1.0e-8
+standardize: false     # the published runs feed raw kinematics
+dtype: float64         # float64 matches scikit-learn; float32 is faster

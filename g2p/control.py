@@ -1,0 +1,80 @@
+"""The closed-loop PI law on joint angles (equations 2-6 of the paper).
+
+At step n with sensory delay d (steps), for n < d + 1 the desired row is fed unchanged.
+Otherwise, per joint:
+    e[n]     = q_d[n] - q_p[n-1-d]
+    I_acc[n] = dt * sum_{k <= n} e[k]
+    qd_in    = qd_d[n] + P * e[n] + I * I_acc[n]
+    q_in     = q_d[n]
+    qdd_in   = (qd_d[n] - qd_d[n-1]) / dt
+and the map reads the row (q_in, qd_in, qdd_in) per joint.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+
+@dataclass
+class ClosedLoopState:
+    """Stacked quantities for C closed-loop trials (padded to the longest run)."""
+
+    refs: np.ndarray  # (C, N, 6) desired rows
+    P: np.ndarray  # (C, 2)
+    I: np.ndarray  # (C, 2)
+    delay: np.ndarray  # (C,)
+    integral: np.ndarray  # (C, 2) running sum of e (not yet times dt)
+    dt: float
+
+    @classmethod
+    def for_trials(cls, trials: Sequence, refs: np.ndarray, dt: float) -> "ClosedLoopState":
+        return cls(
+            refs=refs,
+            P=np.array([t.P for t in trials], float).reshape(-1, 2),
+            I=np.array([t.I for t in trials], float).reshape(-1, 2),
+            delay=np.array([t.delay for t in trials], int),
+            integral=np.zeros((len(trials), 2)),
+            dt=dt,
+        )
+
+
+def pi_row(ref_n: np.ndarray, ref_prev: np.ndarray, q_sensed: np.ndarray, integral: np.ndarray,
+           P: np.ndarray, I: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One step of the law for one or many trials (leading dims broadcast).
+
+    ref_n, ref_prev: (..., 6) desired rows at n and n-1; q_sensed: (..., 2) the delayed angles;
+    integral: (..., 2) sum of errors before n. Returns (row (..., 6), qd_in (..., 2), new integral).
+    """
+    q_d = ref_n[..., [0, 3]]
+    qd_d = ref_n[..., [1, 4]]
+    e = q_d - q_sensed
+    integral = integral + e
+    qd_in = qd_d + P * e + I * (dt * integral)
+    qdd_in = (qd_d - ref_prev[..., [1, 4]]) / dt
+    row = np.stack([q_d[..., 0], qd_in[..., 0], qdd_in[..., 0], q_d[..., 1], qd_in[..., 1], qdd_in[..., 1]], axis=-1)
+    return row, qd_in, integral
+
+
+def closed_loop_rows(state: ClosedLoopState, n: int, actual: np.ndarray, trial_ids: np.ndarray,
+                     live: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Map inputs (L, 6) and commanded velocities (L, 2) at step n for the live trials.
+
+    actual: (B, N, 2) angles of all trials so far (row k is the state after step k); trial_ids:
+    (C,) the rows of `actual` that are these closed-loop trials; live: (C,) mask.
+    Updates the integral of the live trials past their delay.
+    """
+    idx = np.flatnonzero(live)
+    ref_n = state.refs[idx, n]
+    rows = ref_n.copy()
+    qd = ref_n[:, [1, 4]].copy()
+    fb = n >= state.delay[idx] + 1  # trials whose delayed measurement exists
+    if fb.any():
+        c = idx[fb]
+        sensed = actual[trial_ids[c], n - 1 - state.delay[c]]
+        r, v, integ = pi_row(ref_n[fb], state.refs[c, n - 1], sensed, state.integral[c],
+                             state.P[c], state.I[c], state.dt)
+        rows[fb], qd[fb], state.integral[c] = r, v, integ
+    return rows, qd

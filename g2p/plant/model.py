@@ -1,0 +1,149 @@
+"""Load the leg and derive its variants (in_air, gantry, heavy) from the one base MJCF.
+
+The base model `leg.xml` sits beside this module. A variant is a small set of edits
+(chassis height and mass, optional slide joints) read from the `plant` config group and
+applied with `mujoco.MjSpec` before compiling, so the three plants can never drift apart.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+import mujoco
+import numpy as np
+
+XML_PATH = Path(__file__).with_name("leg.xml")
+JOINTS = ("hip", "knee")
+TENDONS = ("T0", "T1", "T2")
+MUSCLES = ("A0", "A1", "A2")
+CHASSIS = "chassis"
+SLIDE_X = "chassis_x"
+SLIDE_Z = "chassis_z"
+
+
+def variant_names(plant_cfg: Mapping[str, Any]) -> tuple[str, ...]:
+    """Names of the plant variants defined in the config."""
+    return tuple(plant_cfg["variants"].keys())
+
+
+def _check_variant(variant: str, plant_cfg: Mapping[str, Any]) -> Mapping[str, Any]:
+    variants = plant_cfg["variants"]
+    if variant not in variants:
+        raise ValueError(f"unknown plant variant {variant!r}; allowed: {sorted(variants)}")
+    return variants[variant]
+
+
+def _add_slide(body: mujoco.MjsBody, name: str, axis: tuple[float, float, float], cfg) -> None:
+    joint = body.add_joint()
+    joint.name = name
+    joint.type = mujoco.mjtJoint.mjJNT_SLIDE
+    joint.axis = axis
+    joint.limited = mujoco.mjtLimited.mjLIMITED_FALSE
+    joint.frictionloss = float(cfg["frictionloss"])
+    joint.damping = [float(cfg.get("damping", 0.0)), 0.0, 0.0]
+    joint.springdamper = [float(v) for v in cfg.get("springdamper", (0.0, 0.0))]
+
+
+def build_spec(variant: str, plant_cfg: Mapping[str, Any]) -> mujoco.MjSpec:
+    """The base MJCF edited into `variant` (uncompiled, for further edits)."""
+    vcfg = _check_variant(variant, plant_cfg)
+    spec = mujoco.MjSpec.from_file(str(XML_PATH))
+    spec.option.timestep = float(plant_cfg["timestep"])
+    spec.option.tolerance = float(plant_cfg["solver_tolerance"])
+    chassis = spec.body(CHASSIS)
+    chassis.pos = [0.0, 0.0, float(vcfg["chassis_z"])]
+    spec.geom("chassis_box").mass = float(vcfg["chassis_mass"])
+    # Slides are added first so the hinges keep their qpos addresses after them.
+    if vcfg.get("slide_x") is not None:
+        _add_slide(chassis, SLIDE_X, (1.0, 0.0, 0.0), vcfg["slide_x"])
+    if vcfg.get("slide_z") is not None:
+        _add_slide(chassis, SLIDE_Z, (0.0, 0.0, 1.0), vcfg["slide_z"])
+    return spec
+
+
+@functools.lru_cache(maxsize=32)
+def _compiled(variant: str, plant_json: str) -> mujoco.MjModel:
+    return build_spec(variant, json.loads(plant_json)).compile()
+
+
+def build_model(variant: str, plant_cfg: Mapping[str, Any]) -> mujoco.MjModel:
+    """Compile `variant`. Models are cached per (variant, config); treat them as read-only."""
+    return _compiled(variant, json.dumps(_plain(plant_cfg), sort_keys=True))
+
+
+def _plain(cfg: Any) -> Any:
+    """OmegaConf or nested mappings to plain JSON-able Python."""
+    try:
+        from omegaconf import OmegaConf
+
+        if OmegaConf.is_config(cfg):
+            return OmegaConf.to_container(cfg, resolve=True)
+    except ImportError:  # pragma: no cover - hydra is a dependency
+        pass
+    if isinstance(cfg, Mapping):
+        return {k: _plain(v) for k, v in cfg.items()}
+    if isinstance(cfg, (list, tuple)):
+        return [_plain(v) for v in cfg]
+    return cfg
+
+
+@dataclass(frozen=True)
+class Leg:
+    """Named addresses into one compiled variant, so readers never hard-code indices."""
+
+    model: mujoco.MjModel
+    variant: str
+
+    @functools.cached_property
+    def hinge_qpos(self) -> np.ndarray:
+        return np.array([self.model.joint(j).qposadr[0] for j in JOINTS])
+
+    @functools.cached_property
+    def hinge_dof(self) -> np.ndarray:
+        return np.array([self.model.joint(j).dofadr[0] for j in JOINTS])
+
+    @functools.cached_property
+    def chassis_id(self) -> int:
+        return self.model.body(CHASSIS).id
+
+    @property
+    def dt(self) -> float:
+        return float(self.model.opt.timestep)
+
+    @classmethod
+    def load(cls, variant: str, plant_cfg: Mapping[str, Any]) -> "Leg":
+        return cls(build_model(variant, plant_cfg), variant)
+
+
+def joint_angles(leg: Leg, data: mujoco.MjData) -> np.ndarray:
+    """(hip, knee) hinge angles in rad, shape (2,)."""
+    return data.qpos[leg.hinge_qpos].copy()
+
+
+def chassis_position(leg: Leg, data: mujoco.MjData) -> np.ndarray:
+    """World position of the chassis body in m, shape (3,); x is the gantry's forward travel."""
+    return data.xpos[leg.chassis_id].copy()
+
+
+def tendon_lengths(data: mujoco.MjData) -> np.ndarray:
+    """Lengths of T0, T1, T2 in m, shape (3,)."""
+    return data.ten_length[: len(TENDONS)].copy()
+
+
+def tendon_wrap_points(model: mujoco.MjModel, data: mujoco.MjData) -> list[np.ndarray]:
+    """Each tendon's path as world points (k_i, 3), in order, for drawing.
+
+    Points are MuJoCo's wrap points after mj_forward (sites and tangent points on the
+    wrapping cylinders); a wrap_obj of -2 marks a pulley, which these tendons have none of.
+    """
+    paths = []
+    for t in range(model.ntendon):
+        adr, num = data.ten_wrapadr[t], data.ten_wrapnum[t]
+        objs = data.wrap_obj.reshape(-1)[adr : adr + num]
+        pts = data.wrap_xpos.reshape(-1, 3)[adr : adr + num]
+        paths.append(pts[objs != -2].copy())
+    return paths

@@ -1,0 +1,190 @@
+"""Run B trials in lockstep: one MjData per trial, one batched map forward per step.
+
+Each trial has its own reference kinematics, map (an index into a `MapBank`), controller
+(open or closed loop), PI gains, sensory delay and plant variant. Open-loop trials play
+`map(desired kinematics)` computed for the whole run; closed-loop trials evaluate the PI law
+of equations 2-6 (see `g2p.control`) every step on the angles sensed `delay + 1` steps ago.
+
+A trial whose state turns non-finite or that raises one of the configured MuJoCo warnings
+(MuJoCo resets such data and keeps going) is reported in `Result.diverged`; its arrays are
+NaN-filled from the step it diverged at, so no caller can average it by accident, and
+`check_finite()` raises `SimulationDiverged` naming the trials.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import mujoco
+import numpy as np
+
+from g2p.control import ClosedLoopState, closed_loop_rows
+from g2p.inverse_map import MapBank
+from g2p.kinematics import velocities_of
+from g2p.plant import Leg
+
+CONTROLLERS = ("open", "closed")
+
+
+class SimulationDiverged(RuntimeError):
+    """Raised when trials diverged; `.trials` lists (trial index, reason)."""
+
+    def __init__(self, trials: list[tuple[int, str]], labels: Sequence[str] | None = None):
+        self.trials = trials
+        names = [f"{labels[i] if labels else i}: {why}" for i, why in trials]
+        super().__init__(f"{len(trials)} trial(s) diverged: " + "; ".join(names))
+
+
+@dataclass
+class Trial:
+    """One run. reference: (N, 6) desired kinematics rows; map_index into the bank;
+    P, I: (2,) gains per (hip, knee) for the closed loop; delay in physics steps."""
+
+    reference: np.ndarray
+    leg: Leg
+    controller: str
+    map_index: int = 0
+    P: Sequence[float] = (0.0, 0.0)
+    I: Sequence[float] = (0.0, 0.0)
+    delay: int = 0
+    label: str = ""
+
+    def validate(self, n_maps: int) -> None:
+        ref = np.asarray(self.reference)
+        tag = f"trial {self.label!r}: " if self.label else ""
+        if ref.ndim != 2 or ref.shape[1] != 6 or ref.shape[0] < 2:
+            raise ValueError(f"{tag}reference must have shape (N >= 2, 6), got {ref.shape}")
+        if not np.all(np.isfinite(ref)):
+            bad = np.argwhere(~np.isfinite(ref))[0]
+            raise ValueError(f"{tag}reference holds a non-finite value at row {bad[0]}, column {bad[1]}")
+        if self.controller not in CONTROLLERS:
+            raise ValueError(f"{tag}controller {self.controller!r} unknown; allowed: {list(CONTROLLERS)}")
+        for name in ("P", "I"):
+            g = np.asarray(getattr(self, name), dtype=float)
+            if g.shape != (2,) or not np.all(np.isfinite(g)):
+                raise ValueError(f"{tag}gain {name} must be 2 finite values (hip, knee), got {getattr(self, name)!r}")
+        if not isinstance(self.delay, (int, np.integer)) or self.delay < 0 or self.delay >= ref.shape[0] - 1:
+            raise ValueError(
+                f"{tag}delay {self.delay!r} must be an integer number of steps in [0, {ref.shape[0] - 2}] "
+                f"for a run of {ref.shape[0]} steps"
+            )
+        if not 0 <= int(self.map_index) < n_maps:
+            raise ValueError(f"{tag}map_index {self.map_index} out of range for {n_maps} maps")
+
+
+@dataclass
+class Result:
+    """Per-trial logs, each a list of arrays of length N_b (the trial's steps).
+
+    desired, actual, commanded_velocity: (N, 2) rad and rad/s; activations: (N, 3) applied
+    (clipped to 0..1); chassis: (N, 3) m. `diverged[b]` is None or the reason.
+    """
+
+    desired: list[np.ndarray]
+    actual: list[np.ndarray]
+    activations: list[np.ndarray]
+    commanded_velocity: list[np.ndarray]
+    chassis: list[np.ndarray]
+    diverged: list[str | None]
+    labels: list[str] = field(default_factory=list)
+    steps: int = 0
+
+    def check_finite(self) -> "Result":
+        bad = [(i, why) for i, why in enumerate(self.diverged) if why is not None]
+        if bad:
+            raise SimulationDiverged(bad, self.labels)
+        return self
+
+
+def _warning_counts(data: mujoco.MjData, warn_ids: Sequence[int]) -> int:
+    return int(sum(data.warning[w].number for w in warn_ids))
+
+
+def simulate(
+    trials: Sequence[Trial],
+    maps: MapBank,
+    *,
+    divergence_warnings: Sequence[str] = ("mjWARN_BADQPOS", "mjWARN_BADQVEL", "mjWARN_BADQACC"),
+    check_every: int = 200,
+    progress: Callable[[int, int], None] | None = None,
+) -> Result:
+    """Simulate all trials in lockstep from the rest state. Returns a `Result` (see above)."""
+    if len(trials) == 0:
+        raise ValueError("no trials to simulate")
+    for tr in trials:
+        tr.validate(maps.k)
+    warn_ids = [int(getattr(mujoco.mjtWarning, w)) for w in divergence_warnings]
+    B = len(trials)
+    lengths = np.array([t.reference.shape[0] for t in trials])
+    n_max = int(lengths.max())
+    models = [t.leg.model for t in trials]
+    datas = [mujoco.MjData(m) for m in models]
+    for m, d in zip(models, datas):
+        mujoco.mj_forward(m, d)
+    # Hinges are adjacent in qpos in every variant, so a slice reads both.
+    hinge = [slice(int(t.leg.hinge_qpos[0]), int(t.leg.hinge_qpos[0]) + 2) for t in trials]
+    chassis_id = [t.leg.chassis_id for t in trials]
+
+    # Padded (B, n_max, .) buffers; rows past a trial's length stay NaN and are cut off.
+    ref = np.full((B, n_max, 6), np.nan)
+    for b, t in enumerate(trials):
+        ref[b, : lengths[b]] = t.reference
+    actual = np.full((B, n_max, 2), np.nan)
+    acts = np.full((B, n_max, 3), np.nan)
+    cmd_v = np.full((B, n_max, 2), np.nan)
+    chassis = np.full((B, n_max, 3), np.nan)
+    diverged: list[str | None] = [None] * B
+
+    is_open = np.array([t.controller == "open" for t in trials])
+    which = np.array([t.map_index for t in trials])
+    # Open loop: the whole run's activations up front, one batched forward per trial.
+    for b in np.flatnonzero(is_open):
+        r = ref[b, : lengths[b]]
+        acts[b, : lengths[b]] = np.clip(maps.predict(r, np.full(len(r), which[b])), 0.0, 1.0)
+        cmd_v[b, : lengths[b]] = velocities_of(r)
+    closed = np.flatnonzero(~is_open)
+    if closed.size and len({trials[b].leg.dt for b in closed}) > 1:
+        raise ValueError("closed-loop trials in one batch must share the timestep")
+    cl = ClosedLoopState.for_trials([trials[b] for b in closed], ref[closed], dt=float(trials[0].leg.dt))
+
+    alive = np.ones(B, bool)
+    order = list(range(B))
+    for n in range(n_max):
+        if closed.size:
+            live = alive[closed] & (n < lengths[closed])
+            if live.any():
+                rows, qd_in = closed_loop_rows(cl, n, actual, closed, live)
+                a = np.clip(maps.predict(rows, which[closed][live]), 0.0, 1.0)
+                sel = closed[live]
+                acts[sel, n] = a
+                cmd_v[sel, n] = qd_in
+        a_n = acts[:, n]
+        for b in order:
+            d = datas[b]
+            d.ctrl[:] = a_n[b]
+            mujoco.mj_step(models[b], d)
+            actual[b, n] = d.qpos[hinge[b]]
+            chassis[b, n] = d.xpos[chassis_id[b]]
+        if (n + 1) % check_every == 0 or n == n_max - 1:
+            for b in list(order):
+                reason = None
+                if _warning_counts(datas[b], warn_ids):
+                    active = [divergence_warnings[i] for i, w in enumerate(warn_ids) if datas[b].warning[w].number]
+                    reason = f"MuJoCo warning {', '.join(active)} by t={datas[b].time:.3f} s"
+                elif not (np.all(np.isfinite(datas[b].qpos)) and np.all(np.isfinite(datas[b].qvel))):
+                    reason = f"non-finite state by t={datas[b].time:.3f} s"
+                if reason:
+                    alive[b] = False
+                    diverged[b] = reason
+                    start = max(0, n + 1 - check_every)
+                    for arr in (actual, acts, cmd_v, chassis):
+                        arr[b, start:] = np.nan
+        order = [b for b in range(B) if alive[b] and n + 1 < lengths[b]]
+        if progress is not None and (n + 1) % 500 == 0:
+            progress(n + 1, n_max)
+    cut = lambda arr: [arr[b, : lengths[b]] for b in range(B)]  # noqa: E731
+    desired = cut(ref[..., [0, 3]])
+    actual, acts, cmd_v, chassis = cut(actual), cut(acts), cut(cmd_v), cut(chassis)
+    return Result(desired, actual, acts, cmd_v, chassis, diverged,
+                  labels=[t.label for t in trials], steps=int(lengths.sum()))
