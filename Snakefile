@@ -1,0 +1,25 @@
+# g2p: reproduce "Simple Kinematic Feedback Enhances Autonomous Learning in Bio-Inspired
+# Tendon-Driven Systems" in MuJoCo. Snakemake owns files and job order; Hydra owns parameters.
+#   snakemake --cores all all
+#   snakemake --cores all all --config overrides='["preset=quick"]'
+from snakemake.utils import min_version
+
+min_version("9.0")
+
+
+configfile: "workflow/config.yaml"
+
+
+include: "workflow/rules/common.smk"
+include: "workflow/rules/maps.smk"
+include: "workflow/rules/evaluate.smk"
+include: "workflow/rules/figures.smk"
+
+
+report: "workflow/report/workflow.rst"
+
+
+rule all:
+    input:
+        all_outputs(),
+    default_target: True

@@ -1,0 +1,1 @@
+"""Analysis of run logs: per-run metrics, statistics."""

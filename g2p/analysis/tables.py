@@ -1,0 +1,126 @@
+"""Per-run metrics computed from raw frame logs alone (the compute_metrics stage)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+
+from g2p.artifacts import schema as S
+from g2p.artifacts.parquet import read_meta, read_table
+
+
+def run_boundaries(table: pa.Table) -> np.ndarray:
+    """Start offsets of each run (a run's frames are contiguous and start at frame_index 0)."""
+    fi = table[S.FRAME_INDEX].to_numpy()
+    starts = np.flatnonzero(fi == 0)
+    return np.append(starts, len(fi))
+
+
+def metrics_from_frames(table: pa.Table, divergence: dict[str, str] | None = None) -> pa.Table:
+    """One row per run: RMSE per joint, their mean (the error), forward travel, chassis drop.
+
+    A diverged run keeps NaN metrics and `diverged=True`, so it can be counted, never averaged.
+    """
+    b = run_boundaries(table)
+    starts, ends = b[:-1], b[1:]
+    keys = {k: table[k].to_numpy(zero_copy_only=False) for k in S.RUN_KEYS}
+    qd = np.column_stack([table[c].to_numpy() for c in S.Q_DES])
+    q = np.column_stack([table[c].to_numpy() for c in S.Q])
+    cx, cz = table[S.CHASSIS[0]].to_numpy(), table[S.CHASSIS[1]].to_numpy()
+    div = table[S.DIVERGED].to_numpy(zero_copy_only=False)
+    sq = (qd - q) ** 2
+    csum = np.vstack([np.zeros((1, 2)), np.cumsum(sq, axis=0)])
+    n = ends - starts
+    rmse = np.sqrt((csum[ends] - csum[starts]) / n[:, None])
+    diverged = div[starts].astype(bool)
+    rmse[diverged] = np.nan
+    cols = {k: keys[k][starts] for k in S.RUN_KEYS}
+    cols[S.RMSE_HIP], cols[S.RMSE_KNEE] = rmse[:, 0], rmse[:, 1]
+    cols[S.ERROR] = rmse.mean(axis=1)
+    cols[S.N_FRAMES] = n.astype(np.int32)
+    cols[S.FORWARD_TRAVEL] = np.where(diverged, np.nan, cx[ends - 1] - cx[starts])
+    cols[S.CHASSIS_DROP] = np.where(diverged, np.nan, cz[starts] - cz[ends - 1])
+    cols[S.DIVERGED] = diverged
+    labels = divergence or {}
+    cols[S.DIVERGENCE_REASON] = np.array(
+        [labels.get(_label(cols, i), "diverged") if diverged[i] else "" for i in range(len(starts))], dtype=object)
+    return pa.Table.from_pydict(cols, schema=S.METRICS_SCHEMA)
+
+
+def _label(cols: dict, i: int) -> str:
+    cond = cols[S.CONDITION][i]
+    return f"{cols[S.EXPERIMENT][i]}/trial {cols[S.TRIAL][i]}/{cols[S.CONTROLLER][i]}{'/' + cond if cond else ''}"
+
+
+def metrics_from_files(paths: Sequence[str | Path]) -> pa.Table:
+    """Metrics of every run in the given raw-log files, in file order."""
+    parts = []
+    for p in paths:
+        meta = read_meta(p)
+        reasons = dict(json.loads(meta.get("g2p.diverged", "[]")))
+        parts.append(metrics_from_frames(read_table(p), reasons))
+    return pa.concat_tables(parts)
+
+
+def summarize(metrics: pa.Table, by: Sequence[str] = (S.EXPERIMENT, S.CONTROLLER, S.CONDITION, S.MAP, S.REFINEMENT)) -> pa.Table:
+    """Mean, sd and count of the error per group, with the number of diverged runs apart."""
+    ok = metrics.filter(pc.invert(metrics[S.DIVERGED]))
+    g = ok.group_by(list(by)).aggregate([(S.ERROR, "mean"), (S.ERROR, "stddev", pc.VarianceOptions(ddof=1)),
+                                         (S.ERROR, "count")])
+    dv = metrics.group_by(list(by)).aggregate([(S.DIVERGED, "sum")])
+    return dv.join(g, list(by), join_type="left outer").sort_by([(k, "ascending") for k in by])
+
+
+def write_metrics(raw_paths: Sequence[str | Path], out: str | Path) -> Path:
+    """The compute_metrics stage: metrics of every run of an experiment, from its raw logs."""
+    from g2p.artifacts.parquet import write_table
+
+    metrics = metrics_from_files(raw_paths)
+    metas = [read_meta(p) for p in raw_paths]
+    steps = sum(int(m.get("g2p.physics_steps", 0)) for m in metas)
+    meta = {"g2p.config_hash": metas[0].get("g2p.config_hash", ""), "g2p.seed": metas[0].get("g2p.seed", ""),
+            "g2p.versions": metas[0].get("g2p.versions", "{}"), "g2p.physics_steps": str(steps),
+            "g2p.sources": json.dumps([str(p) for p in raw_paths])}
+    n_div = int(pc.sum(metrics[S.DIVERGED]).as_py() or 0)
+    print(f"{metrics.num_rows} runs, {n_div} diverged, {steps} physics steps")
+    return write_table(metrics, out, meta)
+
+
+def format_summary(metrics: pa.Table, title: str) -> list[str]:
+    """Markdown rows: mean ± sd (n) of the error per controller/condition/map/refinement."""
+    s = summarize(metrics).to_pylist()
+    lines = []
+    for r in s:
+        cond = r[S.CONDITION] or "-"
+        mean, sd = r[f"{S.ERROR}_mean"], r[f"{S.ERROR}_stddev"]
+        sd_txt = f"{sd:.4f}" if sd is not None else "n/a"
+        mean_txt = f"{mean:.4f}" if mean is not None else "n/a"
+        lines.append(f"| {title} | {r[S.CONTROLLER]} | {cond} | {r[S.MAP]} | {r[S.REFINEMENT]} | {mean_txt} ± {sd_txt} "
+                     f"| {r[f'{S.ERROR}_count'] or 0} | {r[f'{S.DIVERGED}_sum']} |")
+    return lines
+
+
+def write_summary(cfg: dict, metric_paths: Sequence[str | Path], out: str | Path) -> Path:
+    """reports/summary.md: mean ± sd error (rad) per experiment and controller."""
+    out = Path(out)
+    lines = ["# Tracking error per experiment (rad; mean ± sd over trials)", "",
+             "| experiment | controller | condition | map | refinement | error | n | diverged |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    total_steps = 0
+    for p in metric_paths:
+        name = Path(p).stem
+        exp = cfg["experiment"].get(name, {})
+        title = f"{exp.get('number', '?')}. {exp.get('title', name)}"
+        lines += format_summary(read_table(p), title)
+        total_steps += int(read_meta(p).get("g2p.physics_steps", 0))
+    lines += ["", f"Physics steps behind these metrics: {total_steps:,}", ""]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_suffix(".tmp")
+    tmp.write_text("\n".join(lines))
+    tmp.replace(out)
+    return out

@@ -1,0 +1,1 @@
+"""Pipeline artifacts: the Parquet schema (column names in one place) and safe writing."""

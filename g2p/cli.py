@@ -1,0 +1,51 @@
+"""The `g2p` command: demo, bench, record, view, and pipeline stages by hand."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="g2p", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("demo", help="babble, train a map, run random cyclical tasks open- and closed-loop")
+    p.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. seed=3 demo.tasks=10")
+
+    p = sub.add_parser("bench", help="physics and training throughput against mujoco.rollout")
+    p.add_argument("overrides", nargs="*", help="Hydra overrides")
+
+    p = sub.add_parser("record", help="rebuild a Rerun recording (.rrd) of a run from the Parquet logs")
+    p.add_argument("experiment")
+    p.add_argument("--trial", type=int, default=0)
+    p.add_argument("--refinement", type=int, default=None)
+    p.add_argument("--data", default="data", help="pipeline data folder")
+    p.add_argument("--out", default=None, help="output .rrd path")
+
+    p = sub.add_parser("view", help="open a recording (or record a run first) in the Rerun viewer")
+    p.add_argument("target", help="an .rrd file, or EXPERIMENT[/TRIAL] to record first")
+    p.add_argument("--data", default="data")
+
+    args = parser.parse_args(argv)
+    if args.command == "demo":
+        from g2p.demo import run_demo
+
+        run_demo(args.overrides)
+    elif args.command == "bench":
+        from g2p.bench import run_bench
+
+        run_bench(args.overrides)
+    elif args.command == "record":
+        from g2p.record.cli import record_command
+
+        return record_command(args)
+    elif args.command == "view":
+        from g2p.record.cli import view_command
+
+        return view_command(args)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Experiments: from config to runs (spec), and the stages that execute them."""

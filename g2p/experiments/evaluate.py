@@ -1,0 +1,77 @@
+"""The evaluate stage: run a shard of an experiment's trials in lockstep and log every frame."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+import pyarrow as pa
+
+from g2p.artifacts import schema as S
+from g2p.artifacts.parquet import provenance, write_table
+from g2p.config import config_hash
+from g2p.experiments.spec import RunSpec, experiment_runs
+from g2p.inverse_map import MapBank
+from g2p.plant import Leg
+from g2p.progress import Progress
+from g2p.simulate import Result, Trial, simulate
+
+
+def to_trials(cfg: dict, runs: Sequence[RunSpec], map_index: Sequence[int] | None = None) -> list[Trial]:
+    return [
+        Trial(r.reference, Leg.load(r.plant, cfg["plant"]), r.controller,
+              map_index=0 if map_index is None else int(map_index[i]), P=r.P, I=r.I, delay=r.delay,
+              label=f"{r.experiment}/trial {r.trial}/{r.controller}{'/' + r.condition if r.condition else ''}")
+        for i, r in enumerate(runs)
+    ]
+
+
+def frames_table(runs: Sequence[RunSpec], result: Result, dt: float, map_names: Sequence[str],
+                 refinement: Sequence[int] | int = 0) -> pa.Table:
+    """Long table of every frame of every run (schema `S.RAW_SCHEMA`)."""
+    lengths = np.array([len(a) for a in result.actual])
+    total = int(lengths.sum())
+    rep = lambda vals, dtype=None: np.repeat(np.asarray(vals, dtype=dtype), lengths)  # noqa: E731
+    refs = np.broadcast_to(np.asarray(refinement), (len(runs),))
+    frame = np.concatenate([np.arange(n, dtype=np.int32) for n in lengths])
+    cols = {
+        S.EXPERIMENT: rep([r.experiment for r in runs], object),
+        S.TRIAL: rep([r.trial for r in runs], np.int32),
+        S.CONTROLLER: rep([r.controller for r in runs], object),
+        S.CONDITION: rep([r.condition for r in runs], object),
+        S.CONDITION_VALUE: rep([r.condition_value for r in runs], float),
+        S.MAP: rep(list(map_names), object),
+        S.REFINEMENT: rep(refs, np.int32),
+        S.PLANT: rep([r.plant for r in runs], object),
+        S.FRAME_INDEX: frame,
+        S.TIMESTAMP: (frame + 1) * dt,
+    }
+    for group, arrs in ((S.Q_DES, result.desired), (S.Q, result.actual), (S.ACT, result.activations),
+                        (S.QD_CMD, result.commanded_velocity)):
+        stacked = np.concatenate(arrs)
+        for i, c in enumerate(group):
+            cols[c] = stacked[:, i]
+    ch = np.concatenate(result.chassis)
+    cols[S.CHASSIS[0]], cols[S.CHASSIS[1]] = ch[:, 0], ch[:, 2]
+    cols[S.DIVERGED] = rep([d is not None for d in result.diverged], bool)
+    assert cols[S.FRAME_INDEX].shape[0] == total
+    return pa.Table.from_pydict(cols, schema=S.RAW_SCHEMA)
+
+
+def run_evaluate(cfg: dict, name: str, trials: Sequence[int], map_path: str | Path, out: str | Path) -> Path:
+    """Simulate `trials` of experiment `name` (all their runs in one lockstep batch)."""
+    runs = list(experiment_runs(cfg, name, trials))
+    maps = MapBank.load(map_path)
+    prog = Progress(f"evaluate {name} trials {trials[0]}..{trials[-1]} ({len(runs)} runs)")
+    result = simulate(to_trials(cfg, runs), maps, divergence_warnings=cfg["plant"]["divergence_warnings"],
+                      check_every=cfg["pipeline"]["check_every"], progress=prog)
+    for i, why in enumerate(result.diverged):
+        if why is not None:
+            prog.note(f"DIVERGED {result.labels[i]}: {why}")
+    prog.note(f"{result.steps} physics steps")
+    table = frames_table(runs, result, float(cfg["plant"]["timestep"]), ["main"] * len(runs))
+    meta = provenance(config_hash({k: cfg[k] for k in ("plant", "controller", "task")} | {"experiment": cfg["experiment"][name]}),
+                      cfg["seed"], {"experiment": name, "trials": list(trials), "physics_steps": result.steps,
+                                    "diverged": [[result.labels[i], w] for i, w in enumerate(result.diverged) if w]})
+    return write_table(table, out, meta)

@@ -1,0 +1,66 @@
+"""Stages that make inverse maps: babble (per duration and seed) and train_map."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+
+from g2p.artifacts import schema as S
+from g2p.artifacts.parquet import provenance, read_table, write_table
+from g2p.babbling import BabblingData, babble
+from g2p.config import config_hash
+from g2p.inverse_map import MapBank, init_maps, train
+from g2p.plant import Leg
+from g2p.progress import Progress
+
+BABBLE_STREAM, INIT_STREAM, SHUFFLE_STREAM = 1, 2, 3
+
+
+def seed_rng(cfg: dict, *key: int) -> np.random.Generator:
+    """A generator keyed by the root seed and integers naming its use."""
+    return np.random.default_rng([int(cfg["seed"]), *map(int, key)])
+
+
+def babbling_table(data: BabblingData, dt: float, drop: int) -> pa.Table:
+    n = data.kinematics.shape[0]
+    cols = {S.FRAME_INDEX: np.arange(drop, drop + n, dtype=np.int32), S.TIMESTAMP: (np.arange(n) + drop + 1) * dt}
+    cols.update({c: data.kinematics[:, i] for i, c in enumerate(S.KINEMATICS)})
+    cols.update({c: data.activations[:, i] for i, c in enumerate(S.ACT)})
+    return pa.Table.from_pydict(cols, schema=S.BABBLING_SCHEMA)
+
+
+def read_babbling(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """(kinematics (N, 6), activations (N, 3)) from a babbling Parquet file."""
+    t = read_table(path)
+    return (np.column_stack([t[c].to_numpy() for c in S.KINEMATICS]),
+            np.column_stack([t[c].to_numpy() for c in S.ACT]))
+
+
+def run_babble(cfg: dict, duration: float, seed_key: int, out: str | Path) -> Path:
+    """Babble `duration` s with the generator (seed, 1, seed_key) and write the samples."""
+    b = cfg["babbling"]
+    leg = Leg.load(b["plant"], cfg["plant"])
+    data = babble(leg, seed_rng(cfg, BABBLE_STREAM, seed_key), duration=duration,
+                  switch_probability=b["switch_probability"], initial_level=b["initial_level"],
+                  drop_samples=b["drop_samples"])
+    meta = provenance(config_hash({"plant": cfg["plant"], "babbling": b}), cfg["seed"],
+                      {"duration": duration, "seed_key": seed_key, "physics_steps": int(round(duration / leg.dt))})
+    return write_table(babbling_table(data, leg.dt, b["drop_samples"]), out, meta)
+
+
+def run_train_map(cfg: dict, babbling_path: str | Path, seed_key: int, out: str | Path) -> Path:
+    """Train one map on a babbling file; writes the map (safetensors) and its loss curve."""
+    x, y = read_babbling(babbling_path)
+    prog = Progress(f"train_map {Path(out).name}")
+    maps = init_maps(1, [seed_rng(cfg, INIT_STREAM, seed_key)], cfg["map"]["hidden"], cfg["map"]["dtype"])
+    res = train(maps, [(x, y)], [seed_rng(cfg, SHUFFLE_STREAM, seed_key)], cfg["map"], progress=prog)
+    prog.note(f"{res.epochs[0]} epochs, final loss {res.loss_curves[0][-1]:.6f}")
+    res.maps.meta = {"config_hash": config_hash(cfg["map"]), "seed": cfg["seed"], "seed_key": seed_key,
+                     "samples": int(x.shape[0]), "loss_curve": res.loss_curves[0].tolist()}
+    return res.maps.save(out)
+
+
+def load_map(path: str | Path) -> MapBank:
+    return MapBank.load(path)

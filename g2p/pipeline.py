@@ -1,0 +1,67 @@
+"""Glue between Snakemake and the library: config snapshot, per-job parameters, job logging.
+
+Rules pass each job only the config sections it depends on (as JSON `params`), so Snakemake's
+params rerun-trigger reruns exactly the jobs whose parameters changed.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import sys
+import time
+import traceback
+from pathlib import Path
+from typing import Any, Iterable, Iterator, Mapping
+
+import yaml
+
+
+def snapshot_config(cfg: Mapping[str, Any], path: str | Path) -> Path:
+    """Write the resolved config (only when it changed, so its mtime means something)."""
+    path = Path(path)
+    text = yaml.safe_dump(dict(cfg), sort_keys=True)
+    if not path.exists() or path.read_text() != text:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(text)
+        tmp.replace(path)
+    return path
+
+
+def stage_params(cfg: Mapping[str, Any], keys: Iterable[str], extra: Mapping[str, Any]) -> str:
+    """JSON of the named top-level sections; `experiment=NAME` selects one experiment."""
+    out: dict[str, Any] = {k: cfg[k] for k in keys}
+    if "experiment" in extra:
+        name = extra["experiment"]
+        out["experiment"] = {name: cfg["experiment"][name]}
+        out["experiment_name"] = name
+    out.update({k: v for k, v in extra.items() if k != "experiment"})
+    return json.dumps(out, sort_keys=True)
+
+
+@contextlib.contextmanager
+def job(smk) -> Iterator[dict]:
+    """Run a Snakemake script body with stdout/stderr in its log and its config parsed.
+
+    Yields the job's config dict; an exception is written to the log with its traceback and
+    re-raised so Snakemake marks the job failed (and removes its outputs).
+    """
+    log = Path(smk.log[0]) if smk.log else None
+    params = getattr(smk.params, "cfg", None)
+    cfg = json.loads(params) if params else {}
+    stream = open(log, "w", buffering=1) if log else sys.stderr
+    old = sys.stdout, sys.stderr
+    sys.stdout = sys.stderr = stream
+    t0 = time.perf_counter()
+    try:
+        print(f"[{smk.rule}] start {time.strftime('%Y-%m-%d %H:%M:%S')}", flush=True)
+        yield cfg
+        print(f"[{smk.rule}] done in {time.perf_counter() - t0:.2f} s", flush=True)
+    except BaseException:
+        traceback.print_exc(file=stream)
+        raise
+    finally:
+        sys.stdout, sys.stderr = old
+        if log:
+            stream.close()
