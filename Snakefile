@@ -13,7 +13,11 @@ configfile: "workflow/config.yaml"
 include: "workflow/rules/common.smk"
 include: "workflow/rules/maps.smk"
 include: "workflow/rules/evaluate.smk"
+include: "workflow/rules/refine.smk"
+include: "workflow/rules/stats.smk"
 include: "workflow/rules/figures.smk"
+include: "workflow/rules/record.smk"
+include: "workflow/rules/report.smk"
 
 
 report: "workflow/report/workflow.rst"

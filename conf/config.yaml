@@ -6,6 +6,7 @@ defaults:
   - babbling: default
   - map: mlp
   - controller: pi
+  - refinement: default
   - _self_
 
 seed: 2019               # root of every generator: tasks, babbling, map init and shuffling

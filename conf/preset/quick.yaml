@@ -13,3 +13,7 @@ experiment:
   pi_sensitivity: {trials: 2, closed_sweep: {param: gain_exponent, values: [-6, 0, 6]}}
 pipeline:
   shard_size: 2
+  refine_same_task: {trials: 2, refinements: 3}
+  refine_new_task: {trials: 2, refinements: 3}
+  babbling_duration: {trials: 2, refinements: 3, babbling_durations: [30.0, 60.0]}
+  switched_maps: {trials: 3, refinements: 3}

@@ -33,6 +33,6 @@ def params_of(*keys, **extra):
 
 def all_outputs():
     out = [f"data/metrics/{e}.parquet" for e in EVALUATION]
-    out += figure_targets()
+    out += refine_targets() + stats_targets() + figure_targets() + record_targets() + report_targets()
     out.append("reports/summary.md")
     return out

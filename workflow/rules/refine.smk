@@ -1,0 +1,5 @@
+# refine stage rules (stub, filled in by its owner).
+
+
+def refine_targets():
+    return []

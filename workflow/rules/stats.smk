@@ -1,0 +1,5 @@
+# stats stage rules (stub, filled in by its owner).
+
+
+def stats_targets():
+    return []
