@@ -4,6 +4,8 @@ babbling:
   duration: 60.0
 map:
   max_epochs: 30
+pipeline:
+  shard_size: 2
 experiment:
   cycle_period: {trials: 4, sample_trial: 1}
   cyclical: {trials: 3}
@@ -11,8 +13,6 @@ experiment:
   gantry: {trials: 2}
   delay: {trials: 2, closed_sweep: {param: delay, values: [0, 10, 20]}}
   pi_sensitivity: {trials: 2, closed_sweep: {param: gain_exponent, values: [-6, 0, 6]}}
-pipeline:
-  shard_size: 2
   refine_same_task: {trials: 2, refinements: 3}
   refine_new_task: {trials: 2, refinements: 3}
   babbling_duration: {trials: 2, refinements: 3, babbling_durations: [30.0, 60.0]}
