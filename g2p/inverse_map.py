@@ -191,19 +191,27 @@ def train(
 
     n = np.array([x.shape[0] for x, _ in datasets])
     offsets = np.concatenate([[0], np.cumsum(n)[:-1]])
-    X = torch.as_tensor(np.concatenate([(x - out.x_mean[i]) / out.x_scale[i] for i, (x, _) in enumerate(datasets)]), dtype=dtype)
-    Y = torch.as_tensor(np.concatenate([y for _, y in datasets]), dtype=dtype)
+    # Inputs and targets side by side, so one gather fetches a whole minibatch.
+    XY = torch.as_tensor(np.concatenate(
+        [np.hstack([(x - out.x_mean[i]) / out.x_scale[i], y]) for i, (x, y) in enumerate(datasets)]), dtype=dtype)
     bs = np.minimum(bs_cfg, n)  # scikit-learn: batch_size = min(200, n_samples)
     nb = -(-n // bs)
     H = out.hidden
-    W1 = torch.as_tensor(out.W1, dtype=dtype).clone()
-    B1 = torch.as_tensor(out.b1, dtype=dtype).clone()
-    W2 = torch.as_tensor(out.W2, dtype=dtype).clone()
-    B2 = torch.as_tensor(out.b2, dtype=dtype).clone()
-    params = [W1, B1, W2, B2]
-    m_state = [torch.zeros_like(p) for p in params]
-    v_state = [torch.zeros_like(p) for p in params]
-    t = torch.zeros(k, dtype=dtype)  # Adam steps per map (fresh optimiser each fit)
+    # All weights of a map in one row (W1 | b1 | W2 | b2) so Adam is a few ops on one tensor.
+    sizes = (N_IN * H, H, H * N_OUT, N_OUT)
+    cuts = np.cumsum((0,) + sizes)
+    P = torch.as_tensor(np.hstack([out.W1.reshape(k, -1), out.b1, out.W2.reshape(k, -1), out.b2]), dtype=dtype).clone()
+    # Contiguous copies for the matmuls (strided views push torch.bmm onto a slow path).
+    W1 = P[:, cuts[0]:cuts[1]].reshape(k, N_IN, H).clone()
+    B1 = P[:, cuts[1]:cuts[2]].clone()
+    W2 = P[:, cuts[2]:cuts[3]].reshape(k, H, N_OUT).clone()
+    B2 = P[:, cuts[3]:cuts[4]].clone()
+    is_weight = torch.zeros(P.shape[1], dtype=dtype)
+    is_weight[cuts[0]:cuts[1]] = 1.0
+    is_weight[cuts[2]:cuts[3]] = 1.0
+    m_state = torch.zeros_like(P)
+    v_state = torch.zeros_like(P)
+    t = torch.zeros(k, dtype=dtype)  # Adam steps per map (a fresh optimiser each fit, as scikit-learn)
     best = out.best_loss.astype(float).copy()
     noimp = out.no_improvement.copy()
     n_iter = out.n_iter.copy()
@@ -216,50 +224,55 @@ def train(
         if not active.any():
             break
         nb_max = int(nb[active].max())
-        # Padded per-map sample order: positions >= n_k are padding (masked out).
-        order = np.zeros((k, nb_max * bmax), np.int64)
-        valid = np.zeros((k, nb_max * bmax), bool)
         # Map k's batches are consecutive runs of bs_k samples of its permutation; since
         # bs_k = min(batch_size, n_k), every map's batch j lies in slot j of width bmax.
+        # Slots past a map's data are padding: they point at row 0 and are masked out.
+        order = np.zeros((k, nb_max * bmax), np.int64)
+        valid = np.zeros((k, nb_max * bmax), bool)
         for i in np.flatnonzero(active):
             order[i, : n[i]] = rngs[i].permutation(n[i]) + offsets[i]
             valid[i, : n[i]] = True
-        order_t = torch.as_tensor(order)
-        valid_t = torch.as_tensor(valid, dtype=dtype)
-        acc_loss = torch.zeros(k, dtype=dtype)
+        order_t = torch.as_tensor(order.reshape(k, nb_max, bmax).transpose(1, 0, 2).copy())  # (nb, K, b)
+        valid_np = valid.reshape(k, nb_max, bmax).transpose(1, 0, 2)
+        mask_t = torch.as_tensor(valid_np, dtype=dtype)  # (nb, K, b)
+        size_np = valid_np.sum(2)  # (nb, K)
+        step_np = (size_np > 0) & active[None, :]
+        step_t = torch.as_tensor(step_np, dtype=dtype)
+        inv_t = torch.as_tensor(1.0 / np.maximum(size_np, 1), dtype=dtype)
+        acc_sq = torch.zeros(k, dtype=dtype)  # sum over batches of squared error
+        acc_l2 = torch.zeros(k, dtype=dtype)  # sum over batches of L2 term * batch size
         for j in range(nb_max):
-            sl = slice(j * bmax, (j + 1) * bmax)
-            mask = valid_t[:, sl]  # (K, b)
-            size = mask.sum(1)  # (K,)
-            step = torch.as_tensor(active & (j < nb), dtype=torch.bool) & (size > 0)
-            sz = torch.clamp(size, min=1.0)
-            idx = order_t[:, sl]
-            xb, yb = X[idx], Y[idx]  # (K, b, 6), (K, b, 3)
-            h = torch.sigmoid(torch.baddbmm(B1[:, None, :], xb, W1))
-            p = torch.baddbmm(B2[:, None, :], h, W2)
-            r = (p - yb) * mask[..., None]
-            l2 = (W1 * W1).sum((1, 2)) + (W2 * W2).sum((1, 2))
-            loss = (r * r).sum((1, 2)) / (sz * N_OUT) / 2 + 0.5 * alpha * l2 / sz
-            acc_loss += torch.where(step, loss * size, torch.zeros_like(loss))
-            inv = (1.0 / sz)[:, None, None]
-            g_w2 = (torch.bmm(h.transpose(1, 2), r) + alpha * W2) * inv
-            g_b2 = r.sum(1) * inv[:, 0]
-            d1 = torch.bmm(r, W2.transpose(1, 2)) * h * (1 - h)
-            g_w1 = (torch.bmm(xb.transpose(1, 2), d1) + alpha * W1) * inv
-            g_b1 = d1.sum(1) * inv[:, 0]
-            t = t + step.to(dtype)
-            lr_t = lr * torch.sqrt(1 - b2c ** t) / (1 - b1c ** t).clamp(min=1e-300)
-            for pi, (prm, g) in enumerate(zip(params, (g_w1, g_b1, g_w2, g_b2))):
-                sh = (k,) + (1,) * (g.dim() - 1)
-                st = step.view(sh)
-                m_new = b1c * m_state[pi] + (1 - b1c) * g
-                v_new = b2c * v_state[pi] + (1 - b2c) * g * g
-                m_state[pi] = torch.where(st, m_new, m_state[pi])
-                v_state[pi] = torch.where(st, v_new, v_state[pi])
-                upd = lr_t.view(sh) * m_state[pi] / (torch.sqrt(v_state[pi]) + eps)
-                prm -= torch.where(st, upd, torch.zeros_like(upd))
+            mask, stp, inv = mask_t[j], step_t[j], inv_t[j]
+            xy = torch.index_select(XY, 0, order_t[j].reshape(-1)).view(k, bmax, N_IN + N_OUT)
+            xb, yb = xy[..., :N_IN].contiguous(), xy[..., N_IN:].contiguous()
+            h = torch.sigmoid(torch.baddbmm(B1.unsqueeze(1), xb, W1))
+            r = torch.baddbmm(B2.unsqueeze(1), h, W2).sub_(yb).mul_(mask.unsqueeze(2))
+            l2 = (P * P) @ is_weight
+            acc_sq += (r * r).sum((1, 2)) * stp
+            acc_l2 += 0.5 * alpha * l2 * stp
+            # Gradients as scikit-learn's backprop: delta = (prediction - target) / batch size.
+            sc = inv.view(k, 1, 1)
+            g_w2 = (torch.bmm(h.transpose(1, 2), r) + alpha * W2).mul_(sc)
+            g_b2 = r.sum(1).mul_(inv.unsqueeze(1))
+            d1 = torch.bmm(r, W2.transpose(1, 2)).mul_(h).mul_(1 - h)
+            g_w1 = (torch.bmm(xb.transpose(1, 2), d1) + alpha * W1).mul_(sc)
+            g_b1 = d1.sum(1).mul_(inv.unsqueeze(1))
+            G = torch.cat([g_w1.reshape(k, -1), g_b1, g_w2.reshape(k, -1), g_b2], dim=1)
+            # Adam with bias correction, only for maps that take a step in this slot.
+            t += stp
+            s = stp.unsqueeze(1)
+            m_state.add_((G - m_state).mul_(s * (1 - b1c)))
+            v_state.add_((G * G - v_state).mul_(s * (1 - b2c)))
+            lr_t = lr * torch.sqrt(1 - b2c ** t) / (1 - b1c ** t).clamp(min=1e-30)
+            P.sub_(m_state / (torch.sqrt(v_state) + eps) * (lr_t * stp).unsqueeze(1))
+            W1.copy_(P[:, cuts[0]:cuts[1]].view(k, N_IN, H))
+            B1.copy_(P[:, cuts[1]:cuts[2]])
+            W2.copy_(P[:, cuts[2]:cuts[3]].view(k, H, N_OUT))
+            B2.copy_(P[:, cuts[3]:cuts[4]])
             iterations += 1
-        epoch_loss = (acc_loss.numpy() / n)
+        # scikit-learn's epoch loss: sum over batches of (batch loss * batch size) / n_samples,
+        # with batch loss = mean squared error / 2 + 0.5 * alpha * ||W||^2 / batch size.
+        epoch_loss = (acc_sq.numpy().astype(float) / (2 * N_OUT) + acc_l2.numpy().astype(float)) / n
         for i in np.flatnonzero(active):
             L = float(epoch_loss[i])
             curves[i].append(L)
@@ -271,7 +284,11 @@ def train(
                 active[i] = False
         if progress is not None:
             progress(epoch + 1, max_epochs)
-    out.W1, out.b1, out.W2, out.b2 = (p.numpy().astype(out.W1.dtype) for p in params)
+    dt_np = out.W1.dtype
+    out.W1 = W1.numpy().astype(dt_np).copy()
+    out.b1 = B1.numpy().astype(dt_np).copy()
+    out.W2 = W2.numpy().astype(dt_np).copy()
+    out.b2 = B2.numpy().astype(dt_np).copy()
     out.best_loss, out.no_improvement, out.n_iter = best, noimp, n_iter
     bad = [i for i, c in enumerate(curves) if c and not np.isfinite(c[-1])]
     if bad:

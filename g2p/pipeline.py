@@ -54,6 +54,10 @@ def job(smk) -> Iterator[dict]:
     old = sys.stdout, sys.stderr
     sys.stdout = sys.stderr = stream
     t0 = time.perf_counter()
+    if "pipeline" in cfg:
+        import torch
+
+        torch.set_num_threads(int(cfg["pipeline"].get("torch_threads", 1)))
     try:
         print(f"[{smk.rule}] start {time.strftime('%Y-%m-%d %H:%M:%S')}", flush=True)
         yield cfg

@@ -13,6 +13,7 @@ NaN-filled from the step it diverged at, so no caller can average it by accident
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
@@ -89,6 +90,7 @@ class Result:
     diverged: list[str | None]
     labels: list[str] = field(default_factory=list)
     steps: int = 0
+    timing: dict = field(default_factory=dict)  # seconds: physics (stepping loop), control (the rest)
 
     def check_finite(self) -> "Result":
         bad = [(i, why) for i, why in enumerate(self.diverged) if why is not None]
@@ -150,6 +152,8 @@ def simulate(
 
     alive = np.ones(B, bool)
     order = list(range(B))
+    t_start = time.perf_counter()
+    t_physics = 0.0
     for n in range(n_max):
         if closed.size:
             live = alive[closed] & (n < lengths[closed])
@@ -160,31 +164,40 @@ def simulate(
                 acts[sel, n] = a
                 cmd_v[sel, n] = qd_in
         a_n = acts[:, n]
+        t0 = time.perf_counter()
         for b in order:
             d = datas[b]
             d.ctrl[:] = a_n[b]
             mujoco.mj_step(models[b], d)
             actual[b, n] = d.qpos[hinge[b]]
             chassis[b, n] = d.xpos[chassis_id[b]]
-        if (n + 1) % check_every == 0 or n == n_max - 1:
-            for b in list(order):
-                reason = None
-                if _warning_counts(datas[b], warn_ids):
-                    active = [divergence_warnings[i] for i, w in enumerate(warn_ids) if datas[b].warning[w].number]
-                    reason = f"MuJoCo warning {', '.join(active)} by t={datas[b].time:.3f} s"
-                elif not (np.all(np.isfinite(datas[b].qpos)) and np.all(np.isfinite(datas[b].qvel))):
-                    reason = f"non-finite state by t={datas[b].time:.3f} s"
-                if reason:
-                    alive[b] = False
-                    diverged[b] = reason
-                    start = max(0, n + 1 - check_every)
-                    for arr in (actual, acts, cmd_v, chassis):
-                        arr[b, start:] = np.nan
+        t_physics += time.perf_counter() - t0
+        # A trial is checked every check_every steps and at its own last step, so a run shorter
+        # than the batch's longest (or ending mid-window) cannot leave its tail unchecked.
+        window_end = (n + 1) % check_every == 0
+        for b in list(order):
+            if not (window_end or n + 1 == lengths[b]):
+                continue
+            reason = None
+            # MuJoCo resets diverged data (time included), so the step count says when, not d.time.
+            start = (n // check_every) * check_every
+            span = f"in steps {start}..{n}"
+            if _warning_counts(datas[b], warn_ids):
+                active = [divergence_warnings[i] for i, w in enumerate(warn_ids) if datas[b].warning[w].number]
+                reason = f"MuJoCo warning {', '.join(active)} {span}"
+            elif not (np.all(np.isfinite(datas[b].qpos)) and np.all(np.isfinite(datas[b].qvel))):
+                reason = f"non-finite state {span}"
+            if reason:
+                alive[b] = False
+                diverged[b] = reason
+                for arr in (actual, acts, cmd_v, chassis):
+                    arr[b, start:] = np.nan
         order = [b for b in range(B) if alive[b] and n + 1 < lengths[b]]
         if progress is not None and (n + 1) % 500 == 0:
             progress(n + 1, n_max)
     cut = lambda arr: [arr[b, : lengths[b]] for b in range(B)]  # noqa: E731
     desired = cut(ref[..., [0, 3]])
     actual, acts, cmd_v, chassis = cut(actual), cut(acts), cut(cmd_v), cut(chassis)
-    return Result(desired, actual, acts, cmd_v, chassis, diverged,
-                  labels=[t.label for t in trials], steps=int(lengths.sum()))
+    total = time.perf_counter() - t_start
+    return Result(desired, actual, acts, cmd_v, chassis, diverged, labels=[t.label for t in trials],
+                  steps=int(lengths.sum()), timing={"physics": t_physics, "control": total - t_physics})

@@ -2,7 +2,7 @@ number: 9
 title: Babbling duration
 kind: refinement
 plant: in_air
-trials: 50
+trials: 5                # learners per babbling duration; the paper shows one
 task: cyclical
 task_params: {features: ones}
 trial_sweep: null

@@ -2,7 +2,7 @@ number: 7
 title: Refinement with a new task each time
 kind: refinement
 plant: in_air
-trials: 50
+trials: 5                # independent learners, each meeting a new task per refinement; the paper shows one
 task: cyclical
 task_params: {}
 trial_sweep: null

@@ -2,7 +2,7 @@ number: 6
 title: Refinement on the same task
 kind: refinement
 plant: in_air
-trials: 50               # independent learners (own babbling seed), all on the same task
+trials: 5                # independent learners (own babbling seed) on the same task; the paper shows one
 task: cyclical
 task_params: {features: ones}
 trial_sweep: null

@@ -12,4 +12,4 @@ beta1: 0.9
 beta2: 0.999
 epsilon: 1.0e-8
 standardize: false     # the published runs feed raw kinematics
-dtype: float64         # float64 matches scikit-learn; float32 is faster
+dtype: float32         # float32 is faster on CPU; float64 reproduces scikit-learn to rounding

@@ -29,9 +29,9 @@ def metrics_from_frames(table: pa.Table, divergence: dict[str, str] | None = Non
     b = run_boundaries(table)
     starts, ends = b[:-1], b[1:]
     keys = {k: table[k].to_numpy(zero_copy_only=False) for k in S.RUN_KEYS}
-    qd = np.column_stack([table[c].to_numpy() for c in S.Q_DES])
-    q = np.column_stack([table[c].to_numpy() for c in S.Q])
-    cx, cz = table[S.CHASSIS[0]].to_numpy(), table[S.CHASSIS[1]].to_numpy()
+    qd = np.column_stack([table[c].to_numpy().astype(np.float64) for c in S.Q_DES])
+    q = np.column_stack([table[c].to_numpy().astype(np.float64) for c in S.Q])
+    cx, cz = (table[c].to_numpy().astype(np.float64) for c in S.CHASSIS)
     div = table[S.DIVERGED].to_numpy(zero_copy_only=False)
     sq = (qd - q) ** 2
     csum = np.vstack([np.zeros((1, 2)), np.cumsum(sq, axis=0)])

@@ -71,7 +71,9 @@ _RUN_TYPES = {
 RAW_SCHEMA = pa.schema(
     [pa.field(k, t) for k, t in _RUN_TYPES.items()]
     + [pa.field(FRAME_INDEX, pa.int32()), pa.field(TIMESTAMP, pa.float64())]
-    + [pa.field(c, pa.float64()) for c in SIGNALS]
+    # Signals are stored as float32 (1e-7 rad resolution): raw logs of every run stay a
+    # fraction of the size, and metrics are computed from these stored values only.
+    + [pa.field(c, pa.float32()) for c in SIGNALS]
     + [pa.field(DIVERGED, pa.bool_())]
 )
 
@@ -86,4 +88,33 @@ BABBLING_SCHEMA = pa.schema(
     [pa.field(FRAME_INDEX, pa.int32()), pa.field(TIMESTAMP, pa.float64())]
     + [pa.field(c, pa.float64()) for c in KINEMATICS]
     + [pa.field(c, pa.float64()) for c in ACT]
+)
+
+# Paired statistics of two (controller, map) inputs (data/stats/<experiment>.parquet), one row
+# per (pair, refinement, test); written by g2p.analysis.stats.
+METRIC = "metric"
+PAIR_ID = "pair_id"
+LAST_REFINEMENT = "last_refinement"
+INPUT_A, INPUT_B = "input_a", "input_b"
+CONTROLLER_A, MAP_A, CONTROLLER_B, MAP_B = "controller_a", "map_a", "controller_b", "map_b"
+N_PAIRS, N_DROPPED, DROPPED = "n", "n_dropped", "dropped"
+MEAN_A, MEAN_B, MEAN_DIFFERENCE = "mean_a", "mean_b", "mean_difference"
+TEST, STATISTIC, P_VALUE, ALPHA, SIGNIFICANT = "test", "statistic", "p_value", "alpha", "significant"
+EFFECT_SIZE_NAME, EFFECT_SIZE = "effect_size_name", "effect_size"
+CI_LEVEL, CI_LOW, CI_HIGH, N_BOOT = "ci_level", "ci_low", "ci_high", "n_boot"
+LOWER, OUTCOME = "lower", "outcome"
+
+STATS_SCHEMA = pa.schema(
+    [pa.field(EXPERIMENT, pa.string()), pa.field(METRIC, pa.string()), pa.field(PAIR_ID, pa.string()),
+     pa.field(REFINEMENT, pa.int32()), pa.field(LAST_REFINEMENT, pa.bool_()),
+     pa.field(INPUT_A, pa.string()), pa.field(INPUT_B, pa.string()),
+     pa.field(CONTROLLER_A, pa.string()), pa.field(MAP_A, pa.string()),
+     pa.field(CONTROLLER_B, pa.string()), pa.field(MAP_B, pa.string()),
+     pa.field(N_PAIRS, pa.int32()), pa.field(N_DROPPED, pa.int32()), pa.field(DROPPED, pa.string()),
+     pa.field(MEAN_A, pa.float64()), pa.field(MEAN_B, pa.float64()), pa.field(MEAN_DIFFERENCE, pa.float64()),
+     pa.field(TEST, pa.string()), pa.field(STATISTIC, pa.float64()), pa.field(P_VALUE, pa.float64()),
+     pa.field(ALPHA, pa.float64()), pa.field(SIGNIFICANT, pa.bool_()),
+     pa.field(EFFECT_SIZE_NAME, pa.string()), pa.field(EFFECT_SIZE, pa.float64()),
+     pa.field(CI_LEVEL, pa.float64()), pa.field(CI_LOW, pa.float64()), pa.field(CI_HIGH, pa.float64()),
+     pa.field(N_BOOT, pa.int32()), pa.field(LOWER, pa.string()), pa.field(OUTCOME, pa.string())]
 )

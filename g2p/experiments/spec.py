@@ -61,11 +61,13 @@ def task_params(cfg: dict, name: str, trial: int) -> dict:
     return params
 
 
-def reference(cfg: dict, name: str, trial: int) -> tuple[np.ndarray, dict]:
-    """Desired kinematics (N, 6) of a trial and the task parameters that made it."""
+def reference(cfg: dict, name: str, trial: int, stream: int = 0) -> tuple[np.ndarray, dict]:
+    """Desired kinematics (N, 6) of a trial and the task parameters that made it.
+
+    `stream` > 0 draws another task for the same trial (a new task per refinement)."""
     params = task_params(cfg, name, trial)
     dt = float(cfg["plant"]["timestep"])
-    q = tasks.load(cfg["experiment"][name]["task"], rng=trial_rng(cfg, name, trial), dt=dt, **params)
+    q = tasks.load(cfg["experiment"][name]["task"], rng=trial_rng(cfg, name, trial, stream), dt=dt, **params)
     return kinematics(q, dt), params
 
 
@@ -108,5 +110,7 @@ def experiment_runs(cfg: dict, name: str, trials: Iterable[int], check_only: boo
 
 def shards(cfg: dict, name: str) -> list[range]:
     """Trial ranges of the evaluate jobs of an experiment."""
-    n, size = int(cfg["experiment"][name]["trials"]), int(cfg["pipeline"]["shard_size"])
+    exp = cfg["experiment"][name]
+    key = "refine_shard_size" if exp["kind"] == "refinement" else "shard_size"
+    n, size = int(exp["trials"]), int(cfg["pipeline"][key])
     return [range(s, min(s + size, n)) for s in range(0, n, size)]

@@ -24,6 +24,8 @@ rule evaluate:
 rule compute_metrics:
     input:
         shard_files,
+    wildcard_constraints:
+        experiment="|".join(EXPERIMENTS),
     output:
         "data/metrics/{experiment}.parquet",
     log:
@@ -38,7 +40,7 @@ rule compute_metrics:
 
 rule summary_table:
     input:
-        expand("data/metrics/{experiment}.parquet", experiment=EVALUATION),
+        expand("data/metrics/{experiment}.parquet", experiment=EXPERIMENTS),
     output:
         report("reports/summary.md", caption="../report/summary.rst", category="Tables"),
     log:

@@ -1,5 +1,28 @@
-# refine stage rules (stub, filled in by its owner).
+# Learning from each experience: refinement studies (experiments 6, 7, 9, 10).
+
+REFINEMENT = [e for e in EXPERIMENTS if CFG["experiment"][e]["kind"] == "refinement"]
+
+
+rule refine:
+    output:
+        runs="data/runs/{experiment}/shard_{shard}.parquet",
+        loss="data/training/{experiment}/shard_{shard}.parquet",
+    log:
+        "logs/refine/{experiment}_shard_{shard}.log",
+    params:
+        cfg=lambda w: params_of(
+            "seed", "plant", "controller", "task", "pipeline", "babbling", "map", "refinement", experiment=w.experiment
+        ),
+    wildcard_constraints:
+        experiment="|".join(REFINEMENT) or "none",
+        shard=r"\d+",
+    threads: 1
+    resources:
+        mem_mb=6000,
+        runtime=120,
+    script:
+        "../scripts/refine.py"
 
 
 def refine_targets():
-    return []
+    return [f"data/metrics/{e}.parquet" for e in REFINEMENT]

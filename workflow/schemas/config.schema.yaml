@@ -4,7 +4,7 @@ description: >
   workflow loads; g2p.config adds the checks a schema cannot express (registered tasks,
   delays against run lengths, sampleable cycle periods).
 type: object
-required: [seed, plant, babbling, map, controller, experiment, pipeline]
+required: [seed, plant, babbling, map, controller, refinement, experiment, pipeline]
 properties:
   seed: {type: integer, minimum: 0, description: "root seed of every generator"}
   plant:
@@ -50,11 +50,19 @@ properties:
       P: {type: array, items: {type: number}, minItems: 2, maxItems: 2, description: "proportional gains (hip, knee)"}
       I: {type: array, items: {type: number}, minItems: 2, maxItems: 2, description: "integral gains (hip, knee)"}
       delay: {type: integer, minimum: 0, description: "sensory delay, physics steps"}
+  refinement:
+    type: object
+    required: [drop_fraction, warm_start]
+    properties:
+      drop_fraction: {type: number, minimum: 0, exclusiveMaximum: 1, description: "share of each run dropped before it is learned from"}
+      warm_start: {type: boolean}
   pipeline:
     type: object
     required: [shard_size]
     properties:
       shard_size: {type: integer, minimum: 1, description: "trials per evaluate job"}
+      refine_shard_size: {type: integer, minimum: 1, description: "trials per refine job"}
+      torch_threads: {type: integer, minimum: 1, description: "torch intra-op threads per job"}
   experiment:
     type: object
     additionalProperties:
@@ -67,3 +75,9 @@ properties:
         trials: {type: integer, minimum: 1, description: "tasks (trials) in the experiment"}
         task: {type: string}
         sample_trial: {type: integer, minimum: 0}
+        refinements: {type: integer, minimum: 1, description: "runs per learner in a refinement study"}
+        babbling_durations:
+          type: array
+          minItems: 1
+          items: {type: number, exclusiveMinimum: 0}
+          description: "s of babbling per learner line"

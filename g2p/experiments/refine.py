@@ -1,0 +1,207 @@
+"""Learning from each experience: refinement studies with an open-loop and a closed-loop map.
+
+A learner is one (trial, babbling duration): it babbles, trains an initial map, and copies it
+into an `ol_map` and a `cl_map`. At every refinement r = 1..R each learner runs its configured
+(controller, map) rows; the ol_map is then refit (warm start) on its open-loop run and the
+cl_map on its closed-loop run, each on its own cumulative data: the babbling samples, always
+kept, plus every earlier run of its own loop with the first `drop_fraction` of the run dropped.
+
+All learners of a job run their runs in one lockstep batch and refit all their maps as one
+batched training computation.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+import pyarrow as pa
+
+from g2p.artifacts import schema as S
+from g2p.artifacts.parquet import provenance, write_table
+from g2p.babbling import babbling_activations, play_open_loop
+from g2p.config import config_hash
+from g2p.experiments.evaluate import frames_table
+from g2p.experiments.spec import CLOSED, OPEN, RunSpec, reference
+from g2p.inverse_map import MapBank, init_maps, train
+from g2p.kinematics import kinematics
+from g2p.plant import Leg
+from g2p.progress import Progress
+from g2p.simulate import Trial, simulate
+
+MAPS = ("ol_map", "cl_map")
+# Which run refits which map: each map learns only from its own loop.
+TRAINS_ON = {"ol_map": OPEN, "cl_map": CLOSED}
+BABBLE_STREAM, INIT_STREAM, SHUFFLE_STREAM = 11, 12, 13
+
+LOSS_SCHEMA = pa.schema([
+    pa.field(S.EXPERIMENT, pa.string()), pa.field(S.TRIAL, pa.int32()), pa.field(S.CONDITION, pa.string()),
+    pa.field(S.MAP, pa.string()), pa.field(S.REFINEMENT, pa.int32()), pa.field("epoch", pa.int32()),
+    pa.field("loss", pa.float64()), pa.field("samples", pa.int64()),
+])
+
+
+def refinement_data(actual: np.ndarray, activations: np.ndarray, dt: float, drop_fraction: float) -> tuple[np.ndarray, np.ndarray]:
+    """A run's training samples: (actual kinematics, applied activations) without its first share.
+
+    actual: (N, 2) angles; activations: (N, 3). Returns ((M, 6), (M, 3)), M = N - round(f N).
+    """
+    if not 0.0 <= drop_fraction < 1.0:
+        raise ValueError(f"drop_fraction must be in [0, 1), got {drop_fraction}")
+    if actual.shape[0] != activations.shape[0]:
+        raise ValueError(f"angles ({actual.shape[0]}) and activations ({activations.shape[0]}) differ in length")
+    drop = int(round(drop_fraction * actual.shape[0]))
+    return kinematics(actual, dt)[drop:], np.asarray(activations)[drop:]
+
+
+@dataclass
+class Learner:
+    trial: int
+    duration: float
+    x: dict = field(default_factory=dict)  # map name -> list of input blocks
+    y: dict = field(default_factory=dict)
+
+    @property
+    def condition(self) -> str:
+        return f"babbling={self.duration:g}s"
+
+    def key(self, *extra: int) -> list[int]:
+        return [self.trial, int(round(self.duration * 1000)), *extra]
+
+    def dataset(self, m: str) -> tuple[np.ndarray, np.ndarray]:
+        return np.concatenate(self.x[m]), np.concatenate(self.y[m])
+
+
+def _rng(cfg: dict, number: int, stream: int, key: Sequence[int]) -> np.random.Generator:
+    return np.random.default_rng([int(cfg["seed"]), stream, number, *map(int, key)])
+
+
+def run_refinement(cfg: dict, name: str, trials: Sequence[int], out_runs: str | Path, out_loss: str | Path) -> dict:
+    """Run a shard of a refinement experiment; write raw frame logs and loss curves.
+
+    Returns the wall-time split (physics, control, training, io, babbling) in seconds.
+    """
+    exp = cfg["experiment"][name]
+    number, R = int(exp["number"]), int(exp["refinements"])
+    rows = [tuple(r) for r in exp["rows"]]
+    for ctrl, m in rows:
+        if ctrl not in (OPEN, CLOSED) or m not in MAPS:
+            raise ValueError(f"experiment.{name}.rows: ({ctrl}, {m}) not allowed; controllers {[OPEN, CLOSED]}, maps {list(MAPS)}")
+    needed = {TRAINS_ON[m] for _, m in rows}
+    if not needed <= {c for c, _ in rows}:
+        raise ValueError(f"experiment.{name}.rows must include the loop each map trains on: {TRAINS_ON}")
+    dt = float(cfg["plant"]["timestep"])
+    bab, mcfg = cfg["babbling"], cfg["map"]
+    drop_fraction = float(cfg["refinement"]["drop_fraction"])
+    learners = [Learner(t, float(d)) for t in trials for d in exp["babbling_durations"]]
+    prog = Progress(f"refine {name} trials {trials[0]}..{trials[-1]} ({len(learners)} learners x {R} refinements)")
+    timing = dict.fromkeys(("babbling", "physics", "control", "training", "io"), 0.0)
+
+    # Babbling, batched per duration through mujoco.rollout.
+    t0 = time.perf_counter()
+    bleg = Leg.load(bab["plant"], cfg["plant"])
+    babble_steps = 0
+    for dur in sorted({lr.duration for lr in learners}):
+        group = [lr for lr in learners if lr.duration == dur]
+        n_steps = int(round(dur / dt))
+        acts = np.stack([babbling_activations(_rng(cfg, number, BABBLE_STREAM, lr.key()), n_steps, bleg.model.nu,
+                                              bab["switch_probability"], bab["initial_level"]) for lr in group])
+        q = play_open_loop(bleg, acts)
+        babble_steps += acts.shape[0] * n_steps
+        if not np.all(np.isfinite(q)):
+            raise FloatingPointError(f"babbling diverged for experiment {name}, duration {dur} s")
+        for lr, qi, ai in zip(group, q, acts):
+            kin = kinematics(qi, dt)[bab["drop_samples"]:]
+            for m in MAPS:
+                lr.x[m], lr.y[m] = [kin], [ai[bab["drop_samples"]:]]
+    timing["babbling"] = time.perf_counter() - t0
+
+    # Initial maps: one per learner, copied into ol_map and cl_map (same weights and state).
+    t0 = time.perf_counter()
+    init = init_maps(len(learners), [_rng(cfg, number, INIT_STREAM, lr.key()) for lr in learners], mcfg["hidden"], mcfg["dtype"])
+    shuffles = {(i, m): _rng(cfg, number, SHUFFLE_STREAM, lr.key(j)) for i, lr in enumerate(learners) for j, m in enumerate(MAPS)}
+    res = train(init, [lr.dataset(MAPS[0]) for lr in learners], [shuffles[(i, MAPS[0])] for i in range(len(learners))], mcfg)
+    # Map bank layout: index 2*i is learner i's ol_map, 2*i + 1 its cl_map.
+    bank = MapBank.concat([res.maps.select([i, i]) for i in range(len(learners))])
+    loss_rows: list[dict] = []
+    for i, lr in enumerate(learners):
+        for m in MAPS:
+            _loss_rows(loss_rows, name, lr, m, 0, res.loss_curves[i], lr.dataset(m)[0].shape[0])
+    timing["training"] += time.perf_counter() - t0
+    prog.note(f"babbled and trained {len(learners)} initial maps")
+
+    legs = Leg.load(exp["plant"], cfg["plant"])
+    ctrl = cfg["controller"]
+    tables, steps = [], 0
+    for r in range(1, R + 1):
+        runs, trials_, map_names = [], [], []
+        for i, lr in enumerate(learners):
+            ref, params = reference(cfg, name, lr.trial, stream=r if exp["new_task_each_refinement"] else 0)
+            for c, m in rows:
+                spec = RunSpec(name, lr.trial, c, lr.condition, lr.duration, exp["plant"], np.asarray(ctrl["P"], float),
+                               np.asarray(ctrl["I"], float), int(ctrl["delay"]) if c == CLOSED else 0, ref, params)
+                runs.append(spec)
+                map_names.append(m)
+                trials_.append(Trial(ref, legs, c, map_index=2 * i + MAPS.index(m), P=spec.P, I=spec.I,
+                                     delay=spec.delay, label=f"{name}/trial {lr.trial}/{lr.condition}/r{r}/{c}+{m}"))
+        result = simulate(trials_, bank, divergence_warnings=cfg["plant"]["divergence_warnings"],
+                          check_every=cfg["pipeline"]["check_every"])
+        timing["physics"] += result.timing["physics"]
+        timing["control"] += result.timing["control"]
+        steps += result.steps
+        for j, why in enumerate(result.diverged):
+            if why:
+                prog.note(f"DIVERGED {result.labels[j]}: {why}")
+        t0 = time.perf_counter()
+        tables.append(frames_table(runs, result, dt, map_names, refinement=r))
+        timing["io"] += time.perf_counter() - t0
+        if r == R:
+            break  # the last run is scored, not learned from
+        # Refit every map on its own loop's run (maps whose run diverged keep their data and weights).
+        t0 = time.perf_counter()
+        refit, data, rngs = [], [], []
+        for i, lr in enumerate(learners):
+            for m in MAPS:
+                j = next(k for k, (run, mn) in enumerate(zip(runs, map_names))
+                         if mn == m and run.controller == TRAINS_ON[m] and run.trial == lr.trial and run.condition == lr.condition)
+                if result.diverged[j]:
+                    continue
+                xk, yk = refinement_data(result.actual[j], result.activations[j], dt, drop_fraction)
+                lr.x[m].append(xk)
+                lr.y[m].append(yk)
+                refit.append(2 * i + MAPS.index(m))
+                data.append(lr.dataset(m))
+                rngs.append(shuffles[(i, m)])
+        if refit:
+            sub = bank.select(refit)
+            if not cfg["refinement"]["warm_start"]:
+                sub = init_maps(len(refit), [np.random.default_rng([int(cfg["seed"]), INIT_STREAM, number, k, r]) for k in refit],
+                                mcfg["hidden"], mcfg["dtype"])
+            out = train(sub, data, rngs, mcfg)
+            for k, idx in enumerate(refit):
+                for a in ("W1", "b1", "W2", "b2", "x_mean", "x_scale", "best_loss", "no_improvement", "n_iter"):
+                    getattr(bank, a)[idx] = getattr(out.maps, a)[k]
+                lr = learners[idx // 2]
+                _loss_rows(loss_rows, name, lr, MAPS[idx % 2], r, out.loss_curves[k], data[k][0].shape[0])
+        timing["training"] += time.perf_counter() - t0
+        prog(r, R)
+
+    t0 = time.perf_counter()
+    meta = provenance(config_hash({k: cfg[k] for k in ("plant", "controller", "task", "babbling", "map", "refinement")}
+                                  | {"experiment": exp}), cfg["seed"],
+                      {"experiment": name, "trials": list(trials), "physics_steps": steps + babble_steps,
+                       "timing": timing})
+    write_table(pa.concat_tables(tables), out_runs, meta)
+    write_table(pa.Table.from_pylist(loss_rows, schema=LOSS_SCHEMA), out_loss, meta)
+    timing["io"] += time.perf_counter() - t0
+    prog.note("timing " + ", ".join(f"{k} {v:.1f}s" for k, v in timing.items()) + f"; {steps + babble_steps} physics steps")
+    return timing
+
+
+def _loss_rows(rows: list, name: str, lr: Learner, m: str, r: int, curve: np.ndarray, samples: int) -> None:
+    for e, loss in enumerate(curve):
+        rows.append({S.EXPERIMENT: name, S.TRIAL: lr.trial, S.CONDITION: lr.condition, S.MAP: m,
+                     S.REFINEMENT: r, "epoch": e + 1, "loss": float(loss), "samples": samples})
