@@ -58,12 +58,13 @@ def pi_row(ref_n: np.ndarray, ref_prev: np.ndarray, q_sensed: np.ndarray, integr
     return row, qd_in, integral
 
 
-def closed_loop_rows(state: ClosedLoopState, n: int, actual: np.ndarray, trial_ids: np.ndarray,
-                     live: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def closed_loop_rows(state: ClosedLoopState, n: int, qlog: np.ndarray, trial_ids: np.ndarray,
+                     live: np.ndarray, hinge_cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Map inputs (L, 6) and commanded velocities (L, 2) at step n for the live trials.
 
-    actual: (B, N, 2) angles of all trials so far (row k is the state after step k); trial_ids:
-    (C,) the rows of `actual` that are these closed-loop trials; live: (C,) mask.
+    qlog: (B, N, nq) joint positions of all trials so far (row k is the state after step k);
+    trial_ids: (C,) the rows of `qlog` that are these closed-loop trials; live: (C,) mask;
+    hinge_cols: (C, 2) the qpos columns of (hip, knee) of each closed-loop trial.
     Updates the integral of the live trials past their delay.
     """
     idx = np.flatnonzero(live)
@@ -73,7 +74,8 @@ def closed_loop_rows(state: ClosedLoopState, n: int, actual: np.ndarray, trial_i
     fb = n >= state.delay[idx] + 1  # trials whose delayed measurement exists
     if fb.any():
         c = idx[fb]
-        sensed = actual[trial_ids[c], n - 1 - state.delay[c]]
+        rows_q = qlog[trial_ids[c], n - 1 - state.delay[c]]  # (F, nq)
+        sensed = np.take_along_axis(rows_q, hinge_cols[c], axis=1)
         r, v, integ = pi_row(ref_n[fb], state.refs[c, n - 1], sensed, state.integral[c],
                              state.P[c], state.I[c], state.dt)
         rows[fb], qd[fb], state.integral[c] = r, v, integ

@@ -21,6 +21,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 import torch
 from safetensors.numpy import load_file, save_file
+from scipy.special import expit
 
 N_IN = 6
 N_OUT = 3
@@ -85,6 +86,25 @@ class MapBank:
         xs = (x - self.x_mean[which]) / self.x_scale[which]
         h = _sigmoid(np.einsum("bi,bih->bh", xs, self.W1[which]) + self.b1[which])
         return np.einsum("bh,bho->bo", h, self.W2[which]) + self.b2[which]
+
+    def rows_forward(self, which: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+        """A forward pass for batches of one row per map in `which` (B,): x (B, 6) -> (B, 3).
+
+        The weights are gathered once, so the control loop pays only two batched matmuls per step.
+        """
+        which = np.asarray(which, dtype=int)
+        W1, b1 = self.W1[which].astype(np.float64), self.b1[which].astype(np.float64)
+        W2, b2 = self.W2[which].astype(np.float64), self.b2[which].astype(np.float64)
+        mu, sc = self.x_mean[which].astype(np.float64), self.x_scale[which].astype(np.float64)
+
+        def forward(x: np.ndarray, live: np.ndarray | None = None) -> np.ndarray:
+            if live is None:
+                h = expit(np.matmul(((x - mu) / sc)[:, None, :], W1)[:, 0] + b1)
+                return np.matmul(h[:, None, :], W2)[:, 0] + b2
+            h = expit(np.matmul(((x - mu[live]) / sc[live])[:, None, :], W1[live])[:, 0] + b1[live])
+            return np.matmul(h[:, None, :], W2[live])[:, 0] + b2[live]
+
+        return forward
 
     def save(self, path: str | Path) -> Path:
         """Write safetensors with the config and training state as JSON metadata."""

@@ -124,18 +124,18 @@ def simulate(
     datas = [mujoco.MjData(m) for m in models]
     for m, d in zip(models, datas):
         mujoco.mj_forward(m, d)
-    # Hinges are adjacent in qpos in every variant, so a slice reads both.
-    hinge = [slice(int(t.leg.hinge_qpos[0]), int(t.leg.hinge_qpos[0]) + 2) for t in trials]
-    chassis_id = [t.leg.chassis_id for t in trials]
-
+    # Per step each trial costs three Python operations: set ctrl, mj_step, copy qpos. The
+    # numpy views of ctrl and qpos are taken once; angles and chassis come from qpos afterwards.
+    ctrl_views = [d.ctrl for d in datas]
+    qpos_views = [d.qpos for d in datas]
+    nq = np.array([m.nq for m in models])
     # Padded (B, n_max, .) buffers; rows past a trial's length stay NaN and are cut off.
     ref = np.full((B, n_max, 6), np.nan)
     for b, t in enumerate(trials):
         ref[b, : lengths[b]] = t.reference
-    actual = np.full((B, n_max, 2), np.nan)
+    qlog = np.full((B, n_max, int(nq.max())), np.nan)
     acts = np.full((B, n_max, 3), np.nan)
     cmd_v = np.full((B, n_max, 2), np.nan)
-    chassis = np.full((B, n_max, 3), np.nan)
     diverged: list[str | None] = [None] * B
 
     is_open = np.array([t.controller == "open" for t in trials])
@@ -149,6 +149,10 @@ def simulate(
     if closed.size and len({trials[b].leg.dt for b in closed}) > 1:
         raise ValueError("closed-loop trials in one batch must share the timestep")
     cl = ClosedLoopState.for_trials([trials[b] for b in closed], ref[closed], dt=float(trials[0].leg.dt))
+    forward = maps.rows_forward(which[closed])
+    # Hinge angles of trial b are qlog[b, :, h0[b]:h0[b] + 2] (hinges are adjacent in every variant).
+    h0 = np.array([int(t.leg.hinge_qpos[0]) for t in trials])
+    hinge_cols = h0[closed][:, None] + np.arange(2)[None, :]
 
     alive = np.ones(B, bool)
     order = list(range(B))
@@ -158,19 +162,18 @@ def simulate(
         if closed.size:
             live = alive[closed] & (n < lengths[closed])
             if live.any():
-                rows, qd_in = closed_loop_rows(cl, n, actual, closed, live)
-                a = np.clip(maps.predict(rows, which[closed][live]), 0.0, 1.0)
+                rows, qd_in = closed_loop_rows(cl, n, qlog, closed, live, hinge_cols)
+                a = np.clip(forward(rows, None if live.all() else live), 0.0, 1.0)
                 sel = closed[live]
                 acts[sel, n] = a
                 cmd_v[sel, n] = qd_in
         a_n = acts[:, n]
         t0 = time.perf_counter()
+        q_n = qlog[:, n]
         for b in order:
-            d = datas[b]
-            d.ctrl[:] = a_n[b]
-            mujoco.mj_step(models[b], d)
-            actual[b, n] = d.qpos[hinge[b]]
-            chassis[b, n] = d.xpos[chassis_id[b]]
+            ctrl_views[b][:] = a_n[b]
+            mujoco.mj_step(models[b], datas[b])
+            q_n[b, : nq[b]] = qpos_views[b]
         t_physics += time.perf_counter() - t0
         # A trial is checked every check_every steps and at its own last step, so a run shorter
         # than the batch's longest (or ending mid-window) cannot leave its tail unchecked.
@@ -197,7 +200,9 @@ def simulate(
             progress(n + 1, n_max)
     cut = lambda arr: [arr[b, : lengths[b]] for b in range(B)]  # noqa: E731
     desired = cut(ref[..., [0, 3]])
-    actual, acts, cmd_v, chassis = cut(actual), cut(acts), cut(cmd_v), cut(chassis)
+    actual = [qlog[b, : lengths[b], h0[b] : h0[b] + 2].copy() for b in range(B)]
+    chassis = [t.leg.chassis_from_qpos(qlog[b, : lengths[b], : nq[b]]) for b, t in enumerate(trials)]
+    acts, cmd_v = cut(acts), cut(cmd_v)
     total = time.perf_counter() - t_start
     return Result(desired, actual, acts, cmd_v, chassis, diverged, labels=[t.label for t in trials],
                   steps=int(lengths.sum()), timing={"physics": t_physics, "control": total - t_physics})

@@ -110,6 +110,25 @@ class Leg:
     def chassis_id(self) -> int:
         return self.model.body(CHASSIS).id
 
+    @functools.cached_property
+    def chassis_slides(self) -> tuple[int | None, int | None]:
+        """qpos addresses of the chassis x and z slides (None where the variant has none)."""
+        names = [self.model.joint(i).name for i in range(self.model.njnt)]
+        return tuple(self.model.joint(j).qposadr[0] if j in names else None for j in (SLIDE_X, SLIDE_Z))
+
+    def chassis_from_qpos(self, qpos: np.ndarray) -> np.ndarray:
+        """World chassis positions (N, 3) from qpos rows (N, nq).
+
+        The chassis has only translational slides, so its position is its rest position plus the
+        slide coordinates; this equals data.xpos of the chassis body after forward kinematics.
+        """
+        qpos = np.atleast_2d(qpos)
+        out = np.tile(self.model.body_pos[self.chassis_id], (qpos.shape[0], 1))
+        for axis, adr in zip((0, 2), self.chassis_slides):
+            if adr is not None:
+                out[:, axis] += qpos[:, adr]
+        return out
+
     @property
     def dt(self) -> float:
         return float(self.model.opt.timestep)
