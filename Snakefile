@@ -7,9 +7,8 @@ from snakemake.utils import min_version
 min_version("9.0")
 
 
-configfile: "workflow/config.yaml"
-
-
+# Snakemake's config holds only Hydra overrides (`--config overrides='[...]'`); every
+# parameter lives in conf/.
 include: "workflow/rules/common.smk"
 include: "workflow/rules/maps.smk"
 include: "workflow/rules/evaluate.smk"

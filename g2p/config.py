@@ -49,7 +49,7 @@ def compose_config(overrides: Iterable[str] = (), conf_dir: Path = CONF_DIR) -> 
     mounts = [f"+task@task.{n}={n}" for n in _discover("task", conf_dir)]
     mounts += [f"+experiment@experiment.{n}={n}" for n in _discover("experiment", conf_dir)]
     mounts += [f"+preset={p}" for p in presets]
-    with initialize_config_dir(config_dir=str(conf_dir), version_base="1.3"):
+    with initialize_config_dir(config_dir=str(Path(conf_dir).resolve()), version_base="1.3"):
         try:
             cfg = compose("config", overrides=mounts + rest)
         except Exception as exc:  # hydra's own errors name the override
@@ -61,11 +61,30 @@ def to_dict(cfg: Any) -> dict:
     return OmegaConf.to_container(cfg, resolve=True) if OmegaConf.is_config(cfg) else cfg
 
 
-def load(overrides: Iterable[str] = (), conf_dir: Path = CONF_DIR) -> dict:
-    """The resolved, validated configuration as a plain dict."""
+def load(overrides: Iterable[str] = (), conf_dir: Path | str | None = None) -> dict:
+    """The resolved, validated configuration as a plain dict.
+
+    `conf_dir` replaces conf/ (a project of your own with extra experiments); the modules in
+    `task_modules` are imported first, so tasks they register are known to the validation.
+    """
+    conf_dir = Path(conf_dir) if conf_dir else CONF_DIR
+    if not (conf_dir / "config.yaml").is_file():
+        raise ConfigError(f"conf_dir {str(conf_dir)!r} has no config.yaml")
     cfg = to_dict(compose_config(overrides, conf_dir))
+    import_task_modules(cfg)
     validate(cfg)
     return cfg
+
+
+def import_task_modules(cfg: dict) -> None:
+    """Import the modules named in `task_modules` (they register tasks with g2p.tasks.register)."""
+    import importlib
+
+    for mod in cfg.get("task_modules") or []:
+        try:
+            importlib.import_module(mod)
+        except ImportError as exc:
+            raise ConfigError(f"config key task_modules: cannot import {mod!r} ({exc})") from exc
 
 
 def config_hash(cfg: Any) -> str:
@@ -109,8 +128,6 @@ def _semantic_checks(cfg: dict) -> None:
             raise ConfigError(f"config key {where}.plant: {exp['plant']!r} is not a plant variant; allowed: {variants}")
         if exp["task"] not in tasks.names():
             raise ConfigError(f"config key {where}.task: {exp['task']!r} is not a registered task; allowed: {list(tasks.names())}")
-        if exp["task"] not in cfg.get("task", {}):
-            raise ConfigError(f"config key {where}.task: {exp['task']!r} has no conf/task/{exp['task']}.yaml")
         st = exp.get("sample_trial", 0)
         if st >= exp["trials"]:
             raise ConfigError(f"config key {where}.sample_trial: {st} must be below {where}.trials={exp['trials']}")

@@ -36,6 +36,10 @@ def stage_params(cfg: Mapping[str, Any], keys: Iterable[str], extra: Mapping[str
         name = extra["experiment"]
         out["experiment"] = {name: cfg["experiment"][name]}
         out["experiment_name"] = name
+        if "task" in out:  # only this experiment's task, so editing another task reruns nothing here
+            task = cfg["experiment"][name]["task"]
+            out["task"] = {task: cfg.get("task", {}).get(task) or {}}
+    out["task_modules"] = list(cfg.get("task_modules") or [])
     out.update({k: v for k, v in extra.items() if k != "experiment"})
     return json.dumps(out, sort_keys=True)
 
@@ -54,6 +58,10 @@ def job(smk) -> Iterator[dict]:
     old = sys.stdout, sys.stderr
     sys.stdout = sys.stderr = stream
     t0 = time.perf_counter()
+    if cfg.get("task_modules"):
+        from g2p.config import import_task_modules
+
+        import_task_modules(cfg)
     if "pipeline" in cfg:
         import torch
 

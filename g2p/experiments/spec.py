@@ -52,7 +52,7 @@ def trial_rng(cfg: dict, name: str, trial: int, stream: int = 0) -> np.random.Ge
 def task_params(cfg: dict, name: str, trial: int) -> dict:
     """The task parameters of one trial: task defaults <- experiment's task_params <- sweep."""
     exp = cfg["experiment"][name]
-    params = dict(cfg["task"][exp["task"]])
+    params = dict(cfg.get("task", {}).get(exp["task"]) or {})  # conf/task/<task>.yaml is optional
     params.update(exp.get("task_params") or {})
     sweep = exp.get("trial_sweep")
     if sweep:

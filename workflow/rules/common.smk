@@ -9,7 +9,7 @@ from g2p import config as g2p_config
 from g2p.experiments import spec as g2p_spec
 from g2p.pipeline import snapshot_config, stage_params
 
-CFG = g2p_config.load(config.get("overrides", []))
+CFG = g2p_config.load(config.get("overrides", []), conf_dir=config.get("conf_dir"))
 snapshot_config(CFG, "data/config.yaml")
 
 EXPERIMENTS = sorted(CFG["experiment"])

@@ -1,0 +1,169 @@
+"""The Snakemake pipeline end to end on the quick preset, in a temporary working directory.
+
+One real run is interrupted with SIGKILL part-way and restarted; the tests then check the
+artifacts (schema, provenance, metrics recomputed from the raw logs), idempotence, selective
+reruns after a parameter change, and that a new task (a registered function plus one config
+file) is scheduled by the pipeline.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from g2p.analysis.tables import metrics_from_files
+from g2p.artifacts import schema as S
+
+REPO = Path(__file__).resolve().parents[1]
+QUICK = ["preset=quick"]
+
+
+def smk(workdir: Path, *args: str, overrides=QUICK, extra_config=(), env=None, **kw) -> subprocess.CompletedProcess:
+    cmd = [sys.executable, "-m", "snakemake", "-s", str(REPO / "Snakefile"), "--directory", str(workdir),
+           "--cores", "2", *args, "--config", f"overrides={json.dumps(list(overrides))}", *extra_config]
+    return subprocess.run(cmd, capture_output=True, text=True, env=env, **kw)
+
+
+def _outputs(workdir: Path) -> dict[str, float]:
+    files = [p for p in (workdir / "data").rglob("*") if p.is_file() and p.suffix in (".parquet", ".safetensors")]
+    return {str(p.relative_to(workdir)): p.stat().st_mtime_ns for p in files}
+
+
+@pytest.fixture(scope="session")
+def run_dir(tmp_path_factory) -> dict:
+    workdir = tmp_path_factory.mktemp("pipeline")
+    cmd = [sys.executable, "-m", "snakemake", "-s", str(REPO / "Snakefile"), "--directory", str(workdir),
+           "--cores", "2", "all", "--config", f"overrides={json.dumps(QUICK)}"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.time() + 300
+    # Kill once some evaluate shards are done but the run is far from finished.
+    while time.time() < deadline and proc.poll() is None:
+        shards = list((workdir / "data" / "runs").glob("*/shard_*.parquet"))
+        if len(shards) >= 3:
+            break
+        time.sleep(0.2)
+    assert proc.poll() is None, "the pipeline finished before it could be interrupted"
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    before = _outputs(workdir)
+    for name in before:  # whatever exists after a hard kill is complete and readable
+        if name.endswith(".parquet"):
+            pq.read_table(workdir / name)
+    leftovers = [p for p in (workdir / "data").rglob("*.tmp")]
+    # A hard kill leaves Snakemake's lock behind; the README's recovery is --unlock, then rerun.
+    assert smk(workdir, "--unlock").returncode == 0
+    res = smk(workdir, "all")
+    assert res.returncode == 0, res.stderr[-3000:]
+    return {"dir": workdir, "before": before, "after": _outputs(workdir), "leftovers": leftovers, "log": res.stderr}
+
+
+def test_restart_after_kill_keeps_finished_jobs(run_dir):
+    before, after = run_dir["before"], run_dir["after"]
+    assert before, "nothing had finished before the kill"
+    unchanged = [k for k in before if after.get(k) == before[k]]
+    # Every output that was complete at the kill is reused, not recomputed.
+    assert len(unchanged) == len(before), set(before) - set(unchanged)
+    assert not run_dir["leftovers"]
+    assert len(after) > len(before)
+
+
+def test_second_run_has_nothing_to_do(run_dir):
+    res = smk(run_dir["dir"], "all", "-n")
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert "Nothing to be done" in res.stdout + res.stderr
+
+
+def test_raw_logs_schema_and_provenance(run_dir):
+    shards = sorted((run_dir["dir"] / "data" / "runs").glob("*/shard_*.parquet"))
+    assert shards
+    for p in shards:
+        f = pq.ParquetFile(p)
+        assert f.schema_arrow.remove_metadata().equals(S.RAW_SCHEMA), p
+        meta = {k.decode(): v.decode() for k, v in f.schema_arrow.metadata.items()}
+        assert len(meta["g2p.config_hash"]) == 16
+        assert meta["g2p.seed"] == "2019"
+        versions = json.loads(meta["g2p.versions"])
+        assert versions["mujoco"] != "not installed" and "torch" in versions
+        assert int(meta["g2p.physics_steps"]) > 0
+    t = pq.read_table(shards[0])
+    for key in S.RUN_KEYS + S.FRAME_KEYS:
+        assert t[key].null_count == 0
+    fi = t[S.FRAME_INDEX].to_numpy()
+    starts = np.flatnonzero(fi == 0)
+    assert np.all(np.diff(fi)[np.diff(fi) != 1] < 0)  # frames run 0..N-1 within a run
+    assert starts.size >= 2
+
+
+def test_metrics_recomputed_from_raw_logs_equal_written(run_dir):
+    d = run_dir["dir"]
+    for mfile in sorted((d / "data" / "metrics").glob("*.parquet")):
+        written = pq.read_table(mfile)
+        assert written.schema.remove_metadata().equals(S.METRICS_SCHEMA)
+        shards = sorted((d / "data" / "runs" / mfile.stem).glob("shard_*.parquet"))
+        again = metrics_from_files(shards)
+        assert again.num_rows == written.num_rows
+        for col in (S.RMSE_HIP, S.RMSE_KNEE, S.ERROR):
+            np.testing.assert_array_equal(again[col].to_numpy(), written[col].to_numpy())
+        # and the error is the RMSE of the logged angles, recomputed by hand for the first run
+        t = pq.read_table(shards[0])
+        n = int(written[S.N_FRAMES][0].as_py())
+        qd = np.column_stack([t[c].to_numpy()[:n].astype(float) for c in S.Q_DES])
+        q = np.column_stack([t[c].to_numpy()[:n].astype(float) for c in S.Q])
+        assert written[S.ERROR][0].as_py() == pytest.approx(np.sqrt(((qd - q) ** 2).mean(0)).mean(), rel=1e-12)
+
+
+def test_closed_loop_beats_open_loop_in_quick_run(run_dir):
+    m = pq.read_table(run_dir["dir"] / "data" / "metrics" / "cyclical.parquet").to_pandas()
+    ol = m[m.controller == "open"].set_index("trial").error
+    cl = m[m.controller == "closed"].set_index("trial").error
+    assert (cl < ol).all()
+
+
+def test_parameter_change_reruns_only_dependents(run_dir):
+    res = smk(run_dir["dir"], "all", "-n", "--quiet", "rules",
+              overrides=QUICK + ["experiment.cyclical.task_params.period=3.0"])
+    assert res.returncode == 0, res.stderr[-2000:]
+    out = res.stdout + res.stderr
+    assert "evaluate" in out and "compute_metrics" in out
+    assert "babble" not in out and "train_map" not in out and "refine" not in out
+    # the evaluate jobs that rerun are those of the changed experiment only
+    res = smk(run_dir["dir"], "all", "-n", overrides=QUICK + ["experiment.cyclical.task_params.period=3.0"])
+    jobs = [line for line in (res.stdout + res.stderr).splitlines() if line.strip().startswith("wildcards:")]
+    evaluated = {w for w in jobs if "shard=" in w}
+    assert evaluated and all("experiment=cyclical" in w for w in evaluated)
+
+
+def test_new_task_is_scheduled(tmp_path):
+    conf = tmp_path / "conf"
+    shutil.copytree(REPO / "conf", conf)
+    (tmp_path / "toy_tasks.py").write_text(
+        "import numpy as np\n"
+        "from g2p.tasks import register\n\n"
+        "@register('toy_sine')\n"
+        "def toy_sine(*, rng, dt, period, cycles, amplitude):\n"
+        "    t = np.arange(int(round(period * cycles / dt))) * dt\n"
+        "    return np.stack([amplitude * np.sin(2 * np.pi * t / period), -0.5 + 0 * t], axis=1)\n"
+    )
+    (conf / "experiment" / "toy.yaml").write_text(
+        "number: 99\ntitle: Toy sine\nkind: evaluation\nplant: in_air\ntrials: 3\ntask: toy_sine\n"
+        "task_params: {period: 2.0, cycles: 2, amplitude: 0.3}\ntrial_sweep: null\nclosed_sweep: null\nsample_trial: 0\n"
+    )
+    env = dict(os.environ, PYTHONPATH=f"{tmp_path}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
+    res = smk(tmp_path / "work", "data/metrics/toy.parquet", "-n", overrides=QUICK + ["task_modules=[toy_tasks]"],
+              extra_config=[f"conf_dir={conf}"], env=env)
+    assert res.returncode == 0, res.stderr[-3000:]
+    out = res.stdout + res.stderr
+    assert "experiment=toy" in out and "compute_metrics" in out
+    # without the registered function the same config fails at load, naming the task
+    res = smk(tmp_path / "work", "data/metrics/toy.parquet", "-n", extra_config=[f"conf_dir={conf}"], env=env)
+    assert res.returncode != 0 and "toy_sine" in res.stdout + res.stderr
