@@ -16,7 +16,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Mapping, NamedTuple, Sequence
 
 import numpy as np
 import torch
@@ -181,6 +181,54 @@ def _check_data(datasets: Sequence[tuple[np.ndarray, np.ndarray]]) -> None:
             raise ValueError(f"dataset {i} holds non-finite values")
 
 
+class _StepConsts(NamedTuple):
+    cuts: tuple
+    hidden: int
+    is_weight: torch.Tensor  # (D,) 1 on weights (penalised), 0 on biases
+    alpha: float
+    lr: float
+    beta1: float
+    beta2: float
+    eps: float
+
+
+def _adam_step(P, m_state, v_state, t, xy, mask, stp, inv, c: _StepConsts):
+    """One batched minibatch step for K maps packed as rows of P (K, D), updated in place.
+
+    xy (K, b, 9) inputs|targets, mask (K, b) valid samples, stp (K,) 1 where the map steps,
+    inv (K,) 1 / batch size; P, m_state, v_state (K, D) and t (K,) are updated in place.
+    Returns this batch's contributions to the epoch loss sums (squared error, L2 term * batch
+    size), both (K,).
+    """
+    k, H, cuts = P.shape[0], c.hidden, c.cuts
+    # Contiguous copies: strided views push torch.bmm onto a slow per-matrix path.
+    W1 = P[:, cuts[0]:cuts[1]].reshape(k, N_IN, H)
+    B1 = P[:, cuts[1]:cuts[2]]
+    W2 = P[:, cuts[2]:cuts[3]].reshape(k, H, N_OUT)
+    B2 = P[:, cuts[3]:cuts[4]]
+    xb, yb = xy[..., :N_IN].contiguous(), xy[..., N_IN:]
+    h = torch.sigmoid(torch.baddbmm(B1.unsqueeze(1), xb, W1))
+    r = torch.baddbmm(B2.unsqueeze(1), h, W2).sub_(yb).mul_(mask.unsqueeze(2))
+    sq = (r * r).sum((1, 2)).mul_(stp)
+    l2 = ((P * P) @ c.is_weight).mul_(0.5 * c.alpha).mul_(stp)
+    # Gradients as scikit-learn's backprop: delta = (prediction - target) / batch size.
+    sc = inv.view(k, 1, 1)
+    g_w2 = torch.bmm(h.transpose(1, 2), r).add_(W2, alpha=c.alpha).mul_(sc)
+    g_b2 = r.sum(1).mul_(inv.unsqueeze(1))
+    d1 = torch.bmm(r, W2.transpose(1, 2)).mul_(h).mul_(1 - h)
+    g_w1 = torch.bmm(xb.transpose(1, 2), d1).add_(W1, alpha=c.alpha).mul_(sc)
+    g_b1 = d1.sum(1).mul_(inv.unsqueeze(1))
+    G = torch.cat([g_w1.reshape(k, -1), g_b1, g_w2.reshape(k, -1), g_b2], dim=1)
+    # Adam with bias correction (scikit-learn's form), only for maps that step in this slot.
+    t.add_(stp)
+    s = stp.unsqueeze(1)
+    m_state.add_((G - m_state).mul_(s * (1 - c.beta1)))
+    v_state.add_((G * G).sub_(v_state).mul_(s * (1 - c.beta2)))
+    lr_t = (1 - c.beta2 ** t).sqrt_().mul_(c.lr).div_((1 - c.beta1 ** t).clamp_(min=1e-30)).mul_(stp)
+    P.sub_((m_state / v_state.sqrt().add_(c.eps)).mul_(lr_t.unsqueeze(1)))
+    return sq, l2
+
+
 def train(
     maps: MapBank,
     datasets: Sequence[tuple[np.ndarray, np.ndarray]],
@@ -221,14 +269,10 @@ def train(
     sizes = (N_IN * H, H, H * N_OUT, N_OUT)
     cuts = np.cumsum((0,) + sizes)
     P = torch.as_tensor(np.hstack([out.W1.reshape(k, -1), out.b1, out.W2.reshape(k, -1), out.b2]), dtype=dtype).clone()
-    # Contiguous copies for the matmuls (strided views push torch.bmm onto a slow path).
-    W1 = P[:, cuts[0]:cuts[1]].reshape(k, N_IN, H).clone()
-    B1 = P[:, cuts[1]:cuts[2]].clone()
-    W2 = P[:, cuts[2]:cuts[3]].reshape(k, H, N_OUT).clone()
-    B2 = P[:, cuts[3]:cuts[4]].clone()
     is_weight = torch.zeros(P.shape[1], dtype=dtype)
     is_weight[cuts[0]:cuts[1]] = 1.0
     is_weight[cuts[2]:cuts[3]] = 1.0
+    consts = _StepConsts(tuple(int(c) for c in cuts), H, is_weight, alpha, lr, b1c, b2c, eps)
     m_state = torch.zeros_like(P)
     v_state = torch.zeros_like(P)
     t = torch.zeros(k, dtype=dtype)  # Adam steps per map (a fresh optimiser each fit, as scikit-learn)
@@ -262,33 +306,10 @@ def train(
         acc_sq = torch.zeros(k, dtype=dtype)  # sum over batches of squared error
         acc_l2 = torch.zeros(k, dtype=dtype)  # sum over batches of L2 term * batch size
         for j in range(nb_max):
-            mask, stp, inv = mask_t[j], step_t[j], inv_t[j]
             xy = torch.index_select(XY, 0, order_t[j].reshape(-1)).view(k, bmax, N_IN + N_OUT)
-            xb, yb = xy[..., :N_IN].contiguous(), xy[..., N_IN:].contiguous()
-            h = torch.sigmoid(torch.baddbmm(B1.unsqueeze(1), xb, W1))
-            r = torch.baddbmm(B2.unsqueeze(1), h, W2).sub_(yb).mul_(mask.unsqueeze(2))
-            l2 = (P * P) @ is_weight
-            acc_sq += (r * r).sum((1, 2)) * stp
-            acc_l2 += 0.5 * alpha * l2 * stp
-            # Gradients as scikit-learn's backprop: delta = (prediction - target) / batch size.
-            sc = inv.view(k, 1, 1)
-            g_w2 = (torch.bmm(h.transpose(1, 2), r) + alpha * W2).mul_(sc)
-            g_b2 = r.sum(1).mul_(inv.unsqueeze(1))
-            d1 = torch.bmm(r, W2.transpose(1, 2)).mul_(h).mul_(1 - h)
-            g_w1 = (torch.bmm(xb.transpose(1, 2), d1) + alpha * W1).mul_(sc)
-            g_b1 = d1.sum(1).mul_(inv.unsqueeze(1))
-            G = torch.cat([g_w1.reshape(k, -1), g_b1, g_w2.reshape(k, -1), g_b2], dim=1)
-            # Adam with bias correction, only for maps that take a step in this slot.
-            t += stp
-            s = stp.unsqueeze(1)
-            m_state.add_((G - m_state).mul_(s * (1 - b1c)))
-            v_state.add_((G * G - v_state).mul_(s * (1 - b2c)))
-            lr_t = lr * torch.sqrt(1 - b2c ** t) / (1 - b1c ** t).clamp(min=1e-30)
-            P.sub_(m_state / (torch.sqrt(v_state) + eps) * (lr_t * stp).unsqueeze(1))
-            W1.copy_(P[:, cuts[0]:cuts[1]].view(k, N_IN, H))
-            B1.copy_(P[:, cuts[1]:cuts[2]])
-            W2.copy_(P[:, cuts[2]:cuts[3]].view(k, H, N_OUT))
-            B2.copy_(P[:, cuts[3]:cuts[4]])
+            sq, l2 = _adam_step(P, m_state, v_state, t, xy, mask_t[j], step_t[j], inv_t[j], consts)
+            acc_sq += sq
+            acc_l2 += l2
             iterations += 1
         # scikit-learn's epoch loss: sum over batches of (batch loss * batch size) / n_samples,
         # with batch loss = mean squared error / 2 + 0.5 * alpha * ||W||^2 / batch size.
@@ -305,10 +326,11 @@ def train(
         if progress is not None:
             progress(epoch + 1, max_epochs)
     dt_np = out.W1.dtype
-    out.W1 = W1.numpy().astype(dt_np).copy()
-    out.b1 = B1.numpy().astype(dt_np).copy()
-    out.W2 = W2.numpy().astype(dt_np).copy()
-    out.b2 = B2.numpy().astype(dt_np).copy()
+    Pn = P.numpy().astype(dt_np)
+    out.W1 = Pn[:, cuts[0]:cuts[1]].reshape(k, N_IN, H).copy()
+    out.b1 = Pn[:, cuts[1]:cuts[2]].copy()
+    out.W2 = Pn[:, cuts[2]:cuts[3]].reshape(k, H, N_OUT).copy()
+    out.b2 = Pn[:, cuts[3]:cuts[4]].copy()
     out.best_loss, out.no_improvement, out.n_iter = best, noimp, n_iter
     bad = [i for i, c in enumerate(curves) if c and not np.isfinite(c[-1])]
     if bad:

@@ -6,6 +6,8 @@ rule evaluate:
         map=f"data/maps/map_{MAIN_DURATION:g}s_seed{MAIN_SEED}.safetensors",
     output:
         "data/runs/{experiment}/shard_{shard}.parquet",
+    benchmark:
+        "benchmarks/evaluate/{experiment}_shard_{shard}.tsv"
     log:
         "logs/evaluate/{experiment}_shard_{shard}.log",
     params:
@@ -28,6 +30,8 @@ rule compute_metrics:
         experiment="|".join(EXPERIMENTS),
     output:
         "data/metrics/{experiment}.parquet",
+    benchmark:
+        "benchmarks/compute_metrics/{experiment}.tsv"
     log:
         "logs/compute_metrics/{experiment}.log",
     threads: 1

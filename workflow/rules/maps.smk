@@ -4,6 +4,8 @@
 rule babble:
     output:
         "data/babbling/babble_{duration}s_seed{seed}.parquet",
+    benchmark:
+        "benchmarks/babble/babble_{duration}s_seed{seed}.tsv"
     log:
         "logs/babble/babble_{duration}s_seed{seed}.log",
     params:
@@ -21,6 +23,8 @@ rule train_map:
         babbling="data/babbling/babble_{duration}s_seed{seed}.parquet",
     output:
         "data/maps/map_{duration}s_seed{seed}.safetensors",
+    benchmark:
+        "benchmarks/train_map/map_{duration}s_seed{seed}.tsv"
     log:
         "logs/train_map/map_{duration}s_seed{seed}.log",
     params:

@@ -7,6 +7,8 @@ rule refine:
     output:
         runs="data/runs/{experiment}/shard_{shard}.parquet",
         loss="data/training/{experiment}/shard_{shard}.parquet",
+    benchmark:
+        "benchmarks/refine/{experiment}_shard_{shard}.tsv"
     log:
         "logs/refine/{experiment}_shard_{shard}.log",
     params:
