@@ -48,6 +48,14 @@ def pi_row(ref_n: np.ndarray, ref_prev: np.ndarray, q_sensed: np.ndarray, integr
     ref_n, ref_prev: (..., 6) desired rows at n and n-1; q_sensed: (..., 2) the delayed angles;
     integral: (..., 2) sum of errors before n. Returns (row (..., 6), qd_in (..., 2), new integral).
     """
+    # Broadcasting would quietly accept a single gain (or a 1-wide angle) for both joints.
+    for name, value, width, what in (("ref_n", ref_n, 6, "a kinematics row"), ("ref_prev", ref_prev, 6, "a kinematics row"),
+                                      ("q_sensed", q_sensed, 2, "(hip, knee)"), ("integral", integral, 2, "(hip, knee)"),
+                                      ("P", P, 2, "(hip, knee)"), ("I", I, 2, "(hip, knee)")):
+        if np.shape(value)[-1:] != (width,):
+            raise ValueError(f"pi_row: {name} must end in {width} values, {what}; got shape {np.shape(value)}")
+    if not dt > 0:
+        raise ValueError(f"pi_row: dt must be a positive step in s, got {dt!r}")
     q_d = ref_n[..., [0, 3]]
     qd_d = ref_n[..., [1, 4]]
     e = q_d - q_sensed

@@ -116,6 +116,13 @@ def simulate(
         raise ValueError("no trials to simulate")
     for tr in trials:
         tr.validate(maps.k)
+    # A NaN activation is silently zeroed by MuJoCo (mjWARN_BADCTRL), so a map with non-finite
+    # weights would return plausible numbers; refuse it up front.
+    used = sorted({int(t.map_index) for t in trials})
+    bad_maps = [i for i in used if not all(np.all(np.isfinite(getattr(maps, a)[i]))
+                                           for a in ("W1", "b1", "W2", "b2", "x_mean", "x_scale"))]
+    if bad_maps:
+        raise ValueError(f"maps {bad_maps} hold non-finite weights or input scaling; every map a trial uses must be finite")
     warn_ids = [int(getattr(mujoco.mjtWarning, w)) for w in divergence_warnings]
     B = len(trials)
     lengths = np.array([t.reference.shape[0] for t in trials])
@@ -148,7 +155,9 @@ def simulate(
     closed = np.flatnonzero(~is_open)
     if closed.size and len({trials[b].leg.dt for b in closed}) > 1:
         raise ValueError("closed-loop trials in one batch must share the timestep")
-    cl = ClosedLoopState.for_trials([trials[b] for b in closed], ref[closed], dt=float(trials[0].leg.dt))
+    # The law's dt is the closed-loop trials' own step (trial 0 may be an open loop on another plant).
+    cl_dt = float(trials[closed[0]].leg.dt) if closed.size else float(trials[0].leg.dt)
+    cl = ClosedLoopState.for_trials([trials[b] for b in closed], ref[closed], dt=cl_dt)
     forward = maps.rows_forward(which[closed])
     # Hinge angles of trial b are qlog[b, :, h0[b]:h0[b] + 2] (hinges are adjacent in every variant).
     h0 = np.array([int(t.leg.hinge_qpos[0]) for t in trials])
@@ -193,7 +202,8 @@ def simulate(
             if reason:
                 alive[b] = False
                 diverged[b] = reason
-                for arr in (actual, acts, cmd_v, chassis):
+                # Angles and chassis are read from qlog after the loop, so they turn NaN with it.
+                for arr in (qlog, acts, cmd_v):
                     arr[b, start:] = np.nan
         order = [b for b in range(B) if alive[b] and n + 1 < lengths[b]]
         if progress is not None and (n + 1) % 500 == 0:

@@ -127,6 +127,8 @@ class Leg:
         for axis, adr in zip((0, 2), self.chassis_slides):
             if adr is not None:
                 out[:, axis] += qpos[:, adr]
+        # A fixed chassis would otherwise report its rest position for NaN (diverged) rows.
+        out[~np.all(np.isfinite(qpos), axis=1)] = np.nan
         return out
 
     @property

@@ -1,0 +1,104 @@
+"""Holding a posture under a weight (experiment 4): angle traces and chassis height.
+
+Whether the leg collapses is read from the chassis height: the leg counts as collapsed when
+the chassis ends more than `collapse_drop` below the height it has with the leg at the
+final desired posture and its lowest point on the floor. That height comes from the model
+itself (forward kinematics of the heavy plant), so it follows any change to the geometry.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+import pyarrow as pa
+from matplotlib.figure import Figure
+
+from g2p.artifacts import schema as S
+from g2p.figures.common import FigureError, Style, new_figure, outside_legend, save
+from g2p.figures.evaluation import CHASSIS_LABELS, _angle_panels, _one_run, _panel_size, _runs_of_trial
+from g2p.plant.model import Leg
+
+_PLANE = int(mujoco.mjtGeom.mjGEOM_PLANE)
+
+
+def _lowest_point(model: mujoco.MjModel, data: mujoco.MjData, g: int) -> float:
+    """World z of the lowest point of geom g (capsule, cylinder, sphere or box)."""
+    kind = int(model.geom_type[g])
+    size, zc = model.geom_size[g], float(data.geom_xpos[g][2])
+    rz = data.geom_xmat[g].reshape(3, 3)[2]  # z components of the geom's local axes
+    if kind == mujoco.mjtGeom.mjGEOM_SPHERE:
+        return zc - size[0]
+    if kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
+        return zc - abs(rz[2]) * size[1] - size[0]
+    if kind == mujoco.mjtGeom.mjGEOM_CYLINDER:
+        return zc - abs(rz[2]) * size[1] - size[0] * np.sqrt(max(0.0, 1.0 - rz[2] ** 2))
+    if kind == mujoco.mjtGeom.mjGEOM_BOX:
+        return zc - float(np.abs(rz) @ size)
+    raise FigureError(f"geom {model.geom(g).name!r} has type {kind}; allowed: sphere, capsule, cylinder, box")
+
+
+def standing_chassis_height(plant_cfg: Mapping[str, Any], variant: str, angles: Sequence[float]) -> float:
+    """Chassis z (m) with the hinges at `angles` (hip, knee; rad) and the leg's lowest point
+    resting on the floor plane."""
+    leg = Leg.load(variant, plant_cfg)
+    model = leg.model
+    data = mujoco.MjData(model)
+    if len(angles) != len(leg.hinge_qpos):
+        raise FigureError(f"angles {list(angles)} must give one value per hinge (hip, knee)")
+    data.qpos[leg.hinge_qpos] = np.asarray(angles, dtype=float)
+    mujoco.mj_kinematics(model, data)
+    floors = [g for g in range(model.ngeom) if int(model.geom_type[g]) == _PLANE]
+    if not floors:
+        raise FigureError(f"plant variant {variant!r} has no floor plane to stand on")
+    floor_z = max(float(data.geom_xpos[g][2]) for g in floors)
+    lowest = min(_lowest_point(model, data, g) for g in range(model.ngeom)
+                 if int(model.geom_type[g]) != _PLANE and model.geom_bodyid[g] != 0)
+    return float(data.xpos[leg.chassis_id][2]) + floor_z - lowest
+
+
+def collapse_verdicts(raw: pa.Table, trial: int, standing_z: float, collapse_drop: float) -> dict[str, str]:
+    """Per controller: 'collapsed', 'held' or 'diverged', from the final chassis height."""
+    rows = _runs_of_trial(raw, trial)
+    out = {}
+    for ctrl in ("open", "closed"):
+        run = _one_run(rows, ctrl)
+        z = run[S.CHASSIS[1]].to_numpy()
+        if bool(run[S.DIVERGED][0].as_py()) or not np.isfinite(z[-1]):
+            out[ctrl] = "diverged"
+        else:
+            out[ctrl] = "collapsed" if z[-1] < standing_z - collapse_drop else "held"
+    return out
+
+
+def posture_under_weight(raw: pa.Table, trial: int, standing_z: float, collapse_drop: float, style: Style,
+            out: Sequence[str | Path], title: str = "") -> Figure:
+    """Desired vs open- vs closed-loop angles and the chassis height under the weight, with the
+    standing height and the collapse threshold (standing_z - collapse_drop) drawn in."""
+    if not collapse_drop > 0:
+        raise FigureError(f"collapse_drop={collapse_drop!r} m must be > 0")
+    rows = _runs_of_trial(raw, trial)
+    runs = {c: _one_run(rows, c) for c in ("open", "closed")}
+    verdict = collapse_verdicts(raw, trial, standing_z, collapse_drop)
+    fig, axes = new_figure(style, _panel_size(style, 1), len(S.Q) + 1, 1, sharex=True)
+    axes = axes[:, 0]
+    _angle_panels(axes[: len(S.Q)], runs, style)
+    ax = axes[-1]
+    for ctrl, run in runs.items():
+        z = run[S.CHASSIS[1]].to_numpy()
+        ax.plot(run[S.TIMESTAMP].to_numpy(), z, color=style.color(ctrl), lw=style.line_width,
+                label=f"{style.label(ctrl)}: {verdict[ctrl]} (final z {z[-1]:.3f} m)")
+    ax.axhline(standing_z, color=style.color("collapse"), ls=":", lw=style.line_width,
+               label=f"standing at the final posture ({standing_z:.3f} m)")
+    ax.axhline(standing_z - collapse_drop, color=style.color("collapse"), ls="--", lw=style.line_width,
+               label=f"collapse threshold ({collapse_drop:g} m lower)")
+    ax.set_ylabel(CHASSIS_LABELS[S.CHASSIS[1]])
+    ax.set_xlabel("time (s)")
+    if title:
+        fig.suptitle(title, fontsize=style.font_size + 1)
+    outside_legend(fig, [axes[0], ax], style, ncols=2)
+    save(fig, out)
+    return fig

@@ -1,0 +1,417 @@
+"""Figures: each one drawn from small synthetic tables, then read back from the returned Figure.
+
+The tables follow g2p.artifacts.schema exactly; the assertions compare what was plotted with
+values computed here from the same tables, and check diverged runs are left out and counted.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import matplotlib.image as mpimg
+import mujoco
+import numpy as np
+import pyarrow as pa
+import pytest
+from matplotlib.container import BarContainer, ErrorbarContainer
+
+from g2p.artifacts import schema as S
+from g2p.artifacts.parquet import write_table
+from g2p.figures import (
+    FigureError,
+    Row,
+    Style,
+    across_tasks,
+    babbling_duration,
+    collapse_verdicts,
+    error_vs_delay,
+    error_vs_period,
+    last_refinement_box,
+    pi_sensitivity,
+    plot,
+    posture_under_weight,
+    refinement_curves,
+    sample_run,
+    standing_chassis_height,
+)
+from g2p.figures.common import errors, save
+from g2p.pipeline import stage_params
+from g2p.plant.model import Leg
+
+DT = 0.005
+
+
+@pytest.fixture(scope="module")
+def cfg(quick_cfg) -> dict:
+    """The session's quick-preset config (conftest); these tests only read it."""
+    return quick_cfg
+
+
+@pytest.fixture(scope="module")
+def style(cfg) -> Style:
+    return Style.from_config(cfg["figures"])
+
+
+# --- synthetic tables -------------------------------------------------------------------------
+
+def metrics(rows: list[dict]) -> pa.Table:
+    """A METRICS_SCHEMA table; each row gives what differs from an in-air open-loop run."""
+    base = {S.EXPERIMENT: "x", S.TRIAL: 0, S.CONTROLLER: "open", S.CONDITION: "", S.CONDITION_VALUE: math.nan,
+            S.MAP: "main", S.REFINEMENT: 0, S.PLANT: "in_air", S.N_FRAMES: 100, S.FORWARD_TRAVEL: 0.0,
+            S.CHASSIS_DROP: 0.0, S.DIVERGED: False, S.DIVERGENCE_REASON: ""}
+    out = []
+    for r in rows:
+        row = {**base, **r}
+        if row[S.DIVERGED]:
+            row[S.ERROR] = math.nan
+            row[S.DIVERGENCE_REASON] = "mjWARN_BADQACC"
+        row[S.RMSE_HIP] = row[S.RMSE_KNEE] = row[S.ERROR]
+        out.append(row)
+    return pa.Table.from_pylist(out, schema=S.METRICS_SCHEMA)
+
+
+def raw(experiment: str, trials: list[int], n: int = 200, offsets=(0.3, 0.05), z_end=(0.1, 0.1),
+        diverged_closed: bool = False) -> pa.Table:
+    """A RAW_SCHEMA frame log: per trial an open and a closed run tracking sin/cos references
+    with constant angle offsets (so each run's RMSE per joint equals its offset)."""
+    cols = {c: [] for c in S.RAW_SCHEMA.names}
+    for trial in trials:
+        for ctrl, off, z1 in zip(("open", "closed"), offsets, z_end):
+            t = (np.arange(n) + 1) * DT
+            des = np.column_stack([np.sin(t + trial), -0.5 - 0.5 * np.cos(t + trial)])
+            act = des + off
+            div = diverged_closed and ctrl == "closed"
+            if div:
+                act[n // 2:] = np.nan
+            vals = {S.EXPERIMENT: experiment, S.TRIAL: trial, S.CONTROLLER: ctrl, S.CONDITION: "",
+                    S.CONDITION_VALUE: math.nan, S.MAP: "main", S.REFINEMENT: 0, S.PLANT: "in_air",
+                    S.FRAME_INDEX: np.arange(n), S.TIMESTAMP: t, "q_des_hip": des[:, 0], "q_des_knee": des[:, 1],
+                    "q_hip": act[:, 0], "q_knee": act[:, 1], "act_0": 0.1, "act_1": 0.2, "act_2": 0.3,
+                    "qd_cmd_hip": 0.0, "qd_cmd_knee": 0.0, "chassis_x": np.linspace(0.0, 1.0 + trial, n),
+                    "chassis_z": np.linspace(0.1, z1, n), S.DIVERGED: div}
+            for c in S.RAW_SCHEMA.names:
+                v = vals[c]
+                cols[c].extend(v.tolist() if isinstance(v, np.ndarray) else [v] * n)
+    return pa.Table.from_pydict(cols, schema=S.RAW_SCHEMA)
+
+
+# --- reading a figure back --------------------------------------------------------------------
+
+def assert_images(paths) -> None:
+    """Each output exists and is a real, non-blank image of its format."""
+    for p in paths:
+        data = p.read_bytes()
+        if p.suffix == ".png":
+            assert data[:8] == b"\x89PNG\r\n\x1a\n"
+            img = mpimg.imread(p)
+            assert img.shape[0] > 300 and img.shape[1] > 400
+            assert img[..., :3].std() > 0.05  # more than a blank canvas
+        else:
+            assert data[:5] == b"%PDF-" and len(data) > 5000
+
+
+def outs(tmp_path, name):
+    return [tmp_path / f"{name}.png", tmp_path / f"{name}.pdf"]
+
+
+def line(ax, label_start: str):
+    found = [ln for ln in ax.get_lines() if ln.get_label().startswith(label_start)]
+    assert len(found) == 1, [ln.get_label() for ln in ax.get_lines()]
+    return found[0]
+
+
+def legend_texts(fig) -> list[str]:
+    return [t.get_text() for lg in fig.legends for t in lg.get_texts()]
+
+
+def bars(ax, label: str) -> np.ndarray:
+    found = [c for c in ax.containers if isinstance(c, BarContainer) and c.get_label() == label]
+    assert len(found) == 1
+    return np.asarray(found[0].datavalues, dtype=float)
+
+
+def errorbar_line(ax, label_start: str):
+    found = [c for c in ax.containers if isinstance(c, ErrorbarContainer) and c.get_label().startswith(label_start)]
+    assert len(found) == 1
+    return found[0].lines[0]
+
+
+# --- evaluation figures -----------------------------------------------------------------------
+
+def test_error_vs_period_plots_each_trial_at_its_period_and_counts_divergence(tmp_path, cfg, style):
+    periods = {0: 0.5, 1: 3.0, 2: 7.0, 3: 10.0}
+    ol = [0.8, 0.6, 0.7, 0.75]
+    cl = [0.5, 0.2, math.nan, 0.1]
+    m = metrics([{S.TRIAL: t, S.CONTROLLER: "open", S.ERROR: ol[t]} for t in periods]
+                + [{S.TRIAL: t, S.CONTROLLER: "closed", S.ERROR: cl[t], S.DIVERGED: t == 2} for t in periods])
+    fig = error_vs_period(m, periods, cfg["reference"], style, outs(tmp_path, "period"))
+    assert_images(outs(tmp_path, "period"))
+    ax = fig.axes[0]
+    np.testing.assert_allclose(line(ax, "sim open loop").get_xydata(), np.column_stack([list(periods.values()), ol]))
+    np.testing.assert_allclose(line(ax, "sim closed loop").get_xydata(), [[0.5, 0.5], [3.0, 0.2], [10.0, 0.1]])
+    assert "sim closed loop (1 of 4 diverged)" in legend_texts(fig)
+    phys = cfg["reference"]["physical"]["cycle_period"]
+    np.testing.assert_allclose(line(ax, "phys closed loop").get_ydata(), np.deg2rad(phys["closed"]))
+    np.testing.assert_allclose(line(ax, "phys open loop").get_xdata(), phys["period"])
+
+
+def test_error_vs_period_rejects_a_trial_without_period(tmp_path, cfg, style):
+    m = metrics([{S.TRIAL: 5, S.ERROR: 0.3}])
+    with pytest.raises(FigureError, match=r"trials \[5\] have no cycle period"):
+        error_vs_period(m, {0: 1.0}, None, style, outs(tmp_path, "bad"))
+
+
+def test_sample_run_draws_desired_open_closed_of_the_sample_trial(tmp_path, style):
+    r = raw("gantry", [0, 1])
+    fig = sample_run(r, 1, style, outs(tmp_path, "sample"), "gantry", chassis=["chassis_x"])
+    assert_images(outs(tmp_path, "sample"))
+    hip, knee, chassis = fig.axes
+    t = (np.arange(200) + 1) * DT
+    np.testing.assert_allclose(line(hip, "desired").get_ydata(), np.sin(t + 1))
+    np.testing.assert_allclose(line(knee, "open loop").get_ydata(), -0.5 - 0.5 * np.cos(t + 1) + 0.3)
+    np.testing.assert_allclose(line(knee, "closed loop").get_ydata(), -0.5 - 0.5 * np.cos(t + 1) + 0.05)
+    np.testing.assert_allclose(line(chassis, "open loop").get_ydata(), np.linspace(0.0, 2.0, 200))
+    # The legend reports each run's error (RMSE per joint, then their mean) from the raw frames.
+    assert {"open loop, error 0.300 rad", "closed loop, error 0.050 rad"} <= set(legend_texts(fig))
+
+
+def test_sample_run_marks_a_diverged_run_and_rejects_bad_requests(tmp_path, style):
+    r = raw("cyclical", [0], diverged_closed=True)
+    fig = sample_run(r, 0, style, outs(tmp_path, "div"))
+    assert "closed loop (diverged)" in legend_texts(fig)
+    with pytest.raises(FigureError, match=r"trial 7 is not in the raw log; trials present: \[0\]"):
+        sample_run(r, 7, style, outs(tmp_path, "x"))
+    with pytest.raises(FigureError, match="chassis panels \\['chassis_y'\\] unknown"):
+        sample_run(r, 0, style, outs(tmp_path, "x"), chassis=["chassis_y"])
+    with pytest.raises(FigureError, match="format 'svg' unsupported"):
+        sample_run(r, 0, style, [tmp_path / "x.svg"])
+
+
+def test_across_tasks_bars_equal_means_and_count_divergence(tmp_path, cfg, style):
+    cyc = metrics([{S.EXPERIMENT: "cyclical", S.TRIAL: t, S.CONTROLLER: c, S.ERROR: e, S.DIVERGED: d}
+                   for t, (c, e, d) in enumerate([("open", 0.7, False), ("open", 0.9, False), ("closed", 0.1, False),
+                                                  ("closed", 0.2, False), ("closed", math.nan, True)])])
+    gan = metrics([{S.EXPERIMENT: "gantry", S.TRIAL: 0, S.CONTROLLER: "open", S.ERROR: 0.8},
+                   {S.EXPERIMENT: "gantry", S.TRIAL: 0, S.CONTROLLER: "closed", S.ERROR: 0.15}])
+    ref_rows = []
+    for r in (1, 2):
+        for task in range(3):
+            for ctrl, mp, e in (("open", "ol_map", 0.5 / r + 0.01 * task), ("closed", "cl_map", 0.1 / r + 0.01 * task),
+                                ("open", "cl_map", 0.3 / r)):
+                ref_rows.append({S.EXPERIMENT: "switched_maps", S.TRIAL: task, S.CONTROLLER: ctrl, S.MAP: mp,
+                                 S.REFINEMENT: r, S.ERROR: e})
+    spec = cfg["figures"]["across_tasks"]
+    fig = across_tasks({"cyclical": cyc, "gantry": gan}, {"cyclical": "cyclical", "gantry": "gantry"}, style,
+                       outs(tmp_path, "tasks"), published=cfg["reference"], refinement=metrics(ref_rows),
+                       refinement_label="refinement (last)", refinement_rows=spec["refinement"]["rows"])
+    assert_images(outs(tmp_path, "tasks"))
+    ax = fig.axes[0]
+    # Groups: cyclical, gantry, refinement; the diverged closed-loop cyclical run is not averaged.
+    np.testing.assert_allclose(bars(ax, "sim open loop"), [0.8, 0.8, np.mean([0.25, 0.26, 0.27])])
+    np.testing.assert_allclose(bars(ax, "sim closed loop"), [0.15, 0.15, np.mean([0.05, 0.06, 0.07])])
+    phys = cfg["reference"]["physical"]["mean_sd"]
+    np.testing.assert_allclose(bars(ax, "phys open loop"), [np.deg2rad(phys["open"]["cyclical"][0]), np.nan, np.nan])
+    np.testing.assert_allclose(bars(ax, "phys closed loop")[0], np.deg2rad(phys["closed"]["cyclical"][0]))
+    assert [t.get_text() for t in ax.texts] == ["1/3\ndiverged"]
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["cyclical", "gantry", "refinement (last)"]
+    np.testing.assert_allclose(sorted(line(ax, "published sim mean").get_ydata()), [0.10, 0.37])
+
+
+def test_error_vs_delay_means_per_delay_in_ms_with_open_reference(tmp_path, style):
+    rows = []
+    for t in range(3):
+        rows.append({S.TRIAL: t, S.CONTROLLER: "open", S.ERROR: 0.8 + 0.1 * t})
+        for d in (0, 10, 20):
+            div = d == 20 and t == 0
+            rows.append({S.TRIAL: t, S.CONTROLLER: "closed", S.CONDITION: f"delay={d}", S.CONDITION_VALUE: float(d),
+                         S.ERROR: 0.1 + 0.01 * d + 0.02 * t, S.DIVERGED: div})
+    fig = error_vs_delay(metrics(rows), DT, style, outs(tmp_path, "delay"))
+    assert_images(outs(tmp_path, "delay"))
+    ax = fig.axes[0]
+    cl = errorbar_line(ax, "closed loop mean ± sd (1 of 9 diverged)")
+    np.testing.assert_allclose(cl.get_xdata(), [0.0, 50.0, 100.0])
+    np.testing.assert_allclose(cl.get_ydata(), [0.12, 0.22, np.mean([0.32, 0.34])])
+    np.testing.assert_allclose(line(ax, "open loop mean").get_ydata(), [0.9, 0.9])
+    dotted = sorted(ln.get_ydata()[0] for ln in ax.get_lines() if ln.get_linestyle() == ":")
+    np.testing.assert_allclose(dotted, [0.8, 1.0])  # mean ± sd of 0.8, 0.9, 1.0
+    assert [t.get_text() for t in ax.texts] == ["1/3 div."]
+    with pytest.raises(FigureError, match="dt=0"):
+        error_vs_delay(metrics(rows), 0, style, outs(tmp_path, "x"))
+
+
+def test_pi_sensitivity_plots_gain_exponents(tmp_path, style):
+    rows = [{S.TRIAL: t, S.CONTROLLER: "open", S.ERROR: 0.8} for t in range(2)]
+    rows += [{S.TRIAL: t, S.CONTROLLER: "closed", S.CONDITION: f"gain_exponent={k}", S.CONDITION_VALUE: float(k),
+              S.ERROR: 0.1 + abs(k) * 0.05 + t * 0.01} for t in range(2) for k in (-6, 0, 6)]
+    fig = pi_sensitivity(metrics(rows), style, outs(tmp_path, "pi"))
+    assert_images(outs(tmp_path, "pi"))
+    cl = errorbar_line(fig.axes[0], "closed loop")
+    np.testing.assert_allclose(cl.get_xydata(), [[-6, 0.405], [0, 0.105], [6, 0.405]])
+
+
+def test_errors_refuses_unflagged_nan():
+    m = metrics([{S.ERROR: 0.2}, {S.TRIAL: 1, S.ERROR: math.nan}])
+    with pytest.raises(FigureError, match="not marked diverged have a non-finite error"):
+        errors(m)
+
+
+# --- posture under weight ---------------------------------------------------------------------
+
+def test_standing_height_puts_the_straight_leg_on_the_floor(cfg):
+    """Independent check: lower the chassis to the computed height (plus a 0.1 mm push) and
+    MuJoCo's collision detection must find the leg touching the floor 0.1 mm deep."""
+    z = standing_chassis_height(cfg["plant"], "heavy", [0.0, 0.0])
+    leg = Leg.load("heavy", cfg["plant"])
+    model, data = leg.model, mujoco.MjData(leg.model)
+    slide = model.joint("chassis_z").qposadr[0]
+    push = 1e-4
+    data.qpos[leg.hinge_qpos] = 0.0  # straight (MjData starts at qpos0, where the knee sits at its ref angle)
+    data.qpos[slide] = z - cfg["plant"]["variants"]["heavy"]["chassis_z"] - push
+    mujoco.mj_forward(model, data)
+    floor = model.geom("floor").id
+    depth = [data.contact[i].dist for i in range(data.ncon) if floor in (data.contact[i].geom1, data.contact[i].geom2)]
+    assert depth and min(depth) == pytest.approx(-push, abs=1e-7)
+
+
+def test_posture_traces_show_collapse(tmp_path, style):
+    r = raw("posture", [0], z_end=(-0.45, 0.02))
+    standing, drop = 0.025, 0.15
+    assert collapse_verdicts(r, 0, standing, drop) == {"open": "collapsed", "closed": "held"}
+    fig = posture_under_weight(r, 0, standing, drop, style, outs(tmp_path, "posture"))
+    assert_images(outs(tmp_path, "posture"))
+    hip, knee, chassis = fig.axes
+    np.testing.assert_allclose(line(chassis, "open loop: collapsed").get_ydata(), np.linspace(0.1, -0.45, 200))
+    np.testing.assert_allclose(line(chassis, "collapse threshold").get_ydata(), [standing - drop] * 2)
+    assert "closed loop: held (final z 0.020 m)" in legend_texts(fig)
+    with pytest.raises(FigureError, match="collapse_drop=0"):
+        posture_under_weight(r, 0, standing, 0.0, style, outs(tmp_path, "x"))
+
+
+def test_posture_verdict_of_a_diverged_run(style):
+    r = raw("posture", [0], diverged_closed=True)
+    assert collapse_verdicts(r, 0, 0.025, 0.15)["closed"] == "diverged"
+
+
+# --- refinement figures -----------------------------------------------------------------------
+
+ROWS4 = [["open", "ol_map"], ["closed", "cl_map"], ["open", "cl_map"], ["closed", "ol_map"]]
+
+
+def refinement_metrics(rows=ROWS4, refinements=3, tasks=4, conditions=(("", math.nan),), diverge=()) -> pa.Table:
+    """Error of (row k, refinement r, task t, condition c) = (k + 1) / r + 0.01 t + 0.001 c;
+    runs listed in `diverge` as (k, r, t) are diverged."""
+    out = []
+    for k, (ctrl, mp) in enumerate(rows):
+        for r in range(1, refinements + 1):
+            for t in range(tasks):
+                for ci, (cond, val) in enumerate(conditions):
+                    out.append({S.EXPERIMENT: "switched_maps", S.TRIAL: t, S.CONTROLLER: ctrl, S.MAP: mp,
+                                S.REFINEMENT: r, S.CONDITION: cond, S.CONDITION_VALUE: val,
+                                S.ERROR: (k + 1) / r + 0.01 * t + 0.001 * ci, S.DIVERGED: (k, r, t) in diverge})
+    return metrics(out)
+
+
+def expected(k, r, tasks, drop=()):
+    return np.array([(k + 1) / r + 0.01 * t for t in range(tasks) if t not in drop])
+
+
+def test_refinement_curves_mean_sd_per_refinement(tmp_path, style):
+    m = refinement_metrics(diverge={(1, 3, 0)})
+    rows = style.rows_of(ROWS4)
+    fig = refinement_curves(m, rows, style, outs(tmp_path, "refine"))
+    assert_images(outs(tmp_path, "refine"))
+    ax = fig.axes[0]
+    for k, row in enumerate(rows):
+        ln = line(ax, row.label)
+        np.testing.assert_allclose(ln.get_xdata(), [1, 2, 3])
+        want = [expected(k, r, 4, drop={0} if (k, r) == (1, 3) else ()).mean() for r in (1, 2, 3)]
+        np.testing.assert_allclose(ln.get_ydata(), want)
+    band = ax.collections[1].get_paths()[0].vertices  # the CL, CL-map band
+    sd3 = expected(1, 3, 4, drop={0}).std(ddof=1)
+    assert np.isclose(band[:, 1].max(), expected(1, 1, 4).mean() + expected(1, 1, 4).std(ddof=1))
+    assert np.any(np.isclose(band[:, 1], expected(1, 3, 4, drop={0}).mean() - sd3))
+    assert f"{rows[1].label} (1 of 12 runs diverged)" in legend_texts(fig)
+    with pytest.raises(FigureError, match=r"no runs of row \(controller='closed', map='main'\)"):
+        refinement_curves(m, [Row("closed", "main", "x", "k")], style, outs(tmp_path, "x"))
+
+
+def test_unknown_row_is_refused(style):
+    with pytest.raises(FigureError, match="has no entry in figures.rows; allowed"):
+        style.rows_of([["open", "mystery_map"]])
+
+
+def test_babbling_duration_one_curve_per_duration(tmp_path, style):
+    conds = (("babbling=30s", 30.0), ("babbling=60s", 60.0))
+    m = refinement_metrics(ROWS4[:3], conditions=conds)
+    rows = style.rows_of(ROWS4[:3])
+    fig = babbling_duration(m, rows, style, outs(tmp_path, "babbling"))
+    assert_images(outs(tmp_path, "babbling"))
+    assert len(fig.axes) == 3
+    for k, ax in enumerate(fig.axes):
+        assert ax.get_title() == rows[k].label
+        for ci, (_, sec) in enumerate(conds):
+            ln = line(ax, f"{sec:g} s babbling")
+            np.testing.assert_allclose(ln.get_ydata(), [expected(k, r, 4).mean() + 0.001 * ci for r in (1, 2, 3)])
+    with pytest.raises(FigureError, match="mixes conditions"):
+        refinement_curves(m, rows, style, outs(tmp_path, "x"))
+
+
+def test_last_refinement_box_uses_only_the_last_refinement(tmp_path, style):
+    m = refinement_metrics(diverge={(3, 3, 2)})
+    rows = style.rows_of(ROWS4)
+    fig = last_refinement_box(m, rows, style, outs(tmp_path, "box"))
+    assert_images(outs(tmp_path, "box"))
+    ax = fig.axes[0]
+    medians = {ln.get_gid(): ln.get_ydata()[0] for ln in ax.get_lines() if (ln.get_gid() or "").startswith("median")}
+    for k, row in enumerate(rows):
+        want = np.median(expected(k, 3, 4, drop={2} if k == 3 else ()))
+        assert medians[f"median {row.label}"] == pytest.approx(want)
+    ticks = [t.get_text() for t in ax.get_xticklabels()]
+    assert ticks[0] == f"{rows[0].label}\nn=4" and ticks[3] == f"{rows[3].label}\nn=3, 1 diverged"
+    points = [ln for ln in ax.get_lines() if ln.get_marker() == "o"]
+    np.testing.assert_allclose(points[3].get_ydata(), expected(3, 3, 4, drop={2}))
+
+
+# --- the pipeline entry -----------------------------------------------------------------------
+
+def test_plot_reads_files_and_dispatches(tmp_path, cfg):
+    m = metrics([{S.EXPERIMENT: "delay", S.TRIAL: 0, S.CONTROLLER: "open", S.ERROR: 0.8},
+                 {S.EXPERIMENT: "delay", S.TRIAL: 0, S.CONTROLLER: "closed", S.CONDITION: "delay=4",
+                  S.CONDITION_VALUE: 4.0, S.ERROR: 0.2}])
+    path = write_table(m, tmp_path / "delay.parquet", {})
+    # The params a rule passes: JSON of the config sections (as Snakemake hands them to the job).
+    params = json.loads(stage_params(cfg, ("figures", "plant"), {"experiment": "delay"}))
+    fig = plot("error_vs_delay", params, {"metrics": str(path)}, outs(tmp_path, "delay"))
+    assert_images(outs(tmp_path, "delay"))
+    np.testing.assert_allclose(errorbar_line(fig.axes[0], "closed loop").get_xydata(), [[4 * 1000 * DT, 0.2]])
+    with pytest.raises(FigureError, match="figure 'fig99' unknown; allowed"):
+        plot("fig99", params, {}, [])
+    with pytest.raises(FigureError, match="input 'metrics' is missing"):
+        plot("error_vs_delay", params, {}, outs(tmp_path, "x"))
+
+
+def test_save_is_atomic_and_leaves_no_temp_files(tmp_path, style):
+    fig = pi_sensitivity(metrics([{S.CONTROLLER: "open", S.ERROR: 0.5},
+                                  {S.CONTROLLER: "closed", S.CONDITION: "gain_exponent=0", S.CONDITION_VALUE: 0.0,
+                                   S.ERROR: 0.1}]), style, outs(tmp_path, "pi"))
+    first = (tmp_path / "pi.pdf").read_bytes()
+    save(fig, [tmp_path / "pi.pdf"])
+    assert (tmp_path / "pi.pdf").read_bytes() == first  # no creation date: same figure, same bytes
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["pi.pdf", "pi.png"]
+
+
+def test_plot_across_tasks_keeps_the_configured_group_order(tmp_path, cfg):
+    """The params go through JSON with sorted keys; the bar groups must still follow the config."""
+    files = []
+    for name, ol, cl in (("cycle_period", 0.8, 0.3), ("cyclical", 0.7, 0.1)):
+        m = metrics([{S.EXPERIMENT: name, S.TRIAL: 0, S.CONTROLLER: "open", S.ERROR: ol},
+                     {S.EXPERIMENT: name, S.TRIAL: 0, S.CONTROLLER: "closed", S.ERROR: cl}])
+        files.append(str(write_table(m, tmp_path / f"{name}.parquet", {})))
+    params = json.loads(stage_params(cfg, ("figures", "reference", "experiment"), {}))
+    fig = plot("across_tasks", params, {"metrics": files, "refinement": []}, outs(tmp_path, "tasks"))
+    ax = fig.axes[0]
+    order = [name for name, _ in cfg["figures"]["across_tasks"]["experiments"]]
+    assert order.index("cyclical") < order.index("cycle_period")
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["cyclical", "cycle period"]
+    np.testing.assert_allclose(bars(ax, "sim closed loop"), [0.1, 0.3])
