@@ -12,8 +12,8 @@ and the map reads the row (q_in, qd_in, qdd_in) per joint.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -30,7 +30,7 @@ class ClosedLoopState:
     dt: float
 
     @classmethod
-    def for_trials(cls, trials: Sequence, refs: np.ndarray, dt: float) -> "ClosedLoopState":
+    def for_trials(cls, trials: Sequence, refs: np.ndarray, dt: float) -> ClosedLoopState:
         return cls(
             refs=refs,
             P=np.array([t.P for t in trials], float).reshape(-1, 2),

@@ -14,9 +14,10 @@ Saved as safetensors (arrays) with JSON metadata; no pickle.
 from __future__ import annotations
 
 import json
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Callable, Mapping, NamedTuple, Sequence
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
@@ -57,13 +58,13 @@ class MapBank:
     def trained(self) -> np.ndarray:
         return self.n_iter > 0
 
-    def select(self, idx: Sequence[int] | np.ndarray) -> "MapBank":
+    def select(self, idx: Sequence[int] | np.ndarray) -> MapBank:
         """A bank of the maps at `idx` (copies)."""
         idx = np.asarray(idx, dtype=int)
         return replace(self, **{a: getattr(self, a)[idx].copy() for a in _ARRAYS}, meta=dict(self.meta))
 
     @staticmethod
-    def concat(banks: Sequence["MapBank"]) -> "MapBank":
+    def concat(banks: Sequence[MapBank]) -> MapBank:
         arrays = {a: np.concatenate([getattr(b, a) for b in banks]) for a in _ARRAYS}
         return MapBank(**arrays, meta=dict(banks[0].meta))
 
@@ -117,7 +118,7 @@ class MapBank:
         return path
 
     @classmethod
-    def load(cls, path: str | Path) -> "MapBank":
+    def load(cls, path: str | Path) -> MapBank:
         from safetensors import safe_open
 
         arrays = load_file(str(path))

@@ -14,8 +14,8 @@ NaN-filled from the step it diverged at, so no caller can average it by accident
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Callable, Sequence
 
 import mujoco
 import numpy as np
@@ -92,7 +92,7 @@ class Result:
     steps: int = 0
     timing: dict = field(default_factory=dict)  # seconds: physics (stepping loop), control (the rest)
 
-    def check_finite(self) -> "Result":
+    def check_finite(self) -> Result:
         bad = [(i, why) for i, why in enumerate(self.diverged) if why is not None]
         if bad:
             raise SimulationDiverged(bad, self.labels)

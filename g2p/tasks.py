@@ -7,7 +7,7 @@ The pipeline reads `experiment.<name>.task` and `task_params` from conf/ and cal
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 from scipy.signal import filtfilt

@@ -6,8 +6,8 @@ experiment builds exactly the trials a full run would, whichever job it lands in
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
-from typing import Iterable, Iterator
 
 import numpy as np
 

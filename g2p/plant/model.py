@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import functools
 import json
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -136,7 +137,7 @@ class Leg:
         return float(self.model.opt.timestep)
 
     @classmethod
-    def load(cls, variant: str, plant_cfg: Mapping[str, Any]) -> "Leg":
+    def load(cls, variant: str, plant_cfg: Mapping[str, Any]) -> Leg:
         return cls(build_model(variant, plant_cfg), variant)
 
 
