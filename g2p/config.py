@@ -138,9 +138,11 @@ def _semantic_checks(cfg: dict) -> None:
             for run in experiment_runs(cfg, name, range(exp["trials"]), check_only=True):
                 n = run.length
                 if run.delay >= n - 1:
+                    swept = (exp.get("closed_sweep") or {}).get("param") == "delay"
+                    key = f"{where}.closed_sweep.values" if swept else "controller.delay"
                     raise ConfigError(
-                        f"config key {where}: delay {run.delay} steps is beyond the run of {n} steps "
-                        f"(allowed: 0..{n - 2})"
+                        f"config key {key}: delay {run.delay} steps is beyond the run of {n} steps of "
+                        f"{where} trial {run.trial} (allowed: 0..{n - 2})"
                     )
                 if not (np.all(np.isfinite(run.P)) and np.all(np.isfinite(run.I))):
                     raise ConfigError(f"config key {where}: non-finite gains P={run.P}, I={run.I}")

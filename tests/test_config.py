@@ -1,0 +1,148 @@
+"""The composed configuration: the published protocol as values, presets, and refusals of bad values."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import g2p.config
+from g2p.config import ConfigError, config_hash
+
+PI = np.pi
+
+
+@pytest.fixture(scope="module")
+def full_cfg() -> dict:
+    """The configuration the paper's figures come from (no preset)."""
+    return g2p.config.load([])
+
+
+def test_defaults_hold_the_published_protocol(full_cfg):
+    c = full_cfg
+    assert c["plant"]["timestep"] == 0.005 and c["plant"]["solver_tolerance"] == 1e-10
+    assert sorted(c["plant"]["variants"]) == ["gantry", "heavy", "in_air"]
+    assert c["controller"] == {"P": [10.0, 15.0], "I": [2.0, 6.0], "delay": 0}
+    b = c["babbling"]
+    assert (b["duration"], b["switch_probability"], b["initial_level"], b["drop_samples"], b["plant"]) == (
+        300.0, 0.005, 0.0, 1000, "in_air")
+    m = c["map"]
+    assert (m["hidden"], m["activation"], m["learning_rate"], m["batch_size"], m["alpha"], m["max_epochs"],
+            m["tol"], m["n_iter_no_change"], m["standardize"]) == (15, "logistic", 1e-3, 200, 1e-4, 200, 1e-4, 10, False)
+    assert (m["beta1"], m["beta2"], m["epsilon"]) == (0.9, 0.999, 1e-8)  # scikit-learn's Adam defaults
+    cyc = c["task"]["cyclical"]
+    assert (cyc["period"], cyc["cycles"], cyc["n_features"], cyc["features"]) == (2.5, 10, 10, "random")
+    assert cyc["hip_amplitude"] == pytest.approx(PI / 3) and cyc["knee_amplitude"] == pytest.approx(PI / 2)
+    p2p = c["task"]["point_to_point"]
+    assert (p2p["n_targets"], p2p["hold"]) == (10, 2.5)
+    np.testing.assert_allclose(p2p["hip_range"], [-PI / 3, PI / 3])
+    np.testing.assert_allclose(p2p["knee_range"], [-PI / 2, 0.0])
+    phases = c["task"]["posture"]["phases"]
+    assert [p["duration"] for p in phases] == [1.0, 6.0]
+    np.testing.assert_allclose([p["angles"] for p in phases], [[PI / 3, -PI / 2], [0.0, 0.0]])
+    assert c["refinement"]["drop_fraction"] == 0.2 and c["refinement"]["warm_start"] is True
+
+
+def test_experiments_match_the_table(full_cfg):
+    exp = full_cfg["experiment"]
+    table = {  # name: (number, plant, task, trials) from shared/spec/experiments.md
+        "cycle_period": (1, "in_air", "cyclical", 50), "cyclical": (2, "in_air", "cyclical", 50),
+        "point_to_point": (3, "in_air", "point_to_point", 50), "posture": (4, "heavy", "posture", 1),
+        "gantry": (5, "gantry", "cyclical", 50), "delay": (8, "in_air", "cyclical", 50),
+        "pi_sensitivity": (11, "in_air", "cyclical", 50), "switched_maps": (10, "in_air", "cyclical", 50),
+    }
+    for name, (number, plant, task, trials) in table.items():
+        assert (exp[name]["number"], exp[name]["plant"], exp[name]["task"], exp[name]["trials"]) == (
+            number, plant, task, trials), name
+    assert sorted(e["number"] for e in exp.values()) == list(range(1, 12))
+    # Experiment 1: T = linspace(0.5, 10, 50) with all-ones features.
+    sweep = exp["cycle_period"]["trial_sweep"]
+    assert (sweep["param"], sweep["start"], sweep["stop"]) == ("period", 0.5, 10.0)
+    assert exp["cycle_period"]["task_params"] == {"features": "ones"}
+    assert exp["delay"]["closed_sweep"] == {"param": "delay", "values": list(range(0, 21, 2))}
+    assert exp["pi_sensitivity"]["closed_sweep"] == {"param": "gain_exponent", "values": list(range(-6, 7))}
+    refinements = {"refine_same_task": (6, 50, [60.0], False), "refine_new_task": (7, 50, [60.0], True),
+                   "babbling_duration": (9, 25, [60.0, 150.0, 300.0], False), "switched_maps": (10, 25, [60.0], False)}
+    for name, (number, n_ref, durations, new_task) in refinements.items():
+        e = exp[name]
+        assert (e["number"], e["kind"], e["refinements"], e["babbling_durations"], e["new_task_each_refinement"]) == (
+            number, "refinement", n_ref, durations, new_task), name
+    assert exp["switched_maps"]["rows"] == [["open", "ol_map"], ["closed", "cl_map"], ["open", "cl_map"],
+                                            ["closed", "ol_map"]]
+
+
+def test_cycle_period_sample_run_is_the_trial_nearest_2_5_s(full_cfg):
+    """Fig. 7 shows the run at T = 2.5 s. linspace(0.5, 10, 50) has no 2.5 (its step is
+    9.5/49 s), so the sample must be the trial whose period is nearest: trial 10, 2.439 s."""
+    exp = full_cfg["experiment"]["cycle_period"]
+    sweep = exp["trial_sweep"]
+    periods = np.linspace(sweep["start"], sweep["stop"], exp["trials"])
+    nearest = int(np.argmin(np.abs(periods - 2.5)))
+    assert exp["sample_trial"] == nearest, (
+        f"sample_trial {exp['sample_trial']} runs T = {periods[exp['sample_trial']]:.3f} s; "
+        f"trial {nearest} runs T = {periods[nearest]:.3f} s")
+
+
+def test_quick_preset_shrinks_only_the_sizes(full_cfg, quick_cfg):
+    assert quick_cfg["babbling"]["duration"] == 60.0 and quick_cfg["map"]["max_epochs"] == 30
+    for name, exp in quick_cfg["experiment"].items():
+        assert exp["trials"] <= full_cfg["experiment"][name]["trials"], name
+    assert quick_cfg["experiment"]["cyclical"]["trials"] == 3
+    for key in ("plant", "controller", "task"):
+        assert quick_cfg[key] == full_cfg[key], key
+    same = {k: v for k, v in quick_cfg["map"].items() if k != "max_epochs"}
+    assert same == {k: v for k, v in full_cfg["map"].items() if k != "max_epochs"}
+
+
+def test_composition_is_reproducible_and_overrides_apply(quick_cfg):
+    again = g2p.config.load(["preset=quick"])
+    assert again == quick_cfg and config_hash(again) == config_hash(quick_cfg)
+    changed = g2p.config.load(["preset=quick", "experiment.cyclical.trials=7", "controller.P=[1.0,2.0]"])
+    assert changed["experiment"]["cyclical"]["trials"] == 7 and changed["controller"]["P"] == [1.0, 2.0]
+    assert config_hash(changed) != config_hash(quick_cfg)
+    assert config_hash(changed["plant"]) == config_hash(quick_cfg["plant"])
+
+
+BAD_VALUES = [
+    ("experiment.cyclical.trials=0", r"config key experiment\.cyclical\.trials: 0 is less than the minimum of 1"),
+    ("experiment.gantry.plant=moon",
+     r"config key experiment\.gantry\.plant: 'moon' is not a plant variant; allowed: \['gantry', 'heavy', 'in_air'\]"),
+    ("babbling.plant=moon",
+     r"config key babbling\.plant: 'moon' is not a plant variant; allowed: \['gantry', 'heavy', 'in_air'\]"),
+    ("controller.P=[10,15,20]", r"config key controller\.P: \[10, 15, 20\] is too long \(schema: maxItems 2\)"),
+    ("controller.I=[2]", r"config key controller\.I: \[2\] is too short \(schema: minItems 2\)"),
+    ("controller.delay=-1", r"config key controller\.delay: -1 is less than the minimum of 0"),
+    ("experiment.delay.closed_sweep.values=[0,5000]",
+     r"config key experiment\.delay: delay 5000 steps is beyond the run of 4990 steps \(allowed: 0\.\.4988\)"),
+    # controller.delay reaches every experiment; the shortest run (T = 0.5 s: 990 steps) refuses it.
+    ("controller.delay=990", r"config key experiment\.\w+: delay 990 steps is beyond the run of \d+ steps \(allowed: 0\.\.\d+\)"),
+    ("task.cyclical.period=0.05",
+     r"config key experiment\.\w+: cycle period 0\.05 s is too short to sample.*need a period of at least 0\.1 s"),
+    ("experiment.cycle_period.trial_sweep.start=0.05",
+     r"config key experiment\.cycle_period: cycle period 0\.05 s is too short"),
+    ("experiment.cyclical.task=walk", r"config key experiment\.cyclical\.task: 'walk' is not a registered task; allowed: \["),
+    ("experiment.cyclical.kind=dance", r"config key experiment\.cyclical\.kind: 'dance' is not one of \['evaluation', 'refinement'\]"),
+    ("experiment.cyclical.sample_trial=3",
+     r"config key experiment\.cyclical\.sample_trial: 3 must be below experiment\.cyclical\.trials=3"),
+    ("experiment.pi_sensitivity.closed_sweep.param=wobble",
+     r"config key experiment\.pi_sensitivity: closed_sweep\.param 'wobble' unknown; allowed: \['delay', 'gain_exponent'\]"),
+    ("map.dtype=float16", r"config key map\.dtype: 'float16' is not one of \['float32', 'float64'\]"),
+    ("plant.timestep=0", r"config key plant\.timestep: 0 is less than or equal to the minimum of 0"),
+    ("babbling.duration=4", r"config key babbling\.duration: 4 s is too short to keep any sample after dropping "
+                            r"babbling\.drop_samples=1000"),
+    ("+experiment.walking.trials=3", r"experiment 'walking' is unknown; allowed: \['babbling_duration', 'cycle_period'"),
+]
+
+
+@pytest.mark.parametrize("override, message", BAD_VALUES, ids=[o for o, _ in BAD_VALUES])
+def test_bad_values_name_the_key_and_what_is_allowed(override, message):
+    with pytest.raises(ConfigError, match=message):
+        g2p.config.load(["preset=quick", override])
+
+
+def test_unknown_preset_and_unknown_keys_are_refused():
+    with pytest.raises(ConfigError, match=r"preset='huge' is unknown; allowed presets: \[.*'quick'"):
+        g2p.config.load(["preset=huge"])
+    with pytest.raises(ConfigError, match=r"cannot apply overrides \['colour=3'\].*Could not override 'colour'"):
+        g2p.config.load(["preset=quick", "colour=3"])
+    with pytest.raises(ConfigError, match=r"conf_dir '/nonexistent/conf' has no config\.yaml"):
+        g2p.config.load([], conf_dir="/nonexistent/conf")

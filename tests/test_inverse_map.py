@@ -1,0 +1,255 @@
+"""The inverse map: scikit-learn MLPRegressor semantics, batching, warm starts, persistence."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from g2p.inverse_map import MapBank, init_maps, train
+
+H = 15
+
+
+def map_cfg(cfg: dict, **change) -> dict:
+    """The real `map` group; exactness tests pick float64, which reproduces scikit-learn to rounding."""
+    return dict(cfg["map"]) | change
+
+
+def synthetic(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """A learnable problem of the map's shape: 6 inputs, 3 targets in (0, 1) with noise."""
+    rng = np.random.default_rng(seed)
+    x = rng.normal(size=(n, 6))
+    y = 0.8 / (1 + np.exp(-x @ rng.normal(size=(6, 3)))) + 0.1 + 0.01 * rng.normal(size=(n, 3))
+    return x, y
+
+
+def gens(*keys) -> list[np.random.Generator]:
+    return [np.random.default_rng(k) for k in keys]
+
+
+def forward(W1, b1, W2, b2, x):
+    h = 1.0 / (1.0 + np.exp(-(x @ W1 + b1)))
+    return h, h @ W2 + b2
+
+
+def sklearn_batch(W1, b1, W2, b2, x, y, alpha):
+    """Loss and gradients of one minibatch as scikit-learn's MLPRegressor computes them: the loss
+    is mean squared error / 2 plus 0.5 alpha ||W||^2 / n, but the output delta is
+    (prediction - target) without the 1 / n_outputs of that mean."""
+    n = x.shape[0]
+    h, p = forward(W1, b1, W2, b2, x)
+    r = p - y
+    loss = (r**2).mean() / 2 + 0.5 * alpha * ((W1**2).sum() + (W2**2).sum()) / n
+    d1 = (r @ W2.T) * h * (1 - h)
+    grads = ((x.T @ d1 + alpha * W1) / n, d1.sum(0) / n, (h.T @ r + alpha * W2) / n, r.sum(0) / n)
+    return loss, grads
+
+
+def test_init_is_glorot_uniform_per_map():
+    bank = init_maps(3, gens(1, 2, 3), H)
+    for k, seed in enumerate((1, 2, 3)):
+        rng = np.random.default_rng(seed)
+        b_in, b_out = np.sqrt(2 / (6 + H)), np.sqrt(2 / (H + 3))  # factor 2: logistic units
+        np.testing.assert_array_equal(bank.W1[k], rng.uniform(-b_in, b_in, (6, H)))
+        np.testing.assert_array_equal(bank.b1[k], rng.uniform(-b_in, b_in, H))
+        np.testing.assert_array_equal(bank.W2[k], rng.uniform(-b_out, b_out, (H, 3)))
+        np.testing.assert_array_equal(bank.b2[k], rng.uniform(-b_out, b_out, 3))
+    assert bank.k == 3 and bank.hidden == H and not bank.trained.any()
+    assert np.all(np.isinf(bank.best_loss)) and not bank.no_improvement.any() and not bank.n_iter.any()
+    np.testing.assert_array_equal(bank.x_mean, 0.0)
+    np.testing.assert_array_equal(bank.x_scale, 1.0)
+    with pytest.raises(ValueError, match="need one generator per map: 3 maps, 2 generators"):
+        init_maps(3, gens(1, 2), H)
+
+
+def test_one_adam_step_by_hand(cfg):
+    mc = map_cfg(cfg, dtype="float64", max_epochs=1)
+    x, y = synthetic(120, 0)  # fewer than batch_size: one minibatch of all samples
+    start = init_maps(1, gens(4), H)
+    res = train(start, [(x, y)], gens(5), mc)
+    params = [a[0] for a in (start.W1, start.b1, start.W2, start.b2)]
+    loss, grads = sklearn_batch(*params, x, y, mc["alpha"])
+    lr, b1, b2, eps = mc["learning_rate"], mc["beta1"], mc["beta2"], mc["epsilon"]
+    lr_t = lr * np.sqrt(1 - b2) / (1 - b1)  # Adam's bias correction at t = 1
+    expected = [p - lr_t * ((1 - b1) * g) / (np.sqrt((1 - b2) * g * g) + eps) for p, g in zip(params, grads)]
+    got = (res.maps.W1[0], res.maps.b1[0], res.maps.W2[0], res.maps.b2[0])
+    for e, g in zip(expected, got):
+        np.testing.assert_allclose(g, e, rtol=0, atol=1e-13)
+    assert res.loss_curves[0] == pytest.approx([loss], rel=1e-12)
+    assert res.epochs[0] == 1 and res.maps.n_iter[0] == 1 and res.maps.best_loss[0] == pytest.approx(loss, rel=1e-12)
+    # The input bank is left as it was.
+    np.testing.assert_array_equal(start.W1, init_maps(1, gens(4), H).W1)
+    assert start.n_iter[0] == 0
+
+
+def test_epoch_loss_and_early_stop_with_frozen_weights(cfg):
+    """With learning rate 0 nothing moves, so each epoch's loss is the same number we can write
+    down: scikit-learn adds the L2 term once per minibatch, so over n samples in nb batches
+    it is sum(r^2) / (6 n) + 0.5 alpha ||W||^2 nb / n. A flat curve then stops after
+    n_iter_no_change + 1 epochs without improvement, i.e. n_iter_no_change + 2 epochs."""
+    mc = map_cfg(cfg, dtype="float64", learning_rate=0.0, max_epochs=50)
+    x, y = synthetic(450, 1)  # batches of 200, 200, 50
+    start = init_maps(1, gens(2), H)
+    res = train(start, [(x, y)], gens(3), mc)
+    for a in ("W1", "b1", "W2", "b2"):
+        np.testing.assert_array_equal(getattr(res.maps, a), getattr(start, a))
+    W1, b1, W2, b2 = (a[0] for a in (start.W1, start.b1, start.W2, start.b2))
+    _, p = forward(W1, b1, W2, b2, x)
+    expected = ((p - y) ** 2).sum() / (6 * 450) + 0.5 * mc["alpha"] * ((W1**2).sum() + (W2**2).sum()) * 3 / 450
+    np.testing.assert_allclose(res.loss_curves[0], expected, rtol=1e-12)
+    assert res.epochs[0] == mc["n_iter_no_change"] + 2
+    assert res.maps.no_improvement[0] == mc["n_iter_no_change"] + 1
+
+
+@pytest.mark.parametrize("dtype, atol", [("float64", 1e-12), ("float32", 1e-5)])
+def test_batched_training_equals_one_map_at_a_time(cfg, dtype, atol):
+    """Three maps with their own data sizes (one below the batch size), seeds and stopping
+    epochs, trained together, equal three separate fits with the same generators."""
+    mc = map_cfg(cfg, dtype=dtype, max_epochs=40, tol=2e-3, n_iter_no_change=3)
+    data = [synthetic(150, 10), synthetic(650, 11), synthetic(1000, 12)]
+    together = train(init_maps(3, gens(20, 21, 22), H), data, gens(30, 31, 32), mc)
+    assert len(set(together.epochs.tolist())) > 1, "the maps should stop at different epochs"
+    for k in range(3):
+        alone = train(init_maps(1, gens(20 + k), H), [data[k]], gens(30 + k), mc)
+        assert alone.epochs[0] == together.epochs[k]
+        for a in ("W1", "b1", "W2", "b2"):
+            np.testing.assert_allclose(getattr(together.maps, a)[k], getattr(alone.maps, a)[0], rtol=0, atol=atol)
+        np.testing.assert_allclose(together.loss_curves[k], alone.loss_curves[0], rtol=10 * atol)
+        for a in ("n_iter", "no_improvement"):
+            assert getattr(together.maps, a)[k] == getattr(alone.maps, a)[0]
+
+
+def replay_stopping(curve, best, count, tol, patience):
+    """scikit-learn's rule, epoch by epoch: count epochs not better than best - tol, stop
+    when the count exceeds the patience. Returns (epochs run, best, count)."""
+    for i, loss in enumerate(curve):
+        count = count + 1 if loss > best - tol else 0
+        best = min(best, loss)
+        if count > patience:
+            return i + 1, best, count
+    return len(curve), best, count
+
+
+def test_warm_start_continues_weights_and_stopping_state(cfg):
+    mc = map_cfg(cfg, dtype="float64", max_epochs=15)
+    x, y = synthetic(800, 2)
+    first = train(init_maps(1, gens(40), H), [(x, y)], gens(41), mc)
+    second = train(first.maps, [(x, y)], gens(42), mc)
+    fresh = train(init_maps(1, gens(40), H), [(x, y)], gens(42), mc)
+    last = first.loss_curves[0][-1]
+    # Continuing from the trained weights: the next epoch starts near where the first fit ended
+    # (a fresh Adam takes steps of about lr each), far below a fresh start's first epoch.
+    assert abs(second.loss_curves[0][0] - last) < 0.1 * last
+    assert fresh.loss_curves[0][0] > 2 * last
+    assert second.maps.n_iter[0] == first.maps.n_iter[0] + second.epochs[0]
+    epochs, best, count = replay_stopping(second.loss_curves[0], first.maps.best_loss[0],
+                                          first.maps.no_improvement[0], mc["tol"], mc["n_iter_no_change"])
+    assert (second.epochs[0], second.maps.best_loss[0], second.maps.no_improvement[0]) == (epochs, best, count)
+
+
+def test_warm_start_of_a_stopped_map_runs_one_epoch(cfg):
+    """As scikit-learn with warm_start=True: a map that stopped keeps its no-improvement count,
+    so a refit that does not improve by tol stops after a single epoch."""
+    mc = map_cfg(cfg, dtype="float64", max_epochs=100, tol=10.0)  # nothing counts as improving
+    x, y = synthetic(300, 3)
+    first = train(init_maps(1, gens(50), H), [(x, y)], gens(51), mc)
+    assert first.epochs[0] == mc["n_iter_no_change"] + 2
+    second = train(first.maps, [(x, y)], gens(52), mc)
+    assert second.epochs[0] == 1
+    assert second.maps.no_improvement[0] == first.maps.no_improvement[0] + 1
+    assert second.maps.n_iter[0] == first.maps.n_iter[0] + 1
+
+
+def test_warm_start_keeps_weights_and_standardisation(cfg):
+    """A trained map is never re-initialised: with learning rate 0 a refit returns its weights
+    bit for bit, and its input standardisation stays the one fixed at the first fit."""
+    mc = map_cfg(cfg, dtype="float64", max_epochs=5, standardize=True)
+    xa, ya = synthetic(400, 4)
+    first = train(init_maps(1, gens(60), H), [(xa, ya)], gens(61), mc)
+    np.testing.assert_allclose(first.maps.x_mean[0], xa.mean(0), rtol=1e-12)
+    np.testing.assert_allclose(first.maps.x_scale[0], xa.std(0), rtol=1e-12)
+    xb, yb = synthetic(400, 5)
+    xb = 3.0 * xb + 1.0  # other data, other statistics
+    again = train(first.maps, [(xb, yb)], gens(62), mc | {"learning_rate": 0.0})
+    for a in ("W1", "b1", "W2", "b2", "x_mean", "x_scale"):
+        np.testing.assert_array_equal(getattr(again.maps, a), getattr(first.maps, a))
+    moved = train(first.maps, [(xb, yb)], gens(62), mc)
+    np.testing.assert_array_equal(moved.maps.x_mean, first.maps.x_mean)
+    assert np.abs(moved.maps.W1 - first.maps.W1).max() > 0
+
+
+def test_training_fits_babbling(trained_maps, babbling_data):
+    """A map trained on babbling predicts its activations better than their mean does."""
+    x, y = babbling_data.kinematics, babbling_data.activations
+    pred = trained_maps.predict(np.stack([x, x]))
+    for k in range(2):
+        assert ((pred[k] - y) ** 2).mean() < 0.8 * ((y - y.mean(0)) ** 2).mean()
+
+
+def test_predict_batched_equals_per_map_and_by_hand(cfg):
+    mc = map_cfg(cfg, dtype="float64", max_epochs=3, standardize=True)
+    data = [synthetic(300, 6), synthetic(300, 7)]
+    bank = train(init_maps(2, gens(70, 71), H), data, gens(72, 73), mc).maps
+    x = np.random.default_rng(8).normal(size=(2, 40, 6))
+    stacked = bank.predict(x)
+    assert stacked.shape == (2, 40, 3)
+    which = np.array([0, 1] * 40)
+    rows = np.stack([x[0], x[1]], axis=1).reshape(80, 6)
+    np.testing.assert_allclose(bank.predict(rows, which), stacked.transpose(1, 0, 2).reshape(80, 3), rtol=1e-13)
+    for k in range(2):
+        xs = (x[k] - bank.x_mean[k]) / bank.x_scale[k]
+        _, p = forward(bank.W1[k], bank.b1[k], bank.W2[k], bank.b2[k], xs)
+        np.testing.assert_allclose(stacked[k], p, rtol=1e-12)
+        one = bank.select([k])
+        np.testing.assert_array_equal(one.predict(x[k : k + 1])[0], stacked[k])
+    np.testing.assert_array_equal(MapBank.concat([bank.select([1]), bank.select([0])]).W1, bank.W1[::-1])
+
+
+@pytest.mark.parametrize("args, message", [
+    ((np.zeros((3, 10, 6)),), r"x must have shape \(2, N, 6\), got \(3, 10, 6\)"),
+    ((np.zeros((2, 10, 5)),), r"x must have shape \(2, N, 6\), got \(2, 10, 5\)"),
+    ((np.zeros((4, 6)), np.zeros(3, int)), r"x must be \(B, 6\) with which \(B,\); got \(4, 6\), \(3,\)"),
+    ((np.zeros((4, 7)), np.zeros(4, int)), r"x must be \(B, 6\) with which \(B,\); got \(4, 7\), \(4,\)"),
+])
+def test_predict_rejects_bad_shapes(args, message):
+    with pytest.raises(ValueError, match=message):
+        init_maps(2, gens(0, 1), H).predict(*args)
+
+
+def test_save_load_round_trip(cfg, tmp_path):
+    mc = map_cfg(cfg, max_epochs=3, standardize=True)
+    bank = train(init_maps(2, gens(80, 81), H), [synthetic(250, 8), synthetic(260, 9)], gens(82, 83), mc).maps
+    bank = MapBank.concat([bank, init_maps(1, gens(84), H)])  # an untrained map: best_loss inf
+    bank.meta = {"config_hash": "abc123", "seed": 2019, "babbling_seconds": [60.0, 30.0], "note": "é"}
+    path = bank.save(tmp_path / "deep" / "maps.safetensors")
+    assert path.exists() and not path.with_suffix(".safetensors.tmp").exists()
+    back = MapBank.load(path)
+    for a in ("W1", "b1", "W2", "b2", "x_mean", "x_scale", "best_loss", "no_improvement", "n_iter"):
+        assert getattr(back, a).dtype == getattr(bank, a).dtype, a
+        np.testing.assert_array_equal(getattr(back, a), getattr(bank, a))
+    assert back.meta == bank.meta
+    assert np.isinf(back.best_loss[2]) and back.trained.tolist() == [True, True, False]
+    x = np.random.default_rng(0).normal(size=(3, 5, 6))
+    np.testing.assert_array_equal(back.predict(x), bank.predict(x))
+
+
+def test_load_rejects_a_file_without_the_arrays(tmp_path):
+    from safetensors.numpy import save_file
+
+    save_file({"W1": np.zeros((1, 6, H))}, str(tmp_path / "bad.safetensors"))
+    with pytest.raises(ValueError, match=r"not a g2p map bank: missing arrays \['b1', 'W2'"):
+        MapBank.load(tmp_path / "bad.safetensors")
+
+
+@pytest.mark.parametrize("datasets, rng_count, message", [
+    ([(np.zeros((10, 5)), np.zeros((10, 3)))], 1, r"dataset 0: inputs must be \(N, 6\), got \(10, 5\)"),
+    ([(np.zeros((10, 6)), np.zeros((9, 3)))], 1, r"dataset 0: targets must be \(10, 3\), got \(9, 3\)"),
+    ([(np.zeros((10, 6)), np.zeros((10, 2)))], 1, r"dataset 0: targets must be \(10, 3\), got \(10, 2\)"),
+    ([(np.full((10, 6), np.nan), np.zeros((10, 3)))], 1, r"dataset 0 holds non-finite values"),
+    ([(np.zeros((0, 6)), np.zeros((0, 3)))], 1, r"dataset 0 is empty"),
+    ([(np.zeros((10, 6)), np.zeros((10, 3)))] * 2, 1, r"1 maps need 1 datasets and 1 generators; got 2, 1"),
+    ([(np.zeros((10, 6)), np.zeros((10, 3)))], 2, r"1 maps need 1 datasets and 1 generators; got 1, 2"),
+])
+def test_train_rejects_bad_input(cfg, datasets, rng_count, message):
+    with pytest.raises(ValueError, match=message):
+        train(init_maps(1, gens(0), H), datasets, gens(*range(rng_count)), map_cfg(cfg, max_epochs=1))
