@@ -112,9 +112,11 @@ BAD_VALUES = [
     ("controller.I=[2]", r"config key controller\.I: \[2\] is too short \(schema: minItems 2\)"),
     ("controller.delay=-1", r"config key controller\.delay: -1 is less than the minimum of 0"),
     ("experiment.delay.closed_sweep.values=[0,5000]",
-     r"config key experiment\.delay: delay 5000 steps is beyond the run of 4990 steps \(allowed: 0\.\.4988\)"),
+     r"config key experiment\.delay\.closed_sweep\.values: delay 5000 steps is beyond the run of 4990 steps of "
+     r"experiment\.delay trial 0 \(allowed: 0\.\.4988\)"),
     # controller.delay reaches every experiment; the shortest run (T = 0.5 s: 990 steps) refuses it.
-    ("controller.delay=990", r"config key experiment\.\w+: delay 990 steps is beyond the run of \d+ steps \(allowed: 0\.\.\d+\)"),
+    ("controller.delay=990", r"config key controller\.delay: delay 990 steps is beyond the run of \d+ steps of "
+     r"experiment\.\w+ trial \d+ \(allowed: 0\.\.\d+\)"),
     ("task.cyclical.period=0.05",
      r"config key experiment\.\w+: cycle period 0\.05 s is too short to sample.*need a period of at least 0\.1 s"),
     ("experiment.cycle_period.trial_sweep.start=0.05",
