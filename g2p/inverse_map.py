@@ -99,11 +99,12 @@ class MapBank:
         mu, sc = self.x_mean[which].astype(np.float64), self.x_scale[which].astype(np.float64)
 
         def forward(x: np.ndarray, live: np.ndarray | None = None) -> np.ndarray:
+            # Broadcast multiply-and-sum: numpy's batched matmul is slow for many 6x15 matrices.
             if live is None:
-                h = expit(np.matmul(((x - mu) / sc)[:, None, :], W1)[:, 0] + b1)
-                return np.matmul(h[:, None, :], W2)[:, 0] + b2
-            h = expit(np.matmul(((x - mu[live]) / sc[live])[:, None, :], W1[live])[:, 0] + b1[live])
-            return np.matmul(h[:, None, :], W2[live])[:, 0] + b2[live]
+                h = expit(np.einsum("bi,bih->bh", (x - mu) / sc, W1) + b1)
+                return np.einsum("bh,bho->bo", h, W2) + b2
+            h = expit(np.einsum("bi,bih->bh", (x - mu[live]) / sc[live], W1[live]) + b1[live])
+            return np.einsum("bh,bho->bo", h, W2[live]) + b2[live]
 
         return forward
 

@@ -165,6 +165,7 @@ def simulate(
 
     alive = np.ones(B, bool)
     order = list(range(B))
+    next_end = int(lengths.min())  # the next step at which a trial's run ends
     t_start = time.perf_counter()
     t_physics = 0.0
     for n in range(n_max):
@@ -205,7 +206,9 @@ def simulate(
                 # Angles and chassis are read from qlog after the loop, so they turn NaN with it.
                 for arr in (qlog, acts, cmd_v):
                     arr[b, start:] = np.nan
-        order = [b for b in range(B) if alive[b] and n + 1 < lengths[b]]
+        if n + 1 >= next_end or len(order) != int(alive[order].sum()):
+            order = [b for b in order if alive[b] and n + 1 < lengths[b]]
+            next_end = min((int(lengths[b]) for b in order), default=n_max)
         if progress is not None and (n + 1) % 500 == 0:
             progress(n + 1, n_max)
     cut = lambda arr: [arr[b, : lengths[b]] for b in range(B)]  # noqa: E731

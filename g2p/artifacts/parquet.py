@@ -66,10 +66,47 @@ def write_table(table: pa.Table, path: str | Path, meta: Mapping[str, str]) -> P
     return path
 
 
+class ParquetSink:
+    """Append tables to one Parquet file as row groups; renamed into place only on `close()`.
+
+    Long stages stream their logs through it, so memory stays bounded; an interrupted stage
+    leaves only its temporary file, which is removed.
+    """
+
+    def __init__(self, path: str | Path, schema: pa.Schema, meta: Mapping[str, str]):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
+        md = {k.encode(): v.encode() for k, v in meta.items()}
+        self.writer = pq.ParquetWriter(self.tmp, schema.with_metadata(md), compression="zstd")
+
+    def write(self, table: pa.Table) -> None:
+        self.writer.write_table(table)
+
+    def close(self, meta: Mapping[str, str] | None = None) -> Path:
+        if meta:
+            self.writer.add_key_value_metadata(dict(meta))
+        self.writer.close()
+        os.replace(self.tmp, self.path)
+        return self.path
+
+    def abort(self) -> None:
+        self.writer.close()
+        self.tmp.unlink(missing_ok=True)
+
+    def __enter__(self) -> ParquetSink:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is not None:
+            self.abort()
+
+
 def read_table(path: str | Path, columns: list[str] | None = None, filters=None) -> pa.Table:
     return pq.read_table(path, columns=columns, filters=filters)
 
 
 def read_meta(path: str | Path) -> dict[str, str]:
-    md = pq.read_schema(path).metadata or {}
+    """The g2p.* key-value metadata of a Parquet file (schema metadata and any added at close)."""
+    md = pq.ParquetFile(path).metadata.metadata or {}
     return {k.decode(): v.decode() for k, v in md.items() if k.startswith(b"g2p.")}

@@ -12,6 +12,7 @@ batched training computation.
 
 from __future__ import annotations
 
+import json
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -21,7 +22,7 @@ import numpy as np
 import pyarrow as pa
 
 from g2p.artifacts import schema as S
-from g2p.artifacts.parquet import provenance, write_table
+from g2p.artifacts.parquet import ParquetSink, provenance, write_table
 from g2p.babbling import babbling_activations, play_open_loop
 from g2p.config import config_hash
 from g2p.experiments.evaluate import frames_table
@@ -95,7 +96,6 @@ def run_refinement(cfg: dict, name: str, trials: Sequence[int], out_runs: str | 
         raise ValueError(f"experiment.{name}.rows must include the loop each map trains on: {TRAINS_ON}")
     dt = float(cfg["plant"]["timestep"])
     bab, mcfg = cfg["babbling"], cfg["map"]
-    drop_fraction = float(cfg["refinement"]["drop_fraction"])
     learners = [Learner(t, float(d)) for t in trials for d in exp["babbling_durations"]]
     prog = Progress(f"refine {name} trials {trials[0]}..{trials[-1]} ({len(learners)} learners x {R} refinements)")
     timing = dict.fromkeys(("babbling", "physics", "control", "training", "io"), 0.0)
@@ -135,7 +135,33 @@ def run_refinement(cfg: dict, name: str, trials: Sequence[int], out_runs: str | 
 
     legs = Leg.load(exp["plant"], cfg["plant"])
     ctrl = cfg["controller"]
-    tables, steps = [], 0
+    steps = 0
+    base_meta = provenance(config_hash({k: cfg[k] for k in ("plant", "controller", "task", "babbling", "map", "refinement")}
+                                       | {"experiment": exp}), cfg["seed"], {"experiment": name, "trials": list(trials)})
+    sink = ParquetSink(out_runs, S.RAW_SCHEMA, base_meta)
+    try:
+        steps = _refinement_rounds(cfg, name, learners, bank, shuffles, rows, legs, sink, loss_rows, timing, prog)
+    except BaseException:
+        sink.abort()
+        raise
+    t0 = time.perf_counter()
+    extra = {"g2p.physics_steps": str(steps + babble_steps), "g2p.timing": json.dumps(timing)}
+    sink.close(extra)
+    write_table(pa.Table.from_pylist(loss_rows, schema=LOSS_SCHEMA), out_loss, {**base_meta, **extra})
+    timing["io"] += time.perf_counter() - t0
+    prog.note("timing " + ", ".join(f"{k} {v:.1f}s" for k, v in timing.items()) + f"; {steps + babble_steps} physics steps")
+    return timing
+
+
+def _refinement_rounds(cfg: dict, name: str, learners: list[Learner], bank: MapBank, shuffles: dict, rows: list,
+                       legs: Leg, sink: ParquetSink, loss_rows: list, timing: dict, prog: Progress) -> int:
+    """Run refinements 1..R: every learner's rows in one lockstep batch, then one batched refit."""
+    exp = cfg["experiment"][name]
+    number, R = int(exp["number"]), int(exp["refinements"])
+    dt = float(cfg["plant"]["timestep"])
+    mcfg, ctrl = cfg["map"], cfg["controller"]
+    drop_fraction = float(cfg["refinement"]["drop_fraction"])
+    steps = 0
     for r in range(1, R + 1):
         runs, trials_, map_names = [], [], []
         for i, lr in enumerate(learners):
@@ -156,7 +182,7 @@ def run_refinement(cfg: dict, name: str, trials: Sequence[int], out_runs: str | 
             if why:
                 prog.note(f"DIVERGED {result.labels[j]}: {why}")
         t0 = time.perf_counter()
-        tables.append(frames_table(runs, result, dt, map_names, refinement=r))
+        sink.write(frames_table(runs, result, dt, map_names, refinement=r))
         timing["io"] += time.perf_counter() - t0
         if r == R:
             break  # the last run is scored, not learned from
@@ -188,17 +214,7 @@ def run_refinement(cfg: dict, name: str, trials: Sequence[int], out_runs: str | 
                 _loss_rows(loss_rows, name, lr, MAPS[idx % 2], r, out.loss_curves[k], data[k][0].shape[0])
         timing["training"] += time.perf_counter() - t0
         prog(r, R)
-
-    t0 = time.perf_counter()
-    meta = provenance(config_hash({k: cfg[k] for k in ("plant", "controller", "task", "babbling", "map", "refinement")}
-                                  | {"experiment": exp}), cfg["seed"],
-                      {"experiment": name, "trials": list(trials), "physics_steps": steps + babble_steps,
-                       "timing": timing})
-    write_table(pa.concat_tables(tables), out_runs, meta)
-    write_table(pa.Table.from_pylist(loss_rows, schema=LOSS_SCHEMA), out_loss, meta)
-    timing["io"] += time.perf_counter() - t0
-    prog.note("timing " + ", ".join(f"{k} {v:.1f}s" for k, v in timing.items()) + f"; {steps + babble_steps} physics steps")
-    return timing
+    return steps
 
 
 def _loss_rows(rows: list, name: str, lr: Learner, m: str, r: int, curve: np.ndarray, samples: int) -> None:
