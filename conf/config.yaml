@@ -13,6 +13,7 @@ defaults:
   - record: default
   - demo: default
   - bench: default
+  - report: claims
   - _self_
 
 # Modules imported before validation; tasks they register with @g2p.tasks.register are usable

@@ -6,6 +6,8 @@ sample:                     # the default set, written under reports/recordings/
   trial: sample_trial       # the trial recorded: each experiment's sample_trial, or an integer
   refinement_every: 6       # those play refinements 1, 1+n, 1+2n, ... and always the last
   summaries: all            # experiments with a summary recording: all, or a list of names
+  diverged: skip            # a diverged run in the default set: skip (leave its leg out, named in the
+                            # recording's note) or fail; `g2p record` always fails on one
 max_conditions: 3           # sweeps (delay, gains, babbling): draw at most this many conditions, spread
                             # evenly from the first to the last; null draws every one
 decimate:                   # a recording keeps every n-th logged frame (frame 0 always)
@@ -29,8 +31,8 @@ style:
   muscle_shade: [1.0, 0.75, 0.5]  # activation series of one run: its colour scaled per muscle
 camera:                     # the eye looks at the middle of the legs from this direction
   direction: [0.42, -0.9, 0.18]
-  distance: 5.3             # m, for one leg
-  distance_per_leg: 1.2     # m more for each further leg side by side
+  distance: 4.4             # m, for one leg
+  distance_per_leg: 1.0     # m more for each further leg side by side
   track_moving_chassis: true  # on a forward slide (gantry) the eye follows the leg that travels farthest
 view:                       # `g2p view` on a machine without a display serves the web viewer
   bind: 127.0.0.1

@@ -118,3 +118,19 @@ STATS_SCHEMA = pa.schema(
      pa.field(CI_LEVEL, pa.float64()), pa.field(CI_LOW, pa.float64()), pa.field(CI_HIGH, pa.float64()),
      pa.field(N_BOOT, pa.int32()), pa.field(LOWER, pa.string()), pa.field(OUTCOME, pa.string())]
 )
+
+# One row per (seed, claim) of the reproduction report (data/robustness/seed_<s>/claims.parquet),
+# written by g2p.report.robustness; `value` is the claim's headline number in `units`.
+CLAIM_ID, CLAIM_TITLE, SEED, VERDICT = "claim_id", "title", "seed", "verdict"
+VALUE, VALUE_LABEL, UNITS = "value", "value_label", "units"
+N_CHECKS, N_PASS, N_POINT, N_FAIL, N_NA, N_DIVERGED = "n_checks", "n_pass", "n_point", "n_fail", "n_na", "n_diverged"
+REASON = "reason"
+
+CLAIMS_SCHEMA = pa.schema(
+    [pa.field(CLAIM_ID, pa.string()), pa.field(CLAIM_TITLE, pa.string()), pa.field(SEED, pa.int64()),
+     pa.field(VERDICT, pa.string()), pa.field(VALUE, pa.float64()), pa.field(CI_LOW, pa.float64()),
+     pa.field(CI_HIGH, pa.float64()), pa.field(UNITS, pa.string()), pa.field(VALUE_LABEL, pa.string()),
+     pa.field(N_CHECKS, pa.int32()), pa.field(N_PASS, pa.int32()), pa.field(N_POINT, pa.int32()),
+     pa.field(N_FAIL, pa.int32()), pa.field(N_NA, pa.int32()), pa.field(N_DIVERGED, pa.int32()),
+     pa.field(REASON, pa.string())]
+)

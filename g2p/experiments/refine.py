@@ -134,8 +134,6 @@ def run_refinement(cfg: dict, name: str, trials: Sequence[int], out_runs: str | 
     prog.note(f"babbled and trained {len(learners)} initial maps")
 
     legs = Leg.load(exp["plant"], cfg["plant"])
-    ctrl = cfg["controller"]
-    steps = 0
     base_meta = provenance(config_hash({k: cfg[k] for k in ("plant", "controller", "task", "babbling", "map", "refinement")}
                                        | {"experiment": exp}), cfg["seed"], {"experiment": name, "trials": list(trials)})
     sink = ParquetSink(out_runs, S.RAW_SCHEMA, base_meta)

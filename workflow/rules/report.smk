@@ -1,5 +1,89 @@
-# report stage rules (stub, filled in by its owner).
+# The reproduction report (g2p.report): every claim of the paper checked against this run's
+# metrics, side by side with the published numbers, with provenance; and, apart from `all`,
+# `snakemake robustness`: the study repeated per seed (conf/report/claims.yaml) in its own directory.
+from g2p.report import build as g2p_report
+from g2p.report import robustness as g2p_robustness
+from g2p.report.settings import load_settings as load_report_settings
+
+REPORT = load_report_settings(CFG)  # a bad report config fails here, before any job
+
+
+def _known_figures():
+    """Every figure name the figure rules can make (figures.smk), whether or not this config does."""
+    names = set(FIG_SINGLE) | {"across_tasks"}
+    names |= {f"sample_run_{e}" for e in FIG_SAMPLE_RUNS}
+    names |= {f"refinement_{e}" for e in FIG["refinement_curves"]}
+    names |= {f"last_refinement_{e}" for e in FIG["last_refinement_box"]}
+    return names
+
+
+for _claim in REPORT.claims:
+    _unknown = sorted(set(_claim.figures) - _known_figures())
+    if _unknown:
+        raise ValueError(f"config key report.claims.{_claim.id}.figures: {_unknown} are not figures of this workflow; "
+                         f"allowed: {sorted(_known_figures())}")
 
 
 def report_targets():
-    return []
+    return ["reports/report.md"]
+
+
+rule write_report:
+    input:
+        metrics=[f"data/metrics/{e}.parquet" for e in EVALUATION] + refine_targets(),
+        stats=stats_targets(),
+        figures=figure_targets(),
+        raw=g2p_report.raw_inputs(CFG, REPORT),
+    output:
+        report("reports/report.md", caption="../report/report.rst", category="Report"),
+    log:
+        "logs/write_report/report.log",
+    params:
+        # data/config.yaml is read when the job runs (it is not an input: it is rewritten only
+        # when the config changes); these sections make a change of thresholds rerun the report.
+        cfg=lambda w: params_of("report", "reference", "stats", "experiment", "plant", "task", "seed"),
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    script:
+        "../scripts/report.py"
+
+
+rule repeat_seed:
+    output:
+        "data/robustness/seed_{seed}/claims.parquet",
+    log:
+        "logs/repeat_seed/seed_{seed}.log",
+    params:
+        cfg=lambda w: params_of("report", robustness_seed=int(w.seed), overrides=list(config.get("overrides", [])),
+                                conf_dir=str(Path(config["conf_dir"]).resolve()) if config.get("conf_dir") else None,
+                                targets=g2p_robustness.seed_targets(CFG)),
+        snakefile=workflow.main_snakefile,
+    wildcard_constraints:
+        seed=r"\d+",
+    threads: workflow.cores
+    resources:
+        mem_mb=6000,
+        runtime=600,
+    script:
+        "../scripts/report_seed.py"
+
+
+rule summarize_robustness:
+    input:
+        expand("data/robustness/seed_{seed}/claims.parquet", seed=REPORT.seeds),
+    output:
+        report("reports/robustness.md", caption="../report/robustness.rst", category="Report"),
+    log:
+        "logs/summarize_robustness/robustness.log",
+    params:
+        cfg=lambda w: params_of("report", overrides=list(config.get("overrides", []))),
+    threads: 1
+    script:
+        "../scripts/report_robustness.py"
+
+
+rule robustness:
+    input:
+        "reports/robustness.md",
