@@ -1,0 +1,13 @@
+"""Rerun recordings rebuilt after the fact from the pipeline's Parquet logs.
+
+`record_run` draws one trial (the leg posed from its logged angles, open and closed loop side
+by side, plus its signals) and `record_summary` one experiment's error per trial or per
+refinement; both return the `.rrd` path. `g2p record` and `g2p view` (g2p/record/cli.py) wrap
+them, and the pipeline's record rules write the default set from conf/record/default.yaml.
+"""
+
+from g2p.record.run import record_run
+from g2p.record.settings import RecordError, run_path, sample_set, summary_path
+from g2p.record.summary import record_summary
+
+__all__ = ["RecordError", "record_run", "record_summary", "run_path", "sample_set", "summary_path"]

@@ -1,0 +1,100 @@
+"""`g2p record` and `g2p view`: thin wrappers over record_run and the Rerun viewer.
+
+Both read the config the pipeline ran with (the snapshot <data>/config.yaml) so a recording
+poses the same plant the logs came from; without a snapshot they compose conf/ afresh.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import yaml
+
+from g2p.record.logs import shard_paths
+from g2p.record.run import record_run
+from g2p.record.screenshot import serve_command, viewer_url
+from g2p.record.settings import RECORDINGS_DIR, RecordError, check, run_path, sample_refinements
+
+
+def load_config(data_dir: str | Path) -> dict:
+    """The pipeline's config snapshot in `data_dir`, completed with the current `record` section."""
+    from g2p import config
+
+    snap = Path(data_dir) / "config.yaml"
+    cfg = yaml.safe_load(snap.read_text()) if snap.exists() else config.load()
+    if "record" not in cfg:
+        # Snapshots written before the record group existed: how to draw is not part of the run.
+        cfg["record"] = config.load()["record"]
+    check(cfg)
+    return cfg
+
+
+def record(experiment: str, trial: int, refinement: int | None = None, data_dir: str | Path = "data",
+           out: str | Path | None = None) -> Path:
+    """Record one trial from <data_dir>/runs/<experiment>/.
+
+    refinement None: an evaluation experiment's only run set, or a learning study's sampled
+    refinements (`record.sample.refinement_every`), exactly as the pipeline records them at the
+    same default path; an integer records that one refinement.
+    """
+    cfg = load_config(data_dir)
+    if experiment not in cfg["experiment"]:
+        raise RecordError(f"unknown experiment {experiment!r}; allowed: {sorted(cfg['experiment'])}")
+    if out is None:
+        out = run_path(experiment, trial, refinement, Path(RECORDINGS_DIR))
+    if refinement is not None:
+        refs: list[int] | None = [refinement]
+    elif cfg["experiment"][experiment]["kind"] == "refinement":
+        refs = list(sample_refinements(cfg, experiment))
+    else:
+        refs = None
+    return record_run(cfg, shard_paths(data_dir, experiment), experiment, trial, out, refs)
+
+
+def record_command(args: argparse.Namespace) -> int:
+    """`g2p record EXPERIMENT --trial N [--refinement R] [--data DIR] [--out PATH]`."""
+    try:
+        path = record(args.experiment, args.trial, args.refinement, args.data, args.out)
+    except RecordError as exc:
+        print(f"g2p record: {exc}", file=sys.stderr)
+        return 2
+    print(f"{path} ({path.stat().st_size / 1e6:.2f} MB)")
+    return 0
+
+
+def _viewer_command(path: Path, view_cfg: dict) -> list[str]:
+    if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY") or sys.platform in ("darwin", "win32"):
+        return [sys.executable, "-m", "rerun_cli", str(path)]
+    # No display: serve the web viewer on the configured local address instead of a window.
+    return serve_command(path, view_cfg)
+
+
+def resolve_target(target: str, data_dir: str | Path) -> Path:
+    """An existing .rrd as is; EXPERIMENT or EXPERIMENT/TRIAL is recorded first (trial 0 by default)."""
+    p = Path(target)
+    if p.suffix == ".rrd":
+        if not p.exists():
+            raise RecordError(f"recording {p} does not exist")
+        return p
+    name, _, trial = target.partition("/")
+    if trial and not trial.isdigit():
+        raise RecordError(f"view target {target!r}: the trial after '/' must be an integer, e.g. cyclical/0")
+    return record(name, int(trial or 0), None, data_dir)
+
+
+def view_command(args: argparse.Namespace) -> int:
+    """`g2p view TARGET [--data DIR]`: open a recording (recording a run first if needed)."""
+    try:
+        path = resolve_target(args.target, args.data)
+        cfg = load_config(args.data)
+    except RecordError as exc:
+        print(f"g2p view: {exc}", file=sys.stderr)
+        return 2
+    cmd = _viewer_command(path, cfg["record"]["view"])
+    if "--web-viewer" in cmd:
+        print(f"no display: open {viewer_url(cfg['record']['view'])} in a browser (Ctrl-C stops the server)")
+    return subprocess.call(cmd)

@@ -1,0 +1,154 @@
+"""The summary recording of one experiment, rebuilt from its metrics table (one row per run).
+
+Evaluation experiments: the error of each run against the trial (timeline `trial`), one series
+per controller and condition. Learning studies: the error against the refinement (timeline
+`refinement`), the mean over trials per (controller, map, condition) and every trial's own
+line. Entity paths: `error/<run>` (evaluation), `error/<run>/mean` and
+`error/<run>/trial_<k>` (learning studies), `info` (a markdown table of mean ± sd).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.parquet as pq
+import rerun as rr
+import rerun.blueprint as rrb
+
+from g2p.analysis.tables import summarize
+from g2p.artifacts import schema as S
+from g2p.record import settings
+from g2p.record.logs import Track
+from g2p.record.run import APP_ID, INFO, _rgba, _shade
+from g2p.record.settings import RecordError
+
+TRIAL_TIMELINE = "trial"
+REFINEMENT_TIMELINE = "refinement"
+ERROR_ROOT = "error"
+# Every trial's own line is drawn dimmer than the mean over trials.
+_TRIAL_SHADE = 0.6
+
+
+def _groups(table) -> list[tuple[Track, np.ndarray]]:
+    """(label holder, row indices) per (controller, condition, map), in table order."""
+    ctrl = table[S.CONTROLLER].to_numpy(zero_copy_only=False).astype(str)
+    cond = table[S.CONDITION].to_numpy(zero_copy_only=False).astype(str)
+    maps = table[S.MAP].to_numpy(zero_copy_only=False).astype(str)
+    seen: dict[tuple[str, str, str], list[int]] = {}
+    for i, key in enumerate(zip(ctrl, cond, maps)):
+        seen.setdefault(key, []).append(i)
+    single = len({k[1] for k in seen}) == 1  # a condition every group shares names nothing
+    return [(Track(*k, show_condition=not single), np.array(v)) for k, v in seen.items()]
+
+
+def _info(cfg: Mapping[str, Any], experiment: str, table, learning: bool, source: Path) -> str:
+    exp = cfg["experiment"][experiment]
+    if learning:
+        refs = sorted(set(table[S.REFINEMENT].to_pylist()))
+        ends = pa.array(sorted({refs[0], refs[-1]}), pa.int32())
+        table = table.filter(pc.is_in(table[S.REFINEMENT], value_set=ends))
+    lines = [f"## {exp['number']}. {exp['title']}: error per {'refinement' if learning else 'trial'}", "",
+             "Error: mean over joints of the RMSE (rad); diverged runs are counted apart, never averaged."
+             + (" First and last refinement:" if learning else ""), "",
+             "| controller | map | condition | refinement | error mean ± sd | n | diverged |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
+    for r in summarize(table).to_pylist():
+        mean, sd = r[f"{S.ERROR}_mean"], r[f"{S.ERROR}_stddev"]
+        txt = "n/a" if mean is None else f"{mean:.4f} ± {sd:.4f}" if sd is not None else f"{mean:.4f}"
+        lines.append(f"| {r[S.CONTROLLER]} | {r[S.MAP]} | {r[S.CONDITION] or '-'} | {r[S.REFINEMENT]} | {txt} | "
+                     f"{r[f'{S.ERROR}_count'] or 0} | {r[f'{S.DIVERGED}_sum']} |")
+    lines += ["", f"Rebuilt from `{source}`."]
+    return "\n".join(lines)
+
+
+def record_summary(cfg: Mapping[str, Any], metrics_path: str | Path, experiment: str, out: str | Path) -> Path:
+    """Write the summary recording of `experiment` from its metrics Parquet to `out` (.rrd)."""
+    settings.check(cfg)
+    if experiment not in cfg["experiment"]:
+        raise RecordError(f"unknown experiment {experiment!r}; allowed: {sorted(cfg['experiment'])}")
+    metrics_path = Path(metrics_path)
+    if not metrics_path.exists():
+        raise RecordError(f"no metrics for experiment {experiment!r}: {metrics_path} does not exist; run the pipeline "
+                          f"for it first")
+    table = pq.read_table(metrics_path)
+    if table.num_rows == 0:
+        raise RecordError(f"{metrics_path} has no runs; nothing to summarize")
+    names = set(pc.unique(table[S.EXPERIMENT]).to_pylist())
+    if names != {experiment}:
+        raise RecordError(f"{metrics_path} holds runs of {sorted(names)}, not of {experiment!r}")
+    diverged = table[S.DIVERGED].to_numpy(zero_copy_only=False).astype(bool)
+    if diverged.all():
+        raise RecordError(f"every run of {experiment!r} in {metrics_path} diverged; there is no error to plot")
+    learning = cfg["experiment"][experiment]["kind"] == "refinement"
+    rc = cfg["record"]
+    err = table[S.ERROR].to_numpy(zero_copy_only=False).astype(float)
+    trial = table[S.TRIAL].to_numpy().astype(np.int64)
+    ref = table[S.REFINEMENT].to_numpy().astype(np.int64)
+
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
+    rec = rr.RecordingStream(APP_ID, recording_id=f"g2p:{experiment}:summary", send_properties=False)
+    views = []
+    try:
+        rec.save(tmp)
+        count = {"open": 0, "closed": 0}
+        mean_paths, trial_paths = [], []
+        for holder, rows in _groups(table):
+            pal = rc["style"]["palette"][holder.controller]
+            colour = _rgba(pal[count[holder.controller] % len(pal)])
+            count[holder.controller] += 1
+            ok = rows[~diverged[rows]]
+            if ok.size == 0:
+                continue  # every run of this group diverged: the info table counts them
+            if not learning:
+                path = f"{ERROR_ROOT}/{holder.slug}"
+                rows_sorted = ok[np.argsort(trial[ok])]
+                rec.log(path, rr.SeriesLines(names=[holder.label], colors=[colour]), static=True)
+                rec.log(path, rr.SeriesPoints(colors=[colour]), static=True)
+                rec.send_columns(path, [rr.TimeColumn(TRIAL_TIMELINE, sequence=trial[rows_sorted])],
+                                 rr.Scalars.columns(scalars=err[rows_sorted]))
+                mean_paths.append(path)
+                continue
+            refs = np.unique(ref[ok])
+            means = np.array([err[ok][ref[ok] == r].mean() for r in refs])
+            path = f"{ERROR_ROOT}/{holder.slug}/mean"
+            rec.log(path, rr.SeriesLines(names=[f"{holder.label} (mean)"], colors=[colour]), static=True)
+            rec.send_columns(path, [rr.TimeColumn(REFINEMENT_TIMELINE, sequence=refs)], rr.Scalars.columns(scalars=means))
+            mean_paths.append(path)
+            for k in np.unique(trial[ok]):
+                sel = ok[trial[ok] == k]
+                sel = sel[np.argsort(ref[sel])]
+                tpath = f"{ERROR_ROOT}/{holder.slug}/trial_{k}"
+                rec.log(tpath, rr.SeriesLines(names=[f"{holder.label} trial {k}"],
+                                              colors=[_shade(colour, _TRIAL_SHADE)]), static=True)
+                rec.send_columns(tpath, [rr.TimeColumn(REFINEMENT_TIMELINE, sequence=ref[sel])],
+                                 rr.Scalars.columns(scalars=err[sel]))
+                trial_paths.append(tpath)
+        rec.log(INFO, rr.TextDocument(_info(cfg, experiment, table, learning, metrics_path),
+                                      media_type=rr.MediaType.MARKDOWN), static=True)
+        axis = REFINEMENT_TIMELINE if learning else TRIAL_TIMELINE
+        views.append(rrb.TimeSeriesView(origin=f"/{ERROR_ROOT}", contents=[f"+ /{p}" for p in mean_paths],
+                                        name=f"error (rad) per {axis}" + (", mean over trials" if learning else "")))
+        if learning:
+            views.append(rrb.TimeSeriesView(origin=f"/{ERROR_ROOT}", contents=[f"+ /{p}" for p in trial_paths],
+                                            name="error (rad) per refinement, every trial"))
+        bp = rrb.Blueprint(rrb.Vertical(rrb.Horizontal(*views), rrb.TextDocumentView(origin=f"/{INFO}", name="summary"),
+                                        row_shares=[3, 2]),
+                           rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
+                           rrb.TimePanel(timeline=axis, state="collapsed"), auto_views=False)
+        rec.send_blueprint(bp, make_active=True, make_default=True)
+        rec.flush()
+        rec.disconnect()
+        os.replace(tmp, out)
+    finally:
+        rec.disconnect()
+        if tmp.exists():
+            tmp.unlink()
+    return out

@@ -1,0 +1,435 @@
+"""Rerun recordings rebuilt from raw logs: read back with the chunk reader and checked against the logs.
+
+The logs here are small synthetic tables in the real RAW_SCHEMA / METRICS_SCHEMA (seeded), so
+each test knows exactly what a recording must contain. The foot position is checked against
+forward kinematics written out from shared/spec/plant.md, independent of MuJoCo.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pytest
+from scipy.spatial.transform import Rotation
+
+from g2p.artifacts import schema as S
+from g2p.artifacts.parquet import write_table
+from g2p.record import RecordError, record_run, record_summary, sample_set
+from g2p.record.cli import record_command, resolve_target
+from g2p.record.logs import Track, spread_conditions
+from g2p.record.readback import read_entities
+from g2p.record.run import FRAME, TIME
+from g2p.record.settings import check, sample_refinements
+
+# The leg of shared/spec/plant.md: hip 0.5 m above the chassis body, thigh 0.5 m, foot site at
+# (0.34, 0, -0.34) in the shank frame, knee reference -45 deg.
+HIP_ABOVE_CHASSIS = 0.5
+THIGH = 0.5
+FOOT_IN_SHANK = (0.34, -0.34)
+KNEE_REF = -math.pi / 4
+IN_AIR_Z, GANTRY_Z = 0.10, -0.20
+FLOAT32_TOL = 1e-5  # m; Rerun stores positions as float32
+
+N = 203          # frames per synthetic run (not a multiple of either stride)
+POSE_EVERY, SIGNAL_EVERY = 8, 4
+
+
+def foot_fk(q: np.ndarray, chassis_xz: np.ndarray) -> np.ndarray:
+    """World foot position (F, 3) from hinge angles (F, 2) and chassis (x, z) (F, 2), planar in x-z."""
+    def ry(a, x, z):  # rotation about +y: x' = x cos a + z sin a, z' = -x sin a + z cos a
+        return x * np.cos(a) + z * np.sin(a), -x * np.sin(a) + z * np.cos(a)
+
+    sx, sz = ry(q[:, 1] - KNEE_REF, *FOOT_IN_SHANK)
+    fx, fz = ry(q[:, 0], sx, sz - THIGH)
+    return np.stack([chassis_xz[:, 0] + fx, np.zeros(len(q)), chassis_xz[:, 1] + HIP_ABOVE_CHASSIS + fz], axis=1)
+
+
+def _run(rng, experiment, trial, controller, *, condition="", value=float("nan"), map_="main", refinement=0,
+         plant="in_air", dt=0.005, n=N, correction=0.0, diverged=False):
+    """Columns of one synthetic run; closed loop commands desired velocity + `correction` * sin."""
+    f = np.arange(n)
+    t = (f + 1) * dt
+    q_des = np.stack([0.6 * np.sin(2 * np.pi * t / 0.5), -0.8 + 0.5 * np.sin(2 * np.pi * t / 0.5 + 1.0)], axis=1)
+    q = q_des + rng.normal(0.0, 0.05, q_des.shape)
+    act = rng.uniform(0.0, 1.0, (n, 3))
+    act[0, 0], act[POSE_EVERY, 0] = 0.0, 1.0  # known tendon colours at the first two drawn frames
+    qd_des = np.gradient(q_des, axis=0) / dt
+    corr = correction * np.stack([np.sin(3 * t), np.cos(3 * t)], axis=1)
+    if plant == "gantry":
+        chassis = np.stack([0.002 * f, GANTRY_Z + 0.01 * np.sin(t)], axis=1)
+    else:
+        chassis = np.tile([0.0, IN_AIR_Z], (n, 1))
+    cols = {S.EXPERIMENT: [experiment] * n, S.TRIAL: [trial] * n, S.CONTROLLER: [controller] * n,
+            S.CONDITION: [condition] * n, S.CONDITION_VALUE: [value] * n, S.MAP: [map_] * n,
+            S.REFINEMENT: [refinement] * n, S.PLANT: [plant] * n, S.FRAME_INDEX: f.astype(np.int32), S.TIMESTAMP: t}
+    for group, arr in ((S.Q_DES, q_des), (S.Q, q), (S.ACT, act), (S.QD_CMD, qd_des + corr), (S.CHASSIS, chassis)):
+        for i, c in enumerate(group):
+            cols[c] = arr[:, i].copy()
+    if diverged:
+        for c in S.Q:
+            cols[c][n // 2:] = np.nan
+    cols[S.DIVERGED] = np.full(n, diverged)
+    return cols
+
+
+def write_raw(path: Path, runs: list[dict], diverged_notes: list | None = None) -> Path:
+    """Write the runs as a raw log; their signals are rounded in place to the logged precision, so
+    the tests compare recordings with exactly what the log holds."""
+    for r in runs:
+        for c in S.SIGNALS:
+            r[c] = np.asarray(r[c], dtype=S.RAW_SCHEMA.field(c).type.to_pandas_dtype()).astype(float)
+    table = pa.concat_tables([pa.Table.from_pydict(r, schema=S.RAW_SCHEMA) for r in runs])
+    return write_table(table, path, {"g2p.diverged": json.dumps(diverged_notes or [])})
+
+
+@pytest.fixture
+def rcfg(cfg):
+    cfg["record"]["decimate"] = {"pose_every": POSE_EVERY, "signal_every": SIGNAL_EVERY}
+    return cfg
+
+
+@pytest.fixture
+def cyclical_log(tmp_path):
+    rng = np.random.default_rng(7)
+    runs = [_run(rng, "cyclical", 0, "open"), _run(rng, "cyclical", 0, "closed", correction=0.3),
+            _run(rng, "cyclical", 1, "open"), _run(rng, "cyclical", 1, "closed", correction=0.3)]
+    return write_raw(tmp_path / "runs" / "cyclical" / "shard_000.parquet", runs), runs
+
+
+def _rows(n: int, every: int) -> int:
+    return -(-n // every)
+
+
+def test_entity_paths_and_rows_per_timeline(rcfg, cyclical_log, tmp_path):
+    path, runs = cyclical_log
+    out = record_run(rcfg, [path], "cyclical", 0, tmp_path / "rec.rrd")
+    ents = read_entities(out)
+    for run in ("open", "closed"):
+        for e in ("chassis", "thigh", "shank", "foot", "ghost/thigh", "ghost/shank",
+                  "tendons/T0", "tendons/T1", "tendons/T2"):
+            ent = ents[f"/world/{run}/{e}"]
+            assert set(ent.index) == {FRAME, TIME}
+            assert ent.rows == _rows(N, POSE_EVERY)
+            np.testing.assert_array_equal(ent.index[FRAME], np.arange(0, N, POSE_EVERY))
+            np.testing.assert_allclose(ent.index[TIME], (np.arange(0, N, POSE_EVERY) + 1) * 0.005, atol=1e-9)
+        for c in ("q_hip", "q_knee", "act_0", "act_1", "act_2", "error"):
+            ent = ents[f"/signals/{run}/{c}"]
+            assert ent.rows == _rows(N, SIGNAL_EVERY)
+            assert set(ent.index) == {FRAME, TIME}
+        # Static geometry under the moving bodies: link capsules and wrapping cylinders.
+        assert "Capsules3D:lengths" in ents[f"/world/{run}/thigh/thigh_link"].static
+        assert "Cylinders3D:radii" in ents[f"/world/{run}/shank/knee_cylinder"].static
+        assert "Boxes3D:half_sizes" in ents[f"/world/{run}/chassis/chassis_box"].static
+        # Capsules start at the lower cap centre: the shank link runs from the knee to the foot.
+        link = ents[f"/world/{run}/shank/shank_link"].static
+        start, length = np.array(link["Capsules3D:translations"][0]), link["Capsules3D:lengths"][0]
+        end = start + Rotation.from_quat(link["Capsules3D:quaternions"][0]).apply([0.0, 0.0, length])
+        foot_site = [FOOT_IN_SHANK[0], 0.0, FOOT_IN_SHANK[1]]
+        np.testing.assert_allclose(sorted([start.tolist(), end.tolist()]), [[0.0, 0.0, 0.0], foot_site], atol=FLOAT32_TOL)
+    assert ents["/signals/desired/q_des_hip"].rows == _rows(N, SIGNAL_EVERY)
+    assert "/signals/closed/qd_corr_hip" in ents and "/signals/open/qd_corr_hip" not in ents
+    assert "/signals/open/chassis_x" not in ents  # no slide on the in-air plant
+    assert "Boxes3D:half_sizes" in ents["/world/floor"].static
+    assert "TextDocument:text" in ents["/info"].static
+    # Signals are the logged values at the kept frames.
+    keep = np.arange(0, N, SIGNAL_EVERY)
+    np.testing.assert_allclose(ents["/signals/closed/q_knee"].array("Scalars:scalars"), runs[1][S.Q[1]][keep])
+    err = np.mean([np.abs(runs[0][d] - runs[0][a]) for d, a in zip(S.Q_DES, S.Q)], axis=0)[keep]
+    np.testing.assert_allclose(ents["/signals/open/error"].array("Scalars:scalars"), err)
+    # The closed loop's correction is recovered from commanded minus desired velocity, up to the
+    # log's rounding of the angles (amplified by 1/dt in the derivative).
+    t = (keep + 1) * 0.005
+    np.testing.assert_allclose(ents["/signals/closed/qd_corr_hip"].array("Scalars:scalars"), 0.3 * np.sin(3 * t),
+                               atol=5e-5)
+
+
+def test_posed_leg_matches_the_logged_angles(rcfg, cyclical_log, tmp_path):
+    path, runs = cyclical_log
+    ents = read_entities(record_run(rcfg, [path], "cyclical", 0, tmp_path / "rec.rrd"))
+    keep = np.arange(0, N, POSE_EVERY)
+    spacing = rcfg["record"]["layout"]["run_spacing"]
+    for i, (name, run) in enumerate((("open", runs[0]), ("closed", runs[1]))):
+        q = np.column_stack([run[c] for c in S.Q])[keep]
+        q_des = np.column_stack([run[c] for c in S.Q_DES])[keep]
+        ch = np.column_stack([run[c] for c in S.CHASSIS])[keep]
+        foot = ents[f"/world/{name}/foot"].array("Points3D:positions")
+        np.testing.assert_allclose(foot, foot_fk(q, ch), atol=FLOAT32_TOL)
+        # The body transforms compose to the same foot: shank pose applied to the foot site.
+        shank_t = ents[f"/world/{name}/shank"].array("Transform3D:translation")
+        shank_q = ents[f"/world/{name}/shank"].array("Transform3D:quaternion")  # x, y, z, w
+        angle = 2 * np.arctan2(shank_q[:, 1], shank_q[:, 3])  # rotation about +y
+        np.testing.assert_allclose(angle, q[:, 0] + q[:, 1] - KNEE_REF, atol=1e-5)
+        fx = shank_t[:, 0] + FOOT_IN_SHANK[0] * np.cos(angle) + FOOT_IN_SHANK[1] * np.sin(angle)
+        np.testing.assert_allclose(fx, foot[:, 0], atol=FLOAT32_TOL)
+        # The ghost is posed from the desired angles.
+        ghost_q = ents[f"/world/{name}/ghost/shank"].array("Transform3D:quaternion")
+        np.testing.assert_allclose(2 * np.arctan2(ghost_q[:, 1], ghost_q[:, 3]), q_des.sum(axis=1) - KNEE_REF,
+                                   atol=1e-5)
+        # Legs stand side by side along y.
+        offset = ents[f"/world/{name}"].static["Transform3D:translation"][0]
+        np.testing.assert_allclose(offset, [0.0, i * spacing, 0.0])
+
+
+def test_tendon_paths_run_through_wrap_points_coloured_by_activation(rcfg, cyclical_log, tmp_path, legs):
+    path, runs = cyclical_log
+    ents = read_entities(record_run(rcfg, [path], "cyclical", 0, tmp_path / "rec.rrd"))
+    t0 = ents["/world/open/tendons/T0"]
+    strips = t0.data["LineStrips3D:strips"]
+    first = np.array(strips[0][0])
+    # T0 starts at the chassis site M0 (0.40, 0, 1.8) above the chassis body and ends on the shank.
+    np.testing.assert_allclose(first[0], [0.40, 0.0, IN_AIR_Z + 1.8], atol=FLOAT32_TOL)
+    assert first.shape[0] >= 5  # M0, hip wrap, thigh via, knee wrap, shank via (+ tangent points)
+    colours = [c[0] for c in t0.data["LineStrips3D:colors"]]
+    rgba = lambda packed: [(packed >> s) & 0xFF for s in (24, 16, 8, 0)]  # noqa: E731
+    idle = rcfg["record"]["style"]["tendon_idle"]
+    full = np.round(legs["in_air"].model.tendon_rgba[0, :3] * 255).astype(int).tolist()
+    assert rgba(colours[0])[:3] == idle        # act_0 = 0 at frame 0
+    assert rgba(colours[1])[:3] == full        # act_0 = 1 at frame POSE_EVERY
+
+
+def test_gantry_chassis_slides_and_displacement(rcfg, tmp_path):
+    rng = np.random.default_rng(3)
+    runs = [_run(rng, "gantry", 0, "open", plant="gantry"), _run(rng, "gantry", 0, "closed", plant="gantry")]
+    path = write_raw(tmp_path / "g.parquet", runs)
+    ents = read_entities(record_run(rcfg, [path], "gantry", 0, tmp_path / "g.rrd"))
+    keep = np.arange(0, N, POSE_EVERY)
+    ch = np.column_stack([runs[0][c] for c in S.CHASSIS])[keep]
+    pos = ents["/world/open/chassis"].array("Transform3D:translation")
+    np.testing.assert_allclose(pos[:, [0, 2]], ch, atol=FLOAT32_TOL)
+    q = np.column_stack([runs[0][c] for c in S.Q])[keep]
+    np.testing.assert_allclose(ents["/world/open/foot"].array("Points3D:positions"), foot_fk(q, ch), atol=FLOAT32_TOL)
+    sig = ents["/signals/open/chassis_x"]
+    np.testing.assert_allclose(sig.array("Scalars:scalars"), runs[0][S.CHASSIS[0]][::SIGNAL_EVERY])
+
+
+def test_log_from_another_plant_is_refused(rcfg, tmp_path):
+    run = _run(np.random.default_rng(0), "cyclical", 0, "open")
+    run[S.CHASSIS[1]] = run[S.CHASSIS[1]] + 0.3  # an in-air chassis cannot move
+    path = write_raw(tmp_path / "bad.parquet", [run])
+    with pytest.raises(RecordError, match="cannot be reached by plant variant 'in_air'"):
+        record_run(rcfg, [path], "cyclical", 0, tmp_path / "bad.rrd")
+    assert not (tmp_path / "bad.rrd").exists()
+
+
+def test_diverged_run_fails_with_a_clear_message_and_no_file(rcfg, tmp_path):
+    rng = np.random.default_rng(1)
+    runs = [_run(rng, "cyclical", 0, "open"), _run(rng, "cyclical", 0, "closed", diverged=True)]
+    path = write_raw(tmp_path / "d.parquet", runs, [["cyclical/trial 0/closed", "mjWARN_BADQACC at step 101"]])
+    with pytest.raises(RecordError, match=r"closed.*diverged \(mjWARN_BADQACC at step 101\)"):
+        record_run(rcfg, [path], "cyclical", 0, tmp_path / "d.rrd")
+    assert list(tmp_path.glob("*.rrd")) == [] and list(tmp_path.glob(".*tmp")) == []
+
+
+def test_default_set_leaves_a_diverged_leg_out_but_never_writes_an_empty_file(rcfg, tmp_path):
+    rng = np.random.default_rng(1)
+    runs = [_run(rng, "delay", 0, "open"), _run(rng, "delay", 0, "closed", condition="delay=0", value=0.0),
+            _run(rng, "delay", 0, "closed", condition="delay=20", value=20.0, diverged=True)]
+    path = write_raw(tmp_path / "d.parquet", runs, [["delay/trial 0/closed/delay=20", "mjWARN_BADQACC at step 90"]])
+    ents = read_entities(record_run(rcfg, [path], "delay", 0, tmp_path / "d.rrd", diverged="skip"))
+    assert "/world/closed_delay_0/foot" in ents and not any("delay_20" in p for p in ents)
+    assert "Left out: cannot record delay/trial 0/closed/delay=20" in ents["/info"].static["TextDocument:text"][0]
+    with pytest.raises(RecordError, match="diverged"):
+        record_run(rcfg, [path], "delay", 0, tmp_path / "f.rrd")  # the default policy fails
+    only = write_raw(tmp_path / "o.parquet", [runs[2]])
+    with pytest.raises(RecordError, match="nothing to record for delay trial 0"):
+        record_run(rcfg, [only], "delay", 0, tmp_path / "o.rrd", diverged="skip")
+    assert not (tmp_path / "f.rrd").exists() and not (tmp_path / "o.rrd").exists()
+
+
+def test_missing_logs_trials_and_experiments_are_named(rcfg, cyclical_log, tmp_path):
+    path, _ = cyclical_log
+    with pytest.raises(RecordError, match=r"trial 9 .* not in its raw logs; logged trials: \[0, 1\]"):
+        record_run(rcfg, [path], "cyclical", 9, tmp_path / "x.rrd")
+    with pytest.raises(RecordError, match="refinement"):
+        record_run(rcfg, [path], "cyclical", 0, tmp_path / "x.rrd", refinements=[2])
+    with pytest.raises(RecordError, match="does not exist"):
+        record_run(rcfg, [tmp_path / "nope.parquet"], "cyclical", 0, tmp_path / "x.rrd")
+    with pytest.raises(RecordError, match="unknown experiment 'nope'"):
+        record_run(rcfg, [path], "nope", 0, tmp_path / "x.rrd")
+    with pytest.raises(RecordError, match="hold runs of"):
+        record_run(rcfg, [path], "gantry", 0, tmp_path / "x.rrd")
+    assert not list(tmp_path.glob("*.rrd"))
+
+
+def _refinement_log(tmp_path, refinements=(1, 2, 3), n=N):
+    rng = np.random.default_rng(5)
+    rows = [("open", "ol_map"), ("closed", "cl_map"), ("open", "cl_map"), ("closed", "ol_map")]
+    runs = [_run(rng, "switched_maps", 0, c, condition="babbling=60s", value=60.0, map_=m, refinement=r, n=n,
+                 correction=0.2 if c == "closed" else 0.0)
+            for r in refinements for c, m in rows]
+    return write_raw(tmp_path / "runs" / "switched_maps" / "shard_000.parquet", runs), runs
+
+
+def test_refinements_play_one_after_another(rcfg, tmp_path):
+    path, runs = _refinement_log(tmp_path)
+    ents = read_entities(record_run(rcfg, [path], "switched_maps", 0, tmp_path / "s.rrd", refinements=[1, 3]))
+    legs = {p.split("/")[2] for p in ents if p.startswith("/world/") and p.count("/") >= 3}
+    # One condition for all rows, so it is left out of the names.
+    assert legs == {"open_ol_map", "closed_cl_map", "open_cl_map", "closed_ol_map"}
+    foot = ents["/world/closed_ol_map/foot"]
+    per_block = np.arange(0, N, POSE_EVERY)
+    np.testing.assert_array_equal(foot.index[FRAME], np.concatenate([per_block, N + per_block]))
+    t_end = N * 0.005
+    np.testing.assert_allclose(foot.index[TIME], np.concatenate([(per_block + 1) * 0.005,
+                                                                 t_end + (per_block + 1) * 0.005]), atol=1e-9)
+    # The second block is refinement 3's log: its closed/ol_map run is runs[2 * 4 + 3].
+    r3 = runs[11]
+    q = np.column_stack([r3[c] for c in S.Q])[per_block]
+    ch = np.column_stack([r3[c] for c in S.CHASSIS])[per_block]
+    np.testing.assert_allclose(foot.array("Points3D:positions")[len(per_block):], foot_fk(q, ch), atol=FLOAT32_TOL)
+    ref = ents["/signals/refinement"].array("Scalars:scalars")
+    assert set(ref[: _rows(N, SIGNAL_EVERY)]) == {1.0} and set(ref[_rows(N, SIGNAL_EVERY):]) == {3.0}
+    assert "/signals/closed_ol_map/qd_corr_knee" in ents
+
+
+def test_refinement_missing_for_one_leg_is_refused(rcfg, tmp_path):
+    path, runs = _refinement_log(tmp_path, refinements=(1, 2))
+    write_raw(path, runs[:-1])  # drop refinement 2's closed/ol_map run
+    with pytest.raises(RecordError, match=r"closed ol_map: logged at refinements \[1\]"):
+        record_run(rcfg, [path], "switched_maps", 0, tmp_path / "s.rrd")
+
+
+def _metrics(experiment, rows):
+    cols = {f.name: [] for f in S.METRICS_SCHEMA}
+    for r in rows:
+        base = {S.EXPERIMENT: experiment, S.CONDITION: "", S.CONDITION_VALUE: float("nan"), S.MAP: "main",
+                S.REFINEMENT: 0, S.PLANT: "in_air", S.RMSE_HIP: 0.0, S.RMSE_KNEE: 0.0, S.N_FRAMES: N,
+                S.FORWARD_TRAVEL: 0.0, S.CHASSIS_DROP: 0.0, S.DIVERGED: False, S.DIVERGENCE_REASON: ""}
+        base.update(r)
+        for k in cols:
+            cols[k].append(base[k])
+    return pa.Table.from_pydict(cols, schema=S.METRICS_SCHEMA)
+
+
+def test_summary_of_an_evaluation_experiment(rcfg, tmp_path):
+    rows = [{S.TRIAL: t, S.CONTROLLER: c, S.ERROR: e, S.CONDITION: cond}
+            for t in range(4) for c, cond, e in (("open", "", 0.5 + t), ("closed", "delay=0", 0.1 * t),
+                                                 ("closed", "delay=10", 0.2 + t))]
+    rows[-1][S.DIVERGED], rows[-1][S.ERROR] = True, float("nan")  # trial 3, delay=10 diverged
+    path = write_table(_metrics("delay", rows), tmp_path / "delay.parquet", {})
+    ents = read_entities(record_summary(rcfg, path, "delay", tmp_path / "sum.rrd"))
+    e_open = ents["/error/open"]
+    np.testing.assert_array_equal(e_open.index["trial"], [0, 1, 2, 3])
+    np.testing.assert_allclose(e_open.array("Scalars:scalars"), [0.5, 1.5, 2.5, 3.5])
+    np.testing.assert_array_equal(ents["/error/closed_delay_10"].index["trial"], [0, 1, 2])  # diverged left out
+    text = ents["/info"].static["TextDocument:text"][0]
+    assert "| closed | main | delay=10 | 0 | 1.2000 ± 1.0000 | 3 | 1 |" in text
+
+
+def test_summary_of_a_learning_study_per_refinement(rcfg, tmp_path):
+    rows = [{S.TRIAL: t, S.CONTROLLER: c, S.MAP: m, S.REFINEMENT: r, S.ERROR: base / r + 0.01 * t,
+             S.CONDITION: "babbling=60s"}
+            for t in range(3) for r in (1, 2, 3) for c, m, base in (("open", "ol_map", 0.6), ("closed", "cl_map", 0.2))]
+    path = write_table(_metrics("switched_maps", rows), tmp_path / "sm.parquet", {})
+    ents = read_entities(record_summary(rcfg, path, "switched_maps", tmp_path / "sum.rrd"))
+    mean = ents["/error/open_ol_map/mean"]  # one condition for all rows: left out of the names
+    np.testing.assert_array_equal(mean.index["refinement"], [1, 2, 3])
+    np.testing.assert_allclose(mean.array("Scalars:scalars"), [0.6 / r + 0.01 for r in (1, 2, 3)])
+    per_trial = ents["/error/closed_cl_map/trial_2"]
+    np.testing.assert_allclose(per_trial.array("Scalars:scalars"), [0.2 / r + 0.02 for r in (1, 2, 3)])
+
+
+def test_summary_without_metrics_or_with_every_run_diverged(rcfg, tmp_path):
+    with pytest.raises(RecordError, match="does not exist"):
+        record_summary(rcfg, tmp_path / "none.parquet", "cyclical", tmp_path / "s.rrd")
+    rows = [{S.TRIAL: 0, S.CONTROLLER: "open", S.ERROR: float("nan"), S.DIVERGED: True}]
+    path = write_table(_metrics("cyclical", rows), tmp_path / "c.parquet", {})
+    with pytest.raises(RecordError, match="every run .* diverged"):
+        record_summary(rcfg, path, "cyclical", tmp_path / "s.rrd")
+    assert not (tmp_path / "s.rrd").exists()
+
+
+def test_recordings_verify_and_carry_a_blueprint(rcfg, cyclical_log, tmp_path):
+    import rerun.chunk as rrc
+
+    path, _ = cyclical_log
+    run = record_run(rcfg, [path], "cyclical", 1, tmp_path / "r.rrd")
+    summary = record_summary(rcfg, write_table(_metrics("cyclical", [{S.TRIAL: 0, S.CONTROLLER: "open", S.ERROR: 0.3}]),
+                                               tmp_path / "m.parquet", {}), "cyclical", tmp_path / "s.rrd")
+    for f in (run, summary):
+        assert len(rrc.RrdReader(str(f)).blueprints()) == 1
+    rerun = [sys.executable, "-m", "rerun_cli"]
+    res = subprocess.run([*rerun, "rrd", "verify", str(run), str(summary)], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    assert "2 files verified without error" in res.stdout + res.stderr
+
+
+def test_sweep_recordings_keep_conditions_spread_evenly():
+    tracks = [Track("open", "", "main")] + [Track("closed", f"delay={d}", "main") for d in range(0, 21, 2)]
+    kept = [t.condition for t in spread_conditions(tracks, 3)]
+    assert kept == ["", "delay=0", "delay=10", "delay=20"]
+    assert len(spread_conditions(tracks, None)) == len(tracks)
+
+
+def test_default_sample_and_config_errors(cfg):
+    s = sample_set(cfg)
+    runs = {e: (t, r) for e, t, r in s.runs}
+    evaluation = sorted(n for n, e in cfg["experiment"].items() if e["kind"] == "evaluation")
+    assert sorted(set(runs) - {"switched_maps"}) == evaluation
+    assert runs["cycle_period"] == (cfg["experiment"]["cycle_period"]["sample_trial"], None)
+    R = cfg["experiment"]["switched_maps"]["refinements"]
+    assert runs["switched_maps"][1] == sample_refinements(cfg, "switched_maps")
+    assert runs["switched_maps"][1][0] == 1 and runs["switched_maps"][1][-1] == R
+    assert set(s.summaries) == set(cfg["experiment"])
+    cfg["record"]["decimate"]["pose_every"] = 0
+    with pytest.raises(RecordError, match=r"record.decimate.pose_every: 0; allowed: an integer >= 1"):
+        check(cfg)
+    cfg["record"]["decimate"]["pose_every"] = 8
+    cfg["record"]["sample"]["refinement"] = ["cyclical"]
+    with pytest.raises(RecordError, match=r"record.sample.refinement: \['cyclical'\]; allowed"):
+        sample_set(cfg)
+
+
+def test_cli_records_from_a_data_folder(quick_cfg, tmp_path, capsys, monkeypatch):
+    import argparse
+
+    import yaml
+
+    data = tmp_path / "data"
+    rng = np.random.default_rng(11)
+    write_raw(data / "runs" / "posture" / "shard_000.parquet",
+              [_run(rng, "posture", 0, "open", plant="heavy"), _run(rng, "posture", 0, "closed", plant="heavy")])
+    (data / "config.yaml").write_text(yaml.safe_dump(quick_cfg))
+    monkeypatch.chdir(tmp_path)
+    args = argparse.Namespace(experiment="posture", trial=0, refinement=None, data=str(data), out=None)
+    assert record_command(args) == 0
+    out = tmp_path / "reports" / "recordings" / "posture" / "trial_0.rrd"
+    assert out.exists() and str(out.relative_to(tmp_path)) in capsys.readouterr().out
+    assert resolve_target(str(out), data) == out
+    args.trial = 4
+    assert record_command(args) == 2
+    assert "trial 4 of experiment 'posture' is not in its raw logs" in capsys.readouterr().err
+    args.experiment, args.trial = "cyclical", 0
+    assert record_command(args) == 2
+    assert "no raw logs for experiment 'cyclical'" in capsys.readouterr().err
+
+
+def test_view_without_a_display_serves_the_web_viewer_on_localhost(quick_cfg, monkeypatch, tmp_path):
+    from g2p.record.cli import _viewer_command
+
+    for var in ("DISPLAY", "WAYLAND_DISPLAY"):
+        monkeypatch.delenv(var, raising=False)
+    monkeypatch.setattr(sys, "platform", "linux")
+    cmd = _viewer_command(Path("x.rrd"), quick_cfg["record"]["view"])
+    assert cmd[:3] == [sys.executable, "-m", "rerun_cli"] and "--web-viewer" in cmd and cmd[-1] == "x.rrd"
+    assert cmd[cmd.index("--bind") + 1] == "127.0.0.1"
+    with pytest.raises(RecordError, match="must be an integer"):
+        resolve_target("cyclical/first", tmp_path)
+    with pytest.raises(RecordError, match="does not exist"):
+        resolve_target(str(tmp_path / "none.rrd"), tmp_path)
+
+
+def test_posture_plots_the_chassis_on_its_vertical_slide_only(rcfg, tmp_path):
+    rng = np.random.default_rng(2)
+    run = _run(rng, "posture", 0, "closed", plant="heavy")
+    run[S.CHASSIS[1]] = IN_AIR_Z - 0.001 * np.arange(N)  # the chassis sinks under the weight
+    ents = read_entities(record_run(rcfg, [write_raw(tmp_path / "p.parquet", [run])], "posture", 0, tmp_path / "p.rrd"))
+    assert "/signals/closed/chassis_z" in ents and "/signals/closed/chassis_x" not in ents
+    z = ents["/world/closed/chassis"].array("Transform3D:translation")[:, 2]
+    np.testing.assert_allclose(z, run[S.CHASSIS[1]][::POSE_EVERY], atol=FLOAT32_TOL)
