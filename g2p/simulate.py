@@ -135,12 +135,13 @@ def simulate(
     # numpy views of ctrl and qpos are taken once; angles and chassis come from qpos afterwards.
     ctrl_views = [d.ctrl for d in datas]
     qpos_views = [d.qpos for d in datas]
-    nq = np.array([m.nq for m in models])
+    nq = [int(m.nq) for m in models]
+    step = mujoco.mj_step
     # Padded (B, n_max, .) buffers; rows past a trial's length stay NaN and are cut off.
     ref = np.full((B, n_max, 6), np.nan)
     for b, t in enumerate(trials):
         ref[b, : lengths[b]] = t.reference
-    qlog = np.full((B, n_max, int(nq.max())), np.nan)
+    qlog = np.full((B, n_max, max(nq)), np.nan)
     acts = np.full((B, n_max, 3), np.nan)
     cmd_v = np.full((B, n_max, 2), np.nan)
     diverged: list[str | None] = [None] * B
@@ -182,7 +183,7 @@ def simulate(
         q_n = qlog[:, n]
         for b in order:
             ctrl_views[b][:] = a_n[b]
-            mujoco.mj_step(models[b], datas[b])
+            step(models[b], datas[b])
             q_n[b, : nq[b]] = qpos_views[b]
         t_physics += time.perf_counter() - t0
         # A trial is checked every check_every steps and at its own last step, so a run shorter
