@@ -29,6 +29,27 @@ class ClosedLoopState:
     integral: np.ndarray  # (C, 2) running sum of e (not yet times dt)
     dt: float
 
+    def uniform_step(self, n: int, q_closed: np.ndarray, hinge: int, delay: int,
+                     rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The law at step n for all C trials at once when they share one delay and hinge layout.
+
+        q_closed: (C, N, nq) positions of these trials; rows: (C, 6) buffer the map inputs are
+        written into. Same arithmetic as `pi_row`, on slices instead of index lists (this is
+        the simulator's hot path). Returns (rows, qd_in (C, 2)).
+        """
+        ref_n = self.refs[:, n]
+        if n < delay + 1:
+            rows[:] = ref_n
+            return rows, ref_n[:, 1::3]
+        q_d, qd_d = ref_n[:, 0::3], ref_n[:, 1::3]
+        e = q_d - q_closed[:, n - 1 - delay, hinge : hinge + 2]
+        self.integral += e
+        qd_in = qd_d + self.P * e + self.I * (self.dt * self.integral)
+        rows[:, 0::3] = q_d
+        rows[:, 1::3] = qd_in
+        rows[:, 2::3] = (qd_d - self.refs[:, n - 1, 1::3]) / self.dt
+        return rows, qd_in
+
     @classmethod
     def for_trials(cls, trials: Sequence, refs: np.ndarray, dt: float) -> ClosedLoopState:
         return cls(

@@ -98,12 +98,16 @@ class MapBank:
         W2, b2 = self.W2[which].astype(np.float64), self.b2[which].astype(np.float64)
         mu, sc = self.x_mean[which].astype(np.float64), self.x_scale[which].astype(np.float64)
 
+        identity = bool(np.all(mu == 0.0) and np.all(sc == 1.0))  # the published, unstandardised case
+
         def forward(x: np.ndarray, live: np.ndarray | None = None) -> np.ndarray:
-            # Broadcast multiply-and-sum: numpy's batched matmul is slow for many 6x15 matrices.
+            # einsum over per-row weights: numpy's batched matmul is slow for many 6x15 matrices.
             if live is None:
-                h = expit(np.einsum("bi,bih->bh", (x - mu) / sc, W1) + b1)
+                xs = x if identity else (x - mu) / sc
+                h = expit(np.einsum("bi,bih->bh", xs, W1) + b1)
                 return np.einsum("bh,bho->bo", h, W2) + b2
-            h = expit(np.einsum("bi,bih->bh", (x - mu[live]) / sc[live], W1[live]) + b1[live])
+            xs = x if identity else (x - mu[live]) / sc[live]
+            h = expit(np.einsum("bi,bih->bh", xs, W1[live]) + b1[live])
             return np.einsum("bh,bho->bo", h, W2[live]) + b2[live]
 
         return forward

@@ -116,6 +116,19 @@ def simulate(
         raise ValueError("no trials to simulate")
     for tr in trials:
         tr.validate(maps.k)
+    # Internally the closed-loop trials come first, so the per-step law works on slices.
+    perm = sorted(range(len(trials)), key=lambda b: trials[b].controller != "closed")
+    res = _simulate_sorted([trials[b] for b in perm], maps, divergence_warnings, check_every, progress)
+    inv = np.argsort(perm)
+    for f in ("desired", "actual", "activations", "commanded_velocity", "chassis", "diverged", "labels"):
+        vals = getattr(res, f)
+        setattr(res, f, [vals[i] for i in inv])
+    return res
+
+
+def _simulate_sorted(trials: Sequence[Trial], maps: MapBank, divergence_warnings: Sequence[str], check_every: int,
+                     progress: Callable[[int, int], None] | None) -> Result:
+    """`simulate` for trials ordered closed-loop first."""
     # A NaN activation is silently zeroed by MuJoCo (mjWARN_BADCTRL), so a map with non-finite
     # weights would return plausible numbers; refuse it up front.
     used = sorted({int(t.map_index) for t in trials})
@@ -164,13 +177,25 @@ def simulate(
     h0 = np.array([int(t.leg.hinge_qpos[0]) for t in trials])
     hinge_cols = h0[closed][:, None] + np.arange(2)[None, :]
 
+    C = int(closed.size)
+    assert np.array_equal(closed, np.arange(C)), "closed-loop trials must come first"
+    # Hot path: all closed-loop trials alive, with one delay and one hinge layout.
+    uniform = C > 0 and len(set(cl.delay.tolist())) == 1 and len(set(h0[:C].tolist())) == 1
+    c_delay, c_hinge = (int(cl.delay[0]), int(h0[0])) if C else (0, 0)
+    c_len = int(lengths[:C].min()) if C else 0
+    rows_buf = np.empty((C, 6))
     alive = np.ones(B, bool)
+    any_dead = False  # set once a trial diverges (the hot path then gives way to the masked one)
     order = list(range(B))
     next_end = int(lengths.min())  # the next step at which a trial's run ends
     t_start = time.perf_counter()
     t_physics = 0.0
     for n in range(n_max):
-        if closed.size:
+        if uniform and n < c_len and not any_dead:
+            rows, qd_in = cl.uniform_step(n, qlog[:C], c_hinge, c_delay, rows_buf)
+            acts[:C, n] = np.clip(forward(rows), 0.0, 1.0)
+            cmd_v[:C, n] = qd_in
+        elif C:
             live = alive[closed] & (n < lengths[closed])
             if live.any():
                 rows, qd_in = closed_loop_rows(cl, n, qlog, closed, live, hinge_cols)
@@ -189,7 +214,7 @@ def simulate(
         # A trial is checked every check_every steps and at its own last step, so a run shorter
         # than the batch's longest (or ending mid-window) cannot leave its tail unchecked.
         window_end = (n + 1) % check_every == 0
-        for b in list(order):
+        for b in (order if window_end or n + 1 >= next_end else ()):
             if not (window_end or n + 1 == lengths[b]):
                 continue
             reason = None
@@ -203,11 +228,12 @@ def simulate(
                 reason = f"non-finite state {span}"
             if reason:
                 alive[b] = False
+                any_dead = True
                 diverged[b] = reason
                 # Angles and chassis are read from qlog after the loop, so they turn NaN with it.
                 for arr in (qlog, acts, cmd_v):
                     arr[b, start:] = np.nan
-        if n + 1 >= next_end or len(order) != int(alive[order].sum()):
+        if n + 1 >= next_end or (any_dead and len(order) != int(alive[order].sum())):
             order = [b for b in order if alive[b] and n + 1 < lengths[b]]
             next_end = min((int(lengths[b]) for b in order), default=n_max)
         if progress is not None and (n + 1) % 500 == 0:
