@@ -62,7 +62,7 @@ rule repeat_seed:
         snakefile=workflow.main_snakefile,
     wildcard_constraints:
         seed=r"\d+",
-    threads: workflow.cores
+    threads: lambda wildcards: workflow.cores  # resolved at run time (`--report` sets no cores)
     resources:
         mem_mb=6000,
         runtime=600,

@@ -1,0 +1,335 @@
+"""reports/report.md: the claims table, the side-by-side tables and the provenance, from the data.
+
+`evaluate_claims(cfg, root)` runs every configured claim on the artifacts under `root`;
+`render_report` turns the results into Markdown; `write_report` does both and writes the file
+atomically. Nothing in the report is typed by hand: every number is read from data/metrics,
+data/stats, data/runs, the config or the artifacts' metadata when the report is written.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from g2p.artifacts import schema as S
+from g2p.report import provenance
+from g2p.report.checks import HOLDS, NOT_EVALUATED, NOT_HOLD, PARTLY, Check, format_value, verdict
+from g2p.report.claims import REGISTRY, Context, Outcome, claim_rng
+from g2p.report.data import NotEvaluable, Study, mean_sd, values
+from g2p.report.settings import Settings, load_settings
+
+FIGURE_DIR = Path("reports") / "figures"
+# Rules that are not stages of the study: the report itself and the robustness target (whose
+# nested runs are accounted for in reports/robustness.md).
+NOT_STAGES = ("write_report", "repeat_seed", "summarize_robustness")
+
+
+@dataclass
+class ClaimResult:
+    """One row of the claims table."""
+
+    id: str
+    title: str
+    paper: str
+    published: str
+    verdict: str
+    outcome: Outcome | None
+    reason: str = ""                          # why a claim was not evaluated
+    figures: list[tuple[str, Path | None]] = field(default_factory=list)  # (name, png path or None)
+
+    @property
+    def checks(self) -> list[Check]:
+        return self.outcome.checks if self.outcome else []
+
+    @property
+    def n_diverged(self) -> int:
+        return sum(c.diverged for c in self.checks)
+
+
+def evaluate_claims(cfg: Mapping[str, Any], root: str | Path, settings: Settings | None = None) -> list[ClaimResult]:
+    """Every claim of report.claims, in order, on the artifacts under `root`."""
+    settings = settings or load_settings(cfg)
+    root = Path(root)
+    study = Study(cfg, root)
+    out = []
+    for cc in settings.claims:
+        spec = REGISTRY[cc.id]
+        ctx = Context(study, settings.bootstrap, claim_rng(settings.bootstrap_seed, cc.id))
+        figures = [(f, root / FIGURE_DIR / f"{f}.png") for f in cc.figures]
+        figures = [(f, p if p.is_file() else None) for f, p in figures]
+        published = spec.published(cfg, cc.params)
+        try:
+            outcome = spec.evaluate(ctx, cc.params)
+        except NotEvaluable as exc:
+            out.append(ClaimResult(cc.id, cc.title, cc.paper, published, NOT_EVALUATED, None, str(exc), figures))
+            continue
+        out.append(ClaimResult(cc.id, cc.title, cc.paper, published, verdict(outcome.checks), outcome, "", figures))
+    return out
+
+
+def raw_inputs(cfg: Mapping[str, Any], settings: Settings | None = None) -> list[str]:
+    """Raw-log shards the configured claims read (relative paths), for the report rule's inputs."""
+    settings = settings or load_settings(cfg)
+    out: list[str] = []
+    for cc in settings.claims:
+        key = REGISTRY[cc.id].raw_key
+        name = cc.params.get(key) if key else None
+        if name and name in cfg.get("experiment", {}):
+            out += [str(p) for p in Study(cfg, Path(".")).raw_paths(name) if str(p) not in out]
+    return out
+
+
+def check_snapshot(params_cfg: Mapping[str, Any], snapshot: Mapping[str, Any]) -> None:
+    """The job's config sections must equal data/config.yaml's (else the snapshot is stale)."""
+    stale = sorted(k for k, v in params_cfg.items() if k in snapshot and snapshot[k] != v)
+    missing = sorted(k for k in params_cfg if k not in snapshot and k != "task_modules")
+    if stale or missing:
+        raise ValueError(f"data/config.yaml disagrees with this job's config in sections {stale + missing}; it is "
+                         f"rewritten when the workflow loads, so rerun snakemake rather than editing it")
+
+
+def write_report_job(params_cfg: Mapping[str, Any], root: str | Path, out: str | Path) -> Path:
+    """The report rule: read data/config.yaml at run time (it is not an input), check it, write."""
+    snapshot = provenance.load_snapshot(Path(root))
+    check_snapshot(params_cfg, snapshot)
+    return write_report(snapshot, root, out)
+
+
+# ---------------------------------------------------------------- Markdown
+
+
+def _cell(text: str) -> str:
+    return str(text).replace("|", "\\|").replace("\n", " ").strip()
+
+
+def _verdict_md(v: str) -> str:
+    return f"*{v}*" if v == NOT_EVALUATED else f"**{v}**"
+
+
+def value_cell(r: ClaimResult) -> str:
+    if r.outcome is None:
+        return f"not evaluated: {r.reason}"
+    o = r.outcome
+    head = o.value_text or format_value(o.value, o.ci, o.units)
+    return f"{head} — {o.label}"
+
+
+def evidence_cell(r: ClaimResult) -> str:
+    if r.outcome is None:
+        return r.reason
+    lines = [c.text() for c in r.outcome.checks] + list(r.outcome.notes)
+    if r.n_diverged:
+        lines.append(f"diverged runs: {r.n_diverged} (counted, left out of every mean)")
+    return "<br>".join(_cell(x) for x in lines)
+
+
+def figure_cell(r: ClaimResult, out_dir: Path) -> str:
+    links = []
+    for name, path in r.figures:
+        if path is None:
+            links.append(f"{name} (not made in this run)")
+        else:
+            rel = os.path.relpath(path, out_dir)
+            pdf = Path(path).with_suffix(".pdf")
+            links.append(f"[{name}]({rel})" + (f" ([pdf]({os.path.relpath(pdf, out_dir)}))" if pdf.is_file() else ""))
+    return "<br>".join(links) if links else "no figure"
+
+
+def claims_table(results: Sequence[ClaimResult], out_dir: Path) -> list[str]:
+    lines = ["| # | claim | the paper | published | this simulation [CI] | verdict | evidence (checks) | figure |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for i, r in enumerate(results, 1):
+        cells = [str(i), f"{r.title} (`{r.id}`)", f"“{r.paper}”", r.published, value_cell(r), _verdict_md(r.verdict),
+                 evidence_cell(r), figure_cell(r, out_dir)]
+        lines.append("| " + " | ".join(_cell(c) if j not in (6, 7) else c for j, c in enumerate(cells)) + " |")
+    return lines
+
+
+def _ms(x: np.ndarray, scale: float = 1.0) -> str:
+    m, s = mean_sd(np.asarray(x) * scale)
+    if not math.isfinite(m):
+        return "n/a"
+    return f"{m:.3g} ± {s:.2g}" if math.isfinite(s) else f"{m:.3g}"
+
+
+def _pub_ms(pair_sd: Sequence[float], units: str) -> str:
+    scale = math.pi / 180.0 if units == "deg" else 1.0
+    m, s = (float(v) for v in pair_sd)
+    tail = f" ({m:g} ± {s:g}°)" if units == "deg" else ""
+    return f"{m * scale:.3g} ± {s * scale:.2g}{tail}"
+
+
+def side_by_side(cfg: Mapping[str, Any], study: Study, settings: Settings) -> list[str]:
+    """This run's errors beside the published simulation and physical-system numbers (rad)."""
+    ref = cfg.get("reference", {})
+    phys = ref.get("physical", {})
+    units = phys.get("units", "rad")
+    sim = ref.get("simulation", {}).get("mean", {})
+    lines = ["## Side by side with the published figures", "",
+             "Errors in rad (the physical system's published degrees converted, the degrees in parentheses). "
+             "This run: mean ± sd over the trials that finished; n counts trials, diverged runs are counted and "
+             "left out. Published simulation values are read off the paper's plots (approximate).", "",
+             "| task | this run OL | this run CL | n (diverged) | published simulation OL | published simulation CL "
+             "| physical OL | physical CL |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for name in settings.side_by_side["tasks"]:
+        try:
+            table = study.metrics(name)
+        except NotEvaluable:
+            lines.append(f"| {name} | not in the config | | | | | | |")
+            continue
+        ol = values(table, controller="open", condition="")
+        cl = values(table, controller="closed", condition="")
+        n_div = ol.n_diverged + cl.n_diverged
+        ps = [f"{sim[c][name]:g}" if name in sim.get(c, {}) else "not published" for c in ("open", "closed")]
+        pp = [_pub_ms(phys["mean_sd"][c][name], units) if name in phys.get("mean_sd", {}).get(c, {})
+              else "not published" for c in ("open", "closed")]
+        lines.append(f"| {name} | {_ms(ol.values[ol.ok])} | {_ms(cl.values[cl.ok])} | {ol.trials.size} ({n_div}) | "
+                     f"{ps[0]} | {ps[1]} | {pp[0]} | {pp[1]} |")
+    lines += _period_table(cfg, study, settings, phys, units)
+    lines += _refinement_table(cfg, study, settings)
+    return lines
+
+
+def _period_table(cfg, study: Study, settings: Settings, phys: Mapping[str, Any], units: str) -> list[str]:
+    from g2p.experiments.spec import task_params
+
+    name = settings.side_by_side["cycle_period"]
+    cp = phys.get("cycle_period")
+    if not cp:
+        return []
+    try:
+        table = study.metrics(name)
+    except NotEvaluable as exc:
+        return ["", f"Error against cycle period: {exc}."]
+    ol = values(table, controller="open", condition="")
+    cl = values(table, controller="closed", condition="")
+    periods = np.asarray([task_params(dict(cfg), name, int(t))["period"] for t in ol.trials])
+    scale = math.pi / 180.0 if units == "deg" else 1.0
+    lines = ["", f"Error against cycle period (paper fig. 6): at each published period, this run's trial of the "
+                 f"nearest period (its period shown; {ol.trials.size} trials in this run).", "",
+             "| published period (s) | this run's period (s) | this run OL | this run CL | physical OL | physical CL |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    cl_by_trial = dict(zip(cl.trials.tolist(), zip(cl.values.tolist(), cl.diverged.tolist())))
+    for P, po, pc_ in zip(cp["period"], cp["open"], cp["closed"]):
+        i = int(np.argmin(np.abs(periods - float(P))))
+        t = int(ol.trials[i])
+        o = "diverged" if ol.diverged[i] else f"{ol.values[i]:.3g}"
+        cv, cd = cl_by_trial.get(t, (math.nan, False))
+        c = "diverged" if cd else (f"{cv:.3g}" if math.isfinite(cv) else "n/a")
+        deg = (lambda v: f"{v * scale:.3g} ({v:g}°)") if units == "deg" else (lambda v: f"{v:.3g}")
+        lines.append(f"| {float(P):g} | {periods[i]:.3g} | {o} | {c} | {deg(float(po))} | {deg(float(pc_))} |")
+    return lines
+
+
+def _refinement_table(cfg, study: Study, settings: Settings) -> list[str]:
+    out = []
+    for name, rows in settings.published_simulation.items():
+        try:
+            table = study.metrics(name)
+        except NotEvaluable as exc:
+            out += ["", f"Refinement ({name}): {exc}."]
+            continue
+        refs = sorted(set(table[S.REFINEMENT].to_pylist()))
+        out += ["", f"Learning from each experience ({name}, paper fig. 9): mean ± sd error at the first and the "
+                    f"last refinement ({refs[0]} and {refs[-1]} in this run).", "",
+                "| row | published first → last | this run first | this run last | n (diverged) |",
+                "| --- | --- | --- | --- | --- |"]
+        for _, spec in rows.items():
+            ctrl, m = (str(v) for v in spec["row"])
+            first = values(table, controller=ctrl, map=m, refinement=refs[0])
+            last = values(table, controller=ctrl, map=m, refinement=refs[-1])
+            out.append(f"| {ctrl} loop, {m} | {spec['first']:g} → {spec['last']:g} | {_ms(first.values[first.ok])} | "
+                       f"{_ms(last.values[last.ok])} | {last.trials.size} ({first.n_diverged + last.n_diverged}) |")
+    out += _pvalue_lines(cfg, study)
+    return out
+
+
+def _pvalue_lines(cfg, study: Study) -> list[str]:
+    stats_cfg = cfg.get("stats") or {}
+    try:
+        table = study.stats()
+    except NotEvaluable:
+        return []
+    labels = stats_cfg.get("labels", {})
+    lines = ["", "One-way ANOVA (scipy f_oneway) at the last refinement, the paper's test, beside the paired tests "
+                 "(full table: [stats.md](stats.md)):", "",
+             "| comparison | published p | this run: ANOVA p | Wilcoxon p | paired t p | n tasks (dropped) |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    rows = [r for r in table.to_pylist() if r[S.LAST_REFINEMENT]]
+    for pr in stats_cfg.get("pairs", []):
+        mine = {r[S.TEST]: r for r in rows if r[S.PAIR_ID] == pr["id"]}
+        if not mine:
+            continue
+
+        def p(test: str, mine=mine) -> str:
+            r = mine.get(test)
+            return "not computed" if r is None or r[S.P_VALUE] is None or not math.isfinite(r[S.P_VALUE]) \
+                else f"{r[S.P_VALUE]:.3e}"
+
+        any_row = next(iter(mine.values()))
+        pub = pr.get("published_anova_p")
+        name = (f"{labels['controller'][pr['a']['controller']]} + {labels['map'][pr['a']['map']]} vs "
+                f"{labels['controller'][pr['b']['controller']]} + {labels['map'][pr['b']['map']]}")
+        lines.append(f"| {name} | {'not published' if pub is None else f'{float(pub):.4e}'} | {p('anova_f_oneway')} | "
+                     f"{p('wilcoxon_signed_rank')} | {p('paired_t')} | {any_row[S.N_PAIRS]} ({any_row[S.N_DROPPED]}) |")
+    return lines
+
+
+def _experiment_sizes(cfg: Mapping[str, Any]) -> str:
+    parts = []
+    for name, exp in sorted(cfg.get("experiment", {}).items(), key=lambda kv: kv[1].get("number", 0)):
+        extra = f", {exp['refinements']} refinements" if exp.get("kind") == "refinement" else ""
+        n = int(exp["trials"])
+        parts.append(f"{exp.get('number', '?')}. {name} ({n} trial{'s' if n != 1 else ''}{extra})")
+    return "; ".join(parts)
+
+
+def render_report(cfg: Mapping[str, Any], root: Path, results: Sequence[ClaimResult], settings: Settings,
+                  out: Path) -> str:
+    root = Path(root)
+    out_dir = (root / out).parent if not Path(out).is_absolute() else Path(out).parent
+    counts = {v: sum(r.verdict == v for r in results) for v in (HOLDS, PARTLY, NOT_HOLD, NOT_EVALUATED)}
+    boot = settings.bootstrap
+    lines = [
+        "# Reproduction report: simple kinematic feedback in a tendon-driven leg (MuJoCo)", "",
+        "Every number below was computed by `g2p.report` from this working directory's metrics "
+        "(`data/metrics/`), statistics (`data/stats/`) and raw logs (`data/runs/`) when the report was written; "
+        "thresholds are `conf/report/claims.yaml`.", "",
+        f"Experiments in this run: {_experiment_sizes(cfg)}.", "",
+        "## Claims", "",
+        f"Verdicts: {counts[HOLDS]} hold, {counts[PARTLY]} partly, {counts[NOT_HOLD]} do not hold, "
+        f"{counts[NOT_EVALUATED]} not evaluated.", "",
+        f"Intervals are {boot.level * 100:g} % percentile bootstraps over tasks ({boot.n_boot} resamples, seed "
+        f"{settings.bootstrap_seed}; paired where the same tasks ran under both inputs); the switched-maps "
+        "intervals and p-values are the statistics stage's. A check is ✓ when its estimate and whole interval "
+        "are on the claimed side of its threshold, ≈ when only the estimate is (or diverged runs were left out "
+        "of it), ✗ when the estimate is not, – when it has no data. A claim **holds** when every check is ✓, "
+        "**does not hold** when every check is ✗, and holds **partly** otherwise.", "",
+    ]
+    lines += claims_table(results, out_dir)
+    lines += [""] + side_by_side(cfg, Study(cfg, root), settings) + [""]
+    lines += provenance.render(cfg, root, exclude=NOT_STAGES)
+    return "\n".join(lines) + "\n"
+
+
+def write_report(cfg: Mapping[str, Any], root: str | Path = ".", out: str | Path = "reports/report.md") -> Path:
+    """Evaluate every claim on `root`'s artifacts and write the Markdown report (atomically)."""
+    root = Path(root)
+    settings = load_settings(cfg)
+    results = evaluate_claims(cfg, root, settings)
+    text = render_report(cfg, root, results, settings, Path(out))
+    path = Path(out) if Path(out).is_absolute() else root / out
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
+    for r in results:
+        print(f"{r.id}: {r.verdict}")
+    return path
+

@@ -1,0 +1,165 @@
+"""Checks, verdicts and bootstrap intervals: the arithmetic every claim of the report shares.
+
+A claim is decided by a list of `Check`s. Each check is an estimate with (when there are enough
+tasks) a percentile-bootstrap interval, compared against a threshold from conf/report. The rule
+is deliberately conservative, so "holds" means the data leave no doubt at the chosen level:
+
+    pass        the estimate and the whole interval are on the claimed side of the threshold
+    point only  the estimate is, the interval is not (or there are too few tasks for one, or
+                diverged runs were left out of the estimate)
+    fail        the estimate is not
+    n/a         the check has no data (its reason is in the note)
+
+A claim holds when every check passes, does not hold when every check fails, and holds partly
+otherwise; a claim none of whose checks has data is "not evaluated".
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+PASS, POINT, FAIL, NA = "pass", "point only", "fail", "n/a"
+HOLDS, PARTLY, NOT_HOLD, NOT_EVALUATED = "holds", "partly", "does not hold", "not evaluated"
+VERDICTS = (HOLDS, PARTLY, NOT_HOLD, NOT_EVALUATED)
+OPS = ("<", "<=", ">", ">=", "in")
+MARKS = {PASS: "✓", POINT: "≈", FAIL: "✗", NA: "–"}
+SYMBOLS = {"<": "<", "<=": "≤", ">": ">", ">=": "≥"}
+# A bootstrap of fewer tasks has no spread to speak of.
+MIN_BOOT = 2
+
+Interval = tuple[float, float]
+
+
+def _holds(x: float, op: str, bound: float | Interval) -> bool:
+    if op == "in":
+        lo, hi = bound  # type: ignore[misc]
+        return lo <= x <= hi
+    b = float(bound)  # type: ignore[arg-type]
+    return {"<": x < b, "<=": x <= b, ">": x > b, ">=": x >= b}[op]
+
+
+@dataclass(frozen=True)
+class Check:
+    """One tested statement: `estimate op bound`, e.g. mean(OL - CL) > 0 rad."""
+
+    label: str
+    estimate: float
+    op: str
+    bound: float | Interval
+    ci: Interval | None = None
+    units: str = "rad"
+    diverged: int = 0
+    note: str = ""
+    # False where no interval exists by design (one trial, a location on a sweep); otherwise a
+    # missing interval (too few tasks) keeps the check from passing outright.
+    ci_expected: bool = True
+
+    def __post_init__(self) -> None:
+        if self.op not in OPS:
+            raise ValueError(f"check {self.label!r}: op {self.op!r} is unknown; allowed: {list(OPS)}")
+
+    @property
+    def status(self) -> str:
+        if self.estimate is None or not math.isfinite(self.estimate):
+            return NA
+        if not _holds(self.estimate, self.op, self.bound):
+            return FAIL
+        if self.diverged:
+            return POINT  # the mean leaves the diverged runs out, so it cannot settle the check
+        if self.ci is None:
+            return POINT if self.ci_expected else PASS
+        if not all(_holds(v, self.op, self.bound) for v in self.ci):
+            return POINT
+        return PASS
+
+    def text(self, fmt: str = ".3g") -> str:
+        """One line: mark, label, estimate [CI], the threshold, and notes."""
+        if self.status == NA:
+            return f"{MARKS[NA]} {self.label}: no data ({self.note or 'nothing to compare'})"
+        est = format_value(self.estimate, self.ci, self.units, fmt)
+        if self.op == "in":
+            lo, hi = self.bound  # type: ignore[misc]
+            want = f"in [{lo:{fmt}}, {hi:{fmt}}]"
+        else:
+            want = f"{SYMBOLS[self.op]} {float(self.bound):{fmt}}"  # type: ignore[arg-type]
+        extra = []
+        if self.ci is None and self.ci_expected:
+            extra.append(f"fewer than {MIN_BOOT} tasks: no interval")
+        if self.diverged:
+            extra.append(f"{self.diverged} diverged run{'s' if self.diverged != 1 else ''} counted, not averaged")
+        if self.note:
+            extra.append(self.note)
+        tail = f" ({'; '.join(extra)})" if extra else ""
+        return f"{MARKS[self.status]} {self.label}: {est}, wanted {want}{tail}"
+
+
+def verdict(checks: Sequence[Check]) -> str:
+    """holds / partly / does not hold / not evaluated, from the checks' statuses."""
+    statuses = [c.status for c in checks]
+    if not statuses or all(s == NA for s in statuses):
+        return NOT_EVALUATED
+    if all(s == PASS for s in statuses):
+        return HOLDS
+    if all(s == FAIL for s in statuses):
+        return NOT_HOLD
+    return PARTLY
+
+
+def format_value(x: float, ci: Interval | None, units: str = "", fmt: str = ".3g") -> str:
+    """'0.0812 [0.0751, 0.0874] rad' (or without the interval)."""
+    if x is None or not math.isfinite(x):
+        return "n/a"
+    body = f"{x:{fmt}}"
+    if ci is not None and all(math.isfinite(v) for v in ci):
+        body += f" [{ci[0]:{fmt}}, {ci[1]:{fmt}}]"
+    return f"{body} {units}".strip()
+
+
+@dataclass(frozen=True)
+class Bootstrap:
+    """Percentile bootstrap over tasks: `n_boot` resamples at confidence `level`."""
+
+    n_boot: int
+    level: float
+
+    def interval(self, stat: Callable[..., float], samples: Sequence[np.ndarray], rng: np.random.Generator,
+                 paired: bool = True) -> Interval | None:
+        """Percentile interval of `stat(*samples)` over resampled tasks.
+
+        Paired samples (equal lengths, sample i of each the same task) are resampled with one
+        set of indices; independent samples each with their own. None when any sample has
+        fewer than MIN_BOOT tasks (no interval is defined) or every resampled value is NaN.
+        """
+        samples = [np.asarray(s, dtype=float) for s in samples]
+        if any(s.shape[0] < MIN_BOOT for s in samples):
+            return None
+        if paired and len({s.shape[0] for s in samples}) != 1:
+            raise ValueError(f"paired samples must have equal lengths, got {[s.shape[0] for s in samples]}")
+        if paired:
+            idx = rng.integers(0, samples[0].shape[0], size=(self.n_boot, samples[0].shape[0]))
+            values = [stat(*(s[i] for s in samples)) for i in idx]
+        else:
+            idxs = [rng.integers(0, s.shape[0], size=(self.n_boot, s.shape[0])) for s in samples]
+            values = [stat(*(s[ix[k]] for s, ix in zip(samples, idxs))) for k in range(self.n_boot)]
+        values = np.asarray(values, dtype=float)
+        values = values[np.isfinite(values)]
+        if values.size == 0:
+            return None
+        tail = (1.0 - self.level) / 2.0
+        lo, hi = np.quantile(values, [tail, 1.0 - tail])
+        return float(lo), float(hi)
+
+
+def mean_diff(a: np.ndarray, b: np.ndarray) -> float:
+    """mean(a - b) of paired samples."""
+    return float(np.mean(a - b))
+
+
+def ratio_of_means(a: np.ndarray, b: np.ndarray) -> float:
+    """mean(a) / mean(b); NaN when mean(b) is 0."""
+    mb = float(np.mean(b))
+    return float(np.mean(a)) / mb if mb != 0 else math.nan

@@ -1,0 +1,155 @@
+"""Where the report's numbers come from: config hash, versions, git revision, per-stage cost.
+
+Wall times come from the Snakemake benchmark files (benchmarks/<rule>/*.tsv, column `s`) of
+the heavy rules, and otherwise from the "done in X s" line g2p.pipeline.job writes to every
+job's log (logs/<rule>/*.log). Physics steps come from the artifacts' own metadata
+(`g2p.physics_steps`): the babbling files for `babble`, and the metrics of each experiment
+(summed over its raw-log shards) for `evaluate` and `refine` by the experiment's kind.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from g2p.artifacts.parquet import git_revision, package_versions, read_meta
+from g2p.config import config_hash
+from g2p.report.data import metrics_path
+
+DONE = re.compile(r"^\[(?P<rule>[A-Za-z0-9_]+)\] done in (?P<s>[0-9.]+) s\s*$", re.MULTILINE)
+# The rule that runs each experiment kind (workflow/rules/evaluate.smk, refine.smk).
+KIND_RULE = {"evaluation": "evaluate", "refinement": "refine"}
+BABBLE_RULE = "babble"
+
+
+@dataclass
+class Stage:
+    """One rule's cost: jobs, summed and longest job wall time (s), physics steps when it simulates."""
+
+    rule: str
+    jobs: int = 0
+    wall_s: float = 0.0
+    longest_s: float = 0.0
+    source: str = ""
+    physics_steps: int | None = None
+
+
+def _benchmark_seconds(path: Path) -> float:
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh, delimiter="\t"))
+    if not rows or "s" not in rows[0]:
+        raise ValueError(f"benchmark file {str(path)!r} has no `s` column (Snakemake benchmark format expected)")
+    return sum(float(r["s"]) for r in rows) / len(rows)  # repeated benchmarks: their mean
+
+
+def stages(cfg: Mapping[str, Any], root: Path, exclude: tuple[str, ...] = ()) -> list[Stage]:
+    """Every rule that left a benchmark or a finished log under `root`, with its physics steps.
+
+    A job is one file stem under benchmarks/<rule>/ or logs/<rule>/ (the rules name both after
+    the same wildcards); its time is the benchmark's when there is one, else the log's.
+    """
+    root = Path(root)
+    jobs: dict[str, dict[str, tuple[float, str]]] = {}
+    bench, logs = root / "benchmarks", root / "logs"
+    for d in sorted(p for p in logs.glob("*") if p.is_dir()) if logs.is_dir() else []:
+        for f in sorted(d.glob("*.log")):
+            found = DONE.findall(f.read_text(errors="replace"))
+            if found:
+                jobs.setdefault(d.name, {})[f.stem] = (float(found[-1][1]), "log")
+    for d in sorted(p for p in bench.glob("*") if p.is_dir()) if bench.is_dir() else []:
+        for f in sorted(d.glob("*.tsv")):
+            jobs.setdefault(d.name, {})[f.stem] = (_benchmark_seconds(f), "benchmark")
+    out: dict[str, Stage] = {}
+    for rule, timed in jobs.items():
+        if rule in exclude:
+            continue
+        secs = [t for t, _ in timed.values()]
+        sources = sorted({src for _, src in timed.values()})
+        out[rule] = Stage(rule, len(secs), sum(secs), max(secs), " + ".join(sources))
+    for rule, n in physics_steps(cfg, root).items():
+        out.setdefault(rule, Stage(rule, source="none"))
+        out[rule].physics_steps = n
+    return [out[k] for k in sorted(out)]
+
+
+def physics_steps(cfg: Mapping[str, Any], root: Path) -> dict[str, int]:
+    """Physics steps per simulating rule, from the artifacts' metadata."""
+    root = Path(root)
+    out: dict[str, int] = {}
+    babbling = sorted((root / "data" / "babbling").glob("*.parquet"))
+    if babbling:
+        out[BABBLE_RULE] = sum(int(read_meta(p).get("g2p.physics_steps", 0)) for p in babbling)
+    for name, exp in sorted(cfg.get("experiment", {}).items()):
+        path = metrics_path(root, name)
+        rule = KIND_RULE.get(exp.get("kind", ""))
+        if rule and path.is_file():
+            out[rule] = out.get(rule, 0) + int(read_meta(path).get("g2p.physics_steps", 0))
+    return out
+
+
+def load_snapshot(root: Path) -> dict[str, Any]:
+    """data/config.yaml of a working directory (the resolved config the pipeline ran with)."""
+    path = Path(root) / "data" / "config.yaml"
+    if not path.is_file():
+        raise FileNotFoundError(f"config snapshot {str(path)!r} does not exist; the Snakefile writes it when the "
+                                f"workflow loads (run `snakemake` in {str(Path(root))!r})")
+    return yaml.safe_load(path.read_text())
+
+
+def artifact_rows(cfg: Mapping[str, Any], root: Path) -> list[dict[str, Any]]:
+    """Per experiment: its metrics file's config hash, seed, versions and physics steps."""
+    rows = []
+    for name in sorted(cfg.get("experiment", {})):
+        path = metrics_path(root, name)
+        if not path.is_file():
+            continue
+        meta = read_meta(path)
+        rows.append({"experiment": name, "path": str(path.relative_to(root)), "config_hash": meta.get("g2p.config_hash", ""),
+                     "seed": meta.get("g2p.seed", ""), "physics_steps": int(meta.get("g2p.physics_steps", 0)),
+                     "versions": json.loads(meta.get("g2p.versions", "{}"))})
+    return rows
+
+
+def render(cfg: Mapping[str, Any], root: Path, exclude: tuple[str, ...] = ()) -> list[str]:
+    """Markdown lines of the provenance section."""
+    root = Path(root)
+    snap = load_snapshot(root)
+    now = package_versions()
+    arts = artifact_rows(cfg, root)
+    lines = ["## Provenance", "",
+             f"- Config hash (`g2p.config.config_hash` of `data/config.yaml`): `{config_hash(snap)}`; root seed "
+             f"{snap.get('seed')}.",
+             f"- Git revision of the code that wrote this report: `{git_revision()}`.",
+             "- Package versions now: " + ", ".join(f"{k} {v}" for k, v in sorted(now.items())) + "."]
+    differing = sorted({a["experiment"] for a in arts if a["versions"] and a["versions"] != now})
+    if differing:
+        lines.append(f"- **Artifacts written with other package versions:** {', '.join(differing)} (see their "
+                     f"`g2p.versions` metadata).")
+    elif arts:
+        lines.append("- Every metrics file records the same package versions (`g2p.versions` metadata).")
+    lines += ["", "Per stage (rule): jobs, wall time summed over its jobs and of its longest job, and the physics "
+              "steps the stage simulated (artifact metadata `g2p.physics_steps`). Jobs run side by side, so the "
+              "summed time is compute time, not elapsed time.", "",
+              "| stage | jobs | wall time, sum (s) | longest job (s) | timed by | physics steps |",
+              "| --- | --- | --- | --- | --- | --- |"]
+    total_steps = 0
+    for st in stages(cfg, root, exclude):
+        steps = "— (does not simulate)" if st.physics_steps is None else f"{st.physics_steps:,}"
+        total_steps += st.physics_steps or 0
+        words = {"benchmark": "benchmarks/*.tsv", "log": "job log", "none": "not timed"}
+        timed = " + ".join(words[src] for src in st.source.split(" + "))
+        wall = f"{st.wall_s:.1f}" if st.jobs else "—"
+        longest = f"{st.longest_s:.1f}" if st.jobs else "—"
+        lines.append(f"| {st.rule} | {st.jobs} | {wall} | {longest} | {timed} | {steps} |")
+    lines += ["", f"Physics steps in total: {total_steps:,}.", "",
+              "| metrics file | config hash | seed | physics steps |", "| --- | --- | --- | --- |"]
+    for a in arts:
+        lines.append(f"| `{a['path']}` | `{a['config_hash']}` | {a['seed']} | {a['physics_steps']:,} |")
+    return lines

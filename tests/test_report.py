@@ -1,0 +1,457 @@
+"""The reproduction report (g2p.report): verdicts from synthetic metrics whose answer is known.
+
+A synthetic study directory (metrics Parquet in METRICS_SCHEMA, the statistics stage's real
+table, a posture raw log, the config snapshot) is built so that every claim of the paper holds
+with the thresholds of the real composed config; each test then changes one metric and shows
+the verdict move accordingly. Bad inputs (a configured experiment without its metrics file, an
+unknown claim id) must fail with a message naming the problem.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import re
+import subprocess
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pytest
+import yaml
+from scipy import stats as sps
+
+from g2p.analysis import stats as st
+from g2p.artifacts import schema as S
+from g2p.artifacts.parquet import provenance, read_table, write_table
+from g2p.config import ConfigError, config_hash, load
+from g2p.figures.posture import standing_chassis_height
+from g2p.report import checks as ck
+from g2p.report import robustness as rb
+from g2p.report.build import evaluate_claims, write_report, write_report_job
+from g2p.report.settings import load_settings
+
+REPO = Path(__file__).resolve().parents[1]
+# The experiments the claims read; the others are left out of the synthetic config.
+USED = ("cyclical", "point_to_point", "cycle_period", "gantry", "posture", "switched_maps", "delay", "pi_sensitivity")
+TRIALS = {"cyclical": 6, "point_to_point": 6, "gantry": 6, "cycle_period": 12, "delay": 6, "pi_sensitivity": 6,
+          "switched_maps": 6, "posture": 1}
+REFINEMENTS = 12
+POSTURE_FRAMES = 300
+DELAYS = (0, 10, 20)          # steps: 0, 50, 100 ms at dt = 5 ms
+GAINS = (-6, 0, 6)
+
+
+@pytest.fixture(scope="module")
+def base_cfg() -> dict:
+    """The real quick config; only sizes and bootstrap counts change, never a threshold."""
+    cfg = load(["preset=quick", "stats.n_boot=300", "report.bootstrap.n_boot=300"])
+    cfg["experiment"] = {k: v for k, v in cfg["experiment"].items() if k in USED}
+    for name, n in TRIALS.items():
+        cfg["experiment"][name]["trials"] = n
+        cfg["experiment"][name]["sample_trial"] = 0
+    cfg["experiment"]["switched_maps"]["refinements"] = REFINEMENTS
+    cfg["experiment"]["delay"]["closed_sweep"]["values"] = list(DELAYS)
+    cfg["experiment"]["pi_sensitivity"]["closed_sweep"]["values"] = list(GAINS)
+    return cfg
+
+
+def _row(exp: str, trial: int, ctrl: str, err: float, *, cond: str = "", cv: float = math.nan, map_: str = "main",
+         ref: int = 0, plant: str = "in_air", travel: float = 0.0, drop: float = 0.0, diverged: bool = False) -> dict:
+    e = math.nan if diverged else float(err)
+    return {S.EXPERIMENT: exp, S.TRIAL: trial, S.CONTROLLER: ctrl, S.CONDITION: cond, S.CONDITION_VALUE: cv,
+            S.MAP: map_, S.REFINEMENT: ref, S.PLANT: plant, S.RMSE_HIP: e, S.RMSE_KNEE: e, S.ERROR: e,
+            S.N_FRAMES: 1000, S.FORWARD_TRAVEL: math.nan if diverged else travel,
+            S.CHASSIS_DROP: math.nan if diverged else drop, S.DIVERGED: diverged,
+            S.DIVERGENCE_REASON: "non-finite state" if diverged else ""}
+
+
+def paper_like(cfg: dict) -> dict[str, list[dict]]:
+    """Metrics rows for which every claim holds by a wide margin (seeded noise)."""
+    rng = np.random.default_rng(11)
+    noise = lambda: float(rng.normal(0.0, 0.004))  # noqa: E731
+    out: dict[str, list[dict]] = {}
+    for name in ("cyclical", "point_to_point"):
+        out[name] = [_row(name, t, c, (0.40 if c == "open" else 0.10) + noise())
+                     for t in range(TRIALS[name]) for c in ("open", "closed")]
+    out["gantry"] = [_row("gantry", t, c, (0.50 if c == "open" else 0.12) + noise(), plant="gantry",
+                          travel=(0.1 if c == "open" else 1.0) * (-1) ** t)
+                     for t in range(TRIALS["gantry"]) for c in ("open", "closed")]
+    periods = np.linspace(0.5, 10.0, TRIALS["cycle_period"])
+    out["cycle_period"] = []
+    for t, T in enumerate(periods):
+        # OL smallest near 1.6 s and about twice CL at long periods; CL poor below 2 s only.
+        out["cycle_period"] += [_row("cycle_period", t, "open", 0.20 + 0.02 * abs(T - 1.6) + noise()),
+                                _row("cycle_period", t, "closed", (0.40 if T < 2.0 else 0.12) + noise())]
+    out["delay"] = []
+    for t in range(TRIALS["delay"]):
+        out["delay"].append(_row("delay", t, "open", 0.40 + noise()))
+        out["delay"] += [_row("delay", t, "closed", 0.10 + 0.01 * d + noise(), cond=f"delay={d}", cv=float(d))
+                         for d in DELAYS]
+    out["pi_sensitivity"] = []
+    for t in range(TRIALS["pi_sensitivity"]):
+        out["pi_sensitivity"].append(_row("pi_sensitivity", t, "open", 0.40 + noise()))
+        out["pi_sensitivity"] += [_row("pi_sensitivity", t, "closed", (0.15 if k < 0 else 0.10) + noise(),
+                                       cond=f"gain_exponent={k}", cv=float(k)) for k in GAINS]
+    r = np.arange(1, REFINEMENTS + 1)
+    curves = {("open", "ol_map"): 0.15 + 0.35 * np.exp(-(r - 1) / 4.0),   # slow: flat only near the end
+              ("closed", "cl_map"): 0.03 + 0.06 * np.exp(-(r - 1) / 1.0),  # fast: flat after a few
+              ("open", "cl_map"): 0.10 + 0.35 * np.exp(-(r - 1) / 4.0),   # the CL map helps the open loop
+              ("closed", "ol_map"): 0.04 + 0.06 * np.exp(-(r - 1) / 1.0)}
+    out["switched_maps"] = [_row("switched_maps", t, c, curves[(c, m)][j] + noise() / 4, cond="babbling=60s",
+                                 cv=60.0, map_=m, ref=int(ref))
+                            for j, ref in enumerate(r) for t in range(TRIALS["switched_maps"]) for (c, m) in curves]
+    out["posture"] = [_row("posture", 0, c, 0.2, plant="heavy") for c in ("open", "closed")]
+    return out
+
+
+def posture_raw(cfg: dict, open_sink: float = 0.4, closed_sink: float = 0.0, closed_q_err: float = 0.02) -> pa.Table:
+    """Raw frames of the posture trial: each loop's chassis ends `sink` m below the standing height,
+    its angles off the desired posture by `q_err` rad (the open loop's by 0.5)."""
+    dt = cfg["plant"]["timestep"]
+    standing = standing_chassis_height(cfg["plant"], cfg["experiment"]["posture"]["plant"], (0.0, 0.0))
+    rows: dict[str, list] = {f.name: [] for f in S.RAW_SCHEMA}
+    n = POSTURE_FRAMES
+    for ctrl, sink, q_err in (("open", open_sink, 0.5), ("closed", closed_sink, closed_q_err)):
+        z = np.linspace(0.10, standing - sink, n)
+        cols = {S.EXPERIMENT: "posture", S.TRIAL: 0, S.CONTROLLER: ctrl, S.CONDITION: "", S.CONDITION_VALUE: math.nan,
+                S.MAP: "main", S.REFINEMENT: 0, S.PLANT: "heavy", S.DIVERGED: False}
+        for i in range(n):
+            for k, v in cols.items():
+                rows[k].append(v)
+            rows[S.FRAME_INDEX].append(i)
+            rows[S.TIMESTAMP].append((i + 1) * dt)
+            for c in S.Q_DES:
+                rows[c].append(0.0)
+            for c in S.Q:
+                rows[c].append(q_err)
+            for c in S.ACT + S.QD_CMD:
+                rows[c].append(0.0)
+            rows[S.CHASSIS[0]].append(0.0)
+            rows[S.CHASSIS[1]].append(float(z[i]))
+    return pa.Table.from_pydict(rows, schema=S.RAW_SCHEMA)
+
+
+def write_study(root: Path, cfg: dict, rows: dict[str, list[dict]], raw: pa.Table | None = None) -> Path:
+    """The pipeline's layout under `root`: snapshot, metrics, statistics, posture raw log."""
+    (root / "data").mkdir(parents=True, exist_ok=True)
+    (root / "data" / "config.yaml").write_text(yaml.safe_dump(cfg, sort_keys=True))
+    for name, rs in rows.items():
+        if name not in cfg["experiment"]:
+            continue
+        table = pa.Table.from_pylist(rs, schema=S.METRICS_SCHEMA)
+        write_table(table, root / "data" / "metrics" / f"{name}.parquet",
+                    provenance(config_hash(cfg["experiment"][name]), cfg["seed"], {"physics_steps": 1000 * len(rs)}))
+    if "switched_maps" in rows and "switched_maps" in cfg["experiment"]:
+        exp = cfg["experiment"]["switched_maps"]
+        metrics = pa.Table.from_pylist(rows["switched_maps"], schema=S.METRICS_SCHEMA)
+        table = st.pair_stats(metrics, st.load_settings(cfg), rows=exp["rows"], n_trials=exp["trials"],
+                              refinements=exp["refinements"])
+        write_table(table, root / "data" / "stats" / "switched_maps.parquet", provenance("x", cfg["seed"]))
+    if "posture" in cfg["experiment"]:
+        write_table(raw if raw is not None else posture_raw(cfg), root / "data" / "runs" / "posture" / "shard_000.parquet",
+                    provenance("x", cfg["seed"], {"physics_steps": 2 * POSTURE_FRAMES}))
+    return root
+
+
+def verdicts(cfg: dict, root: Path) -> dict[str, str]:
+    return {r.id: r.verdict for r in evaluate_claims(cfg, root)}
+
+
+@pytest.fixture(scope="module")
+def baseline(base_cfg, tmp_path_factory) -> tuple[Path, dict]:
+    root = write_study(tmp_path_factory.mktemp("study"), base_cfg, paper_like(base_cfg))
+    return root, verdicts(base_cfg, root)
+
+
+def test_every_claim_holds_on_paper_like_data(baseline):
+    _, v = baseline
+    assert list(v) == [c.id for c in load_settings(load(["preset=quick"])).claims]
+    assert v == {k: ck.HOLDS for k in v}, v
+
+
+def _edit(rows: dict[str, list[dict]], name: str, where: Callable[[dict], bool], **changes) -> None:
+    hit = 0
+    for r in rows[name]:
+        if where(r):
+            r.update(changes)
+            hit += 1
+    assert hit, f"no row of {name} matched"
+
+
+def _closed(cond: str = "") -> Callable[[dict], bool]:
+    return lambda r: r[S.CONTROLLER] == "closed" and r[S.CONDITION] == cond
+
+
+# (claim, edit to the paper-like rows, verdict after the edit)
+FLIPS = {
+    "closed_beats_open": (lambda rows, cfg: _edit(rows, "point_to_point", _closed(), **{S.ERROR: 0.6}), ck.PARTLY),
+    "error_vs_period": (lambda rows, cfg: _edit(rows, "cycle_period", _closed(), **{S.ERROR: 0.45}), ck.PARTLY),
+    "gantry_contact": (lambda rows, cfg: _edit(rows, "gantry", lambda r: r[S.CONTROLLER] == "open",
+                                               **{S.ERROR: 0.13, S.FORWARD_TRAVEL: 1.0}), ck.PARTLY),
+    "delay_robust": (lambda rows, cfg: _edit(rows, "delay", _closed("delay=20"), **{S.ERROR: 0.7}), ck.PARTLY),
+    "pi_sensitivity": (lambda rows, cfg: _edit(rows, "pi_sensitivity", _closed("gain_exponent=-6"),
+                                               **{S.ERROR: 0.39}), ck.PARTLY),
+    # The CL-refined map made worse under both controllers: every check of the claim fails.
+    "cl_map_better": (lambda rows, cfg: _worse_cl_map(rows), ck.NOT_HOLD),
+}
+
+
+def _worse_cl_map(rows: dict[str, list[dict]]) -> None:
+    for r in rows["switched_maps"]:
+        if r[S.MAP] == "cl_map":
+            r[S.ERROR] += 0.2
+
+
+@pytest.mark.parametrize("claim", sorted(FLIPS))
+def test_changing_a_metric_flips_its_verdict(claim, base_cfg, baseline, tmp_path):
+    edit, expected = FLIPS[claim]
+    rows = paper_like(base_cfg)
+    edit(rows, base_cfg)
+    v = verdicts(base_cfg, write_study(tmp_path, base_cfg, rows))
+    assert baseline[1][claim] == ck.HOLDS
+    assert v[claim] == expected, v
+    # Only the claims reading the edited experiment move.
+    assert all(v[k] == ck.HOLDS for k in v if k != claim and k not in ("closed_beats_open", "learning_plateau")), v
+
+
+def test_learning_plateau_flips_when_feedback_does_not_speed_learning(base_cfg, tmp_path):
+    rows = paper_like(base_cfg)
+    slow = {r[S.REFINEMENT]: r[S.ERROR] for r in rows["switched_maps"]
+            if (r[S.CONTROLLER], r[S.MAP], r[S.TRIAL]) == ("open", "ol_map", 0)}
+    for r in rows["switched_maps"]:
+        if (r[S.CONTROLLER], r[S.MAP]) == ("closed", "cl_map"):
+            r[S.ERROR] = 0.3 * slow[r[S.REFINEMENT]]  # the open loop's curve, scaled: as slow, just lower
+    res = {r.id: r for r in evaluate_claims(base_cfg, write_study(tmp_path, base_cfg, rows))}
+    lp = res["learning_plateau"]
+    assert lp.verdict == ck.PARTLY
+    by_label = {c.label.split(":")[0]: c.status for c in lp.checks}
+    assert by_label["CL plateaus early"] == ck.FAIL
+    assert by_label["feedback accelerates learning"] == ck.FAIL
+    assert by_label["CL error falls"] == ck.PASS
+
+
+def test_posture_flips_when_the_open_loop_stands(base_cfg, tmp_path):
+    root = write_study(tmp_path, base_cfg, paper_like(base_cfg), raw=posture_raw(base_cfg, open_sink=0.0))
+    res = {r.id: r for r in evaluate_claims(base_cfg, root)}
+    assert res["posture_collapse"].verdict == ck.PARTLY
+    assert res["posture_collapse"].checks[0].status == ck.FAIL   # OL collapses: no
+    assert res["posture_collapse"].checks[1].status == ck.PASS   # CL holds: yes
+    root2 = write_study(tmp_path / "b", base_cfg, paper_like(base_cfg),
+                        raw=posture_raw(base_cfg, open_sink=0.0, closed_sink=0.5, closed_q_err=0.5))
+    assert verdicts(base_cfg, root2)["posture_collapse"] == ck.NOT_HOLD
+
+
+def test_closed_beats_open_does_not_hold_when_open_wins_everywhere(base_cfg, tmp_path):
+    rows = paper_like(base_cfg)
+    for name in ("cyclical", "point_to_point", "cycle_period", "gantry"):
+        _edit(rows, name, _closed(), **{S.ERROR: 0.9})
+    assert verdicts(base_cfg, write_study(tmp_path, base_cfg, rows))["closed_beats_open"] == ck.NOT_HOLD
+
+
+def test_diverged_runs_are_counted_not_averaged(base_cfg, tmp_path):
+    rows = paper_like(base_cfg)
+    _edit(rows, "cyclical", lambda r: r[S.CONTROLLER] == "closed" and r[S.TRIAL] == 2,
+          **{S.ERROR: math.nan, S.RMSE_HIP: math.nan, S.RMSE_KNEE: math.nan, S.DIVERGED: True,
+             S.DIVERGENCE_REASON: "mjWARN_BADQACC"})
+    res = {r.id: r for r in evaluate_claims(base_cfg, write_study(tmp_path, base_cfg, rows))}
+    c = res["closed_beats_open"]
+    cyc = next(ch for ch in c.checks if ch.label.startswith("cyclical"))
+    assert cyc.diverged == 1 and cyc.status == ck.POINT and "n=5" in cyc.note
+    ok = [0.40 - 0.10]  # the remaining five pairs average about OL - CL; NaN never enters the mean
+    assert math.isfinite(cyc.estimate) and abs(cyc.estimate - ok[0]) < 0.02
+    assert c.verdict == ck.PARTLY
+    assert "1 diverged run counted, not averaged" in cyc.text()
+
+
+def test_absent_experiment_is_not_evaluated_and_missing_file_errors(base_cfg, tmp_path):
+    cfg = copy.deepcopy(base_cfg)
+    del cfg["experiment"]["delay"]
+    res = {r.id: r for r in evaluate_claims(cfg, write_study(tmp_path / "a", cfg, paper_like(cfg)))}
+    assert res["delay_robust"].verdict == ck.NOT_EVALUATED
+    assert "'delay' is not in the config" in res["delay_robust"].reason
+    root = write_study(tmp_path / "b", base_cfg, paper_like(base_cfg))
+    (root / "data" / "metrics" / "gantry.parquet").unlink()
+    with pytest.raises(FileNotFoundError, match=r"metrics file of experiment 'gantry'.*gantry\.parquet"):
+        evaluate_claims(base_cfg, root)
+
+
+def test_unknown_claim_id_and_bad_settings_error_clearly(base_cfg):
+    cfg = copy.deepcopy(base_cfg)
+    cfg["report"]["claims"]["made_up_claim"] = {"title": "x", "paper": "y", "figures": []}
+    cfg["report"]["order"].append("made_up_claim")
+    with pytest.raises(ConfigError, match=r"report\.claims\.made_up_claim: claim id 'made_up_claim' is unknown; "
+                                          r"allowed: \[.*'closed_beats_open'"):
+        load_settings(cfg)
+    cfg = copy.deepcopy(base_cfg)
+    del cfg["report"]["claims"]["delay_robust"]["max_delay"]
+    with pytest.raises(ConfigError, match=r"report\.claims\.delay_robust\.max_delay"):
+        load_settings(cfg)
+    cfg = copy.deepcopy(base_cfg)
+    cfg["report"]["robustness"]["seeds"] = [1, 1]
+    with pytest.raises(ConfigError, match="repeats a seed"):
+        load_settings(cfg)
+    cfg = copy.deepcopy(base_cfg)
+    cfg["report"]["order"] = cfg["report"]["order"][:-1]
+    with pytest.raises(ConfigError, match="report.order"):
+        load_settings(cfg)
+    # The same through a command-line override of the composed config.
+    cfg = load(["preset=quick", "+report.claims.nope={title:x,paper:y,figures:[]}"])
+    with pytest.raises(ConfigError, match="claim id 'nope' is unknown"):
+        load_settings(cfg)
+
+
+def _claim_rows(md: str) -> list[list[str]]:
+    block = md.split("## Claims", 1)[1].split("## Side by side", 1)[0]
+    rows = [ln for ln in block.splitlines() if ln.startswith("| ") and not ln.startswith(("| #", "| ---"))]
+    return [[c.strip() for c in re.split(r"(?<!\\)\|", ln)[1:-1]] for ln in rows]
+
+
+def test_markdown_has_every_row_filled(base_cfg, baseline, tmp_path):
+    root, _ = baseline
+    (root / "reports" / "figures").mkdir(parents=True, exist_ok=True)
+    (root / "reports" / "figures" / "pi_sensitivity.png").write_bytes(b"\x89PNG")
+    (root / "benchmarks" / "evaluate").mkdir(parents=True, exist_ok=True)
+    (root / "benchmarks" / "evaluate" / "cyclical_shard_000.tsv").write_text("s\th:m:s\tmax_rss\n12.5\t0:00:12\t100\n")
+    (root / "logs" / "statistics").mkdir(parents=True, exist_ok=True)
+    (root / "logs" / "statistics" / "statistics.log").write_text("[statistics] start\n[statistics] done in 0.75 s\n")
+    path = write_report(base_cfg, root, "reports/report.md")
+    md = path.read_text()
+    rows = _claim_rows(md)
+    settings = load_settings(base_cfg)
+    assert [r[1].split("(`")[1].rstrip("`)") for r in rows] == [c.id for c in settings.claims]
+    for r in rows:
+        assert len(r) == 8 and all(cell for cell in r), r
+        assert "nan" not in " ".join(r).lower().split()
+        assert r[5].strip("*") in ck.VERDICTS
+    pi = next(r for r in rows if "`pi_sensitivity`" in r[1])
+    assert "[pi_sensitivity](figures/pi_sensitivity.png)" in pi[7]
+    delay = next(r for r in rows if "`delay_robust`" in r[1])
+    assert "(not made in this run)" in delay[7]
+    # The value cell shows this run's number: the smallest OL - CL over the delays, recomputed here.
+    errs = {}
+    for r in paper_like(base_cfg)["delay"]:
+        errs.setdefault(r[S.CONDITION], []).append(r[S.ERROR])
+    want = min(np.mean(errs[""]) - np.mean(errs[f"delay={d}"]) for d in DELAYS)
+    assert f"{want:.3g}" in delay[4]
+    # Provenance: the snapshot's hash, the benchmark and the job log, physics steps from metadata.
+    assert config_hash(yaml.safe_load((root / "data" / "config.yaml").read_text())) in md
+    assert re.search(r"\| evaluate \| 1 \| 12\.5 \| 12\.5 \| benchmarks/\*\.tsv \| [0-9,]+ \|", md)
+    assert re.search(r"\| statistics \| 1 \| 0\.8 \| 0\.8 \| job log \| — \(does not simulate\) \|", md)
+    steps = sum(1000 * len(v) for k, v in paper_like(base_cfg).items() if base_cfg["experiment"][k]["kind"] == "evaluation")
+    assert f"| evaluate | 1 | 12.5 | 12.5 | benchmarks/*.tsv | {steps:,} |" in md
+    # Side by side: the physical system's degrees converted to rad.
+    deg = base_cfg["reference"]["physical"]["mean_sd"]["open"]["cyclical"][0]
+    assert f"{deg * math.pi / 180:.3g} ± " in md
+
+
+def test_report_job_reads_the_snapshot_and_refuses_a_stale_one(base_cfg, baseline, tmp_path):
+    root, _ = baseline
+    params = {k: base_cfg[k] for k in ("report", "reference", "stats", "experiment", "plant", "task", "seed")}
+    out = write_report_job(params, root, root / "reports" / "job.md")
+    assert out.is_file()
+    stale = copy.deepcopy(params)
+    stale["report"]["claims"]["delay_robust"]["max_delay"] = 0.05
+    with pytest.raises(ValueError, match=r"data/config.yaml disagrees .*\['report'\]"):
+        write_report_job(stale, root, root / "reports" / "job.md")
+
+
+def test_check_statuses_and_verdict_rule():
+    assert ck.Check("x", 0.3, ">", 0.0, (0.1, 0.5)).status == ck.PASS
+    assert ck.Check("x", 0.3, ">", 0.0, (-0.1, 0.5)).status == ck.POINT
+    assert ck.Check("x", 0.3, ">", 0.0, None).status == ck.POINT            # too few tasks for an interval
+    assert ck.Check("x", 0.3, ">", 0.0, None, ci_expected=False).status == ck.PASS
+    assert ck.Check("x", -0.3, ">", 0.0, (-0.5, 0.1)).status == ck.FAIL
+    assert ck.Check("x", 0.3, ">", 0.0, (0.1, 0.5), diverged=1).status == ck.POINT
+    assert ck.Check("x", 0.15, "in", (0.1, 0.2), (0.12, 0.19)).status == ck.PASS
+    assert ck.Check("x", math.nan, "<", 1.0).status == ck.NA
+    p, f, n = ck.Check("a", 1, ">", 0, (1, 2)), ck.Check("b", -1, ">", 0, (-2, -1)), ck.Check("c", math.nan, ">", 0)
+    assert ck.verdict([p, p]) == ck.HOLDS
+    assert ck.verdict([f, f]) == ck.NOT_HOLD
+    assert ck.verdict([p, f]) == ck.PARTLY
+    assert ck.verdict([p, n]) == ck.PARTLY
+    assert ck.verdict([n]) == ck.NOT_EVALUATED
+    with pytest.raises(ValueError, match="op '=~' is unknown"):
+        ck.Check("x", 1.0, "=~", 0.0)
+
+
+def test_bootstrap_is_seeded_and_covers_the_mean():
+    boot = ck.Bootstrap(2000, 0.95)
+    x = np.random.default_rng(3).normal(1.0, 0.2, size=40)
+    a = boot.interval(np.mean, [x], np.random.default_rng(5))
+    b = boot.interval(np.mean, [x], np.random.default_rng(5))
+    assert a == b and a[0] < x.mean() < a[1]
+    half = sps.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / math.sqrt(x.size)
+    assert abs((a[1] - a[0]) / 2 - half) < 0.3 * half  # close to the t interval at n = 40
+    assert boot.interval(np.mean, [x[:1]], np.random.default_rng(5)) is None
+
+
+def test_robustness_aggregates_seeds(base_cfg, tmp_path):
+    tables, paths = [], []
+    for seed, flip in ((101, False), (102, True), (103, False)):
+        cfg = copy.deepcopy(base_cfg)
+        cfg["seed"] = seed
+        rows = paper_like(cfg)
+        if flip:
+            _edit(rows, "delay", _closed("delay=20"), **{S.ERROR: 0.7})
+        root = write_study(tmp_path / str(seed), cfg, rows)
+        path = rb.write_seed_claims(root, seed, root / "claims.parquet", overrides=["preset=quick"])
+        paths.append(path)
+        tables.append(read_table(path))
+        assert tables[-1].schema.remove_metadata().equals(S.CLAIMS_SCHEMA)
+    agg = {a["claim_id"]: a for a in rb.aggregate(tables, 0.95)}
+    assert agg["delay_robust"]["verdicts"] == [ck.HOLDS, ck.PARTLY, ck.HOLDS]
+    assert agg["delay_robust"]["verdict"] == ck.PARTLY
+    assert agg["closed_beats_open"]["verdict"] == ck.HOLDS
+    v = np.asarray([t.filter(pa.compute.equal(t[S.CLAIM_ID], "gantry_contact"))[S.VALUE][0].as_py() for t in tables])
+    g = agg["gantry_contact"]
+    half = sps.t.ppf(0.975, 2) * v.std(ddof=1) / math.sqrt(3)
+    assert g["mean"] == pytest.approx(v.mean()) and g["ci"] == pytest.approx((v.mean() - half, v.mean() + half))
+    assert (g["min"], g["max"]) == (pytest.approx(v.min()), pytest.approx(v.max()))
+    md = rb.render_robustness(rb.aggregate(tables, 0.95), 0.95, ["preset=quick"])
+    lines = [ln for ln in md.splitlines() if ln.startswith("| ") and not ln.startswith(("| #", "| ---"))]
+    assert len(lines) == len(load_settings(base_cfg).claims)
+    assert "101: holds, 102: partly, 103: holds" in md
+    with pytest.raises(ValueError, match="missing from the claims tables of seeds"):
+        rb.aggregate([tables[0], tables[1].slice(0, 2)], 0.95)
+    with pytest.raises(RuntimeError, match="has seed 101, expected 7"):
+        rb.write_seed_claims(tmp_path / "101", 7, tmp_path / "x.parquet")
+    out = rb.write_robustness(base_cfg, paths, tmp_path / "robustness.md", overrides=["preset=quick"])
+    text = out.read_text()
+    assert "## Provenance per seed" in text
+    for seed, path in zip((101, 102, 103), paths):
+        snap = yaml.safe_load((path.parent / "data" / "config.yaml").read_text())
+        assert f"| {seed} | `{path}` | `{config_hash(snap)}` |" in text
+
+
+def test_nested_run_command_forwards_overrides_and_replaces_the_seed():
+    ov = rb.seed_overrides(["preset=quick", "seed=7", "experiment.cyclical.trials=5"], 2020)
+    assert ov == ["preset=quick", "experiment.cyclical.trials=5", "seed=2020"]
+    cmd = rb.nested_command(REPO / "Snakefile", "data/robustness/seed_2020", 2, ["data/metrics/cyclical.parquet"], ov)
+    assert cmd[cmd.index("--directory") + 1] == "data/robustness/seed_2020"
+    assert json.loads(cmd[cmd.index("--config") + 1].split("=", 1)[1]) == ov
+    cfg = load(["preset=quick"])
+    targets = rb.seed_targets(cfg)
+    assert "data/stats/switched_maps.parquet" in targets
+    assert {f"data/metrics/{e}.parquet" for e in cfg["experiment"]} <= set(targets)
+
+
+def _dry_run(workdir: Path, target: str) -> str:
+    cmd = [sys.executable, "-m", "snakemake", "-s", str(REPO / "Snakefile"), "--directory", str(workdir), "-n",
+           "--cores", "1", target, "--config", 'overrides=["preset=quick"]']
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr[-3000:]
+    return res.stdout + res.stderr
+
+
+def test_robustness_target_is_apart_from_all(tmp_path):
+    out = _dry_run(tmp_path, "robustness")
+    seeds = load(["preset=quick"])["report"]["robustness"]["seeds"]
+    assert re.search(rf"repeat_seed\s+{len(seeds)}\b", out), out[-2000:]
+    assert re.search(r"summarize_robustness\s+1\b", out)
+    everything = _dry_run(tmp_path, "all")
+    assert re.search(r"write_report\s+1\b", everything)
+    assert "repeat_seed" not in everything and "summarize_robustness" not in everything
