@@ -17,16 +17,15 @@ from typing import Any
 
 import yaml
 
+from g2p.artifacts.parquet import write_text
+
 
 def snapshot_config(cfg: Mapping[str, Any], path: str | Path) -> Path:
     """Write the resolved config (only when it changed, so its mtime means something)."""
     path = Path(path)
     text = yaml.safe_dump(dict(cfg), sort_keys=True)
     if not path.exists() or path.read_text() != text:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(".tmp")
-        tmp.write_text(text)
-        tmp.replace(path)
+        write_text(text, path)
     return path
 
 

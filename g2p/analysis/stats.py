@@ -22,7 +22,7 @@ import pyarrow as pa
 from scipy import stats as sps
 
 from g2p.artifacts import schema as S
-from g2p.artifacts.parquet import provenance, read_meta, read_table, write_table
+from g2p.artifacts.parquet import provenance, read_meta, read_table, write_table, write_text
 from g2p.config import ConfigError, config_hash
 
 ANOVA, WILCOXON, PAIRED_T = "anova_f_oneway", "wilcoxon_signed_rank", "paired_t"
@@ -496,15 +496,6 @@ def format_report(table: pa.Table, settings: Settings, title: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _write_text(text: str, out: str | Path) -> Path:
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp")
-    tmp.write_text(text)
-    tmp.replace(out)
-    return out
-
-
 def write_stats(cfg: Mapping[str, Any], metrics_path: str | Path, out_parquet: str | Path,
                 out_markdown: str | Path) -> tuple[Path, Path]:
     """The statistics stage: pair_stats of the configured experiment, to Parquet and Markdown.
@@ -525,7 +516,7 @@ def write_stats(cfg: Mapping[str, Any], metrics_path: str | Path, out_parquet: s
                        "metrics_config_hash": read_meta(metrics_path).get("g2p.config_hash", "")})
     pq_path = write_table(table, out_parquet, meta)
     title = f"experiment {exp.get('number', '?')}, {exp.get('title', settings.experiment)}"
-    md_path = _write_text(format_report(table, settings, title), out_markdown)
+    md_path = write_text(format_report(table, settings, title), out_markdown)
     for r in table.filter(table[S.LAST_REFINEMENT]).to_pylist():
         print(f"refinement {r[S.REFINEMENT]} | {r[S.INPUT_A]} vs {r[S.INPUT_B]} | {r[S.TEST]}: "
               f"statistic={r[S.STATISTIC]:.4g} p={r[S.P_VALUE]:.4e} n={r[S.N_PAIRS]} dropped={r[S.N_DROPPED]} "

@@ -11,7 +11,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 from g2p.artifacts import schema as S
-from g2p.artifacts.parquet import read_meta, read_table
+from g2p.artifacts.parquet import read_meta, read_table, write_text
 
 
 def run_boundaries(table: pa.Table) -> np.ndarray:
@@ -119,8 +119,4 @@ def write_summary(cfg: dict, metric_paths: Sequence[str | Path], out: str | Path
         lines += format_summary(read_table(p), title)
         total_steps += int(read_meta(p).get("g2p.physics_steps", 0))
     lines += ["", f"Physics steps behind these metrics: {total_steps:,}", ""]
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_suffix(".tmp")
-    tmp.write_text("\n".join(lines))
-    tmp.replace(out)
-    return out
+    return write_text("\n".join(lines), out)

@@ -49,6 +49,16 @@ def provenance(config_hash: str, seed: int, extra: Mapping[str, Any] | None = No
     return meta
 
 
+def write_text(text: str, path: str | Path) -> Path:
+    """Write a text artifact (Markdown, YAML) through a temporary file renamed into place."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+    return path
+
+
 def write_table(table: pa.Table, path: str | Path, meta: Mapping[str, str]) -> Path:
     """Write `table` with `meta` in the file metadata; a temp file is renamed into place, so an
     interrupted job never leaves a partial Parquet file behind."""

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from g2p.artifacts import schema as S
+from g2p.artifacts.parquet import write_text
 from g2p.report import provenance
 from g2p.report.checks import HOLDS, NOT_EVALUATED, NOT_HOLD, PARTLY, Check, format_value, verdict
 from g2p.report.claims import REGISTRY, Context, Outcome, claim_rng
@@ -324,11 +325,7 @@ def write_report(cfg: Mapping[str, Any], root: str | Path = ".", out: str | Path
     settings = load_settings(cfg)
     results = evaluate_claims(cfg, root, settings)
     text = render_report(cfg, root, results, settings, Path(out))
-    path = Path(out) if Path(out).is_absolute() else root / out
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
+    path = write_text(text, Path(out) if Path(out).is_absolute() else root / out)
     for r in results:
         print(f"{r.id}: {r.verdict}")
     return path

@@ -23,7 +23,7 @@ import pyarrow as pa
 from scipy import stats as sps
 
 from g2p.artifacts import schema as S
-from g2p.artifacts.parquet import git_revision, provenance, read_meta, read_table, write_table
+from g2p.artifacts.parquet import git_revision, provenance, read_meta, read_table, write_table, write_text
 from g2p.config import config_hash
 from g2p.report.build import ClaimResult, evaluate_claims
 from g2p.report.checks import FAIL, HOLDS, NA, NOT_EVALUATED, NOT_HOLD, PARTLY, PASS, POINT, format_value
@@ -202,9 +202,4 @@ def write_robustness(cfg: Mapping[str, Any], claim_paths: Sequence[str | Path], 
     tables = [read_table(p) for p in claim_paths]
     text = render_robustness(aggregate(tables, settings.seeds_ci_level), settings.seeds_ci_level, overrides)
     text += "\n".join(provenance_lines(claim_paths)) + "\n"
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp")
-    tmp.write_text(text)
-    tmp.replace(out)
-    return out
+    return write_text(text, out)
