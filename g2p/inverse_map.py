@@ -291,37 +291,47 @@ def train(
     iterations = 0
     bmax = int(bs.max())
     for epoch in range(max_epochs):
-        if not active.any():
+        act = np.flatnonzero(active)
+        if act.size == 0:
             break
-        nb_max = int(nb[active].max())
+        ka = act.size
+        # Only maps still training take part: a stopped map costs nothing from here on.
+        if ka < k:
+            act_t = torch.as_tensor(act)
+            Pa, ma, va, ta = P[act_t], m_state[act_t], v_state[act_t], t[act_t]
+        else:
+            Pa, ma, va, ta = P, m_state, v_state, t
+        na = n[act]
+        nb_max = int(nb[act].max())
         # Map k's batches are consecutive runs of bs_k samples of its permutation; since
         # bs_k = min(batch_size, n_k), every map's batch j lies in slot j of width bmax.
         # Slots past a map's data are padding: they point at row 0 and are masked out.
-        order = np.zeros((k, nb_max * bmax), np.int64)
-        valid = np.zeros((k, nb_max * bmax), bool)
-        for i in np.flatnonzero(active):
-            order[i, : n[i]] = rngs[i].permutation(n[i]) + offsets[i]
-            valid[i, : n[i]] = True
-        order_t = torch.as_tensor(order.reshape(k, nb_max, bmax).transpose(1, 0, 2).copy())  # (nb, K, b)
-        valid_np = valid.reshape(k, nb_max, bmax).transpose(1, 0, 2)
-        mask_t = torch.as_tensor(valid_np, dtype=dtype)  # (nb, K, b)
-        size_np = valid_np.sum(2)  # (nb, K)
-        step_np = (size_np > 0) & active[None, :]
-        step_t = torch.as_tensor(step_np, dtype=dtype)
+        order = np.zeros((ka, nb_max * bmax), np.int64)
+        valid = np.zeros((ka, nb_max * bmax), bool)
+        for a, i in enumerate(act):
+            order[a, : n[i]] = rngs[i].permutation(n[i]) + offsets[i]
+            valid[a, : n[i]] = True
+        order_t = torch.as_tensor(order.reshape(ka, nb_max, bmax).transpose(1, 0, 2).copy())  # (nb, Ka, b)
+        valid_np = valid.reshape(ka, nb_max, bmax).transpose(1, 0, 2)
+        mask_t = torch.as_tensor(valid_np, dtype=dtype)  # (nb, Ka, b)
+        size_np = valid_np.sum(2)  # (nb, Ka)
+        step_t = torch.as_tensor(size_np > 0, dtype=dtype)
         inv_t = torch.as_tensor(1.0 / np.maximum(size_np, 1), dtype=dtype)
-        acc_sq = torch.zeros(k, dtype=dtype)  # sum over batches of squared error
-        acc_l2 = torch.zeros(k, dtype=dtype)  # sum over batches of L2 term * batch size
+        acc_sq = torch.zeros(ka, dtype=dtype)  # sum over batches of squared error
+        acc_l2 = torch.zeros(ka, dtype=dtype)  # sum over batches of L2 term * batch size
         for j in range(nb_max):
-            xy = torch.index_select(XY, 0, order_t[j].reshape(-1)).view(k, bmax, N_IN + N_OUT)
-            sq, l2 = _adam_step(P, m_state, v_state, t, xy, mask_t[j], step_t[j], inv_t[j], consts)
+            xy = torch.index_select(XY, 0, order_t[j].reshape(-1)).view(ka, bmax, N_IN + N_OUT)
+            sq, l2 = _adam_step(Pa, ma, va, ta, xy, mask_t[j], step_t[j], inv_t[j], consts)
             acc_sq += sq
             acc_l2 += l2
             iterations += 1
+        if ka < k:
+            P[act_t], m_state[act_t], v_state[act_t], t[act_t] = Pa, ma, va, ta
         # scikit-learn's epoch loss: sum over batches of (batch loss * batch size) / n_samples,
         # with batch loss = mean squared error / 2 + 0.5 * alpha * ||W||^2 / batch size.
-        epoch_loss = (acc_sq.numpy().astype(float) / (2 * N_OUT) + acc_l2.numpy().astype(float)) / n
-        for i in np.flatnonzero(active):
-            L = float(epoch_loss[i])
+        epoch_loss = (acc_sq.numpy().astype(float) / (2 * N_OUT) + acc_l2.numpy().astype(float)) / na
+        for a, i in enumerate(act):
+            L = float(epoch_loss[a])
             curves[i].append(L)
             epochs[i] += 1
             n_iter[i] += 1
