@@ -55,12 +55,11 @@ def test_switched_maps_each_map_learns_only_from_its_own_loop(tiny, tmp_path):
     exp = cfg["experiment"][name]
     assert len(m) == 2 * exp["refinements"] * len(exp["rows"])
     assert set(zip(m.controller, m["map"])) == {tuple(r) for r in exp["rows"]}
-    # Refinement 1: both maps are the same initial map, so each controller gives one error
-    # (up to float32 rounding in the batched forward pass).
+    # Refinement 1: both maps are the same initial map, so each controller gives exactly one
+    # error (a spurious difference here would make the paired tests "significant").
     r1 = m[m.refinement == 1]
     for c in (OPEN, CLOSED):
-        spread = r1[r1.controller == c].groupby("trial").error.agg(lambda e: e.max() - e.min())
-        assert (spread < 1e-5).all()
+        assert (r1[r1.controller == c].groupby("trial").error.nunique() == 1).all()
     # Later, the two maps differ (each refit on its own loop's run).
     r3 = m[(m.refinement == 3) & (m.controller == OPEN)].pivot(index="trial", columns="map", values="error")
     assert (r3.ol_map != r3.cl_map).all()

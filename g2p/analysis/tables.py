@@ -34,9 +34,10 @@ def metrics_from_frames(table: pa.Table, divergence: dict[str, str] | None = Non
     cx, cz = (table[c].to_numpy().astype(np.float64) for c in S.CHASSIS)
     div = table[S.DIVERGED].to_numpy(zero_copy_only=False)
     sq = (qd - q) ** 2
-    csum = np.vstack([np.zeros((1, 2)), np.cumsum(sq, axis=0)])
     n = ends - starts
-    rmse = np.sqrt((csum[ends] - csum[starts]) / n[:, None])
+    # Each run is summed on its own (not as differences of one running sum), so two identical
+    # runs get identical metrics wherever they sit in the file.
+    rmse = np.sqrt(np.add.reduceat(sq, starts, axis=0) / n[:, None])
     diverged = div[starts].astype(bool)
     rmse[diverged] = np.nan
     cols = {k: keys[k][starts] for k in S.RUN_KEYS}
