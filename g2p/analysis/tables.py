@@ -14,6 +14,10 @@ from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import read_meta, read_table, write_text
 
 
+# The raw-log columns the metrics read (activations and commands are not needed).
+METRIC_INPUTS = list(S.RUN_KEYS) + [S.FRAME_INDEX, *S.Q_DES, *S.Q, *S.CHASSIS, S.DIVERGED]
+
+
 def run_boundaries(table: pa.Table) -> np.ndarray:
     """Start offsets of each run (a run's frames are contiguous and start at frame_index 0)."""
     fi = table[S.FRAME_INDEX].to_numpy()
@@ -28,19 +32,21 @@ def metrics_from_frames(table: pa.Table, divergence: dict[str, str] | None = Non
     """
     b = run_boundaries(table)
     starts, ends = b[:-1], b[1:]
-    keys = {k: table[k].to_numpy(zero_copy_only=False) for k in S.RUN_KEYS}
+    first = pa.array(starts)
+    # Run keys are constant within a run: read them at run starts only (not per frame).
+    keys = {k: table[k].take(first).to_numpy(zero_copy_only=False) for k in S.RUN_KEYS}
     qd = np.column_stack([table[c].to_numpy().astype(np.float64) for c in S.Q_DES])
     q = np.column_stack([table[c].to_numpy().astype(np.float64) for c in S.Q])
     cx, cz = (table[c].to_numpy().astype(np.float64) for c in S.CHASSIS)
-    div = table[S.DIVERGED].to_numpy(zero_copy_only=False)
+    div = table[S.DIVERGED].take(first).to_numpy(zero_copy_only=False)
     sq = (qd - q) ** 2
     n = ends - starts
     # Each run is summed on its own (not as differences of one running sum), so two identical
     # runs get identical metrics wherever they sit in the file.
     rmse = np.sqrt(np.add.reduceat(sq, starts, axis=0) / n[:, None])
-    diverged = div[starts].astype(bool)
+    diverged = div.astype(bool)
     rmse[diverged] = np.nan
-    cols = {k: keys[k][starts] for k in S.RUN_KEYS}
+    cols = dict(keys)
     cols[S.RMSE_HIP], cols[S.RMSE_KNEE] = rmse[:, 0], rmse[:, 1]
     cols[S.ERROR] = rmse.mean(axis=1)
     cols[S.N_FRAMES] = n.astype(np.int32)
@@ -64,7 +70,7 @@ def metrics_from_files(paths: Sequence[str | Path]) -> pa.Table:
     for p in paths:
         meta = read_meta(p)
         reasons = dict(json.loads(meta.get("g2p.diverged", "[]")))
-        parts.append(metrics_from_frames(read_table(p), reasons))
+        parts.append(metrics_from_frames(read_table(p, columns=METRIC_INPUTS), reasons))
     return pa.concat_tables(parts)
 
 

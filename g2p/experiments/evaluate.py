@@ -31,31 +31,36 @@ def frames_table(runs: Sequence[RunSpec], result: Result, dt: float, map_names: 
                  refinement: Sequence[int] | int = 0) -> pa.Table:
     """Long table of every frame of every run (schema `S.RAW_SCHEMA`)."""
     lengths = np.array([len(a) for a in result.actual])
-    total = int(lengths.sum())
     rep = lambda vals, dtype=None: np.repeat(np.asarray(vals, dtype=dtype), lengths)  # noqa: E731
+
+    def rep_str(vals: Sequence[str]) -> pa.Array:
+        # Repeat codes, not Python strings: arrow expands the few distinct values in C++.
+        uniq, codes = np.unique(np.asarray(vals, dtype=object).astype(str), return_inverse=True)
+        return pa.DictionaryArray.from_arrays(pa.array(np.repeat(codes.astype(np.int32), lengths)),
+                                              pa.array(uniq.tolist(), pa.string())).cast(pa.string())
+
     refs = np.broadcast_to(np.asarray(refinement), (len(runs),))
     frame = np.concatenate([np.arange(n, dtype=np.int32) for n in lengths])
     cols = {
-        S.EXPERIMENT: rep([r.experiment for r in runs], object),
+        S.EXPERIMENT: rep_str([r.experiment for r in runs]),
         S.TRIAL: rep([r.trial for r in runs], np.int32),
-        S.CONTROLLER: rep([r.controller for r in runs], object),
-        S.CONDITION: rep([r.condition for r in runs], object),
+        S.CONTROLLER: rep_str([r.controller for r in runs]),
+        S.CONDITION: rep_str([r.condition for r in runs]),
         S.CONDITION_VALUE: rep([r.condition_value for r in runs], float),
-        S.MAP: rep(list(map_names), object),
+        S.MAP: rep_str(list(map_names)),
         S.REFINEMENT: rep(refs, np.int32),
-        S.PLANT: rep([r.plant for r in runs], object),
+        S.PLANT: rep_str([r.plant for r in runs]),
         S.FRAME_INDEX: frame,
         S.TIMESTAMP: (frame + 1) * dt,
     }
     for group, arrs in ((S.Q_DES, result.desired), (S.Q, result.actual), (S.ACT, result.activations),
                         (S.QD_CMD, result.commanded_velocity)):
-        stacked = np.concatenate(arrs)
+        stacked = np.concatenate(arrs).astype(np.float32)
         for i, c in enumerate(group):
             cols[c] = stacked[:, i]
-    ch = np.concatenate(result.chassis)
+    ch = np.concatenate(result.chassis).astype(np.float32)
     cols[S.CHASSIS[0]], cols[S.CHASSIS[1]] = ch[:, 0], ch[:, 2]
     cols[S.DIVERGED] = rep([d is not None for d in result.diverged], bool)
-    assert cols[S.FRAME_INDEX].shape[0] == total
     return pa.Table.from_pydict(cols, schema=S.RAW_SCHEMA)
 
 
