@@ -306,22 +306,24 @@ def train(
         # Map k's batches are consecutive runs of bs_k samples of its permutation; since
         # bs_k = min(batch_size, n_k), every map's batch j lies in slot j of width bmax.
         # Slots past a map's data are padding: they point at row 0 and are masked out.
-        order = np.zeros((ka, nb_max * bmax), np.int64)
-        valid = np.zeros((ka, nb_max * bmax), bool)
+        order = np.empty((ka, nb_max * bmax), np.int64)
         for a, i in enumerate(act):
             order[a, : n[i]] = rngs[i].permutation(n[i]) + offsets[i]
-            valid[a, : n[i]] = True
-        order_t = torch.as_tensor(order.reshape(ka, nb_max, bmax).transpose(1, 0, 2).copy())  # (nb, Ka, b)
-        valid_np = valid.reshape(ka, nb_max, bmax).transpose(1, 0, 2)
-        mask_t = torch.as_tensor(valid_np, dtype=dtype)  # (nb, Ka, b)
-        size_np = valid_np.sum(2)  # (nb, Ka)
+            order[a, n[i]:] = 0
+        order_t = torch.from_numpy(order)
+        size_np = np.clip(na[None, :] - np.arange(nb_max)[:, None] * bmax, 0, bmax)  # (nb, Ka) valid per slot
         step_t = torch.as_tensor(size_np > 0, dtype=dtype)
         inv_t = torch.as_tensor(1.0 / np.maximum(size_np, 1), dtype=dtype)
+        partial = (size_np < bmax).any(axis=1)
+        full_mask = torch.ones(ka, bmax, dtype=dtype)
+        slot = torch.arange(bmax)
         acc_sq = torch.zeros(ka, dtype=dtype)  # sum over batches of squared error
         acc_l2 = torch.zeros(ka, dtype=dtype)  # sum over batches of L2 term * batch size
         for j in range(nb_max):
-            xy = torch.index_select(XY, 0, order_t[j].reshape(-1)).view(ka, bmax, N_IN + N_OUT)
-            sq, l2 = _adam_step(Pa, ma, va, ta, xy, mask_t[j], step_t[j], inv_t[j], consts)
+            idx = order_t[:, j * bmax : (j + 1) * bmax].reshape(-1)
+            xy = torch.index_select(XY, 0, idx).view(ka, bmax, N_IN + N_OUT)
+            mask = (slot[None, :] < torch.from_numpy(size_np[j])[:, None]).to(dtype) if partial[j] else full_mask
+            sq, l2 = _adam_step(Pa, ma, va, ta, xy, mask, step_t[j], inv_t[j], consts)
             acc_sq += sq
             acc_l2 += l2
             iterations += 1
