@@ -13,7 +13,6 @@ import pyarrow.compute as pc
 from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import read_meta, read_table, write_text
 
-
 # The raw-log columns the metrics read (activations and commands are not needed).
 METRIC_INPUTS = list(S.RUN_KEYS) + [S.FRAME_INDEX, *S.Q_DES, *S.Q, *S.CHASSIS, S.DIVERGED]
 
