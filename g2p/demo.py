@@ -8,7 +8,7 @@ import numpy as np
 
 from g2p import config, tasks
 from g2p.babbling import babble
-from g2p.experiments.maps import INIT_STREAM, SHUFFLE_STREAM, seed_rng
+from g2p.experiments.maps import BABBLE_STREAM, INIT_STREAM, SHUFFLE_STREAM, seed_rng
 from g2p.inverse_map import init_maps, train
 from g2p.kinematics import kinematics
 from g2p.metrics import rmse_per_joint
@@ -28,7 +28,7 @@ def run_demo(overrides: list[str] | None = None) -> list[dict]:
     t0 = time.perf_counter()
     prog = Progress("demo", min_interval=1.0)
     leg = Leg.load(b["plant"], cfg["plant"])
-    data = babble(leg, seed_rng(cfg, 1, d["seed_key"]), duration=float(d["babbling_duration"]),
+    data = babble(leg, seed_rng(cfg, BABBLE_STREAM, d["seed_key"]), duration=float(d["babbling_duration"]),
                   switch_probability=b["switch_probability"], initial_level=b["initial_level"],
                   drop_samples=b["drop_samples"])
     prog.note(f"babbled {d['babbling_duration']:g} s: {data.kinematics.shape[0]} samples")
