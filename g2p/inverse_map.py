@@ -24,6 +24,8 @@ import torch
 from safetensors.numpy import load_file, save_file
 from scipy.special import expit
 
+from g2p.artifacts.parquet import temp_path
+
 N_IN = 6
 N_OUT = 3
 _ARRAYS = ("W1", "b1", "W2", "b2", "x_mean", "x_scale", "best_loss", "no_improvement", "n_iter")
@@ -116,7 +118,7 @@ class MapBank:
         """Write safetensors with the config and training state as JSON metadata."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(path.suffix + ".tmp")
+        tmp = temp_path(path)
         save_file({a: np.ascontiguousarray(getattr(self, a)) for a in _ARRAYS}, str(tmp),
                   metadata={"g2p": json.dumps(self.meta, sort_keys=True)})
         tmp.replace(path)

@@ -8,6 +8,7 @@ file) is scheduled by the pipeline.
 
 from __future__ import annotations
 
+import base64
 import json
 import os
 import shutil
@@ -23,6 +24,7 @@ import pytest
 
 from g2p.analysis.tables import metrics_from_files
 from g2p.artifacts import schema as S
+from g2p.artifacts.parquet import read_meta
 
 REPO = Path(__file__).resolve().parents[1]
 QUICK = ["preset=quick"]
@@ -34,9 +36,24 @@ def smk(workdir: Path, *args: str, overrides=QUICK, extra_config=(), env=None, *
     return subprocess.run(cmd, capture_output=True, text=True, env=env, **kw)
 
 
-def _outputs(workdir: Path) -> dict[str, float]:
+def _incomplete(workdir: Path) -> set[str]:
+    """Outputs Snakemake itself marks incomplete (their job had not finished when it was killed)."""
+    marks = workdir / ".snakemake" / "incomplete"
+    names = set()
+    for m in marks.rglob("*") if marks.exists() else ():
+        if not m.is_file():
+            continue
+        try:  # Snakemake names each marker by the urlsafe base64 of the output path
+            names.add(base64.urlsafe_b64decode(m.name.encode()).decode())
+        except (ValueError, UnicodeDecodeError):
+            continue
+    return names
+
+
+def _outputs(workdir: Path, skip: set[str] = frozenset()) -> dict[str, float]:
     files = [p for p in (workdir / "data").rglob("*") if p.is_file() and p.suffix in (".parquet", ".safetensors")]
-    return {str(p.relative_to(workdir)): p.stat().st_mtime_ns for p in files}
+    out = {str(p.relative_to(workdir)): p.stat().st_mtime_ns for p in files}
+    return {k: v for k, v in out.items() if k not in skip}
 
 
 @pytest.fixture(scope="session")
@@ -55,16 +72,21 @@ def run_dir(tmp_path_factory) -> dict:
     assert proc.poll() is None, "the pipeline finished before it could be interrupted"
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
-    before = _outputs(workdir)
+    # A job with several outputs may have renamed some of them before the kill; Snakemake marks
+    # such a job incomplete and reruns it. Everything else that exists is a finished job's output.
+    pending = _incomplete(workdir)
+    before = _outputs(workdir, skip=pending)
     for name in before:  # whatever exists after a hard kill is complete and readable
         if name.endswith(".parquet"):
             pq.read_table(workdir / name)
-    leftovers = [p for p in (workdir / "data").rglob("*.tmp")]
     # A hard kill leaves Snakemake's lock behind; the README's recovery is --unlock, then rerun.
     assert smk(workdir, "--unlock").returncode == 0
     res = smk(workdir, "all")
     assert res.returncode == 0, res.stderr[-3000:]
-    return {"dir": workdir, "before": before, "after": _outputs(workdir), "leftovers": leftovers, "log": res.stderr}
+    # temporary files of the killed jobs are gone once their jobs have rerun
+    leftovers = [p for p in workdir.rglob("*.tmp") if ".snakemake" not in p.parts]
+    return {"dir": workdir, "before": before, "after": _outputs(workdir), "leftovers": leftovers, "log": res.stderr,
+            "pending": pending}
 
 
 def test_restart_after_kill_keeps_finished_jobs(run_dir):
@@ -89,7 +111,7 @@ def test_raw_logs_schema_and_provenance(run_dir):
     for p in shards:
         f = pq.ParquetFile(p)
         assert f.schema_arrow.remove_metadata().equals(S.RAW_SCHEMA), p
-        meta = {k.decode(): v.decode() for k, v in f.schema_arrow.metadata.items()}
+        meta = read_meta(p)
         assert len(meta["g2p.config_hash"]) == 16
         assert meta["g2p.seed"] == "2019"
         versions = json.loads(meta["g2p.versions"])
@@ -131,13 +153,13 @@ def test_closed_loop_beats_open_loop_in_quick_run(run_dir):
 
 def test_parameter_change_reruns_only_dependents(run_dir):
     res = smk(run_dir["dir"], "all", "-n", "--quiet", "rules",
-              overrides=QUICK + ["experiment.cyclical.task_params.period=3.0"])
+              overrides=QUICK + ["+experiment.cyclical.task_params.period=3.0"])
     assert res.returncode == 0, res.stderr[-2000:]
     out = res.stdout + res.stderr
     assert "evaluate" in out and "compute_metrics" in out
     assert "babble" not in out and "train_map" not in out and "refine" not in out
     # the evaluate jobs that rerun are those of the changed experiment only
-    res = smk(run_dir["dir"], "all", "-n", overrides=QUICK + ["experiment.cyclical.task_params.period=3.0"])
+    res = smk(run_dir["dir"], "all", "-n", overrides=QUICK + ["+experiment.cyclical.task_params.period=3.0"])
     jobs = [line for line in (res.stdout + res.stderr).splitlines() if line.strip().startswith("wildcards:")]
     evaluated = {w for w in jobs if "shard=" in w}
     assert evaluated and all("experiment=cyclical" in w for w in evaluated)

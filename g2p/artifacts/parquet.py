@@ -49,11 +49,18 @@ def provenance(config_hash: str, seed: int, extra: Mapping[str, Any] | None = No
     return meta
 
 
+def temp_path(path: Path) -> Path:
+    """A fresh temporary sibling of `path`; stale ones from killed jobs are removed first."""
+    for stale in path.parent.glob(f".{path.name}.*.tmp"):
+        stale.unlink(missing_ok=True)
+    return path.with_name(f".{path.name}.{os.getpid()}.tmp")
+
+
 def write_text(text: str, path: str | Path) -> Path:
     """Write a text artifact (Markdown, YAML) through a temporary file renamed into place."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp = temp_path(path)
     tmp.write_text(text)
     os.replace(tmp, path)
     return path
@@ -66,7 +73,7 @@ def write_table(table: pa.Table, path: str | Path, meta: Mapping[str, str]) -> P
     path.parent.mkdir(parents=True, exist_ok=True)
     existing = table.schema.metadata or {}
     table = table.replace_schema_metadata({**existing, **{k.encode(): v.encode() for k, v in meta.items()}})
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp = temp_path(path)
     try:
         pq.write_table(table, tmp, compression="zstd")
         os.replace(tmp, path)
@@ -86,7 +93,7 @@ class ParquetSink:
     def __init__(self, path: str | Path, schema: pa.Schema, meta: Mapping[str, str]):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
+        self.tmp = temp_path(self.path)
         md = {k.encode(): v.encode() for k, v in meta.items()}
         self.writer = pq.ParquetWriter(self.tmp, schema.with_metadata(md), compression="zstd")
 

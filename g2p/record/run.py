@@ -34,6 +34,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from g2p.artifacts import schema as S
+from g2p.artifacts.parquet import temp_path
 from g2p.kinematics import kinematics, velocities_of
 from g2p.metrics import rmse_per_joint
 from g2p.plant import JOINTS, TENDONS, Leg
@@ -354,7 +355,7 @@ def record_run(cfg: Mapping[str, Any], raw_paths: Sequence[str | Path], experime
 
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
+    tmp = temp_path(out)
     refs = [r.refinement for r in tracks[0].runs]
     rec = rr.RecordingStream(APP_ID, recording_id=recording_id(experiment, trial, refs), send_properties=False)
     try:

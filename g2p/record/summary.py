@@ -23,6 +23,7 @@ import rerun.blueprint as rrb
 
 from g2p.analysis.tables import summarize
 from g2p.artifacts import schema as S
+from g2p.artifacts.parquet import temp_path
 from g2p.record import settings
 from g2p.record.logs import Track
 from g2p.record.run import APP_ID, INFO, _rgba, _shade
@@ -93,7 +94,7 @@ def record_summary(cfg: Mapping[str, Any], metrics_path: str | Path, experiment:
 
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
+    tmp = temp_path(out)
     rec = rr.RecordingStream(APP_ID, recording_id=f"g2p:{experiment}:summary", send_properties=False)
     views = []
     try:
