@@ -23,8 +23,9 @@ several refinements plays them one after another on both timelines.
 
 from __future__ import annotations
 
+import contextlib
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -45,6 +46,25 @@ from g2p.record.pose import GeomShape, Poses, drawn_bodies, geom_shapes, moving_
 from g2p.record.settings import RecordError
 
 APP_ID = "g2p"
+
+
+@contextlib.contextmanager
+def rrd_stream(out: Path, rec_id: str) -> Iterator[rr.RecordingStream]:
+    """A recording saved to a temporary file and renamed to `out` only when the body succeeds,
+    so a failed recording never leaves an empty or partial .rrd behind."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = temp_path(out)
+    rec = rr.RecordingStream(APP_ID, recording_id=rec_id, send_properties=False)
+    try:
+        rec.save(tmp)
+        yield rec
+        rec.flush()
+        rec.disconnect()
+        os.replace(tmp, out)
+    finally:
+        rec.disconnect()
+        if tmp.exists():
+            tmp.unlink()
 TIME = "sim_time"
 FRAME = "frame"
 WORLD = "world"
@@ -354,12 +374,8 @@ def record_run(cfg: Mapping[str, Any], raw_paths: Sequence[str | Path], experime
     layouts = _layouts(tracks, rc)
 
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = temp_path(out)
     refs = [r.refinement for r in tracks[0].runs]
-    rec = rr.RecordingStream(APP_ID, recording_id=recording_id(experiment, trial, refs), send_properties=False)
-    try:
-        rec.save(tmp)
+    with rrd_stream(out, recording_id(experiment, trial, refs)) as rec:
         rec.log(WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         points, first = [], []
         plots = _log_desired(rec, tracks[0], rc)
@@ -388,11 +404,4 @@ def record_run(cfg: Mapping[str, Any], raw_paths: Sequence[str | Path], experime
             travel = [max(abs(r.column(S.CHASSIS[0])[-1] - r.column(S.CHASSIS[0])[0]) for r in t.runs) for t in tracks]
             follow = tracks[int(np.argmax(travel))]
         rec.send_blueprint(_blueprint(tracks, plots, rc, start, follow), make_active=True, make_default=True)
-        rec.flush()
-        rec.disconnect()
-        os.replace(tmp, out)
-    finally:
-        rec.disconnect()
-        if tmp.exists():
-            tmp.unlink()
     return out

@@ -9,7 +9,6 @@ line. Entity paths: `error/<run>` (evaluation), `error/<run>/mean` and
 
 from __future__ import annotations
 
-import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -23,10 +22,9 @@ import rerun.blueprint as rrb
 
 from g2p.analysis.tables import summarize
 from g2p.artifacts import schema as S
-from g2p.artifacts.parquet import temp_path
 from g2p.record import settings
 from g2p.record.logs import Track
-from g2p.record.run import APP_ID, INFO, _rgba, _shade
+from g2p.record.run import INFO, _rgba, _shade, rrd_stream
 from g2p.record.settings import RecordError
 
 TRIAL_TIMELINE = "trial"
@@ -93,12 +91,8 @@ def record_summary(cfg: Mapping[str, Any], metrics_path: str | Path, experiment:
     ref = table[S.REFINEMENT].to_numpy().astype(np.int64)
 
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = temp_path(out)
-    rec = rr.RecordingStream(APP_ID, recording_id=f"g2p:{experiment}:summary", send_properties=False)
     views = []
-    try:
-        rec.save(tmp)
+    with rrd_stream(out, f"g2p:{experiment}:summary") as rec:
         count = {"open": 0, "closed": 0}
         mean_paths, trial_paths = [], []
         for holder, rows in _groups(table):
@@ -145,11 +139,4 @@ def record_summary(cfg: Mapping[str, Any], metrics_path: str | Path, experiment:
                            rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
                            rrb.TimePanel(timeline=axis, state="collapsed"), auto_views=False)
         rec.send_blueprint(bp, make_active=True, make_default=True)
-        rec.flush()
-        rec.disconnect()
-        os.replace(tmp, out)
-    finally:
-        rec.disconnect()
-        if tmp.exists():
-            tmp.unlink()
     return out
