@@ -14,7 +14,7 @@ rule statistics:
         metrics=f"data/metrics/{STATS_EXPERIMENT}.parquet",
     output:
         table=f"data/stats/{STATS_EXPERIMENT}.parquet",
-        report=report("reports/stats.md", caption="../report/stats.rst", category="Statistics"),
+        report=report("reports/stats.md", caption="../report/stats.rst", category="Statistical tests"),
     log:
         "logs/statistics/statistics.log",
     params:
