@@ -28,6 +28,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--data", default="data")
 
     args = parser.parse_args(argv)
+    from g2p.config import ConfigError
+
+    try:
+        return _run(args)
+    except ConfigError as exc:  # a bad value: say which, without a traceback
+        print(f"g2p {args.command}: {exc}", file=sys.stderr)
+        return 2
+
+
+def _run(args: argparse.Namespace) -> int:
     if args.command == "demo":
         from g2p.demo import run_demo
 
