@@ -8,7 +8,8 @@ import numpy as np
 
 from g2p import config, tasks
 from g2p.babbling import babble
-from g2p.experiments.maps import BABBLE_STREAM, INIT_STREAM, SHUFFLE_STREAM, seed_rng
+from g2p.experiments.maps import BABBLE_STREAM, INIT_STREAM, SHUFFLE_STREAM
+from g2p.experiments.spec import seed_rng
 from g2p.inverse_map import init_maps, train
 from g2p.kinematics import kinematics
 from g2p.metrics import rmse_per_joint

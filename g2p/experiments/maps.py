@@ -11,16 +11,12 @@ from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import provenance, read_table, write_table
 from g2p.babbling import BabblingData, babble
 from g2p.config import config_hash
+from g2p.experiments.spec import seed_rng
 from g2p.inverse_map import MapBank, init_maps, train
 from g2p.plant import Leg
 from g2p.progress import Progress
 
 BABBLE_STREAM, INIT_STREAM, SHUFFLE_STREAM = 1, 2, 3
-
-
-def seed_rng(cfg: dict, *key: int) -> np.random.Generator:
-    """A generator keyed by the root seed and integers naming its use."""
-    return np.random.default_rng([int(cfg["seed"]), *map(int, key)])
 
 
 def babbling_table(data: BabblingData, dt: float, drop: int) -> pa.Table:

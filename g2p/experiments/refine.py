@@ -26,7 +26,7 @@ from g2p.artifacts.parquet import ParquetSink, provenance, write_table
 from g2p.babbling import babbling_activations, play_open_loop
 from g2p.config import config_hash
 from g2p.experiments.evaluate import frames_table
-from g2p.experiments.spec import CLOSED, OPEN, RunSpec, reference
+from g2p.experiments.spec import CLOSED, OPEN, RunSpec, reference, seed_rng
 from g2p.inverse_map import MapBank, init_maps, train
 from g2p.kinematics import kinematics
 from g2p.plant import Leg
@@ -76,10 +76,6 @@ class Learner:
         return np.concatenate(self.x[m]), np.concatenate(self.y[m])
 
 
-def _rng(cfg: dict, number: int, stream: int, key: Sequence[int]) -> np.random.Generator:
-    return np.random.default_rng([int(cfg["seed"]), stream, number, *map(int, key)])
-
-
 def run_refinement(cfg: dict, name: str, trials: Sequence[int], out_runs: str | Path, out_loss: str | Path) -> dict:
     """Run a shard of a refinement experiment; write raw frame logs and loss curves.
 
@@ -107,7 +103,7 @@ def run_refinement(cfg: dict, name: str, trials: Sequence[int], out_runs: str | 
     for dur in sorted({lr.duration for lr in learners}):
         group = [lr for lr in learners if lr.duration == dur]
         n_steps = int(round(dur / dt))
-        acts = np.stack([babbling_activations(_rng(cfg, number, BABBLE_STREAM, lr.key()), n_steps, bleg.model.nu,
+        acts = np.stack([babbling_activations(seed_rng(cfg, BABBLE_STREAM, number, *lr.key()), n_steps, bleg.model.nu,
                                               bab["switch_probability"], bab["initial_level"]) for lr in group])
         q = play_open_loop(bleg, acts)
         babble_steps += acts.shape[0] * n_steps
@@ -121,8 +117,8 @@ def run_refinement(cfg: dict, name: str, trials: Sequence[int], out_runs: str | 
 
     # Initial maps: one per learner, copied into ol_map and cl_map (same weights and state).
     t0 = time.perf_counter()
-    init = init_maps(len(learners), [_rng(cfg, number, INIT_STREAM, lr.key()) for lr in learners], mcfg["hidden"], mcfg["dtype"])
-    shuffles = {(i, m): _rng(cfg, number, SHUFFLE_STREAM, lr.key(j)) for i, lr in enumerate(learners) for j, m in enumerate(MAPS)}
+    init = init_maps(len(learners), [seed_rng(cfg, INIT_STREAM, number, *lr.key()) for lr in learners], mcfg["hidden"], mcfg["dtype"])
+    shuffles = {(i, m): seed_rng(cfg, SHUFFLE_STREAM, number, *lr.key(j)) for i, lr in enumerate(learners) for j, m in enumerate(MAPS)}
     res = train(init, [lr.dataset(MAPS[0]) for lr in learners], [shuffles[(i, MAPS[0])] for i in range(len(learners))], mcfg)
     # Map bank layout: index 2*i is learner i's ol_map, 2*i + 1 its cl_map.
     bank = MapBank.concat([res.maps.select([i, i]) for i in range(len(learners))])
@@ -202,7 +198,7 @@ def _refinement_rounds(cfg: dict, name: str, learners: list[Learner], bank: MapB
         if refit:
             sub = bank.select(refit)
             if not cfg["refinement"]["warm_start"]:
-                sub = init_maps(len(refit), [np.random.default_rng([int(cfg["seed"]), INIT_STREAM, number, k, r]) for k in refit],
+                sub = init_maps(len(refit), [seed_rng(cfg, INIT_STREAM, number, k, r) for k in refit],
                                 mcfg["hidden"], mcfg["dtype"])
             out = train(sub, data, rngs, mcfg)
             for k, idx in enumerate(refit):

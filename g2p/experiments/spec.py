@@ -43,10 +43,14 @@ class RunSpec:
         return int(self.reference.shape[0])
 
 
+def seed_rng(cfg: dict, *key: int) -> np.random.Generator:
+    """The generator keyed by the root seed and integers naming its use (every stage's randomness)."""
+    return np.random.default_rng([int(cfg["seed"]), *map(int, key)])
+
+
 def trial_rng(cfg: dict, name: str, trial: int, stream: int = 0) -> np.random.Generator:
     """The generator of trial `trial` of experiment `name` (stream separates independent uses)."""
-    exp = cfg["experiment"][name]
-    return np.random.default_rng([int(cfg["seed"]), int(exp["number"]), int(trial), int(stream)])
+    return seed_rng(cfg, cfg["experiment"][name]["number"], trial, stream)
 
 
 def task_params(cfg: dict, name: str, trial: int) -> dict:
