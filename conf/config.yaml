@@ -14,6 +14,7 @@ defaults:
   - demo: default
   - bench: default
   - report: claims
+  - palette: paper
   - _self_
 
 # Modules imported before validation; tasks they register with @g2p.tasks.register are usable
