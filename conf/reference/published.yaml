@@ -19,8 +19,9 @@ physical:
       cycle_period: [11.52, 3.00]
 simulation:
   units: rad
-  # Read off the paper's simulation bars, hence approximate: mean error only.
-  approximate: true
+  # The authors' own 50-trial simulation results (the numbers behind the paper's fig. 3), as
+  # means over trials; cycle_period is the mean over its 50 periods.
+  approximate: false
   mean:
-    open: {cyclical: 0.37}
-    closed: {cyclical: 0.10}
+    open: {cyclical: 0.373, point_to_point: 0.446, gantry: 0.376, cycle_period: 0.340}
+    closed: {cyclical: 0.099, point_to_point: 0.192, gantry: 0.131, cycle_period: 0.146}

@@ -1,0 +1,77 @@
+"""Every artifact path of the pipeline, defined once.
+
+Paths are relative to the working directory the pipeline runs in (`snakemake --directory`);
+functions that read artifacts take a `root` and join it with these. The Snakemake rules build
+their inputs and outputs from the same functions (with wildcard names such as "{experiment}"
+passed through as strings), so a layout change is made here and nowhere else.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+DATA = "data"
+REPORTS = "reports"
+CONFIG_SNAPSHOT = f"{DATA}/config.yaml"
+FIGURES = f"{REPORTS}/figures"
+RECORDINGS = f"{REPORTS}/recordings"
+REPORT_MD = f"{REPORTS}/report.md"
+SUMMARY_MD = f"{REPORTS}/summary.md"
+STATS_MD = f"{REPORTS}/stats.md"
+ROBUSTNESS_MD = f"{REPORTS}/robustness.md"
+
+
+def _shard(shard: int | str) -> str:
+    return f"{shard:03d}" if isinstance(shard, int) else str(shard)
+
+
+def babbling(duration: float | str, seed_key: int | str, inertia: str = "published") -> str:
+    """Babbling samples of one learner (babbling duration s, seed key, link-inertia option)."""
+    d = f"{duration:g}" if isinstance(duration, (int, float)) else duration
+    return f"{DATA}/babbling/{inertia}/babble_{d}s_seed{seed_key}.parquet"
+
+
+def inverse_map(duration: float | str, seed_key: int | str, inertia: str = "published") -> str:
+    """The map trained on `babbling(duration, seed_key, inertia)`."""
+    d = f"{duration:g}" if isinstance(duration, (int, float)) else duration
+    return f"{DATA}/maps/{inertia}/map_{d}s_seed{seed_key}.safetensors"
+
+
+def run_shard(experiment: str, shard: int | str) -> str:
+    """Raw frame log of one shard of an experiment's runs."""
+    return f"{DATA}/runs/{experiment}/shard_{_shard(shard)}.parquet"
+
+
+def loss_shard(experiment: str, shard: int | str) -> str:
+    """Loss curves of one refine shard's refits."""
+    return f"{DATA}/training/{experiment}/shard_{_shard(shard)}.parquet"
+
+
+def metrics(experiment: str) -> str:
+    """One row per run, computed from the raw logs alone."""
+    return f"{DATA}/metrics/{experiment}.parquet"
+
+
+def stats(experiment: str) -> str:
+    return f"{DATA}/stats/{experiment}.parquet"
+
+
+def figure(name: str, fmt: str = "png") -> str:
+    return f"{FIGURES}/{name}.{fmt}"
+
+
+def recording_run(experiment: str, trial: int | str) -> str:
+    return f"{RECORDINGS}/{experiment}/trial_{trial}.rrd"
+
+
+def recording_summary(experiment: str) -> str:
+    return f"{RECORDINGS}/{experiment}/summary.rrd"
+
+
+def robustness_claims(seed: int | str) -> str:
+    return f"{DATA}/robustness/seed_{seed}/claims.parquet"
+
+
+def under(root: str | Path, rel: str) -> Path:
+    """`rel` (one of the paths above) under a working directory `root`."""
+    return Path(root) / rel
