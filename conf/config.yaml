@@ -15,6 +15,7 @@ defaults:
   - bench: default
   - report: claims
   - palette: paper
+  - calibration: default
   - _self_
 
 # Modules imported before validation; tasks they register with @g2p.tasks.register are usable
@@ -23,10 +24,16 @@ task_modules: []
 seed: 2019               # root of every generator: tasks, babbling, map init and shuffling
 pipeline:
   shard_size: 25         # trials per evaluate job; each job runs its trials in lockstep
+  shard_learners: 5      # learners per evaluate job (a job runs its learners x trials in lockstep)
+  max_shard_steps: 3000000  # physics steps per evaluate job at most (memory ~ 350 bytes per step)
   refine_shard_size: 25  # learners' trials per refine job (all refit as one batched computation)
   torch_threads: 1       # intra-op threads per job (Snakemake runs jobs side by side)
   check_every: 200       # steps between divergence checks in the simulator
   progress_every: 1000   # steps between progress lines in the logs
-# Which (babbling duration, seed) produce the map the evaluation experiments use.
+# The population of learners the evaluation experiments run: learner m babbles with seed key
+# seed_key + m (its own babbling, map initialisation and shuffling streams) and trains its own
+# map; every learner runs the same tasks, so results speak about the learner, not one draw.
 main_map:
   babbling_duration: ${babbling.duration}
+  learners: 10
+  seed_key: 0

@@ -8,36 +8,31 @@ import numpy as np
 
 from g2p import config, tasks
 from g2p.babbling import babble
-from g2p.experiments.maps import BABBLE_STREAM, INIT_STREAM, SHUFFLE_STREAM
-from g2p.experiments.spec import seed_rng
 from g2p.inverse_map import init_maps, train
 from g2p.kinematics import kinematics
 from g2p.metrics import rmse_per_joint
 from g2p.plant import Leg
 from g2p.progress import Progress
 from g2p.simulate import Trial, simulate
-
-DEMO_STREAM = 21
+from g2p.streams import cfg_rng
 
 
 def run_demo(overrides: list[str] | None = None) -> list[dict]:
     """Run the demo and print a table of per-trial errors; returns the rows."""
     cfg = config.load(overrides or [])
     d, b, m, c = cfg["demo"], cfg["babbling"], cfg["map"], cfg["controller"]
-    if int(d["tasks"]) < 1:
-        raise config.ConfigError(f"config key demo.tasks: {d['tasks']} must be >= 1")
     t0 = time.perf_counter()
     prog = Progress("demo", min_interval=1.0)
     leg = Leg.load(b["plant"], cfg["plant"])
-    data = babble(leg, seed_rng(cfg, BABBLE_STREAM, d["seed_key"]), duration=float(d["babbling_duration"]),
+    data = babble(leg, cfg_rng(cfg, "demo_babble", d["seed_key"]), duration=float(d["babbling_duration"]),
                   switch_probability=b["switch_probability"], initial_level=b["initial_level"],
                   drop_samples=b["drop_samples"])
     prog.note(f"babbled {d['babbling_duration']:g} s: {data.kinematics.shape[0]} samples")
-    res = train(init_maps(1, [seed_rng(cfg, INIT_STREAM, d["seed_key"])], m["hidden"], m["dtype"]),
-                [(data.kinematics, data.activations)], [seed_rng(cfg, SHUFFLE_STREAM, d["seed_key"])], m,
+    res = train(init_maps(1, [cfg_rng(cfg, "demo_init", d["seed_key"])], m["hidden"], m["dtype"]),
+                [(data.kinematics, data.activations)], [cfg_rng(cfg, "demo_shuffle", d["seed_key"])], m,
                 progress=lambda e, n: prog(e, n) if e % 10 == 0 else None)
     prog.note(f"trained the map: {res.epochs[0]} epochs, loss {res.loss_curves[0][-1]:.5f}")
-    rng = np.random.default_rng([int(cfg["seed"]), DEMO_STREAM])
+    rng = cfg_rng(cfg, "demo_tasks")
     task_leg = Leg.load(d["plant"], cfg["plant"])
     trials = []
     for i in range(int(d["tasks"])):

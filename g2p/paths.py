@@ -13,6 +13,7 @@ from pathlib import Path
 DATA = "data"
 REPORTS = "reports"
 CONFIG_SNAPSHOT = f"{DATA}/config.yaml"
+CALIBRATION = f"{DATA}/calibration.json"   # mujoco.rollout us per step, measured in the same run
 FIGURES = f"{REPORTS}/figures"
 RECORDINGS = f"{REPORTS}/recordings"
 REPORT_MD = f"{REPORTS}/report.md"
@@ -75,3 +76,25 @@ def robustness_claims(seed: int | str) -> str:
 def under(root: str | Path, rel: str) -> Path:
     """`rel` (one of the paths above) under a working directory `root`."""
     return Path(root) / rel
+
+
+def recording_learner_run(experiment: str, trial: int | str, learner: int | str) -> str:
+    """One trial of an evaluation experiment under another learner than the sample's."""
+    return f"{RECORDINGS}/{experiment}/trial_{trial}_learner_{learner}.rrd"
+
+
+def recording_refinement_run(experiment: str, trial: int | str, refinement: int | str) -> str:
+    """One refinement of a learning study's trial (the default recording plays them all)."""
+    return f"{RECORDINGS}/{experiment}/trial_{trial}_refinement_{refinement}.rrd"
+
+
+def recording_babbling(duration: float | str, seed_key: int | str, inertia: str = "published") -> str:
+    """The recording of `babbling(duration, seed_key, inertia)`."""
+    d = f"{duration:g}" if isinstance(duration, (int, float)) else duration
+    return f"{RECORDINGS}/babbling/{inertia}/babble_{d}s_seed{seed_key}.rrd"
+
+
+def recording_training(duration: float | str, inertia: str = "published") -> str:
+    """The map-training recording of every main-map learner babbled for `duration` s."""
+    d = f"{duration:g}" if isinstance(duration, (int, float)) else duration
+    return f"{RECORDINGS}/maps/{inertia}/maps_{d}s.rrd"

@@ -69,13 +69,14 @@ def cycle_from_features(
     knee = -((1.0 - f * np.cos(theta)) / 2.0) * knee_amplitude
     vertices = np.stack([hip, knee], axis=1)
     closed = np.vstack([vertices, vertices[:1]])
-    sides = [np.linspace(closed[i], closed[i + 1], L, endpoint=False) for i in range(n)]
-    cycle = np.vstack(sides)  # (n*L, 2)
-    tiled = np.vstack([cycle, cycle, cycle])
-    kernel = np.ones(L) / L
-    smooth = filtfilt(kernel, [1.0], tiled, axis=0)
+    # Each side with both its end points: the closed path has n*L samples and ends where it began.
+    cycle = np.vstack([np.linspace(closed[i], closed[i + 1], L) for i in range(n)])
+    # Three copies end to end, the first two without their last sample (it repeats the next
+    # copy's first), so no sample is skipped where cycles join.
+    tiled = np.vstack([cycle[:-1], cycle[:-1], cycle])
+    smooth = filtfilt(np.ones(L) / L, [1.0], tiled, axis=0)
     m = cycle.shape[0]
-    return smooth[m : 2 * m - 1]
+    return smooth[m : 2 * m - 1]  # n*L - 1 samples: one period of the smoothed, seamless cycle
 
 
 @register("cyclical")

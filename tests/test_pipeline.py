@@ -146,9 +146,26 @@ def test_metrics_recomputed_from_raw_logs_equal_written(run_dir):
 
 def test_closed_loop_beats_open_loop_in_quick_run(run_dir):
     m = pq.read_table(run_dir["dir"] / "data" / "metrics" / "cyclical.parquet").to_pandas()
-    ol = m[m.controller == "open"].set_index("trial").error
-    cl = m[m.controller == "closed"].set_index("trial").error
-    assert (cl < ol).all()
+    ol = m[m.controller == "open"].set_index(["trial", "learner"]).error
+    cl = m[m.controller == "closed"].set_index(["trial", "learner"]).error
+    assert len(ol) == 3 * 2  # the quick preset: 3 tasks x 2 learners
+    assert (cl < ol.loc[cl.index]).all()
+
+
+def test_one_learner_is_the_first_learner_of_many(run_dir, tmp_path):
+    """main_map.learners = 1 gives exactly learner 0's rows of the 2-learner run (same maps, same
+    raw frames), so a learner's results never depend on how many learners run."""
+    res = smk(tmp_path, "data/metrics/cyclical.parquet", overrides=QUICK + ["main_map.learners=1"])
+    assert res.returncode == 0, res.stderr[-3000:]
+    one = pq.read_table(tmp_path / "data" / "metrics" / "cyclical.parquet").to_pandas()
+    many = pq.read_table(run_dir["dir"] / "data" / "metrics" / "cyclical.parquet").to_pandas()
+    first = many[many.learner == 0].reset_index(drop=True)
+    assert set(one.learner) == {0} and len(one) == len(first)
+    for col in (S.TRIAL, S.CONTROLLER, S.RMSE_HIP, S.RMSE_KNEE, S.ERROR):
+        assert one[col].tolist() == first[col].tolist()
+    m0 = sorted((tmp_path / "data" / "maps").rglob("*.safetensors"))
+    assert [p.name for p in m0] == ["map_60s_seed0.safetensors"]
+    assert m0[0].read_bytes() == (run_dir["dir"] / m0[0].relative_to(tmp_path)).read_bytes()
 
 
 def test_parameter_change_reruns_only_dependents(run_dir):

@@ -16,7 +16,7 @@ from g2p.plant import (
     tendon_lengths,
     tendon_wrap_points,
 )
-from g2p.plant.model import build_spec
+from g2p.plant.model import build_model, build_spec
 
 VARIANTS = ("in_air", "gantry", "heavy")
 THIGH = 0.5
@@ -143,7 +143,7 @@ def test_masses(legs, quick_cfg):
     assert quick_cfg["plant"]["variants"]["heavy"]["chassis_mass"] == 10.0
     # The spec gives no link masses; with the capsules made massless the thigh and shank weigh
     # exactly their wrapping cylinders.
-    spec = build_spec("in_air", quick_cfg["plant"])
+    spec = build_spec("in_air", {**quick_cfg["plant"], "link_inertia": "exact"})
     for link in ("thigh_link", "shank_link"):
         spec.geom(link).mass = 0.0
         spec.geom(link).density = 0.0
@@ -416,3 +416,36 @@ def test_chassis_from_qpos_equals_forward_kinematics(legs, variant):
     rows[5] = np.nan  # a diverged row must not come back as a position
     out = leg.chassis_from_qpos(rows)
     assert np.all(np.isnan(out[5])) and np.all(np.isfinite(np.delete(out, 5, axis=0)))
+
+
+# shared/spec/plant.md, "Link inertia of the published simulation": what MuJoCo 2.1.0 computed
+# (published) and what MuJoCo 4 computes from the geometry (exact), written out independently.
+PUBLISHED_LINKS = {
+    "thigh": (3.7671402, (0, 0, -0.230091), (0.7071068, 0, 0, 0.7071068), (0.106331, 0.105831, 0.0045105)),
+    "shank": (3.6452025, (0.156009, 0, -0.156009), (0.2705981, 0.6532815, 0.6532815, 0.2705981),
+              (0.0961855, 0.0956855, 0.004387)),
+}
+EXACT_LINKS = {"thigh": (3.8625661, (0.1140583, 0.1135583, 0.0045298)),
+               "shank": (3.7406284, (0.103402, 0.102902, 0.0044063))}
+
+
+@pytest.mark.parametrize("variant", ["in_air", "gantry", "heavy"])
+def test_link_inertia_options_compile_to_the_spec_values(quick_cfg, variant):
+    assert quick_cfg["plant"]["link_inertia"] == "published"  # the default reproduces the paper's system
+    pub = build_model(variant, quick_cfg["plant"])
+    exact = build_model(variant, {**quick_cfg["plant"], "link_inertia": "exact"})
+    for link, (mass, ipos, iquat, inertia) in PUBLISHED_LINKS.items():
+        b = pub.body(link)
+        assert b.mass[0] == pytest.approx(mass, abs=1e-7)
+        np.testing.assert_allclose(b.ipos, ipos, atol=1e-7)
+        np.testing.assert_allclose(b.iquat, np.array(iquat) / np.linalg.norm(iquat), atol=1e-7)
+        np.testing.assert_allclose(b.inertia, inertia, atol=1e-7)
+        e_mass, e_inertia = EXACT_LINKS[link]
+        assert exact.body(link).mass[0] == pytest.approx(e_mass, abs=1e-6)
+        np.testing.assert_allclose(exact.body(link).inertia, e_inertia, atol=1e-6)
+    # Everything else is the same model: the chassis agrees exactly; the muscles' length ranges,
+    # which the compiler finds by simulating the leg, agree to 1e-5 m (the inertia moves them).
+    assert pub.body("chassis").mass[0] == exact.body("chassis").mass[0]
+    np.testing.assert_allclose(pub.actuator_lengthrange, exact.actuator_lengthrange, rtol=0, atol=1e-5)
+    with pytest.raises(ValueError, match="plant.link_inertia 'approx' unknown"):
+        build_model(variant, {**quick_cfg["plant"], "link_inertia": "approx"})

@@ -13,7 +13,8 @@ from g2p.analysis.tables import metrics_from_files
 from g2p.babbling import babbling_activations, play_open_loop
 from g2p.experiments import refine as R
 from g2p.experiments.evaluate import to_trials
-from g2p.experiments.spec import CLOSED, OPEN, RunSpec, reference, seed_rng
+from g2p.experiments.spec import CLOSED, OPEN, RunSpec, reference
+from g2p.streams import cfg_rng
 from g2p.inverse_map import init_maps, train
 from g2p.kinematics import kinematics
 from g2p.metrics import run_error
@@ -70,13 +71,13 @@ def test_switched_maps_each_map_learns_only_from_its_own_loop(tiny, tmp_path):
     number, dt = exp["number"], float(cfg["plant"]["timestep"])
     bab, mcfg = cfg["babbling"], cfg["map"]
     leg = Leg.load(bab["plant"], cfg["plant"])
-    acts = babbling_activations(seed_rng(cfg, R.BABBLE_STREAM, number, *lr.key()), int(round(lr.duration / dt)),
+    acts = babbling_activations(cfg_rng(cfg, "refine_babble", number, *lr.key()), int(round(lr.duration / dt)),
                                 3, bab["switch_probability"], bab["initial_level"])
     q = play_open_loop(leg, acts[None])[0]
     x0, y0 = kinematics(q, dt)[bab["drop_samples"]:], acts[bab["drop_samples"]:]
-    init = init_maps(1, [seed_rng(cfg, R.INIT_STREAM, number, *lr.key())], mcfg["hidden"], mcfg["dtype"])
+    init = init_maps(1, [cfg_rng(cfg, "refine_init", number, *lr.key())], mcfg["hidden"], mcfg["dtype"])
     # Learner 1 is the second learner of the job: its shuffling generators are keyed by itself only.
-    sh = {mname: seed_rng(cfg, R.SHUFFLE_STREAM, number, *lr.key(j)) for j, mname in enumerate(R.MAPS)}
+    sh = {mname: cfg_rng(cfg, "refine_shuffle", number, *lr.key(j)) for j, mname in enumerate(R.MAPS)}
     base = train(init, [(x0, y0)], [sh["ol_map"]], mcfg).maps
     ref, params = reference(cfg, name, 1)
     ctrl = cfg["controller"]
@@ -84,7 +85,7 @@ def test_switched_maps_each_map_learns_only_from_its_own_loop(tiny, tmp_path):
     for mname, loop in R.TRAINS_ON.items():
         spec = RunSpec(name, 1, loop, lr.condition, lr.duration, exp["plant"], np.asarray(ctrl["P"], float),
                        np.asarray(ctrl["I"], float), 0, ref, params)
-        res = simulate(to_trials(cfg, [spec]), base)
+        res = simulate(to_trials(cfg, [spec], [0]), base)
         xr, yr = R.refinement_data(res.actual[0], res.activations[0], dt, cfg["refinement"]["drop_fraction"])
         rng = copy.deepcopy(sh[mname])
         refit[mname] = train(base, [(np.vstack([x0, xr]), np.vstack([y0, yr]))], [rng], mcfg).maps

@@ -10,13 +10,14 @@ from g2p.analysis.tables import metrics_from_frames
 from g2p.artifacts import schema as S
 
 
-def _frames(runs: list[tuple[np.ndarray, np.ndarray, bool]]) -> pa.Table:
+def _frames(runs: list[tuple[np.ndarray, np.ndarray, str]]) -> pa.Table:
+    """Raw frames of runs (desired, actual, divergence reason: "" for a valid run)."""
     cols: dict[str, list] = {c: [] for c in S.RAW_SCHEMA.names}
-    for trial, (qd, q, div) in enumerate(runs):
+    for trial, (qd, q, why) in enumerate(runs):
         n = len(qd)
-        for k, v in ((S.EXPERIMENT, "x"), (S.TRIAL, trial), (S.CONTROLLER, "closed"), (S.CONDITION, ""),
-                     (S.CONDITION_VALUE, np.nan), (S.MAP, "main"), (S.REFINEMENT, 0), (S.PLANT, "in_air"),
-                     (S.DIVERGED, div)):
+        for k, v in ((S.EXPERIMENT, "x"), (S.TRIAL, trial), (S.LEARNER, 0), (S.CONTROLLER, "closed"),
+                     (S.CONDITION, ""), (S.CONDITION_VALUE, np.nan), (S.MAP, "main"), (S.REFINEMENT, 0),
+                     (S.PLANT, "in_air"), (S.DIVERGED, bool(why)), (S.DIVERGENCE_REASON, why)):
             cols[k] += [v] * n
         cols[S.FRAME_INDEX] += list(range(n))
         cols[S.TIMESTAMP] += list((np.arange(n) + 1) * 0.005)
@@ -36,7 +37,7 @@ def test_metrics_are_rmse_per_joint_and_identical_runs_get_identical_values():
     qd = rng.normal(size=(997, 2)).astype(np.float32)
     q = (qd + rng.normal(scale=0.1, size=qd.shape)).astype(np.float32)
     other = rng.normal(size=(501, 2)).astype(np.float32)
-    t = _frames([(other, other * 0.5, False), (qd, q, False), (other, other, False), (qd, q, False)])
+    t = _frames([(other, other * 0.5, ""), (qd, q, ""), (other, other, ""), (qd, q, "")])
     m = metrics_from_frames(t).to_pandas()
     expected = np.sqrt(((qd.astype(float) - q.astype(float)) ** 2).mean(0))
     assert m.rmse_hip[1] == pytest.approx(expected[0], rel=1e-12)
@@ -50,7 +51,7 @@ def test_metrics_are_rmse_per_joint_and_identical_runs_get_identical_values():
 
 def test_diverged_runs_keep_nan_metrics():
     qd = np.zeros((10, 2), np.float32)
-    t = _frames([(qd, qd + 1, True), (qd, qd + 1, False)])
-    m = metrics_from_frames(t, {"x/trial 0/closed": "MuJoCo warning"}).to_pandas()
+    t = _frames([(qd, qd + 1, "MuJoCo warning"), (qd, qd + 1, "")])
+    m = metrics_from_frames(t).to_pandas()
     assert np.isnan(m.error[0]) and m.diverged[0] and m.divergence_reason[0] == "MuJoCo warning"
     assert m.error[1] == pytest.approx(1.0) and not m.diverged[1]

@@ -17,22 +17,24 @@ def task_params(cfg: dict, name: str) -> dict:
 
 
 def circular_reference_cycle(f: np.ndarray, L: int) -> np.ndarray:
-    """The cyclical task written independently of g2p.tasks: the closed polygon sampled L per
-    side, smoothed by a forward and a backward moving average of length L. On one period far
-    from the ends that is a circular convolution with the triangle (L - |k|) / L^2; the spec
-    keeps 10 L - 1 samples of it."""
+    """The cyclical task written independently of g2p.tasks (shared/spec/experiments.md): each
+    side of the closed polygon sampled with L points including both end points, the path made
+    periodic with period 10 L - 1 (its last point is its first), and smoothed by a forward and a
+    backward moving average of length L. Far from the ends that is a circular convolution with the
+    triangle (L - |k|) / L^2; the spec keeps samples m .. 2m - 2 (m = 10 L) of the tiled signal,
+    i.e. the period starting one sample after the polygon's first vertex."""
     n = f.size
     # linspace(0, 2 pi n / (n + 1), n): the n spokes end one (n+1)-th short of a full turn.
     theta = np.arange(n) * (2 * np.pi * n / (n + 1)) / (n - 1)
     verts = np.column_stack([f * np.sin(theta) * HIP_MAX, -((1 - f * np.cos(theta)) / 2) * (np.pi / 2)])
     nxt = np.roll(verts, -1, axis=0)
-    frac = np.arange(L)[:, None] / L
-    c = np.vstack([verts[i] + (nxt[i] - verts[i]) * frac for i in range(n)])
-    m = c.shape[0]
-    smooth = np.zeros_like(c)
+    frac = np.arange(L)[:, None] / (L - 1)
+    path = np.vstack([verts[i] + (nxt[i] - verts[i]) * frac for i in range(n)])
+    per = path[:-1]  # one period: 10 L - 1 samples
+    smooth = np.zeros_like(per)
     for k in range(-(L - 1), L):
-        smooth += (L - abs(k)) / L**2 * np.roll(c, -k, axis=0)
-    return smooth[: m - 1]
+        smooth += (L - abs(k)) / L**2 * np.roll(per, -k, axis=0)
+    return np.roll(smooth, -1, axis=0)
 
 
 def test_registry_holds_the_three_tasks():
@@ -62,11 +64,13 @@ def test_cyclical_length_and_exact_periodicity(cfg, period, L):
     assert tasks.samples_per_side(period, DT, 10) == L
     assert q.shape == (10 * m, 2)
     np.testing.assert_array_equal(q[m:], q[:-m])
-    # The cycle closes: keeping 10 L - 1 of 10 L samples makes the seam skip one sample, so the
-    # step across it is about two interior steps, never a jump to another part of the cycle.
-    steps = np.abs(np.diff(q[:m], axis=0)).max(axis=0)
-    seam = np.abs(q[m] - q[m - 1])
-    assert np.all(seam <= 2.5 * steps)
+    # No sample is skipped where cycles join: the step across a seam is within 5 % of the steps
+    # on either side of it (a skipped sample would make it about twice as long).
+    step = lambda i: np.linalg.norm(q[i + 1] - q[i])  # noqa: E731
+    for seam in (m - 1, 5 * m - 1):
+        beside = np.array([step(seam - 1), step(seam + 1)])
+        assert beside.min() > 0
+        assert 0.95 * beside.min() <= step(seam) <= 1.05 * beside.max()
 
 
 @pytest.mark.parametrize("features", ["ones", "random"])

@@ -4,11 +4,15 @@ babbling:
   duration: 60.0
 map:
   max_epochs: 30
+main_map:
+  learners: 2
 pipeline:
   shard_size: 2
+  shard_learners: 1
 experiment:
   cycle_period: {trials: 4, sample_trial: 1}
   cyclical: {trials: 3}
+  cyclical_exact_inertia: {trials: 3}
   point_to_point: {trials: 2}
   gantry: {trials: 2}
   delay: {trials: 2, closed_sweep: {param: delay, values: [0, 10, 20]}}

@@ -14,7 +14,7 @@ from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import read_meta, read_table, write_text
 
 # The raw-log columns the metrics read (activations and commands are not needed).
-METRIC_INPUTS = list(S.RUN_KEYS) + [S.FRAME_INDEX, *S.Q_DES, *S.Q, *S.CHASSIS, S.DIVERGED]
+METRIC_INPUTS = list(S.RUN_KEYS) + [S.FRAME_INDEX, *S.Q_DES, *S.Q, *S.CHASSIS, S.DIVERGED, S.DIVERGENCE_REASON]
 
 
 def run_boundaries(table: pa.Table) -> np.ndarray:
@@ -24,7 +24,7 @@ def run_boundaries(table: pa.Table) -> np.ndarray:
     return np.append(starts, len(fi))
 
 
-def metrics_from_frames(table: pa.Table, divergence: dict[str, str] | None = None) -> pa.Table:
+def metrics_from_frames(table: pa.Table) -> pa.Table:
     """One row per run: RMSE per joint, their mean (the error), forward travel, chassis drop.
 
     A diverged run keeps NaN metrics and `diverged=True`, so it can be counted, never averaged.
@@ -38,6 +38,7 @@ def metrics_from_frames(table: pa.Table, divergence: dict[str, str] | None = Non
     q = np.column_stack([table[c].to_numpy().astype(np.float64) for c in S.Q])
     cx, cz = (table[c].to_numpy().astype(np.float64) for c in S.CHASSIS)
     div = table[S.DIVERGED].take(first).to_numpy(zero_copy_only=False)
+    why = table[S.DIVERGENCE_REASON].take(first).to_pylist()
     sq = (qd - q) ** 2
     n = ends - starts
     # Each run is summed on its own (not as differences of one running sum), so two identical
@@ -52,25 +53,14 @@ def metrics_from_frames(table: pa.Table, divergence: dict[str, str] | None = Non
     cols[S.FORWARD_TRAVEL] = np.where(diverged, np.nan, cx[ends - 1] - cx[starts])
     cols[S.CHASSIS_DROP] = np.where(diverged, np.nan, cz[starts] - cz[ends - 1])
     cols[S.DIVERGED] = diverged
-    labels = divergence or {}
-    cols[S.DIVERGENCE_REASON] = np.array(
-        [labels.get(_label(cols, i), "diverged") if diverged[i] else "" for i in range(len(starts))], dtype=object)
+    cols[S.DIVERGENCE_REASON] = np.array([(why[i] or "diverged") if diverged[i] else "" for i in range(len(starts))],
+                                         dtype=object)
     return pa.Table.from_pydict(cols, schema=S.METRICS_SCHEMA)
-
-
-def _label(cols: dict, i: int) -> str:
-    cond = cols[S.CONDITION][i]
-    return f"{cols[S.EXPERIMENT][i]}/trial {cols[S.TRIAL][i]}/{cols[S.CONTROLLER][i]}{'/' + cond if cond else ''}"
 
 
 def metrics_from_files(paths: Sequence[str | Path]) -> pa.Table:
     """Metrics of every run in the given raw-log files, in file order."""
-    parts = []
-    for p in paths:
-        meta = read_meta(p)
-        reasons = dict(json.loads(meta.get("g2p.diverged", "[]")))
-        parts.append(metrics_from_frames(read_table(p, columns=METRIC_INPUTS), reasons))
-    return pa.concat_tables(parts)
+    return pa.concat_tables([metrics_from_frames(read_table(p, columns=METRIC_INPUTS)) for p in paths])
 
 
 def summarize(metrics: pa.Table, by: Sequence[str] = (S.EXPERIMENT, S.CONTROLLER, S.CONDITION, S.MAP, S.REFINEMENT)) -> pa.Table:

@@ -2,7 +2,9 @@
 
 Raw run logs (one row per simulated frame, `RUN_KEYS + FRAME_KEYS + SIGNALS`):
     experiment   str    experiment name (conf/experiment/<name>.yaml)
-    trial        int    task index within the experiment
+    trial        int    task index within the experiment (the same task for every learner)
+    learner      int    which learner's map ran: 0..main_map.learners-1 in evaluation experiments
+                        (each an independently babbled map); the trial itself in refinement ones
     controller   str    "open" or "closed"
     condition    str    closed-loop sweep point, e.g. "delay=4"; "" when none
     condition_value float  the sweep value (NaN when none)
@@ -16,7 +18,8 @@ Raw run logs (one row per simulated frame, `RUN_KEYS + FRAME_KEYS + SIGNALS`):
     act_0, act_1, act_2       activations applied (0..1)
     qd_cmd_hip, qd_cmd_knee   commanded velocities (closed loop: corrected; open: desired), rad/s
     chassis_x, chassis_z      chassis position, m (x: forward travel on the gantry)
-    diverged     bool   the run diverged; its signal values are NaN from that point
+    diverged     bool   the run diverged or was invalid; its signal values are NaN from that point
+    divergence_reason str  why ("" for a valid run)
 Metrics (one row per run): RUN_KEYS + METRIC columns. Babbling: kinematics + activations.
 """
 
@@ -26,6 +29,7 @@ import pyarrow as pa
 
 EXPERIMENT = "experiment"
 TRIAL = "trial"
+LEARNER = "learner"
 CONTROLLER = "controller"
 CONDITION = "condition"
 CONDITION_VALUE = "condition_value"
@@ -43,7 +47,7 @@ ACT = ("act_0", "act_1", "act_2")
 QD_CMD = ("qd_cmd_hip", "qd_cmd_knee")
 CHASSIS = ("chassis_x", "chassis_z")
 
-RUN_KEYS = (EXPERIMENT, TRIAL, CONTROLLER, CONDITION, CONDITION_VALUE, MAP, REFINEMENT, PLANT)
+RUN_KEYS = (EXPERIMENT, TRIAL, LEARNER, CONTROLLER, CONDITION, CONDITION_VALUE, MAP, REFINEMENT, PLANT)
 FRAME_KEYS = (FRAME_INDEX, TIMESTAMP)
 SIGNALS = Q_DES + Q + ACT + QD_CMD + CHASSIS
 
@@ -60,6 +64,7 @@ KINEMATICS = ("q_hip", "qd_hip", "qdd_hip", "q_knee", "qd_knee", "qdd_knee")
 _RUN_TYPES = {
     EXPERIMENT: pa.string(),
     TRIAL: pa.int32(),
+    LEARNER: pa.int32(),
     CONTROLLER: pa.string(),
     CONDITION: pa.string(),
     CONDITION_VALUE: pa.float64(),
@@ -74,8 +79,20 @@ RAW_SCHEMA = pa.schema(
     # Signals are stored as float32 (1e-7 rad resolution): raw logs of every run stay a
     # fraction of the size, and metrics are computed from these stored values only.
     + [pa.field(c, pa.float32()) for c in SIGNALS]
-    + [pa.field(DIVERGED, pa.bool_())]
+    + [pa.field(DIVERGED, pa.bool_()), pa.field(DIVERGENCE_REASON, pa.string())]
 )
+
+# How raw logs are encoded (Parquet's own encodings; nothing is dropped): float signals split
+# by byte stream (their exponent bytes then compress well under zstd), run keys dictionary
+# encoded (one value per run), frame indices delta encoded. About 12 bytes per frame instead of
+# 27 with plain zstd.
+RAW_WRITE_OPTIONS = {
+    "compression": "zstd",
+    "use_dictionary": [EXPERIMENT, TRIAL, LEARNER, CONTROLLER, CONDITION, CONDITION_VALUE, MAP, REFINEMENT, PLANT,
+                       DIVERGED, DIVERGENCE_REASON],
+    "column_encoding": {TIMESTAMP: "BYTE_STREAM_SPLIT", FRAME_INDEX: "DELTA_BINARY_PACKED",
+                        **{c: "BYTE_STREAM_SPLIT" for c in SIGNALS}},
+}
 
 METRICS_SCHEMA = pa.schema(
     [pa.field(k, t) for k, t in _RUN_TYPES.items()]
@@ -89,6 +106,15 @@ BABBLING_SCHEMA = pa.schema(
     + [pa.field(c, pa.float64()) for c in KINEMATICS]
     + [pa.field(c, pa.float64()) for c in ACT]
 )
+
+# Loss curves of the refine stage's refits (data/training/<experiment>/shard_NNN.parquet), one
+# row per (learner, map, refinement, epoch); refinement 0 is the initial training.
+EPOCH, LOSS, SAMPLES = "epoch", "loss", "samples"
+LOSS_SCHEMA = pa.schema([
+    pa.field(EXPERIMENT, pa.string()), pa.field(TRIAL, pa.int32()), pa.field(CONDITION, pa.string()),
+    pa.field(MAP, pa.string()), pa.field(REFINEMENT, pa.int32()), pa.field(EPOCH, pa.int32()),
+    pa.field(LOSS, pa.float64()), pa.field(SAMPLES, pa.int64()),
+])
 
 # Paired statistics of two (controller, map) inputs (data/stats/<experiment>.parquet), one row
 # per (pair, refinement, test); written by g2p.analysis.stats.

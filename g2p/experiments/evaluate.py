@@ -1,7 +1,9 @@
-"""The evaluate stage: run a shard of an experiment's trials in lockstep and log every frame."""
+"""The evaluate stage: run a shard of an experiment (its learners x its trials) in lockstep and log
+every frame."""
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -9,22 +11,25 @@ import numpy as np
 import pyarrow as pa
 
 from g2p.artifacts import schema as S
-from g2p.artifacts.parquet import provenance, write_table
+from g2p.artifacts.parquet import ParquetSink, provenance
 from g2p.config import config_hash
-from g2p.experiments.spec import RunSpec, experiment_runs
+from g2p.experiments.spec import RunSpec, experiment_runs, link_inertia, plant_cfg
 from g2p.inverse_map import MapBank
 from g2p.plant import Leg
 from g2p.progress import Progress
 from g2p.simulate import Result, Trial, simulate
 
 
-def to_trials(cfg: dict, runs: Sequence[RunSpec], map_index: Sequence[int] | None = None) -> list[Trial]:
-    return [
-        Trial(r.reference, Leg.load(r.plant, cfg["plant"]), r.controller,
-              map_index=0 if map_index is None else int(map_index[i]), P=r.P, I=r.I, delay=r.delay,
-              label=f"{r.experiment}/trial {r.trial}/{r.controller}{'/' + r.condition if r.condition else ''}")
-        for i, r in enumerate(runs)
-    ]
+def run_label(r: RunSpec, map_name: str = "") -> str:
+    """A run's name for progress lines and error messages (its identity is the key columns)."""
+    parts = [r.experiment, f"trial {r.trial}", f"learner {r.learner}", r.controller, r.condition, map_name]
+    return "/".join(p for p in parts if p)
+
+
+def to_trials(cfg: dict, runs: Sequence[RunSpec], map_index: Sequence[int], plant: dict | None = None) -> list[Trial]:
+    plant = plant or cfg["plant"]
+    return [Trial(r.reference, Leg.load(r.plant, plant), r.controller, map_index=int(map_index[i]), P=r.P, I=r.I,
+                  delay=r.delay, label=run_label(r)) for i, r in enumerate(runs)]
 
 
 def frames_table(runs: Sequence[RunSpec], result: Result, dt: float, map_names: Sequence[str],
@@ -44,6 +49,7 @@ def frames_table(runs: Sequence[RunSpec], result: Result, dt: float, map_names: 
     cols = {
         S.EXPERIMENT: rep_str([r.experiment for r in runs]),
         S.TRIAL: rep([r.trial for r in runs], np.int32),
+        S.LEARNER: rep([r.learner for r in runs], np.int32),
         S.CONTROLLER: rep_str([r.controller for r in runs]),
         S.CONDITION: rep_str([r.condition for r in runs]),
         S.CONDITION_VALUE: rep([r.condition_value for r in runs], float),
@@ -61,22 +67,51 @@ def frames_table(runs: Sequence[RunSpec], result: Result, dt: float, map_names: 
     ch = np.concatenate(result.chassis).astype(np.float32)
     cols[S.CHASSIS[0]], cols[S.CHASSIS[1]] = ch[:, 0], ch[:, 2]
     cols[S.DIVERGED] = rep([d is not None for d in result.diverged], bool)
+    cols[S.DIVERGENCE_REASON] = rep_str([d or "" for d in result.diverged])
     return pa.Table.from_pydict(cols, schema=S.RAW_SCHEMA)
 
 
-def run_evaluate(cfg: dict, name: str, trials: Sequence[int], map_path: str | Path, out: str | Path) -> Path:
-    """Simulate `trials` of experiment `name` (all their runs in one lockstep batch)."""
-    runs = list(experiment_runs(cfg, name, trials))
-    maps = MapBank.load(map_path)
-    prog = Progress(f"evaluate {name} trials {trials[0]}..{trials[-1]} ({len(runs)} runs)")
-    result = simulate(to_trials(cfg, runs), maps, divergence_warnings=cfg["plant"]["divergence_warnings"],
+def subset(result: Result, idx: Sequence[int]) -> Result:
+    """The runs at `idx` of a result (lists are sliced, nothing is copied)."""
+    pick = lambda vals: [vals[i] for i in idx]  # noqa: E731
+    return Result(pick(result.desired), pick(result.actual), pick(result.activations),
+                  pick(result.commanded_velocity), pick(result.chassis), pick(result.diverged),
+                  labels=pick(result.labels), steps=int(sum(len(result.actual[i]) for i in idx)))
+
+
+def write_frames(sink: ParquetSink, runs: Sequence[RunSpec], result: Result, dt: float, map_names: Sequence[str],
+                 refinement: Sequence[int] | int = 0, runs_per_group: int = 50) -> None:
+    """Append every run's frames to `sink`, a row group per `runs_per_group` runs (bounded memory)."""
+    refs = np.broadcast_to(np.asarray(refinement), (len(runs),))
+    for s in range(0, len(runs), runs_per_group):
+        idx = range(s, min(s + runs_per_group, len(runs)))
+        sink.write(frames_table([runs[i] for i in idx], subset(result, idx), dt, [map_names[i] for i in idx],
+                                refinement=refs[list(idx)]))
+
+
+def run_evaluate(cfg: dict, name: str, shard_learners: Sequence[int], trials: Sequence[int],
+                 map_paths: Sequence[str | Path], out: str | Path) -> Path:
+    """Simulate `trials` of experiment `name` under each learner of the shard (all runs in one
+    lockstep batch); `map_paths[i]` is learner `shard_learners[i]`'s map."""
+    if len(map_paths) != len(shard_learners):
+        raise ValueError(f"{len(map_paths)} map files for {len(shard_learners)} learners {list(shard_learners)}")
+    runs = list(experiment_runs(cfg, name, trials, learner_ids=shard_learners))
+    maps = MapBank.concat([MapBank.load(p) for p in map_paths])
+    slot = {int(m): i for i, m in enumerate(shard_learners)}
+    plant = plant_cfg(cfg, link_inertia(cfg, name))
+    prog = Progress(f"evaluate {name} learners {list(shard_learners)} trials {trials[0]}..{trials[-1]} ({len(runs)} runs)")
+    result = simulate(to_trials(cfg, runs, [slot[r.learner] for r in runs], plant), maps,
+                      divergence_warnings=cfg["plant"]["divergence_warnings"],
                       check_every=cfg["pipeline"]["check_every"], progress=prog)
     for i, why in enumerate(result.diverged):
         if why is not None:
             prog.note(f"DIVERGED {result.labels[i]}: {why}")
     prog.note(f"{result.steps} physics steps")
-    table = frames_table(runs, result, float(cfg["plant"]["timestep"]), ["main"] * len(runs))
-    meta = provenance(config_hash({k: cfg[k] for k in ("plant", "controller", "task")} | {"experiment": cfg["experiment"][name]}),
-                      cfg["seed"], {"experiment": name, "trials": list(trials), "physics_steps": result.steps,
-                                    "diverged": [[result.labels[i], w] for i, w in enumerate(result.diverged) if w]})
-    return write_table(table, out, meta)
+    meta = provenance(config_hash({k: cfg[k] for k in ("plant", "controller", "task", "main_map")}
+                                  | {"experiment": cfg["experiment"][name]}),
+                      cfg["seed"], {"experiment": name, "trials": list(trials), "learners": list(shard_learners),
+                                    "maps": [str(p) for p in map_paths]})
+    with ParquetSink(out, S.RAW_SCHEMA, meta, **S.RAW_WRITE_OPTIONS) as sink:
+        write_frames(sink, runs, result, float(cfg["plant"]["timestep"]), ["main"] * len(runs))
+        return sink.close({"g2p.physics_steps": str(result.steps),
+                           "g2p.diverged": json.dumps([[result.labels[i], w] for i, w in enumerate(result.diverged) if w])})

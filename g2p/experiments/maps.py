@@ -11,12 +11,11 @@ from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import provenance, read_table, write_table
 from g2p.babbling import BabblingData, babble
 from g2p.config import config_hash
-from g2p.experiments.spec import seed_rng
-from g2p.inverse_map import MapBank, init_maps, train
+from g2p.experiments.spec import plant_cfg
+from g2p.inverse_map import init_maps, train
 from g2p.plant import Leg
 from g2p.progress import Progress
-
-BABBLE_STREAM, INIT_STREAM, SHUFFLE_STREAM = 1, 2, 3
+from g2p.streams import cfg_rng
 
 
 def babbling_table(data: BabblingData, dt: float, drop: int) -> pa.Table:
@@ -34,15 +33,18 @@ def read_babbling(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
             np.column_stack([t[c].to_numpy() for c in S.ACT]))
 
 
-def run_babble(cfg: dict, duration: float, seed_key: int, out: str | Path) -> Path:
-    """Babble `duration` s with the generator (seed, 1, seed_key) and write the samples."""
+def run_babble(cfg: dict, duration: float, seed_key: int, inertia: str, out: str | Path) -> Path:
+    """Babble `duration` s on the babbling plant with link inertia `inertia`, activations from the
+    stream main_babble(seed_key) (the same for either inertia), and write the samples."""
     b = cfg["babbling"]
-    leg = Leg.load(b["plant"], cfg["plant"])
-    data = babble(leg, seed_rng(cfg, BABBLE_STREAM, seed_key), duration=duration,
+    plant = plant_cfg(cfg, inertia)
+    leg = Leg.load(b["plant"], plant)
+    data = babble(leg, cfg_rng(cfg, "main_babble", seed_key), duration=duration,
                   switch_probability=b["switch_probability"], initial_level=b["initial_level"],
                   drop_samples=b["drop_samples"])
-    meta = provenance(config_hash({"plant": cfg["plant"], "babbling": b}), cfg["seed"],
-                      {"duration": duration, "seed_key": seed_key, "physics_steps": int(round(duration / leg.dt))})
+    meta = provenance(config_hash({"plant": plant, "babbling": b}), cfg["seed"],
+                      {"duration": duration, "seed_key": seed_key, "link_inertia": inertia,
+                       "physics_steps": int(round(duration / leg.dt))})
     return write_table(babbling_table(data, leg.dt, b["drop_samples"]), out, meta)
 
 
@@ -50,13 +52,9 @@ def run_train_map(cfg: dict, babbling_path: str | Path, seed_key: int, out: str 
     """Train one map on a babbling file; writes the map (safetensors) and its loss curve."""
     x, y = read_babbling(babbling_path)
     prog = Progress(f"train_map {Path(out).name}")
-    maps = init_maps(1, [seed_rng(cfg, INIT_STREAM, seed_key)], cfg["map"]["hidden"], cfg["map"]["dtype"])
-    res = train(maps, [(x, y)], [seed_rng(cfg, SHUFFLE_STREAM, seed_key)], cfg["map"], progress=prog)
+    maps = init_maps(1, [cfg_rng(cfg, "main_init", seed_key)], cfg["map"]["hidden"], cfg["map"]["dtype"])
+    res = train(maps, [(x, y)], [cfg_rng(cfg, "main_shuffle", seed_key)], cfg["map"], progress=prog)
     prog.note(f"{res.epochs[0]} epochs, final loss {res.loss_curves[0][-1]:.6f}")
     res.maps.meta = {"config_hash": config_hash(cfg["map"]), "seed": cfg["seed"], "seed_key": seed_key,
                      "samples": int(x.shape[0]), "loss_curve": res.loss_curves[0].tolist()}
     return res.maps.save(out)
-
-
-def load_map(path: str | Path) -> MapBank:
-    return MapBank.load(path)

@@ -25,24 +25,18 @@ from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import ParquetSink, provenance, write_table
 from g2p.babbling import babbling_activations, play_open_loop
 from g2p.config import config_hash
-from g2p.experiments.evaluate import frames_table
-from g2p.experiments.spec import CLOSED, OPEN, RunSpec, reference, seed_rng
+from g2p.experiments.evaluate import run_label, write_frames
+from g2p.experiments.spec import CLOSED, OPEN, RunSpec, reference
 from g2p.inverse_map import MapBank, init_maps, train
 from g2p.kinematics import kinematics
 from g2p.plant import Leg
 from g2p.progress import Progress
 from g2p.simulate import Trial, simulate
+from g2p.streams import cfg_rng
 
 MAPS = ("ol_map", "cl_map")
 # Which run refits which map: each map learns only from its own loop.
 TRAINS_ON = {"ol_map": OPEN, "cl_map": CLOSED}
-BABBLE_STREAM, INIT_STREAM, SHUFFLE_STREAM = 11, 12, 13
-
-LOSS_SCHEMA = pa.schema([
-    pa.field(S.EXPERIMENT, pa.string()), pa.field(S.TRIAL, pa.int32()), pa.field(S.CONDITION, pa.string()),
-    pa.field(S.MAP, pa.string()), pa.field(S.REFINEMENT, pa.int32()), pa.field("epoch", pa.int32()),
-    pa.field("loss", pa.float64()), pa.field("samples", pa.int64()),
-])
 
 
 def refinement_data(actual: np.ndarray, activations: np.ndarray, dt: float, drop_fraction: float) -> tuple[np.ndarray, np.ndarray]:
@@ -103,7 +97,7 @@ def run_refinement(cfg: dict, name: str, trials: Sequence[int], out_runs: str | 
     for dur in sorted({lr.duration for lr in learners}):
         group = [lr for lr in learners if lr.duration == dur]
         n_steps = int(round(dur / dt))
-        acts = np.stack([babbling_activations(seed_rng(cfg, BABBLE_STREAM, number, *lr.key()), n_steps, bleg.model.nu,
+        acts = np.stack([babbling_activations(cfg_rng(cfg, "refine_babble", number, *lr.key()), n_steps, bleg.model.nu,
                                               bab["switch_probability"], bab["initial_level"]) for lr in group])
         q = play_open_loop(bleg, acts)
         babble_steps += acts.shape[0] * n_steps
@@ -117,8 +111,10 @@ def run_refinement(cfg: dict, name: str, trials: Sequence[int], out_runs: str | 
 
     # Initial maps: one per learner, copied into ol_map and cl_map (same weights and state).
     t0 = time.perf_counter()
-    init = init_maps(len(learners), [seed_rng(cfg, INIT_STREAM, number, *lr.key()) for lr in learners], mcfg["hidden"], mcfg["dtype"])
-    shuffles = {(i, m): seed_rng(cfg, SHUFFLE_STREAM, number, *lr.key(j)) for i, lr in enumerate(learners) for j, m in enumerate(MAPS)}
+    init = init_maps(len(learners), [cfg_rng(cfg, "refine_init", number, *lr.key()) for lr in learners],
+                     mcfg["hidden"], mcfg["dtype"])
+    shuffles = {(i, m): cfg_rng(cfg, "refine_shuffle", number, *lr.key(j))
+                for i, lr in enumerate(learners) for j, m in enumerate(MAPS)}
     res = train(init, [lr.dataset(MAPS[0]) for lr in learners], [shuffles[(i, MAPS[0])] for i in range(len(learners))], mcfg)
     # Map bank layout: index 2*i is learner i's ol_map, 2*i + 1 its cl_map.
     bank = MapBank.concat([res.maps.select([i, i]) for i in range(len(learners))])
@@ -132,7 +128,7 @@ def run_refinement(cfg: dict, name: str, trials: Sequence[int], out_runs: str | 
     legs = Leg.load(exp["plant"], cfg["plant"])
     base_meta = provenance(config_hash({k: cfg[k] for k in ("plant", "controller", "task", "babbling", "map", "refinement")}
                                        | {"experiment": exp}), cfg["seed"], {"experiment": name, "trials": list(trials)})
-    sink = ParquetSink(out_runs, S.RAW_SCHEMA, base_meta)
+    sink = ParquetSink(out_runs, S.RAW_SCHEMA, base_meta, **S.RAW_WRITE_OPTIONS)
     try:
         steps = _refinement_rounds(cfg, name, learners, bank, shuffles, rows, legs, sink, loss_rows, timing, prog)
     except BaseException:
@@ -141,7 +137,7 @@ def run_refinement(cfg: dict, name: str, trials: Sequence[int], out_runs: str | 
     t0 = time.perf_counter()
     extra = {"g2p.physics_steps": str(steps + babble_steps), "g2p.timing": json.dumps(timing)}
     sink.close(extra)
-    write_table(pa.Table.from_pylist(loss_rows, schema=LOSS_SCHEMA), out_loss, {**base_meta, **extra})
+    write_table(pa.Table.from_pylist(loss_rows, schema=S.LOSS_SCHEMA), out_loss, {**base_meta, **extra})
     timing["io"] += time.perf_counter() - t0
     prog.note("timing " + ", ".join(f"{k} {v:.1f}s" for k, v in timing.items()) + f"; {steps + babble_steps} physics steps")
     return timing
@@ -159,14 +155,15 @@ def _refinement_rounds(cfg: dict, name: str, learners: list[Learner], bank: MapB
     for r in range(1, R + 1):
         runs, trials_, map_names = [], [], []
         for i, lr in enumerate(learners):
-            ref, params = reference(cfg, name, lr.trial, stream=r if exp["new_task_each_refinement"] else 0)
+            ref, params = reference(cfg, name, lr.trial, draw=r if exp["new_task_each_refinement"] else 0)
             for c, m in rows:
                 spec = RunSpec(name, lr.trial, c, lr.condition, lr.duration, exp["plant"], np.asarray(ctrl["P"], float),
-                               np.asarray(ctrl["I"], float), int(ctrl["delay"]) if c == CLOSED else 0, ref, params)
+                               np.asarray(ctrl["I"], float), int(ctrl["delay"]) if c == CLOSED else 0, ref, params,
+                               learner=lr.trial)
                 runs.append(spec)
                 map_names.append(m)
                 trials_.append(Trial(ref, legs, c, map_index=2 * i + MAPS.index(m), P=spec.P, I=spec.I,
-                                     delay=spec.delay, label=f"{name}/trial {lr.trial}/{lr.condition}/r{r}/{c}+{m}"))
+                                     delay=spec.delay, label=f"{run_label(spec, m)}/refinement {r}"))
         result = simulate(trials_, bank, divergence_warnings=cfg["plant"]["divergence_warnings"],
                           check_every=cfg["pipeline"]["check_every"])
         timing["physics"] += result.timing["physics"]
@@ -176,7 +173,7 @@ def _refinement_rounds(cfg: dict, name: str, learners: list[Learner], bank: MapB
             if why:
                 prog.note(f"DIVERGED {result.labels[j]}: {why}")
         t0 = time.perf_counter()
-        sink.write(frames_table(runs, result, dt, map_names, refinement=r))
+        write_frames(sink, runs, result, dt, map_names, refinement=r)
         timing["io"] += time.perf_counter() - t0
         if r == R:
             break  # the last run is scored, not learned from
@@ -198,7 +195,7 @@ def _refinement_rounds(cfg: dict, name: str, learners: list[Learner], bank: MapB
         if refit:
             sub = bank.select(refit)
             if not cfg["refinement"]["warm_start"]:
-                sub = init_maps(len(refit), [seed_rng(cfg, INIT_STREAM, number, k, r) for k in refit],
+                sub = init_maps(len(refit), [cfg_rng(cfg, "refine_reinit", number, k, r) for k in refit],
                                 mcfg["hidden"], mcfg["dtype"])
             out = train(sub, data, rngs, mcfg)
             for k, idx in enumerate(refit):
@@ -214,4 +211,4 @@ def _refinement_rounds(cfg: dict, name: str, learners: list[Learner], bank: MapB
 def _loss_rows(rows: list, name: str, lr: Learner, m: str, r: int, curve: np.ndarray, samples: int) -> None:
     for e, loss in enumerate(curve):
         rows.append({S.EXPERIMENT: name, S.TRIAL: lr.trial, S.CONDITION: lr.condition, S.MAP: m,
-                     S.REFINEMENT: r, "epoch": e + 1, "loss": float(loss), "samples": samples})
+                     S.REFINEMENT: r, S.EPOCH: e + 1, S.LOSS: float(loss), S.SAMPLES: samples})

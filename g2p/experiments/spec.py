@@ -1,17 +1,22 @@
-"""Turn an experiment's config into concrete runs: task reference, plant, controller, gains.
+"""Turn an experiment's config into concrete runs: task reference, plant, controller, gains, learner.
 
-Every trial's generator is seeded from (seed, experiment number, trial), so any shard of an
-experiment builds exactly the trials a full run would, whichever job it lands in.
+Every trial's task generator is the named stream `task` keyed by the experiment's task source
+(its `task_stream` if it names one, shared by every experiment that names it, else the
+experiment itself) and the trial, so any shard builds exactly the trials a full run would, and
+experiments with one task stream run the same tasks. Evaluation experiments run every trial
+under each of `main_map.learners` independently babbled maps (learners x tasks, crossed); a
+refinement experiment's trial is its own learner.
 """
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from g2p import tasks
+from g2p import paths, streams, tasks
 from g2p.kinematics import kinematics
 
 KINDS = ("evaluation", "refinement")
@@ -37,20 +42,46 @@ class RunSpec:
     delay: int
     reference: np.ndarray  # (N, 6) desired kinematics
     task_params: dict
+    learner: int = 0       # which learner's map runs it (evaluation: 0..M-1; refinement: the trial)
 
     @property
     def length(self) -> int:
         return int(self.reference.shape[0])
 
 
-def seed_rng(cfg: dict, *key: int) -> np.random.Generator:
-    """The generator keyed by the root seed and integers naming its use (every stage's randomness)."""
-    return np.random.default_rng([int(cfg["seed"]), *map(int, key)])
+def task_source(cfg: dict, name: str) -> str:
+    """The name whose task stream experiment `name` draws from (its `task_stream`, or itself)."""
+    exp = cfg["experiment"][name]
+    return str(exp.get("task_stream") or f"experiment:{name}")
 
 
-def trial_rng(cfg: dict, name: str, trial: int, stream: int = 0) -> np.random.Generator:
-    """The generator of trial `trial` of experiment `name` (stream separates independent uses)."""
-    return seed_rng(cfg, cfg["experiment"][name]["number"], trial, stream)
+def trial_rng(cfg: dict, name: str, trial: int, draw: int = 0) -> np.random.Generator:
+    """The task generator of trial `trial` of experiment `name` (draw > 0: another task for it)."""
+    return streams.cfg_rng(cfg, "task", streams.stream_id(task_source(cfg, name)), trial, draw)
+
+
+def link_inertia(cfg: dict, name: str | None = None) -> str:
+    """The link-inertia option of experiment `name` (its own `link_inertia`, else the plant's)."""
+    own = cfg["experiment"][name].get("link_inertia") if name else None
+    return str(own or cfg["plant"]["link_inertia"])
+
+
+def plant_cfg(cfg: dict, inertia: str) -> dict:
+    """The plant config with `link_inertia` set to `inertia`."""
+    return {**cfg["plant"], "link_inertia": inertia}
+
+
+def learners(cfg: dict) -> range:
+    """Learner indices of the evaluation experiments (each its own babbled main map)."""
+    return range(int(cfg["main_map"]["learners"]))
+
+
+def main_seed_key(cfg: dict, learner: int) -> int:
+    return int(cfg["main_map"]["seed_key"]) + int(learner)
+
+
+def main_map_path(cfg: dict, learner: int, inertia: str) -> str:
+    return paths.inverse_map(float(cfg["main_map"]["babbling_duration"]), main_seed_key(cfg, learner), inertia)
 
 
 def task_params(cfg: dict, name: str, trial: int) -> dict:
@@ -65,13 +96,13 @@ def task_params(cfg: dict, name: str, trial: int) -> dict:
     return params
 
 
-def reference(cfg: dict, name: str, trial: int, stream: int = 0) -> tuple[np.ndarray, dict]:
+def reference(cfg: dict, name: str, trial: int, draw: int = 0) -> tuple[np.ndarray, dict]:
     """Desired kinematics (N, 6) of a trial and the task parameters that made it.
 
-    `stream` > 0 draws another task for the same trial (a new task per refinement)."""
+    `draw` > 0 draws another task for the same trial (a new task per refinement)."""
     params = task_params(cfg, name, trial)
     dt = float(cfg["plant"]["timestep"])
-    q = tasks.load(cfg["experiment"][name]["task"], rng=trial_rng(cfg, name, trial, stream), dt=dt, **params)
+    q = tasks.load(cfg["experiment"][name]["task"], rng=trial_rng(cfg, name, trial, draw), dt=dt, **params)
     return kinematics(q, dt), params
 
 
@@ -99,22 +130,90 @@ def closed_conditions(cfg: dict, name: str) -> list[tuple[str, float, np.ndarray
     return out
 
 
-def experiment_runs(cfg: dict, name: str, trials: Iterable[int], check_only: bool = False) -> Iterator[RunSpec]:
-    """Every run of the given trials: one open loop, then each closed-loop condition."""
+def experiment_runs(cfg: dict, name: str, trials: Iterable[int], check_only: bool = False,
+                    learner_ids: Iterable[int] = (0,)) -> Iterator[RunSpec]:
+    """Every run of the given trials under each learner: one open loop, then each closed-loop
+    condition. A trial's reference is built once and shared by all its learners' runs."""
     exp = cfg["experiment"][name]
     conds = closed_conditions(cfg, name)
+    ctrl = cfg["controller"]
+    ids = list(learner_ids)
     for trial in trials:
         ref, params = reference(cfg, name, trial)
-        ctrl = cfg["controller"]
-        yield RunSpec(name, trial, OPEN, "", np.nan, exp["plant"], np.asarray(ctrl["P"], float),
-                      np.asarray(ctrl["I"], float), 0, ref, params)
-        for cond, value, P, I, delay in conds:
-            yield RunSpec(name, trial, CLOSED, cond, value, exp["plant"], P, I, delay, ref, params)
+        base = [RunSpec(name, trial, OPEN, "", np.nan, exp["plant"], np.asarray(ctrl["P"], float),
+                        np.asarray(ctrl["I"], float), 0, ref, params)]
+        base += [RunSpec(name, trial, CLOSED, cond, value, exp["plant"], P, I, delay, ref, params)
+                 for cond, value, P, I, delay in conds]
+        for m in ids:
+            yield from (replace(r, learner=int(m)) for r in base)
 
 
-def shards(cfg: dict, name: str) -> list[range]:
-    """Trial ranges of the evaluate jobs of an experiment."""
-    exp = cfg["experiment"][name]
-    key = "refine_shard_size" if exp["kind"] == "refinement" else "shard_size"
-    n, size = int(exp["trials"]), int(cfg["pipeline"][key])
+@dataclass(frozen=True)
+class Shard:
+    """One job's share of an experiment: these learners on these trials."""
+
+    learners: range
+    trials: range
+
+
+def _chunks(n: int, size: int) -> list[range]:
     return [range(s, min(s + size, n)) for s in range(0, n, size)]
+
+
+_LENGTH_CACHE: dict[str, int] = {}
+
+
+def trial_steps(cfg: dict, name: str) -> list[int]:
+    """Physics steps of each trial of an evaluation experiment (all its runs, one learner), for
+    sizing jobs. A task's length is taken from one draw per distinct set of task parameters (cached:
+    the workflow asks for shards often)."""
+    exp = cfg["experiment"][name]
+    dt = float(cfg["plant"]["timestep"])
+    per_trial = 1 + len(closed_conditions(cfg, name))
+    out = []
+    for t in range(int(exp["trials"])):
+        params = task_params(cfg, name, t)
+        key = json.dumps([exp["task"], params, dt], sort_keys=True, default=str)
+        if key not in _LENGTH_CACHE:
+            _LENGTH_CACHE[key] = tasks.load(exp["task"], rng=trial_rng(cfg, name, t), dt=dt, **params).shape[0]
+        out.append(per_trial * _LENGTH_CACHE[key])
+    return out
+
+
+def _trial_chunks(steps: list[int], max_trials: int, max_steps: int) -> list[range]:
+    """Consecutive trials, at most `max_trials` and (but for a lone trial) `max_steps` per chunk."""
+    out, start, total = [], 0, 0
+    for t, n in enumerate(steps):
+        if t > start and (t - start >= max_trials or total + n > max_steps):
+            out.append(range(start, t))
+            start, total = t, 0
+        total += n
+    return out + [range(start, len(steps))]
+
+
+def shards(cfg: dict, name: str) -> list[Shard]:
+    """The jobs of an experiment. Evaluation: learner chunks (`pipeline.shard_learners`) x trial
+    chunks (at most `pipeline.shard_size` trials and `pipeline.max_shard_steps` physics steps per
+    job, so a job's memory stays bounded whatever its runs); refinement: trial chunks, each trial
+    its own learner."""
+    exp = cfg["experiment"][name]
+    pipe = cfg["pipeline"]
+    if exp["kind"] == "refinement":
+        return [Shard(t, t) for t in _chunks(int(exp["trials"]), int(pipe["refine_shard_size"]))]
+    groups = _chunks(len(learners(cfg)), int(pipe["shard_learners"]))
+    width = max(len(g) for g in groups)
+    trials = _trial_chunks(trial_steps(cfg, name), int(pipe["shard_size"]), int(pipe["max_shard_steps"]) // width)
+    return [Shard(g, t) for g in groups for t in trials]
+
+
+def shard_of(cfg: dict, name: str, trial: int, learner: int | None = None) -> int:
+    """Index of the shard holding `trial` of `learner` (refinement: the trial's own learner)."""
+    exp = cfg["experiment"][name]
+    if exp["kind"] == "refinement":
+        learner = trial
+    learner = 0 if learner is None else int(learner)
+    for i, sh in enumerate(shards(cfg, name)):
+        if int(trial) in sh.trials and learner in sh.learners:
+            return i
+    raise ValueError(f"trial {trial} of learner {learner} is in no shard of experiment {name} "
+                     f"(trials 0..{int(exp['trials']) - 1}, learners 0..{len(learners(cfg)) - 1})")

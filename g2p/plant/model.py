@@ -24,6 +24,8 @@ MUSCLES = ("A0", "A1", "A2")
 CHASSIS = "chassis"
 SLIDE_X = "chassis_x"
 SLIDE_Z = "chassis_z"
+LINKS = ("thigh", "shank")
+LINK_INERTIA = ("published", "exact")
 
 
 def variant_names(plant_cfg: Mapping[str, Any]) -> tuple[str, ...]:
@@ -63,7 +65,27 @@ def build_spec(variant: str, plant_cfg: Mapping[str, Any]) -> mujoco.MjSpec:
         _add_slide(chassis, SLIDE_X, (1.0, 0.0, 0.0), vcfg["slide_x"])
     if vcfg.get("slide_z") is not None:
         _add_slide(chassis, SLIDE_Z, (0.0, 0.0, 1.0), vcfg["slide_z"])
+    _set_link_inertia(spec, plant_cfg)
     return spec
+
+
+def _set_link_inertia(spec: mujoco.MjSpec, plant_cfg: Mapping[str, Any]) -> None:
+    """`exact`: MuJoCo's geometry-derived link inertia. `published`: the explicit inertials that
+    MuJoCo before 2.1.2 computed for these links, which the paper's simulation ran with
+    (`plant.published_inertia`, shared/spec/plant.md)."""
+    option = plant_cfg.get("link_inertia", "exact")
+    if option not in LINK_INERTIA:
+        raise ValueError(f"plant.link_inertia {option!r} unknown; allowed: {list(LINK_INERTIA)}")
+    if option == "exact":
+        return
+    for link in LINKS:
+        v = plant_cfg["published_inertia"][link]
+        body = spec.body(link)
+        body.explicitinertial = True
+        body.mass = float(v["mass"])
+        body.ipos = [float(x) for x in v["ipos"]]
+        body.iquat = [float(x) for x in v["iquat"]]
+        body.inertia = [float(x) for x in v["inertia"]]
 
 
 @functools.lru_cache(maxsize=32)

@@ -3,15 +3,15 @@
 
 rule evaluate:
     input:
-        map=f"data/maps/map_{MAIN_DURATION:g}s_seed{MAIN_SEED}.safetensors",
+        maps=shard_maps,
     output:
-        "data/runs/{experiment}/shard_{shard}.parquet",
+        g2p_paths.run_shard("{experiment}", "{shard}"),
     benchmark:
         "benchmarks/evaluate/{experiment}_shard_{shard}.tsv"
     log:
         "logs/evaluate/{experiment}_shard_{shard}.log",
     params:
-        cfg=lambda w: params_of("seed", "plant", "controller", "task", "pipeline", experiment=w.experiment),
+        cfg=lambda w: params_of("seed", "plant", "controller", "task", "pipeline", "main_map", experiment=w.experiment),
     wildcard_constraints:
         experiment="|".join(EVALUATION) or "none",
         shard=r"\d+",
@@ -29,7 +29,7 @@ rule compute_metrics:
     wildcard_constraints:
         experiment="|".join(EXPERIMENTS),
     output:
-        "data/metrics/{experiment}.parquet",
+        g2p_paths.metrics("{experiment}"),
     benchmark:
         "benchmarks/compute_metrics/{experiment}.tsv"
     log:
@@ -44,9 +44,9 @@ rule compute_metrics:
 
 rule summary_table:
     input:
-        expand("data/metrics/{experiment}.parquet", experiment=EXPERIMENTS),
+        [g2p_paths.metrics(e) for e in EXPERIMENTS],
     output:
-        report("reports/summary.md", caption="../report/summary.rst", category="Tables"),
+        report(g2p_paths.SUMMARY_MD, caption="../report/summary.rst", category="Tables"),
     log:
         "logs/summary_table/summary.log",
     params:

@@ -1,15 +1,18 @@
-# Babbling and map training.
+# Babbling and map training: one job per learner (babbling duration, seed key, link inertia).
 
 
 rule babble:
     output:
-        "data/babbling/babble_{duration}s_seed{seed}.parquet",
+        g2p_paths.babbling("{duration}", "{seed}", "{inertia}"),
     benchmark:
-        "benchmarks/babble/babble_{duration}s_seed{seed}.tsv"
+        "benchmarks/babble/babble_{duration}s_{inertia}_seed{seed}.tsv"
     log:
-        "logs/babble/babble_{duration}s_seed{seed}.log",
+        "logs/babble/babble_{duration}s_{inertia}_seed{seed}.log",
     params:
         cfg=lambda w: params_of("seed", "plant", "babbling"),
+    wildcard_constraints:
+        inertia="|".join(LINK_INERTIA),
+        seed=r"\d+",
     threads: 1
     resources:
         mem_mb=1000,
@@ -20,15 +23,18 @@ rule babble:
 
 rule train_map:
     input:
-        babbling="data/babbling/babble_{duration}s_seed{seed}.parquet",
+        babbling=g2p_paths.babbling("{duration}", "{seed}", "{inertia}"),
     output:
-        "data/maps/map_{duration}s_seed{seed}.safetensors",
+        g2p_paths.inverse_map("{duration}", "{seed}", "{inertia}"),
     benchmark:
-        "benchmarks/train_map/map_{duration}s_seed{seed}.tsv"
+        "benchmarks/train_map/map_{duration}s_{inertia}_seed{seed}.tsv"
     log:
-        "logs/train_map/map_{duration}s_seed{seed}.log",
+        "logs/train_map/map_{duration}s_{inertia}_seed{seed}.log",
     params:
         cfg=lambda w: params_of("seed", "map"),
+    wildcard_constraints:
+        inertia="|".join(LINK_INERTIA),
+        seed=r"\d+",
     threads: 1
     resources:
         mem_mb=2000,

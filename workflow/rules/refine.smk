@@ -5,8 +5,8 @@ REFINEMENT = [e for e in EXPERIMENTS if CFG["experiment"][e]["kind"] == "refinem
 
 rule refine:
     output:
-        runs="data/runs/{experiment}/shard_{shard}.parquet",
-        loss="data/training/{experiment}/shard_{shard}.parquet",
+        runs=g2p_paths.run_shard("{experiment}", "{shard}"),
+        loss=g2p_paths.loss_shard("{experiment}", "{shard}"),
     benchmark:
         "benchmarks/refine/{experiment}_shard_{shard}.tsv"
     log:
@@ -27,4 +27,4 @@ rule refine:
 
 
 def refine_targets():
-    return [f"data/metrics/{e}.parquet" for e in REFINEMENT]
+    return [g2p_paths.metrics(e) for e in REFINEMENT]

@@ -25,17 +25,34 @@ for _claim in REPORT.claims:
 
 
 def report_targets():
-    return ["reports/report.md"]
+    return [g2p_paths.REPORT_MD]
+
+
+rule calibrate:
+    output:
+        g2p_paths.CALIBRATION,
+    log:
+        "logs/calibrate/calibrate.log",
+    priority: 50  # first, so it measures the machine as the study's jobs find it
+    params:
+        cfg=lambda w: params_of("seed", "plant", "babbling", "calibration"),
+    threads: 1
+    resources:
+        mem_mb=500,
+        runtime=5,
+    script:
+        "../scripts/calibrate.py"
 
 
 rule write_report:
     input:
-        metrics=[f"data/metrics/{e}.parquet" for e in EVALUATION] + refine_targets(),
+        calibration=g2p_paths.CALIBRATION,
+        metrics=[g2p_paths.metrics(e) for e in EVALUATION] + refine_targets(),
         stats=stats_targets(),
         figures=figure_targets(),
         raw=g2p_report.raw_inputs(CFG, REPORT),
     output:
-        report("reports/report.md", caption="../report/report.rst", category="Report"),
+        report(g2p_paths.REPORT_MD, caption="../report/report.rst", category="Report"),
     log:
         "logs/write_report/report.log",
     params:
@@ -52,7 +69,7 @@ rule write_report:
 
 rule repeat_seed:
     output:
-        "data/robustness/seed_{seed}/claims.parquet",
+        g2p_paths.robustness_claims("{seed}"),
     log:
         "logs/repeat_seed/seed_{seed}.log",
     params:
@@ -72,9 +89,9 @@ rule repeat_seed:
 
 rule summarize_robustness:
     input:
-        expand("data/robustness/seed_{seed}/claims.parquet", seed=REPORT.seeds),
+        [g2p_paths.robustness_claims(s) for s in REPORT.seeds],
     output:
-        report("reports/robustness.md", caption="../report/robustness.rst", category="Report"),
+        report(g2p_paths.ROBUSTNESS_MD, caption="../report/robustness.rst", category="Report"),
     log:
         "logs/summarize_robustness/robustness.log",
     params:
@@ -86,4 +103,4 @@ rule summarize_robustness:
 
 rule robustness:
     input:
-        "reports/robustness.md",
+        g2p_paths.ROBUSTNESS_MD,

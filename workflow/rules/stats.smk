@@ -6,15 +6,15 @@ STATS_EXPERIMENT = CFG["stats"]["experiment"]
 def stats_targets():
     if STATS_EXPERIMENT not in CFG["experiment"]:
         return []
-    return [f"data/stats/{STATS_EXPERIMENT}.parquet", "reports/stats.md"]
+    return [g2p_paths.stats(STATS_EXPERIMENT), g2p_paths.STATS_MD]
 
 
 rule statistics:
     input:
-        metrics=f"data/metrics/{STATS_EXPERIMENT}.parquet",
+        metrics=g2p_paths.metrics(STATS_EXPERIMENT),
     output:
-        table=f"data/stats/{STATS_EXPERIMENT}.parquet",
-        report=report("reports/stats.md", caption="../report/stats.rst", category="Statistical tests"),
+        table=g2p_paths.stats(STATS_EXPERIMENT),
+        report=report(g2p_paths.STATS_MD, caption="../report/stats.rst", category="Statistical tests"),
     log:
         "logs/statistics/statistics.log",
     params:

@@ -4,5 +4,6 @@ from g2p.pipeline import job
 
 with job(snakemake) as cfg:  # noqa: F821
     name = cfg["experiment_name"]
-    trials = shards(cfg, name)[int(snakemake.wildcards.shard)]  # noqa: F821
-    run_evaluate(cfg, name, list(trials), snakemake.input.map, snakemake.output[0])  # noqa: F821
+    shard = shards(cfg, name)[int(snakemake.wildcards.shard)]  # noqa: F821
+    run_evaluate(cfg, name, list(shard.learners), list(shard.trials), list(snakemake.input.maps),  # noqa: F821
+                 snakemake.output[0])  # noqa: F821

@@ -4,5 +4,5 @@ from g2p.pipeline import job
 
 with job(snakemake) as cfg:  # noqa: F821
     name = cfg["experiment_name"]
-    trials = shards(cfg, name)[int(snakemake.wildcards.shard)]  # noqa: F821
+    trials = shards(cfg, name)[int(snakemake.wildcards.shard)].trials  # noqa: F821
     run_refinement(cfg, name, list(trials), snakemake.output.runs, snakemake.output.loss)  # noqa: F821

@@ -1,0 +1,65 @@
+"""A population of learners: every evaluation task under each of M independently babbled maps."""
+
+from __future__ import annotations
+
+import numpy as np
+import pyarrow.compute as pc
+
+from g2p.analysis.tables import metrics_from_files
+from g2p.artifacts import schema as S
+from g2p.artifacts.parquet import read_table
+from g2p.experiments import spec
+from g2p.experiments.evaluate import run_evaluate
+
+
+def _save_each(maps, tmp_path) -> list[str]:
+    out = []
+    for k in range(maps.k):
+        p = tmp_path / f"map{k}.safetensors"
+        maps.select([k]).save(p)
+        out.append(str(p))
+    return out
+
+
+def test_a_learner_runs_the_same_whatever_else_runs(cfg, trained_maps, tmp_path, in_tmp_dir):
+    """M = 1 gives exactly the first learner's rows of an M = 2 run (bit for bit), and the two
+    learners run the same tasks."""
+    paths = _save_each(trained_maps, tmp_path)
+    one = run_evaluate(cfg, "cyclical", [0], [0, 1], paths[:1], tmp_path / "one.parquet")
+    two = run_evaluate(cfg, "cyclical", [0, 1], [0, 1], paths, tmp_path / "two.parquet")
+    a, b = read_table(one), read_table(two)
+    b0 = b.filter(pc.equal(b[S.LEARNER], 0))
+    assert set(b[S.LEARNER].to_pylist()) == {0, 1} and set(a[S.LEARNER].to_pylist()) == {0}
+    for c in S.RUN_KEYS + S.FRAME_KEYS + S.SIGNALS:
+        np.testing.assert_array_equal(a[c].to_numpy(zero_copy_only=False), b0[c].to_numpy(zero_copy_only=False))
+    m = metrics_from_files([two]).to_pandas()
+    # Crossed design: each trial's desired trajectory is the same under both learners...
+    b1 = b.filter(pc.equal(b[S.LEARNER], 1))
+    np.testing.assert_array_equal(b0[S.Q_DES[0]].to_numpy(), b1[S.Q_DES[0]].to_numpy())
+    # ...and the learners' maps differ, so their errors do.
+    ol = m[m.controller == "open"].pivot(index="trial", columns="learner", values="error")
+    assert (ol[0] != ol[1]).all()
+
+
+def test_shards_cover_learners_by_trials_once(cfg):
+    cfg["main_map"]["learners"] = 3
+    cfg["pipeline"]["shard_learners"] = 2
+    cfg["pipeline"]["shard_size"] = 2
+    n = int(cfg["experiment"]["cyclical"]["trials"])
+    cells = [(m, t) for sh in spec.shards(cfg, "cyclical") for m in sh.learners for t in sh.trials]
+    assert sorted(cells) == [(m, t) for m in range(3) for t in range(n)]
+    for m in range(3):
+        for t in range(n):
+            i = spec.shard_of(cfg, "cyclical", t, m)
+            sh = spec.shards(cfg, "cyclical")[i]
+            assert m in sh.learners and t in sh.trials
+    # A refinement experiment's trial is its own learner.
+    for sh in spec.shards(cfg, "switched_maps"):
+        assert sh.learners == sh.trials
+
+
+def test_main_maps_are_keyed_by_seed_key_and_inertia(cfg):
+    cfg["main_map"]["seed_key"] = 7
+    assert spec.main_map_path(cfg, 2, "exact").endswith("exact/map_60s_seed9.safetensors")
+    assert spec.link_inertia(cfg, "cyclical") == "published"
+    assert spec.link_inertia(cfg, "cyclical_exact_inertia") == "exact"
