@@ -55,3 +55,35 @@ def test_diverged_runs_keep_nan_metrics():
     m = metrics_from_frames(t).to_pandas()
     assert np.isnan(m.error[0]) and m.diverged[0] and m.divergence_reason[0] == "MuJoCo warning"
     assert m.error[1] == pytest.approx(1.0) and not m.diverged[1]
+
+
+def test_experiment_metrics_period_hold_error_and_standing(quick_cfg):
+    """task_period from the trial's task, hold_error over the last hold_window s, and the depth
+    below standing (standing height at the final desired angles minus the final chassis z)."""
+    from g2p.plant.standing import standing_chassis_height
+
+    cfg = quick_cfg
+    n = 400
+    qd = np.zeros((n, 2), np.float32)
+    q = np.zeros((n, 2), np.float32)
+    q[-100:] = 0.3  # off by 0.3 rad on both joints over the last 100 frames (0.5 s)
+    t = _frames([(qd, q, "")])
+    # the posture experiment runs on the heavy plant, whose chassis slides along z
+    t = t.set_column(t.schema.get_field_index(S.PLANT), S.PLANT, pa.array(["heavy"] * n))
+    standing = standing_chassis_height(cfg["plant"], "heavy", [0.0, 0.0])
+    z = np.full(n, standing - 0.4, np.float32)
+    t = t.set_column(t.schema.get_field_index(S.CHASSIS[1]), S.CHASSIS[1], pa.array(z))
+    exp = dict(cfg["experiment"]["posture"], hold_window=1.0, collapse_drop=0.15)
+    c = dict(cfg, experiment={**cfg["experiment"], "posture": exp})
+    m = metrics_from_frames(t, c, "posture").to_pandas()
+    # 200 frames in the 1 s window, 100 of them off by 0.3: RMSE 0.3 * sqrt(1/2) per joint
+    assert m.hold_error[0] == pytest.approx(0.3 * np.sqrt(0.5), rel=1e-6)
+    assert m.below_standing[0] == pytest.approx(0.4, abs=1e-6)
+    assert bool(m.collapsed[0])
+    assert np.isnan(m.task_period[0])
+    # cycle-period sweep: each trial's own period; an in-air chassis is never "below standing"
+    cp = metrics_from_frames(_frames([(qd, q, ""), (qd, q, "")]), cfg, "cycle_period").to_pandas()
+    sweep = cfg["experiment"]["cycle_period"]["trial_sweep"]
+    periods = np.linspace(sweep["start"], sweep["stop"], cfg["experiment"]["cycle_period"]["trials"])
+    np.testing.assert_allclose(cp.task_period, periods[:2])
+    assert cp.below_standing.isna().all() and not cp.collapsed.any()

@@ -1,4 +1,9 @@
-"""Per-run metrics computed from raw frame logs alone (the compute_metrics stage)."""
+"""Per-run metrics computed from raw frame logs (the compute_metrics stage): every metric the
+figures and the report use is a column here, computed once.
+
+The experiment's config supplies what the logs do not say: each trial's task period, the hold
+window and collapse threshold of a posture experiment, and the plant that defines standing.
+"""
 
 from __future__ import annotations
 
@@ -24,8 +29,9 @@ def run_boundaries(table: pa.Table) -> np.ndarray:
     return np.append(starts, len(fi))
 
 
-def metrics_from_frames(table: pa.Table) -> pa.Table:
-    """One row per run: RMSE per joint, their mean (the error), forward travel, chassis drop.
+def metrics_from_frames(table: pa.Table, cfg: dict | None = None, name: str | None = None) -> pa.Table:
+    """One row per run: RMSE per joint, their mean (the error), forward travel, chassis drop, and,
+    given the experiment's config, its task period, hold-phase error and depth below standing.
 
     A diverged run keeps NaN metrics and `diverged=True`, so it can be counted, never averaged.
     """
@@ -52,15 +58,54 @@ def metrics_from_frames(table: pa.Table) -> pa.Table:
     cols[S.N_FRAMES] = n.astype(np.int32)
     cols[S.FORWARD_TRAVEL] = np.where(diverged, np.nan, cx[ends - 1] - cx[starts])
     cols[S.CHASSIS_DROP] = np.where(diverged, np.nan, cz[starts] - cz[ends - 1])
+    extra = _experiment_metrics(cfg, name, cols, qd, q, cz, starts, ends, diverged)
+    cols.update(extra)
     cols[S.DIVERGED] = diverged
     cols[S.DIVERGENCE_REASON] = np.array([(why[i] or "diverged") if diverged[i] else "" for i in range(len(starts))],
                                          dtype=object)
     return pa.Table.from_pydict(cols, schema=S.METRICS_SCHEMA)
 
 
-def metrics_from_files(paths: Sequence[str | Path]) -> pa.Table:
-    """Metrics of every run in the given raw-log files, in file order."""
-    return pa.concat_tables([metrics_from_frames(read_table(p, columns=METRIC_INPUTS)) for p in paths])
+def _experiment_metrics(cfg: dict | None, name: str | None, cols: dict, qd: np.ndarray, q: np.ndarray, cz: np.ndarray,
+                        starts: np.ndarray, ends: np.ndarray, diverged: np.ndarray) -> dict[str, np.ndarray]:
+    """task_period, hold_error, below_standing, collapsed (NaN / False where they do not apply)."""
+    n = len(starts)
+    nan = np.full(n, np.nan)
+    out = {S.TASK_PERIOD: nan.copy(), S.HOLD_ERROR: nan.copy(), S.BELOW_STANDING: nan.copy(),
+           S.COLLAPSED: np.zeros(n, bool)}
+    if cfg is None or name is None:
+        return out
+    from g2p.experiments.spec import task_params
+    from g2p.plant import Leg
+    from g2p.plant.standing import standing_chassis_height
+
+    exp = cfg["experiment"][name]
+    dt = float(cfg["plant"]["timestep"])
+    periods = {int(t): task_params(cfg, name, int(t)).get("period", np.nan) for t in set(cols[S.TRIAL].tolist())}
+    out[S.TASK_PERIOD] = np.array([float(periods[int(t)]) for t in cols[S.TRIAL]])
+    window = exp.get("hold_window")
+    if window is not None:
+        keep = max(1, int(round(float(window) / dt)))
+        for i, (s, e) in enumerate(zip(starts, ends)):
+            if not diverged[i]:
+                seg = slice(max(s, e - keep), e)
+                out[S.HOLD_ERROR][i] = float(np.sqrt(((qd[seg] - q[seg]) ** 2).mean(axis=0)).mean())
+    plant = cfg["plant"]
+    for i, (s, e) in enumerate(zip(starts, ends)):
+        variant = str(cols[S.PLANT][i])
+        if diverged[i] or Leg.load(variant, plant).chassis_slides[1] is None:
+            continue  # a chassis that cannot move vertically cannot fall below standing
+        out[S.BELOW_STANDING][i] = standing_chassis_height(plant, variant, qd[e - 1]) - cz[e - 1]
+    drop = exp.get("collapse_drop")
+    if drop is not None:
+        out[S.COLLAPSED] = np.nan_to_num(out[S.BELOW_STANDING], nan=-np.inf) > float(drop)
+    return out
+
+
+def metrics_from_files(paths: Sequence[str | Path], cfg: dict | None = None, name: str | None = None) -> pa.Table:
+    """Metrics of every run in the given raw-log files, in file order (`cfg`, `name`: the
+    experiment's config, for the metrics that need it)."""
+    return pa.concat_tables([metrics_from_frames(read_table(p, columns=METRIC_INPUTS), cfg, name) for p in paths])
 
 
 def summarize(metrics: pa.Table, by: Sequence[str] = (S.EXPERIMENT, S.CONTROLLER, S.CONDITION, S.MAP, S.REFINEMENT)) -> pa.Table:
@@ -72,11 +117,12 @@ def summarize(metrics: pa.Table, by: Sequence[str] = (S.EXPERIMENT, S.CONTROLLER
     return dv.join(g, list(by), join_type="left outer").sort_by([(k, "ascending") for k in by])
 
 
-def write_metrics(raw_paths: Sequence[str | Path], out: str | Path) -> Path:
+def write_metrics(raw_paths: Sequence[str | Path], out: str | Path, cfg: dict | None = None,
+                  name: str | None = None) -> Path:
     """The compute_metrics stage: metrics of every run of an experiment, from its raw logs."""
     from g2p.artifacts.parquet import write_table
 
-    metrics = metrics_from_files(raw_paths)
+    metrics = metrics_from_files(raw_paths, cfg, name)
     metas = [read_meta(p) for p in raw_paths]
     steps = sum(int(m.get("g2p.physics_steps", 0)) for m in metas)
     meta = {"g2p.config_hash": metas[0].get("g2p.config_hash", ""), "g2p.seed": metas[0].get("g2p.seed", ""),

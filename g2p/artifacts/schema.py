@@ -57,7 +57,12 @@ ERROR = "error"
 N_FRAMES = "n_frames"
 FORWARD_TRAVEL = "forward_travel"
 CHASSIS_DROP = "chassis_drop"
-METRICS = (RMSE_HIP, RMSE_KNEE, ERROR, N_FRAMES, FORWARD_TRAVEL, CHASSIS_DROP, DIVERGED, DIVERGENCE_REASON)
+TASK_PERIOD = "task_period"          # s, the task's cycle period (NaN for tasks without one)
+HOLD_ERROR = "hold_error"            # rad, the error over the run's last experiment.<name>.hold_window s
+BELOW_STANDING = "below_standing"    # m, standing chassis height at the final desired angles - final chassis z
+COLLAPSED = "collapsed"              # below_standing > experiment.<name>.collapse_drop
+METRICS = (RMSE_HIP, RMSE_KNEE, ERROR, N_FRAMES, FORWARD_TRAVEL, CHASSIS_DROP, TASK_PERIOD, HOLD_ERROR, BELOW_STANDING,
+           COLLAPSED, DIVERGED, DIVERGENCE_REASON)
 
 KINEMATICS = ("q_hip", "qd_hip", "qdd_hip", "q_knee", "qd_knee", "qdd_knee")
 
@@ -98,7 +103,8 @@ METRICS_SCHEMA = pa.schema(
     [pa.field(k, t) for k, t in _RUN_TYPES.items()]
     + [pa.field(RMSE_HIP, pa.float64()), pa.field(RMSE_KNEE, pa.float64()), pa.field(ERROR, pa.float64()),
        pa.field(N_FRAMES, pa.int32()), pa.field(FORWARD_TRAVEL, pa.float64()), pa.field(CHASSIS_DROP, pa.float64()),
-       pa.field(DIVERGED, pa.bool_()), pa.field(DIVERGENCE_REASON, pa.string())]
+       pa.field(TASK_PERIOD, pa.float64()), pa.field(HOLD_ERROR, pa.float64()), pa.field(BELOW_STANDING, pa.float64()),
+       pa.field(COLLAPSED, pa.bool_()), pa.field(DIVERGED, pa.bool_()), pa.field(DIVERGENCE_REASON, pa.string())]
 )
 
 BABBLING_SCHEMA = pa.schema(

@@ -34,6 +34,8 @@ rule compute_metrics:
         "benchmarks/compute_metrics/{experiment}.tsv"
     log:
         "logs/compute_metrics/{experiment}.log",
+    params:
+        cfg=lambda w: params_of("seed", "plant", "controller", "task", experiment=w.experiment),
     threads: 1
     resources:
         mem_mb=4000,
