@@ -29,7 +29,6 @@ pipeline:
   refine_shard_size: 25  # learners' trials per refine job (all refit as one batched computation)
   torch_threads: 1       # intra-op threads per job (Snakemake runs jobs side by side)
   check_every: 200       # steps between divergence checks in the simulator
-  progress_every: 1000   # steps between progress lines in the logs
 # The population of learners the evaluation experiments run: learner m babbles with seed key
 # seed_key + m (its own babbling, map initialisation and shuffling streams) and trains its own
 # map; every learner runs the same tasks, so results speak about the learner, not one draw.

@@ -107,9 +107,8 @@ def run_evaluate(cfg: dict, name: str, shard_learners: Sequence[int], trials: Se
         if why is not None:
             prog.note(f"DIVERGED {result.labels[i]}: {why}")
     prog.note(f"{result.steps} physics steps")
-    meta = provenance(config_hash({k: cfg[k] for k in ("plant", "controller", "task", "main_map")}
-                                  | {"experiment": cfg["experiment"][name]}),
-                      cfg["seed"], {"experiment": name, "trials": list(trials), "learners": list(shard_learners),
+    # In a pipeline job `cfg` holds exactly the sections the job depends on (its rule's params).
+    meta = provenance(config_hash(cfg), cfg["seed"], {"experiment": name, "trials": list(trials), "learners": list(shard_learners),
                                     "maps": [str(p) for p in map_paths]})
     with ParquetSink(out, S.RAW_SCHEMA, meta, **S.RAW_WRITE_OPTIONS) as sink:
         write_frames(sink, runs, result, float(cfg["plant"]["timestep"]), ["main"] * len(runs))

@@ -42,7 +42,7 @@ def run_babble(cfg: dict, duration: float, seed_key: int, inertia: str, out: str
     data = babble(leg, cfg_rng(cfg, "main_babble", seed_key), duration=duration,
                   switch_probability=b["switch_probability"], initial_level=b["initial_level"],
                   drop_samples=b["drop_samples"])
-    meta = provenance(config_hash({"plant": plant, "babbling": b}), cfg["seed"],
+    meta = provenance(config_hash(cfg), cfg["seed"],
                       {"duration": duration, "seed_key": seed_key, "link_inertia": inertia,
                        "physics_steps": int(round(duration / leg.dt))})
     return write_table(babbling_table(data, leg.dt, b["drop_samples"]), out, meta)
@@ -55,6 +55,6 @@ def run_train_map(cfg: dict, babbling_path: str | Path, seed_key: int, out: str 
     maps = init_maps(1, [cfg_rng(cfg, "main_init", seed_key)], cfg["map"]["hidden"], cfg["map"]["dtype"])
     res = train(maps, [(x, y)], [cfg_rng(cfg, "main_shuffle", seed_key)], cfg["map"], progress=prog)
     prog.note(f"{res.epochs[0]} epochs, final loss {res.loss_curves[0][-1]:.6f}")
-    res.maps.meta = {"config_hash": config_hash(cfg["map"]), "seed": cfg["seed"], "seed_key": seed_key,
+    res.maps.meta = {"config_hash": config_hash(cfg), "seed": cfg["seed"], "seed_key": seed_key,
                      "samples": int(x.shape[0]), "loss_curve": res.loss_curves[0].tolist()}
     return res.maps.save(out)

@@ -94,40 +94,40 @@ def run_refinement(cfg: dict, name: str, trials: Sequence[int], out_runs: str | 
     t0 = time.perf_counter()
     bleg = Leg.load(bab["plant"], cfg["plant"])
     babble_steps = 0
-    for dur in sorted({lr.duration for lr in learners}):
-        group = [lr for lr in learners if lr.duration == dur]
+    for dur in sorted({learner.duration for learner in learners}):
+        group = [learner for learner in learners if learner.duration == dur]
         n_steps = int(round(dur / dt))
-        acts = np.stack([babbling_activations(cfg_rng(cfg, "refine_babble", number, *lr.key()), n_steps, bleg.model.nu,
-                                              bab["switch_probability"], bab["initial_level"]) for lr in group])
+        acts = np.stack([babbling_activations(cfg_rng(cfg, "refine_babble", number, *learner.key()), n_steps, bleg.model.nu,
+                                              bab["switch_probability"], bab["initial_level"]) for learner in group])
         q = play_open_loop(bleg, acts)
         babble_steps += acts.shape[0] * n_steps
         if not np.all(np.isfinite(q)):
             raise FloatingPointError(f"babbling diverged for experiment {name}, duration {dur} s")
-        for lr, qi, ai in zip(group, q, acts):
+        for learner, qi, ai in zip(group, q, acts):
             kin = kinematics(qi, dt)[bab["drop_samples"]:]
             for m in MAPS:
-                lr.x[m], lr.y[m] = [kin], [ai[bab["drop_samples"]:]]
+                learner.x[m], learner.y[m] = [kin], [ai[bab["drop_samples"]:]]
     timing["babbling"] = time.perf_counter() - t0
 
     # Initial maps: one per learner, copied into ol_map and cl_map (same weights and state).
     t0 = time.perf_counter()
-    init = init_maps(len(learners), [cfg_rng(cfg, "refine_init", number, *lr.key()) for lr in learners],
+    init = init_maps(len(learners), [cfg_rng(cfg, "refine_init", number, *learner.key()) for learner in learners],
                      mcfg["hidden"], mcfg["dtype"])
-    shuffles = {(i, m): cfg_rng(cfg, "refine_shuffle", number, *lr.key(j))
-                for i, lr in enumerate(learners) for j, m in enumerate(MAPS)}
-    res = train(init, [lr.dataset(MAPS[0]) for lr in learners], [shuffles[(i, MAPS[0])] for i in range(len(learners))], mcfg)
+    shuffles = {(i, m): cfg_rng(cfg, "refine_shuffle", number, *learner.key(j))
+                for i, learner in enumerate(learners) for j, m in enumerate(MAPS)}
+    res = train(init, [learner.dataset(MAPS[0]) for learner in learners], [shuffles[(i, MAPS[0])] for i in range(len(learners))], mcfg)
     # Map bank layout: index 2*i is learner i's ol_map, 2*i + 1 its cl_map.
     bank = MapBank.concat([res.maps.select([i, i]) for i in range(len(learners))])
     loss_rows: list[dict] = []
-    for i, lr in enumerate(learners):
+    for i, learner in enumerate(learners):
         for m in MAPS:
-            _loss_rows(loss_rows, name, lr, m, 0, res.loss_curves[i], lr.dataset(m)[0].shape[0])
+            _loss_rows(loss_rows, name, learner, m, 0, res.loss_curves[i], learner.dataset(m)[0].shape[0])
     timing["training"] += time.perf_counter() - t0
     prog.note(f"babbled and trained {len(learners)} initial maps")
 
     legs = Leg.load(exp["plant"], cfg["plant"])
-    base_meta = provenance(config_hash({k: cfg[k] for k in ("plant", "controller", "task", "babbling", "map", "refinement")}
-                                       | {"experiment": exp}), cfg["seed"], {"experiment": name, "trials": list(trials)})
+    # In a pipeline job `cfg` holds exactly the sections the job depends on (its rule's params).
+    base_meta = provenance(config_hash(cfg), cfg["seed"], {"experiment": name, "trials": list(trials)})
     sink = ParquetSink(out_runs, S.RAW_SCHEMA, base_meta, **S.RAW_WRITE_OPTIONS)
     try:
         steps = _refinement_rounds(cfg, name, learners, bank, shuffles, rows, legs, sink, loss_rows, timing, prog)
@@ -154,12 +154,12 @@ def _refinement_rounds(cfg: dict, name: str, learners: list[Learner], bank: MapB
     steps = 0
     for r in range(1, R + 1):
         runs, trials_, map_names = [], [], []
-        for i, lr in enumerate(learners):
-            ref, params = reference(cfg, name, lr.trial, draw=r if exp["new_task_each_refinement"] else 0)
+        for i, learner in enumerate(learners):
+            ref, params = reference(cfg, name, learner.trial, draw=r if exp["new_task_each_refinement"] else 0)
             for c, m in rows:
-                spec = RunSpec(name, lr.trial, c, lr.condition, lr.duration, exp["plant"], np.asarray(ctrl["P"], float),
+                spec = RunSpec(name, learner.trial, c, learner.condition, learner.duration, exp["plant"], np.asarray(ctrl["P"], float),
                                np.asarray(ctrl["I"], float), int(ctrl["delay"]) if c == CLOSED else 0, ref, params,
-                               learner=lr.trial)
+                               learner=learner.trial)
                 runs.append(spec)
                 map_names.append(m)
                 trials_.append(Trial(ref, legs, c, map_index=2 * i + MAPS.index(m), P=spec.P, I=spec.I,
@@ -180,17 +180,17 @@ def _refinement_rounds(cfg: dict, name: str, learners: list[Learner], bank: MapB
         # Refit every map on its own loop's run (maps whose run diverged keep their data and weights).
         t0 = time.perf_counter()
         refit, data, rngs = [], [], []
-        for i, lr in enumerate(learners):
+        for i, learner in enumerate(learners):
             for m in MAPS:
                 j = next(k for k, (run, mn) in enumerate(zip(runs, map_names))
-                         if mn == m and run.controller == TRAINS_ON[m] and run.trial == lr.trial and run.condition == lr.condition)
+                         if mn == m and run.controller == TRAINS_ON[m] and run.trial == learner.trial and run.condition == learner.condition)
                 if result.diverged[j]:
                     continue
                 xk, yk = refinement_data(result.actual[j], result.activations[j], dt, drop_fraction)
-                lr.x[m].append(xk)
-                lr.y[m].append(yk)
+                learner.x[m].append(xk)
+                learner.y[m].append(yk)
                 refit.append(2 * i + MAPS.index(m))
-                data.append(lr.dataset(m))
+                data.append(learner.dataset(m))
                 rngs.append(shuffles[(i, m)])
         if refit:
             sub = bank.select(refit)
@@ -201,14 +201,14 @@ def _refinement_rounds(cfg: dict, name: str, learners: list[Learner], bank: MapB
             for k, idx in enumerate(refit):
                 for a in ("W1", "b1", "W2", "b2", "x_mean", "x_scale", "best_loss", "no_improvement", "n_iter"):
                     getattr(bank, a)[idx] = getattr(out.maps, a)[k]
-                lr = learners[idx // 2]
-                _loss_rows(loss_rows, name, lr, MAPS[idx % 2], r, out.loss_curves[k], data[k][0].shape[0])
+                learner = learners[idx // 2]
+                _loss_rows(loss_rows, name, learner, MAPS[idx % 2], r, out.loss_curves[k], data[k][0].shape[0])
         timing["training"] += time.perf_counter() - t0
         prog(r, R)
     return steps
 
 
-def _loss_rows(rows: list, name: str, lr: Learner, m: str, r: int, curve: np.ndarray, samples: int) -> None:
+def _loss_rows(rows: list, name: str, learner: Learner, m: str, r: int, curve: np.ndarray, samples: int) -> None:
     for e, loss in enumerate(curve):
-        rows.append({S.EXPERIMENT: name, S.TRIAL: lr.trial, S.CONDITION: lr.condition, S.MAP: m,
+        rows.append({S.EXPERIMENT: name, S.TRIAL: learner.trial, S.CONDITION: learner.condition, S.MAP: m,
                      S.REFINEMENT: r, S.EPOCH: e + 1, S.LOSS: float(loss), S.SAMPLES: samples})

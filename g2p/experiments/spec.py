@@ -130,8 +130,7 @@ def closed_conditions(cfg: dict, name: str) -> list[tuple[str, float, np.ndarray
     return out
 
 
-def experiment_runs(cfg: dict, name: str, trials: Iterable[int], check_only: bool = False,
-                    learner_ids: Iterable[int] = (0,)) -> Iterator[RunSpec]:
+def experiment_runs(cfg: dict, name: str, trials: Iterable[int], learner_ids: Iterable[int] = (0,)) -> Iterator[RunSpec]:
     """Every run of the given trials under each learner: one open loop, then each closed-loop
     condition. A trial's reference is built once and shared by all its learners' runs."""
     exp = cfg["experiment"][name]
