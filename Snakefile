@@ -17,6 +17,7 @@ include: "workflow/rules/stats.smk"
 include: "workflow/rules/figures.smk"
 include: "workflow/rules/record.smk"
 include: "workflow/rules/report.smk"
+include: "workflow/rules/html.smk"
 
 
 report: "workflow/report/workflow.rst"

@@ -34,6 +34,8 @@ def babbling_activations(
         raise ValueError(f"n_steps must be >= 1, got {n_steps}")
     if not 0.0 <= switch_probability <= 1.0:
         raise ValueError(f"switch_probability must be in [0, 1], got {switch_probability}")
+    if not 0.0 <= initial_level <= 1.0:
+        raise ValueError(f"initial_level must be an activation in [0, 1], got {initial_level}")
     jumps = rng.random((n_steps, n_muscles)) < switch_probability
     levels = rng.uniform(0.0, 1.0, (n_steps, n_muscles))
     # Forward-fill the most recent jump; before the first jump the level is the initial one.
@@ -63,6 +65,8 @@ def play_open_loop(leg: Leg, activations: np.ndarray, nthread: int = 1) -> np.nd
 def babble(leg: Leg, rng: np.random.Generator, *, duration: float, switch_probability: float,
            initial_level: float, drop_samples: int) -> BabblingData:
     """Babble for `duration` s on the leg and return kinematics paired with activations."""
+    if not (np.isfinite(duration) and duration > 0):
+        raise ValueError(f"babble: duration must be a finite number of s > 0, got {duration!r}")
     n_steps = int(round(duration / leg.dt))
     if n_steps <= drop_samples + 2:
         raise ValueError(

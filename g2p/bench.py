@@ -1,28 +1,37 @@
-"""Benchmark: lockstep closed-loop simulation against mujoco.rollout, and batched map training.
+"""Benchmark: the lockstep closed loop, batched map training and a whole evaluation, each
+against a baseline measured in the same run on this machine.
 
-Prints, from one run on this machine:
-  - us per trial-step of B closed-loop trials in lockstep (map forward + PI law + mj_step),
-  - us per step of mujoco.rollout playing the same model open-loop (the physics floor),
-  - their ratio, and
-  - training throughput (samples/s) for K = 1 and K = 100 maps on N samples each.
-Run: `python -m g2p.bench` or `g2p bench [overrides]`.
+Prints:
+  - us per trial-step of B closed-loop trials in lockstep (map forward + PI law + mj_step), against
+    us per step of mujoco.rollout playing the same model open-loop (the physics floor), and their ratio;
+  - training of K maps (each config `bench.train_maps`) on N samples each: ms per batched minibatch
+    step and GFLOP/s by the FLOP count of the MLP's matmuls, against a plain torch.mm of one map's
+    whole epoch (N x (6 + 1) @ (6 + 1) x H, the same inner shapes as one big matrix) on the same machine;
+  - evaluation end to end: `run_evaluate` of experiment `bench.task`'s first `bench.trials` trials
+    (every run, map loading and the Parquet log included), us per step against the rollout's.
+Run: `python -m g2p.bench [overrides]` or `g2p bench [overrides]`. Timings are best of `bench.repeats`.
 """
 
 from __future__ import annotations
 
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import mujoco
 import numpy as np
+import pyarrow.parquet as pq
 import torch
 from mujoco import rollout
 
 from g2p import config, tasks
 from g2p.babbling import babble
-from g2p.inverse_map import init_maps, train
+from g2p.inverse_map import N_IN, N_OUT, init_maps, train
 from g2p.kinematics import kinematics
 from g2p.plant import Leg
 from g2p.simulate import Trial, simulate
+from g2p.streams import cfg_rng
 
 
 def _best(fn, repeats: int) -> float:
@@ -34,27 +43,27 @@ def _best(fn, repeats: int) -> float:
     return best
 
 
-def run_bench(overrides: list[str] | None = None) -> dict:
-    cfg = config.load(overrides or [])
-    bc, b, m, c = cfg["bench"], cfg["babbling"], cfg["map"], cfg["controller"]
-    rng = np.random.default_rng([int(cfg["seed"]), 31])
-    leg = Leg.load("in_air", cfg["plant"])
-    data = babble(leg, rng, duration=float(bc["babbling_duration"]), switch_probability=b["switch_probability"],
-                  initial_level=b["initial_level"], drop_samples=b["drop_samples"])
-    maps = train(init_maps(1, [rng], m["hidden"], m["dtype"]), [(data.kinematics, data.activations)], [rng], m).maps
+def train_flops(hidden: int) -> int:
+    """Multiply-add FLOPs per sample and map of one training step: the forward pass (layer 1 with
+    its bias row, layer 2 with its bias row) and the three backward matmuls (delta of layer 1,
+    both weight gradients)."""
+    fwd = 2 * ((N_IN + 1) * hidden + (hidden + 1) * N_OUT)
+    return fwd + 2 * (hidden * N_OUT) + fwd
+
+
+def _lockstep(cfg: dict, bc: dict, leg: Leg, maps, rng, out: dict) -> None:
+    c = cfg["controller"]
     B = int(bc["trials"])
     refs = [kinematics(tasks.load(bc["task"], rng=rng, dt=leg.dt, **cfg["task"][bc["task"]]), leg.dt) for _ in range(B)]
     trials = [Trial(r, leg, "closed", P=c["P"], I=c["I"], delay=c["delay"]) for r in refs]
     n = refs[0].shape[0]
-    out = {}
     res = {}
 
     def lockstep():
         res["r"] = simulate(trials, maps)
 
     t_lock = _best(lockstep, int(bc["repeats"]))
-    steps = res["r"].steps
-    out["lockstep_us_per_trial_step"] = t_lock / steps * 1e6
+    out["lockstep_us_per_trial_step"] = t_lock / res["r"].steps * 1e6
     # Baseline: mujoco.rollout of the same model, same number of trials and steps, with the
     # activations the closed loop actually applied (so the solver sees the same motions).
     ctrl = np.stack(res["r"].activations)
@@ -64,11 +73,7 @@ def run_bench(overrides: list[str] | None = None) -> dict:
     mujoco.mj_getState(leg.model, d0, s0, spec)
     datas = [mujoco.MjData(leg.model) for _ in range(int(bc["rollout_threads"]))]
     state0 = np.tile(s0, (B, 1))
-
-    def base():
-        rollout.rollout(leg.model, datas, state0, ctrl)
-
-    t_roll = _best(base, int(bc["repeats"]))
+    t_roll = _best(lambda: rollout.rollout(leg.model, datas, state0, ctrl), int(bc["repeats"]))
     out["rollout_us_per_step"] = t_roll / (B * n) * 1e6
     out["ratio"] = out["lockstep_us_per_trial_step"] / out["rollout_us_per_step"]
     print(f"closed loop, {B} trials x {n} steps in lockstep: {out['lockstep_us_per_trial_step']:.2f} us per trial-step")
@@ -76,23 +81,79 @@ def run_bench(overrides: list[str] | None = None) -> dict:
     print(f"ratio lockstep / rollout: {out['ratio']:.2f}  (physics {res['r'].timing['physics']:.2f} s, "
           f"control {res['r'].timing['control']:.2f} s of the last lockstep run)")
 
-    N = int(bc["train_samples"])
-    x = rng.normal(size=(N, 6)) * data.kinematics.std(0) + data.kinematics.mean(0)
-    y = rng.uniform(0, 1, size=(N, 3))
+
+def _timed_fit(cfg: dict, bank, datasets, tcfg: dict, repeats: int):
+    """Best-of-`repeats` wall time of one training of `bank`, and that training's result."""
+    res = {}
+
+    def fit():
+        res["r"] = train(bank, datasets, [cfg_rng(cfg, "bench_map", 1, k) for k in range(bank.k)], tcfg)
+
+    return _best(fit, repeats), res["r"]
+
+
+def _training(cfg: dict, bc: dict, data, rng, out: dict) -> None:
+    m = cfg["map"]
+    N, H = int(bc["train_samples"]), int(m["hidden"])
+    x = rng.normal(size=(N, N_IN)) * data.kinematics.std(0) + data.kinematics.mean(0)
+    y = rng.uniform(0, 1, size=(N, N_OUT))
+    dtype = getattr(torch, str(m["dtype"]))
+    a = torch.from_numpy(rng.normal(size=(N, N_IN + 1))).to(dtype)
+    w = torch.from_numpy(rng.normal(size=(N_IN + 1, H))).to(dtype)
+    t_mm = _best(lambda: torch.mm(a, w), int(bc["repeats"]))
+    peak = 2 * N * (N_IN + 1) * H / t_mm / 1e9
+    out["mm_gflops"] = peak
+    print(f"baseline torch.mm ({N} x {N_IN + 1}) @ ({N_IN + 1} x {H}), {m['dtype']}: {peak:.1f} GFLOP/s "
+          f"(torch threads {torch.get_num_threads()})")
     tcfg = dict(m, max_epochs=int(bc["train_epochs"]), tol=-np.inf)  # fixed epoch count: no early stop
-    for K in bc["train_maps"]:
-        K = int(K)
-        bank = init_maps(K, [np.random.default_rng([int(cfg["seed"]), k]) for k in range(K)], m["hidden"], m["dtype"])
-        t0 = time.perf_counter()
-        r = train(bank, [(x, y)] * K, [np.random.default_rng(k) for k in range(K)], tcfg)
-        el = time.perf_counter() - t0
-        thr = K * N * int(r.epochs.max()) / el
-        out[f"train_K{K}_samples_per_s"] = thr
-        print(f"training K={K:>3} maps x {N} samples, {int(r.epochs.max())} epochs: {el:.2f} s, "
-              f"{thr:,.0f} samples/s ({el / r.iterations * 1e3:.2f} ms per batched minibatch step, "
-              f"torch threads {torch.get_num_threads()})")
+    for K in (int(k) for k in bc["train_maps"]):
+        bank = init_maps(K, [cfg_rng(cfg, "bench_map", 0, k) for k in range(K)], H, m["dtype"])
+        el, res = _timed_fit(cfg, bank, [(x, y)] * K, tcfg, int(bc["repeats"]))
+        epochs = int(res.epochs.max())
+        gflops = K * N * epochs * train_flops(H) / el / 1e9
+        out[f"train_K{K}_gflops"] = gflops
+        print(f"training K={K:>3} maps x {N} samples, {epochs} epochs: {el:.2f} s, {el / res.iterations * 1e3:.2f} ms "
+              f"per batched minibatch step, {gflops:.2f} GFLOP/s ({gflops / peak:.0%} of the baseline mm), "
+              f"{el / (K * N * epochs) * 1e9:.0f} ns per sample")
+
+
+def _evaluation(cfg: dict, bc: dict, maps, out: dict) -> None:
+    from g2p.experiments.evaluate import run_evaluate
+
+    name = str(bc["task"])
+    if name not in cfg["experiment"]:
+        raise ValueError(f"bench.task {name!r} must also name an experiment for the evaluation benchmark; "
+                         f"experiments: {sorted(cfg['experiment'])}")
+    trials = list(range(int(bc["trials"])))
+    with tempfile.TemporaryDirectory() as tmp:
+        path = maps.save(Path(tmp) / "map.safetensors")
+        log = Path(tmp) / "runs.parquet"
+        el = _best(lambda: run_evaluate(cfg, name, [0], trials, [path], log), int(bc["repeats"]))
+        steps = int(pq.read_metadata(log).metadata[b"g2p.physics_steps"])
+    out["evaluate_us_per_step"] = el / steps * 1e6
+    print(f"evaluate {name}, {len(trials)} trials ({steps} steps, log written): {out['evaluate_us_per_step']:.2f} us per step "
+          f"end to end, {out['evaluate_us_per_step'] / out['rollout_us_per_step']:.2f} x rollout")
+
+
+def run_bench(overrides: list[str] | None = None) -> dict:
+    cfg = config.load(overrides or [])
+    bc, b, m = cfg["bench"], cfg["babbling"], cfg["map"]
+    torch.set_num_threads(int(cfg["pipeline"]["torch_threads"]))  # as a pipeline job runs
+    rng = cfg_rng(cfg, "bench", 0)  # babbling, tasks and the training benchmark's data, in turn
+    leg = Leg.load("in_air", cfg["plant"])
+    data = babble(leg, rng, duration=float(bc["babbling_duration"]), switch_probability=b["switch_probability"],
+                  initial_level=b["initial_level"], drop_samples=b["drop_samples"])
+    maps = train(init_maps(1, [cfg_rng(cfg, "bench", 1)], m["hidden"], m["dtype"]), [(data.kinematics, data.activations)],
+                 [cfg_rng(cfg, "bench", 2)], m).maps
+    maps.meta = {"bench": True}
+    out: dict = {}
+    _lockstep(cfg, bc, leg, maps, rng, out)
+    _training(cfg, bc, data, rng, out)
+    _evaluation(cfg, bc, maps, out)
     return out
 
 
 if __name__ == "__main__":
-    run_bench()
+    from g2p.cli import main
+
+    sys.exit(main(["bench", *sys.argv[1:]]))

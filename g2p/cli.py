@@ -19,6 +19,8 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("record", help="rebuild a Rerun recording (.rrd) of a run from the Parquet logs")
     p.add_argument("experiment")
     p.add_argument("--trial", type=int, default=0)
+    p.add_argument("--learner", type=int, default=None,
+                   help="evaluation experiments: which learner's map (default record.sample.learner)")
     p.add_argument("--refinement", type=int, default=None)
     p.add_argument("--data", default="data", help="pipeline data folder")
     p.add_argument("--out", default=None, help="output .rrd path")

@@ -10,13 +10,11 @@ from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Iterable
+import re
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-import jsonschema
-import numpy as np
-import yaml
 from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig, OmegaConf
 
@@ -29,13 +27,40 @@ class ConfigError(ValueError):
     """A config value is not allowed; the message names the key and the allowed values."""
 
 
+def _override_list(overrides: Any) -> list[str]:
+    """The overrides as a list of strings (Snakemake passes `--config overrides=...` through as parsed)."""
+    if isinstance(overrides, (str, bytes)) or not isinstance(overrides, Iterable) or isinstance(overrides, Mapping):
+        raise ConfigError(f"config key overrides: {overrides!r} is not a list; allowed: a JSON list of Hydra "
+                          f"overrides, e.g. --config overrides='[\"preset=quick\", \"seed=7\"]'")
+    out = list(overrides)
+    bad = [o for o in out if not isinstance(o, str)]
+    if bad:
+        raise ConfigError(f"config key overrides: {bad[0]!r} is not a string; allowed: strings such as \"seed=7\"")
+    return out
+
+
+def _unknown_key(exc: Exception) -> ConfigError | None:
+    """Hydra's error for an override of a key that is not in the composed config, restated."""
+    m = re.search(r"full_key: (\S+)", str(exc.__cause__)) if "To append to your config" in str(exc) else None
+    if not m:
+        return None
+    from g2p.validate import allowed_keys
+
+    key = m.group(1)
+    parent, _, leaf = key.rpartition(".")
+    allowed = allowed_keys(parent)
+    if allowed is not None and leaf not in allowed:
+        return ConfigError(f"config key {key} is not a known key; allowed keys of {parent or '<root>'}: {allowed}")
+    return ConfigError(f"config key {key} is not set in conf/; to add it, prefix the override with + (+{key}=...)")
+
+
 def _discover(group: str, conf_dir: Path) -> list[str]:
     return sorted(p.stem for p in (conf_dir / group).glob("*.yaml"))
 
 
 def compose_config(overrides: Iterable[str] = (), conf_dir: Path = CONF_DIR) -> DictConfig:
     """Compose conf/ with every experiment and task mounted, then the preset, then overrides."""
-    overrides = list(overrides)
+    overrides = _override_list(overrides)
     presets = [o.split("=", 1)[1] for o in overrides if o.split("=", 1)[0].lstrip("+") == "preset"]
     rest = [o for o in overrides if o.split("=", 1)[0].lstrip("+") != "preset"]
     known = _discover("preset", conf_dir)
@@ -54,7 +79,7 @@ def compose_config(overrides: Iterable[str] = (), conf_dir: Path = CONF_DIR) -> 
         try:
             cfg = compose("config", overrides=mounts + rest)
         except Exception as exc:  # hydra's own errors name the override
-            raise ConfigError(f"cannot apply overrides {rest}: {exc}") from exc
+            raise _unknown_key(exc) or ConfigError(f"cannot apply overrides {rest}: {exc}") from exc
     return cfg
 
 
@@ -85,7 +110,8 @@ def import_task_modules(cfg: dict) -> None:
         try:
             importlib.import_module(mod)
         except ImportError as exc:
-            raise ConfigError(f"config key task_modules: cannot import {mod!r} ({exc})") from exc
+            raise ConfigError(f"config key task_modules: cannot import {mod!r} ({exc}); allowed: importable "
+                              f"modules (on PYTHONPATH) that register tasks") from exc
 
 
 def config_hash(cfg: Any) -> str:
@@ -94,59 +120,8 @@ def config_hash(cfg: Any) -> str:
     return hashlib.sha256(blob).hexdigest()[:16]
 
 
-def _key(path: Iterable[Any]) -> str:
-    return ".".join(str(p) for p in path) or "<root>"
-
-
 def validate(cfg: dict) -> None:
-    """Raise ConfigError for the first bad value, naming its key and what is allowed."""
-    schema = yaml.safe_load(SCHEMA.read_text())
-    errors = sorted(jsonschema.Draft202012Validator(schema).iter_errors(cfg), key=lambda e: list(e.path))
-    if errors:
-        e = errors[0]
-        raise ConfigError(f"config key {_key(e.absolute_path)}: {e.message} (schema: {e.validator} {e.validator_value!r})")
-    _semantic_checks(cfg)
+    """Raise ConfigError for the first bad value (g2p.validate: the closed schema, then semantics)."""
+    from g2p import validate as checks
 
-
-def _semantic_checks(cfg: dict) -> None:
-    from g2p import tasks
-    from g2p.experiments.spec import experiment_runs, kinds
-
-    variants = sorted(cfg["plant"]["variants"])
-    if cfg["babbling"]["plant"] not in variants:
-        raise ConfigError(f"config key babbling.plant: {cfg['babbling']['plant']!r} is not a plant variant; allowed: {variants}")
-    dt = float(cfg["plant"]["timestep"])
-    if cfg["babbling"]["duration"] / dt <= cfg["babbling"]["drop_samples"] + 2:
-        raise ConfigError(
-            f"config key babbling.duration: {cfg['babbling']['duration']} s is too short to keep any sample after "
-            f"dropping babbling.drop_samples={cfg['babbling']['drop_samples']} at dt={dt}"
-        )
-    for name, exp in cfg["experiment"].items():
-        where = f"experiment.{name}"
-        if exp["kind"] not in kinds():
-            raise ConfigError(f"config key {where}.kind: {exp['kind']!r}; allowed: {sorted(kinds())}")
-        if exp["plant"] not in variants:
-            raise ConfigError(f"config key {where}.plant: {exp['plant']!r} is not a plant variant; allowed: {variants}")
-        if exp["task"] not in tasks.names():
-            raise ConfigError(f"config key {where}.task: {exp['task']!r} is not a registered task; allowed: {list(tasks.names())}")
-        st = exp.get("sample_trial", 0)
-        if st >= exp["trials"]:
-            raise ConfigError(f"config key {where}.sample_trial: {st} must be below {where}.trials={exp['trials']}")
-        # Build every trial's reference once (cheap) so periods, delays and gains are checked
-        # against real run lengths before any job starts.
-        try:
-            for run in experiment_runs(cfg, name, range(exp["trials"]), check_only=True):
-                n = run.length
-                if run.delay >= n - 1:
-                    swept = (exp.get("closed_sweep") or {}).get("param") == "delay"
-                    key = f"{where}.closed_sweep.values" if swept else "controller.delay"
-                    raise ConfigError(
-                        f"config key {key}: delay {run.delay} steps is beyond the run of {n} steps of "
-                        f"{where} trial {run.trial} (allowed: 0..{n - 2})"
-                    )
-                if not (np.all(np.isfinite(run.P)) and np.all(np.isfinite(run.I))):
-                    raise ConfigError(f"config key {where}: non-finite gains P={run.P}, I={run.I}")
-        except ConfigError:
-            raise
-        except (ValueError, TypeError, KeyError) as exc:
-            raise ConfigError(f"config key {where}: {exc}") from exc
+    checks.validate(cfg)

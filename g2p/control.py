@@ -75,8 +75,18 @@ def pi_row(ref_n: np.ndarray, ref_prev: np.ndarray, q_sensed: np.ndarray, integr
                                       ("P", P, 2, "(hip, knee)"), ("I", I, 2, "(hip, knee)")):
         if np.shape(value)[-1:] != (width,):
             raise ValueError(f"pi_row: {name} must end in {width} values, {what}; got shape {np.shape(value)}")
-    if not dt > 0:
-        raise ValueError(f"pi_row: dt must be a positive step in s, got {dt!r}")
+    if not (np.isfinite(dt) and dt > 0):
+        raise ValueError(f"pi_row: dt must be a positive step in s, got {dt!r} (allowed: finite, > 0)")
+    for name, value in (("ref_n", ref_n), ("ref_prev", ref_prev), ("q_sensed", q_sensed), ("integral", integral),
+                        ("P", P), ("I", I)):
+        if not np.all(np.isfinite(value)):
+            raise ValueError(f"pi_row: {name} must be finite, got {value!r}")
+    return _pi_law(ref_n, ref_prev, q_sensed, integral, P, I, dt)
+
+
+def _pi_law(ref_n, ref_prev, q_sensed, integral, P, I, dt):
+    """pi_row's arithmetic without its checks: the simulator feeds it its own logged state, which
+    may turn non-finite between divergence checks (that run is then flagged, not refused here)."""
     q_d = ref_n[..., [0, 3]]
     qd_d = ref_n[..., [1, 4]]
     e = q_d - q_sensed
@@ -105,7 +115,7 @@ def closed_loop_rows(state: ClosedLoopState, n: int, qlog: np.ndarray, trial_ids
         c = idx[fb]
         rows_q = qlog[trial_ids[c], n - 1 - state.delay[c]]  # (F, nq)
         sensed = np.take_along_axis(rows_q, hinge_cols[c], axis=1)
-        r, v, integ = pi_row(ref_n[fb], state.refs[c, n - 1], sensed, state.integral[c],
+        r, v, integ = _pi_law(ref_n[fb], state.refs[c, n - 1], sensed, state.integral[c],
                              state.P[c], state.I[c], state.dt)
         rows[fb], qd[fb], state.integral[c] = r, v, integ
     return rows, qd

@@ -7,27 +7,32 @@ shuffling generator and early-stopping state. Training follows scikit-learn's ML
 bias correction, per-epoch shuffling, stopping after `n_iter_no_change` epochs without a
 `tol` improvement. A warm start keeps the weights and the early-stopping state (best loss and
 no-improvement count, as `warm_start=True` does in scikit-learn) and starts a fresh Adam.
+A minibatch step of all K maps is one fixed sequence of batched kernels on preallocated buffers
+(samples as columns, each bias as the weight of a constant-1 input); with one torch thread a
+map's result is bit for bit the same whichever maps train beside it.
 
 Saved as safetensors (arrays) with JSON metadata; no pickle.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 import torch
 from safetensors.numpy import load_file, save_file
 from scipy.special import expit
 
-from g2p.artifacts.parquet import temp_path
+from g2p.artifacts.parquet import corrupt, temp_path
 
 N_IN = 6
 N_OUT = 3
+DIGEST_KEY = "g2p.sha256"  # safetensors metadata key of the array digests
 _ARRAYS = ("W1", "b1", "W2", "b2", "x_mean", "x_scale", "best_loss", "no_improvement", "n_iter")
 
 
@@ -77,6 +82,9 @@ class MapBank:
         of each row. Returns (K, N, 3) or (B, 3).
         """
         x = np.asarray(x, dtype=self.W1.dtype)
+        if not np.all(np.isfinite(x)):
+            bad = tuple(int(i) for i in np.argwhere(~np.isfinite(x))[0])
+            raise ValueError(f"MapBank.predict: x holds a non-finite value at index {bad}; rows must be finite kinematics")
         if which is None:
             if x.ndim != 3 or x.shape[0] != self.k or x.shape[2] != N_IN:
                 raise ValueError(f"x must have shape ({self.k}, N, {N_IN}), got {x.shape}")
@@ -86,6 +94,7 @@ class MapBank:
         which = np.asarray(which)
         if x.ndim != 2 or x.shape[1] != N_IN or which.shape != (x.shape[0],):
             raise ValueError(f"x must be (B, {N_IN}) with which (B,); got {x.shape}, {which.shape}")
+        self._check_which(which, "predict")
         xs = (x - self.x_mean[which]) / self.x_scale[which]
         h = _sigmoid(np.einsum("bi,bih->bh", xs, self.W1[which]) + self.b1[which])
         return np.einsum("bh,bho->bo", h, self.W2[which]) + self.b2[which]
@@ -96,6 +105,7 @@ class MapBank:
         The weights are gathered once, so the control loop pays only two batched matmuls per step.
         """
         which = np.asarray(which, dtype=int)
+        self._check_which(which, "rows_forward")
         W1, b1 = self.W1[which].astype(np.float64), self.b1[which].astype(np.float64)
         W2, b2 = self.W2[which].astype(np.float64), self.b2[which].astype(np.float64)
         mu, sc = self.x_mean[which].astype(np.float64), self.x_scale[which].astype(np.float64)
@@ -114,27 +124,97 @@ class MapBank:
 
         return forward
 
+    def _check_which(self, which: np.ndarray, caller: str) -> None:
+        if which.size and (not np.issubdtype(which.dtype, np.integer) or which.min() < 0 or which.max() >= self.k):
+            raise ValueError(f"MapBank.{caller}: which must hold map indices in [0, {self.k - 1}], "
+                             f"got values in [{which.min()}, {which.max()}]")
+
+    def validate(self, source: str = "map bank") -> MapBank:
+        """Raise ValueError naming `source` and the array unless every array has its shape
+        (W1 (K, 6, H), W2 (K, H, 3), ...), the weights and input scaling are finite and
+        x_scale > 0. Returns self."""
+        K = self.W1.shape[0] if self.W1.ndim == 3 else -1
+        H = self.W1.shape[2] if self.W1.ndim == 3 else -1
+        shapes = {"W1": (K, N_IN, H), "b1": (K, H), "W2": (K, H, N_OUT), "b2": (K, N_OUT), "x_mean": (K, N_IN),
+                  "x_scale": (K, N_IN), "best_loss": (K,), "no_improvement": (K,), "n_iter": (K,)}
+        for a, shape in shapes.items():
+            arr = getattr(self, a)
+            if not isinstance(arr, np.ndarray) or arr.shape != shape:
+                got = arr.shape if isinstance(arr, np.ndarray) else type(arr).__name__
+                raise ValueError(f"{source}: array {a} has shape {got}; with W1 (K, {N_IN}, H) = {self.W1.shape} "
+                                 f"it must be {shape}")
+            kind = "iu" if a in ("no_improvement", "n_iter") else "f"
+            if arr.dtype.kind not in kind:
+                raise ValueError(f"{source}: array {a} has dtype {arr.dtype}; it must be {'integer' if kind == 'iu' else 'floating'}")
+        for a in ("W1", "b1", "W2", "b2", "x_mean", "x_scale"):
+            bad = np.argwhere(~np.isfinite(getattr(self, a)))
+            if bad.size:
+                raise ValueError(f"{source}: array {a} holds a non-finite value at index {tuple(int(i) for i in bad[0])}")
+        bad = np.argwhere(self.x_scale <= 0)
+        if bad.size:
+            m, i = (int(v) for v in bad[0])
+            raise ValueError(f"{source}: array x_scale must be > 0 everywhere; map {m}, input {i} is {self.x_scale[m, i]}")
+        if np.any(self.best_loss != self.best_loss) or np.any(self.no_improvement < 0) or np.any(self.n_iter < 0):
+            raise ValueError(f"{source}: best_loss must not be NaN and no_improvement, n_iter must be >= 0")
+        return self
+
     def save(self, path: str | Path) -> Path:
-        """Write safetensors with the config and training state as JSON metadata."""
+        """Write safetensors with the config and training state as JSON metadata, and a SHA-256
+        of every array and of that metadata (checked by `load`)."""
         path = Path(path)
+        self.validate(f"map bank to be saved as {path}")
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = temp_path(path)
-        save_file({a: np.ascontiguousarray(getattr(self, a)) for a in _ARRAYS}, str(tmp),
-                  metadata={"g2p": json.dumps(self.meta, sort_keys=True)})
+        arrays = {a: np.ascontiguousarray(getattr(self, a)) for a in _ARRAYS}
+        meta = json.dumps(self.meta, sort_keys=True)
+        save_file(arrays, str(tmp), metadata={"g2p": meta, DIGEST_KEY: json.dumps(_digests(arrays, meta), sort_keys=True)})
         tmp.replace(path)
         return path
 
     @classmethod
     def load(cls, path: str | Path) -> MapBank:
+        """Read a bank written by `save`, checking every array's digest, shape and values; a damaged
+        file raises `CorruptArtifactError` naming it and the array."""
         from safetensors import safe_open
 
-        arrays = load_file(str(path))
-        with safe_open(str(path), framework="numpy") as f:
-            meta = json.loads((f.metadata() or {}).get("g2p", "{}"))
+        if not Path(path).is_file():
+            raise FileNotFoundError(f"{path}: no such map file")
+        try:
+            arrays = load_file(str(path))
+            with safe_open(str(path), framework="numpy") as f:
+                header = f.metadata() or {}
+            meta_json = header.get("g2p", "{}")
+            meta = json.loads(meta_json)
+            stored = json.loads(header[DIGEST_KEY]) if DIGEST_KEY in header else None
+        except Exception as exc:  # safetensors raises its own error types for a damaged header
+            raise corrupt(path, f"it cannot be read as safetensors ({type(exc).__name__}: {exc})") from exc
         missing = [a for a in _ARRAYS if a not in arrays]
         if missing:
             raise ValueError(f"{path} is not a g2p map bank: missing arrays {missing}")
-        return cls(**{a: arrays[a] for a in _ARRAYS}, meta=meta)
+        if not isinstance(stored, dict):
+            raise corrupt(path, f"it has no {DIGEST_KEY} array digests")
+        for name, digest in _digests(arrays, meta_json).items():
+            if stored.get(name) != digest:
+                raise corrupt(path, f"array {name} differs from its stored SHA-256" if name in arrays
+                              else "its g2p metadata differs from its stored SHA-256")
+        bank = cls(**{a: arrays[a] for a in _ARRAYS}, meta=meta)
+        try:
+            return bank.validate(str(path))
+        except ValueError as exc:
+            raise corrupt(path, str(exc).removeprefix(f"{path}: ")) from exc
+
+
+def _digests(arrays: Mapping[str, np.ndarray], meta_json: str) -> dict[str, str]:
+    """SHA-256 of each array (dtype, shape and bytes) and of the metadata JSON (key "g2p")."""
+    out = {}
+    for a in _ARRAYS:
+        if a in arrays:
+            arr = np.ascontiguousarray(arrays[a])
+            h = hashlib.sha256(f"{arr.dtype.str}{arr.shape}".encode())
+            h.update(arr.tobytes())
+            out[a] = h.hexdigest()
+    out["g2p"] = hashlib.sha256(meta_json.encode()).hexdigest()
+    return out
 
 
 def _sigmoid(z: np.ndarray) -> np.ndarray:
@@ -189,52 +269,211 @@ def _check_data(datasets: Sequence[tuple[np.ndarray, np.ndarray]]) -> None:
             raise ValueError(f"dataset {i} holds non-finite values")
 
 
-class _StepConsts(NamedTuple):
-    cuts: tuple
-    hidden: int
-    is_weight: torch.Tensor  # (D,) 1 on weights (penalised), 0 on biases
+@dataclass(frozen=True)
+class _Hyper:
+    """The `map` config group as the trainer reads it."""
+
+    batch_size: int
     alpha: float
+    tol: float
     lr: float
     beta1: float
     beta2: float
     eps: float
+    max_epochs: int
+    patience: int
+    dtype: torch.dtype
+
+    @classmethod
+    def of(cls, cfg: Mapping[str, Any]) -> _Hyper:
+        return cls(int(cfg["batch_size"]), float(cfg["alpha"]), float(cfg["tol"]), float(cfg["learning_rate"]),
+                   float(cfg["beta1"]), float(cfg["beta2"]), float(cfg["epsilon"]), int(cfg["max_epochs"]),
+                   int(cfg["n_iter_no_change"]), getattr(torch, str(cfg["dtype"])))
 
 
-def _adam_step(P, m_state, v_state, t, xy, mask, stp, inv, c: _StepConsts):
-    """One batched minibatch step for K maps packed as rows of P (K, D), updated in place.
+# A sample is a column: its N_IN inputs, a 1 (the bias input), its N_OUT targets. A map's weights
+# are a row W1 | b1 | W2 | b2, i.e. layer 1 as (N_IN + 1, H) with the bias last, layer 2 (H + 1, N_OUT).
+ROWS = N_IN + 1 + N_OUT
 
-    xy (K, b, 9) inputs|targets, mask (K, b) valid samples, stp (K,) 1 where the map steps,
-    inv (K,) 1 / batch size; P, m_state, v_state (K, D) and t (K,) are updated in place.
-    Returns this batch's contributions to the epoch loss sums (squared error, L2 term * batch
-    size), both (K,).
+
+def _n_weights(H: int) -> int:
+    return (N_IN + 1) * H + (H + 1) * N_OUT
+
+
+class _Buffers:
+    """Work tensors of one epoch for `ka` maps and minibatch slots of `b` samples, reused by every
+    step, so a step is a fixed sequence of batched kernels with no allocation of (ka, H, b) arrays."""
+
+    def __init__(self, ka: int, b: int, H: int, dtype: torch.dtype):
+        self.z, self.d = torch.empty(ka, H, b, dtype=dtype), torch.empty(ka, H, b, dtype=dtype)
+        self.hb = torch.ones(ka, H + 1, b, dtype=dtype)  # hidden units | 1 (the bias input of layer 2)
+        self.h = self.hb[:, :H]
+        self.r, self.r2 = torch.empty(ka, N_OUT, b, dtype=dtype), torch.empty(ka, N_OUT, b, dtype=dtype)
+        self.g1 = torch.empty(ka, N_IN + 1, H, dtype=dtype)
+        self.g2 = torch.empty(ka, H + 1, N_OUT, dtype=dtype)
+        self.g, self.wa = torch.empty(ka, _n_weights(H), dtype=dtype), torch.empty(ka, _n_weights(H), dtype=dtype)
+
+
+def _step(P, m, v, x, y, mask, c, decay, eps: float, buf: _Buffers, acc_sq, acc_l2) -> None:
+    """One Adam step of every map on its own minibatch; P, m, v (ka, D) and the sums are updated in place.
+
+    x (ka, N_IN + 1, b), y (ka, N_OUT, b): the minibatch, samples as columns; mask (ka, 1, b) marks
+    real samples (None: all are); c (5, ka, 1) per map: 1 / batch size, 1 if the map steps in this
+    slot, Adam's (1 - beta1) and (1 - beta2), -lr_t (the last four 0 where the map does not step).
     """
-    k, H, cuts = P.shape[0], c.hidden, c.cuts
-    # Contiguous copies: strided views push torch.bmm onto a slow per-matrix path.
-    W1 = P[:, cuts[0]:cuts[1]].reshape(k, N_IN, H)
-    B1 = P[:, cuts[1]:cuts[2]]
-    W2 = P[:, cuts[2]:cuts[3]].reshape(k, H, N_OUT)
-    B2 = P[:, cuts[3]:cuts[4]]
-    xb, yb = xy[..., :N_IN].contiguous(), xy[..., N_IN:]
-    h = torch.sigmoid(torch.baddbmm(B1.unsqueeze(1), xb, W1))
-    r = torch.baddbmm(B2.unsqueeze(1), h, W2).sub_(yb).mul_(mask.unsqueeze(2))
-    sq = (r * r).sum((1, 2)).mul_(stp)
-    l2 = ((P * P) @ c.is_weight).mul_(0.5 * c.alpha).mul_(stp)
-    # Gradients as scikit-learn's backprop: delta = (prediction - target) / batch size.
-    sc = inv.view(k, 1, 1)
-    g_w2 = torch.bmm(h.transpose(1, 2), r).add_(W2, alpha=c.alpha).mul_(sc)
-    g_b2 = r.sum(1).mul_(inv.unsqueeze(1))
-    d1 = torch.bmm(r, W2.transpose(1, 2)).mul_(h).mul_(1 - h)
-    g_w1 = torch.bmm(xb.transpose(1, 2), d1).add_(W1, alpha=c.alpha).mul_(sc)
-    g_b1 = d1.sum(1).mul_(inv.unsqueeze(1))
-    G = torch.cat([g_w1.reshape(k, -1), g_b1, g_w2.reshape(k, -1), g_b2], dim=1)
-    # Adam with bias correction (scikit-learn's form), only for maps that step in this slot.
-    t.add_(stp)
-    s = stp.unsqueeze(1)
-    m_state.add_((G - m_state).mul_(s * (1 - c.beta1)))
-    v_state.add_((G * G).sub_(v_state).mul_(s * (1 - c.beta2)))
-    lr_t = (1 - c.beta2 ** t).sqrt_().mul_(c.lr).div_((1 - c.beta1 ** t).clamp_(min=1e-30)).mul_(stp)
-    P.sub_((m_state / v_state.sqrt().add_(c.eps)).mul_(lr_t.unsqueeze(1)))
-    return sq, l2
+    ka, H = P.shape[0], buf.h.shape[1]
+    W1 = P[:, : (N_IN + 1) * H].view(ka, N_IN + 1, H)
+    W2 = P[:, (N_IN + 1) * H :].view(ka, H + 1, N_OUT)
+    torch.sigmoid(torch.bmm(W1.transpose(1, 2), x, out=buf.z), out=buf.h)
+    r = torch.bmm(W2.transpose(1, 2), buf.hb, out=buf.r).sub_(y)
+    if mask is not None:
+        r.mul_(mask)
+    acc_sq.add_(torch.mul(r, r, out=buf.r2).sum((1, 2)))
+    # Backprop as scikit-learn: output delta = prediction - target, through the logistic layer;
+    # the bias rows of the gradients come out of the same matmuls as the weights (their input is 1).
+    d = torch.bmm(W2[:, :H], r, out=buf.d).mul_(buf.h)
+    d.addcmul_(d, buf.h, value=-1.0)  # delta * h * (1 - h)
+    torch.bmm(x, d.transpose(1, 2), out=buf.g1)
+    torch.bmm(buf.hb, r.transpose(1, 2), out=buf.g2)
+    g = torch.cat((buf.g1.view(ka, -1), buf.g2.view(ka, -1)), 1, out=buf.g)
+    wa = torch.mul(P, decay, out=buf.wa)  # alpha * weights, 0 on biases
+    acc_l2.addcmul_(torch.linalg.vecdot(P, wa).unsqueeze(1), c[1])
+    g.add_(wa).mul_(c[0])
+    # Adam with bias correction (scikit-learn's form).
+    m.lerp_(g, c[2])
+    v.lerp_(g.mul_(g), c[3])
+    P.addcmul_(torch.div(m, torch.sqrt(v, out=g).add_(eps), out=g), c[4])
+
+
+@dataclass
+class _Data:
+    """Every map's samples as columns of one tensor (N_IN + N_OUT, sum n), map after map."""
+
+    xy: torch.Tensor
+    n: np.ndarray  # (K,) samples per map
+    offset: np.ndarray  # (K,) first column of each map
+
+    @classmethod
+    def of(cls, maps: MapBank, datasets: Sequence[tuple[np.ndarray, np.ndarray]], dtype: torch.dtype) -> _Data:
+        n = np.array([x.shape[0] for x, _ in datasets])
+        offset = np.concatenate([[0], np.cumsum(n)[:-1]])
+        xy = torch.empty(N_IN + N_OUT, int(n.sum()), dtype=dtype)
+        for i, (x, y) in enumerate(datasets):
+            cols = xy[:, offset[i] : offset[i] + n[i]]
+            cols[:N_IN] = torch.from_numpy(((x - maps.x_mean[i]) / maps.x_scale[i]).T)
+            cols[N_IN:] = torch.from_numpy(y.T)
+        return cls(xy, n, offset)
+
+    def shuffled(self, act: np.ndarray, rngs: Sequence[np.random.Generator], nb: int, b: int) -> torch.Tensor:
+        """This epoch's samples of the maps `act`, each permuted by its generator, as (ROWS, ka, nb, b):
+        map i's minibatch j is slot j, its columns past n_i repeat its first sample (masked out)."""
+        order = np.empty((act.size, nb * b), np.int32 if self.xy.shape[1] < 2**31 else np.int64)
+        for a, i in enumerate(act):
+            order[a, : self.n[i]] = rngs[i].permutation(self.n[i]) + self.offset[i]
+            order[a, self.n[i] :] = self.offset[i]
+        idx = torch.from_numpy(order).view(-1)
+        out = torch.empty(ROWS, idx.numel(), dtype=self.xy.dtype)
+        out[N_IN] = 1.0
+        for row, dest in zip(range(N_IN + N_OUT), [*range(N_IN), *range(N_IN + 1, ROWS)]):
+            torch.index_select(self.xy[row], 0, idx, out=out[dest])  # one row at a time: no copy of xy
+        return out.view(ROWS, act.size, nb, b)
+
+
+def _slot_coefficients(n: np.ndarray, t0: np.ndarray, nb: int, hp: _Hyper) -> tuple[np.ndarray, torch.Tensor]:
+    """Per slot and map: samples in it (nb, ka), and `_step`'s coefficients (nb, 5, ka, 1).
+
+    scikit-learn's minibatches of min(batch_size, n) samples all lie in slots of batch_size;
+    a map with fewer batches than the slowest does not step in the trailing slots."""
+    size = np.clip(n[None, :] - hp.batch_size * np.arange(nb)[:, None], 0, hp.batch_size)
+    steps = size > 0
+    t = t0 + np.cumsum(steps, 0)  # each map's Adam step count after each slot
+    lr_t = hp.lr * np.sqrt(1 - hp.beta2**t) / (1 - hp.beta1**t)
+    coef = np.stack([1 / np.maximum(size, 1), steps, steps * (1 - hp.beta1), steps * (1 - hp.beta2), -lr_t * steps], 1)
+    return size, torch.as_tensor(coef[..., None], dtype=hp.dtype)
+
+
+@dataclass
+class _Adam:
+    """The weights of K maps as rows (K, D) and Adam's moments and step counts (K,)."""
+
+    P: torch.Tensor
+    m: torch.Tensor
+    v: torch.Tensor
+    t: np.ndarray
+    hidden: int
+    decay: torch.Tensor  # (D,) alpha on weights, 0 on biases (scikit-learn penalises only weights)
+
+    @classmethod
+    def of(cls, maps: MapBank, hp: _Hyper) -> _Adam:
+        """Rows W1 | b1 | W2 | b2: each layer's bias is its last input row. A fresh optimiser each fit."""
+        k, H = maps.k, maps.hidden
+        P = torch.as_tensor(np.hstack([maps.W1.reshape(k, -1), maps.b1, maps.W2.reshape(k, -1), maps.b2]),
+                            dtype=hp.dtype).clone()
+        decay = torch.full((P.shape[1],), hp.alpha, dtype=hp.dtype)
+        decay[N_IN * H : (N_IN + 1) * H] = 0.0
+        decay[-N_OUT:] = 0.0
+        return cls(P, torch.zeros_like(P), torch.zeros_like(P), np.zeros(k, np.int64), H, decay)
+
+    def unpack(self, maps: MapBank) -> None:
+        k, H = maps.k, maps.hidden
+        Pn = self.P.numpy().astype(maps.W1.dtype)
+        cut = (N_IN + 1) * H
+        maps.W1 = Pn[:, : N_IN * H].reshape(k, N_IN, H).copy()
+        maps.b1 = Pn[:, N_IN * H : cut].copy()
+        maps.W2 = Pn[:, cut : cut + H * N_OUT].reshape(k, H, N_OUT).copy()
+        maps.b2 = Pn[:, cut + H * N_OUT :].copy()
+
+
+def _epoch(opt: _Adam, act: np.ndarray, data: _Data, rngs, hp: _Hyper) -> tuple[np.ndarray, int]:
+    """One epoch of the maps `act` (their rows of `opt` updated in place). Returns their epoch
+    losses as scikit-learn computes them and the number of batched steps run."""
+    ka, b, n = act.size, hp.batch_size, data.n[act]
+    nb = int(-(-n.max() // b))
+    size, coef = _slot_coefficients(n, opt.t[act], nb, hp)
+    opt.t[act] += -(-n // b)
+    xy = data.shuffled(act, rngs, nb, b)
+    # Only maps still training take part: a stopped map costs nothing from here on.
+    P, m, v = opt.P, opt.m, opt.v
+    Pa, ma, va = (P, m, v) if ka == P.shape[0] else (P[act], m[act], v[act])
+    buf = _Buffers(ka, b, opt.hidden, hp.dtype)
+    decay = opt.decay
+    acc_sq, acc_l2 = torch.zeros(ka, dtype=hp.dtype), torch.zeros(ka, 1, dtype=hp.dtype)
+    cols = torch.arange(b)
+    for j in range(nb):
+        s = xy[:, :, j].transpose(0, 1)  # (ka, ROWS, b)
+        mask = None if size[j].min() == b else (cols < torch.from_numpy(size[j])[:, None, None]).to(hp.dtype)
+        _step(Pa, ma, va, s[:, : N_IN + 1], s[:, N_IN + 1 :], mask, coef[j], decay, hp.eps, buf, acc_sq, acc_l2)
+    if ka < P.shape[0]:
+        P[act], m[act], v[act] = Pa, ma, va
+    # scikit-learn's epoch loss: sum over batches of (batch loss * batch size) / n, with batch
+    # loss = mean squared error / 2 + 0.5 * alpha * ||W||^2 / batch size.
+    loss = (acc_sq.numpy().astype(float) / (2 * N_OUT) + 0.5 * acc_l2[:, 0].numpy().astype(float)) / n
+    return loss, nb
+
+
+@dataclass
+class _Stopping:
+    """scikit-learn's early stopping per map: best loss, epochs without a `tol` improvement."""
+
+    best: np.ndarray
+    no_improvement: np.ndarray
+    n_iter: np.ndarray
+    active: np.ndarray
+    curves: list[list[float]]
+
+    @classmethod
+    def of(cls, maps: MapBank) -> _Stopping:
+        return cls(maps.best_loss.astype(float).copy(), maps.no_improvement.copy(), maps.n_iter.copy(),
+                   np.ones(maps.k, bool), [[] for _ in range(maps.k)])
+
+    def record(self, act: np.ndarray, losses: np.ndarray, tol: float, patience: int) -> None:
+        for i, L in zip(act, losses.tolist()):
+            self.curves[i].append(L)
+            self.n_iter[i] += 1
+            self.no_improvement[i] = self.no_improvement[i] + 1 if L > self.best[i] - tol else 0
+            self.best[i] = min(self.best[i], L)
+            if self.no_improvement[i] > patience or not np.isfinite(L):
+                self.active[i] = False
 
 
 def train(
@@ -248,111 +487,37 @@ def train(
 
     Untrained maps (n_iter == 0) start from their initial weights; trained ones warm-start.
     `rngs[k]` shuffles map k's data each epoch. `cfg` is the `map` config group.
-    Returns the updated bank (a copy) and per-map loss curves.
+    Returns the updated bank (a copy) and per-map loss curves. With one torch thread, map k's
+    result does not depend on which other maps train beside it (bit for bit).
     """
     k = maps.k
     if len(datasets) != k or len(rngs) != k:
         raise ValueError(f"{k} maps need {k} datasets and {k} generators; got {len(datasets)}, {len(rngs)}")
     _check_data(datasets)
-    dtype = getattr(torch, str(cfg["dtype"]))
-    bs_cfg, alpha, tol = int(cfg["batch_size"]), float(cfg["alpha"]), float(cfg["tol"])
-    lr, b1c, b2c, eps = (float(cfg[a]) for a in ("learning_rate", "beta1", "beta2", "epsilon"))
-    max_epochs, patience = int(cfg["max_epochs"]), int(cfg["n_iter_no_change"])
+    hp = _Hyper.of(cfg)
     out = maps.select(np.arange(k))
     if cfg.get("standardize", False):
         for i, (x, _) in enumerate(datasets):
             if not out.trained[i]:  # fixed at the first fit so warm starts see the same inputs
                 out.x_mean[i] = x.mean(0)
                 out.x_scale[i] = np.where(x.std(0) > 0, x.std(0), 1.0)
-
-    n = np.array([x.shape[0] for x, _ in datasets])
-    offsets = np.concatenate([[0], np.cumsum(n)[:-1]])
-    # Inputs and targets side by side, so one gather fetches a whole minibatch.
-    XY = torch.as_tensor(np.concatenate(
-        [np.hstack([(x - out.x_mean[i]) / out.x_scale[i], y]) for i, (x, y) in enumerate(datasets)]), dtype=dtype)
-    bs = np.minimum(bs_cfg, n)  # scikit-learn: batch_size = min(200, n_samples)
-    nb = -(-n // bs)
-    H = out.hidden
-    # All weights of a map in one row (W1 | b1 | W2 | b2) so Adam is a few ops on one tensor.
-    sizes = (N_IN * H, H, H * N_OUT, N_OUT)
-    cuts = np.cumsum((0,) + sizes)
-    P = torch.as_tensor(np.hstack([out.W1.reshape(k, -1), out.b1, out.W2.reshape(k, -1), out.b2]), dtype=dtype).clone()
-    is_weight = torch.zeros(P.shape[1], dtype=dtype)
-    is_weight[cuts[0]:cuts[1]] = 1.0
-    is_weight[cuts[2]:cuts[3]] = 1.0
-    consts = _StepConsts(tuple(int(c) for c in cuts), H, is_weight, alpha, lr, b1c, b2c, eps)
-    m_state = torch.zeros_like(P)
-    v_state = torch.zeros_like(P)
-    t = torch.zeros(k, dtype=dtype)  # Adam steps per map (a fresh optimiser each fit, as scikit-learn)
-    best = out.best_loss.astype(float).copy()
-    noimp = out.no_improvement.copy()
-    n_iter = out.n_iter.copy()
-    active = np.ones(k, bool)
-    curves: list[list[float]] = [[] for _ in range(k)]
-    epochs = np.zeros(k, np.int64)
+    data = _Data.of(out, datasets, hp.dtype)
+    opt = _Adam.of(out, hp)
+    stop = _Stopping.of(out)
     iterations = 0
-    bmax = int(bs.max())
-    for epoch in range(max_epochs):
-        act = np.flatnonzero(active)
+    for epoch in range(hp.max_epochs):
+        act = np.flatnonzero(stop.active)
         if act.size == 0:
             break
-        ka = act.size
-        # Only maps still training take part: a stopped map costs nothing from here on.
-        if ka < k:
-            act_t = torch.as_tensor(act)
-            Pa, ma, va, ta = P[act_t], m_state[act_t], v_state[act_t], t[act_t]
-        else:
-            Pa, ma, va, ta = P, m_state, v_state, t
-        na = n[act]
-        nb_max = int(nb[act].max())
-        # Map k's batches are consecutive runs of bs_k samples of its permutation; since
-        # bs_k = min(batch_size, n_k), every map's batch j lies in slot j of width bmax.
-        # Slots past a map's data are padding: they point at row 0 and are masked out.
-        order = np.empty((ka, nb_max * bmax), np.int64)
-        for a, i in enumerate(act):
-            order[a, : n[i]] = rngs[i].permutation(n[i]) + offsets[i]
-            order[a, n[i]:] = 0
-        order_t = torch.from_numpy(order)
-        size_np = np.clip(na[None, :] - np.arange(nb_max)[:, None] * bmax, 0, bmax)  # (nb, Ka) valid per slot
-        step_t = torch.as_tensor(size_np > 0, dtype=dtype)
-        inv_t = torch.as_tensor(1.0 / np.maximum(size_np, 1), dtype=dtype)
-        partial = (size_np < bmax).any(axis=1)
-        full_mask = torch.ones(ka, bmax, dtype=dtype)
-        slot = torch.arange(bmax)
-        acc_sq = torch.zeros(ka, dtype=dtype)  # sum over batches of squared error
-        acc_l2 = torch.zeros(ka, dtype=dtype)  # sum over batches of L2 term * batch size
-        for j in range(nb_max):
-            idx = order_t[:, j * bmax : (j + 1) * bmax].reshape(-1)
-            xy = torch.index_select(XY, 0, idx).view(ka, bmax, N_IN + N_OUT)
-            mask = (slot[None, :] < torch.from_numpy(size_np[j])[:, None]).to(dtype) if partial[j] else full_mask
-            sq, l2 = _adam_step(Pa, ma, va, ta, xy, mask, step_t[j], inv_t[j], consts)
-            acc_sq += sq
-            acc_l2 += l2
-            iterations += 1
-        if ka < k:
-            P[act_t], m_state[act_t], v_state[act_t], t[act_t] = Pa, ma, va, ta
-        # scikit-learn's epoch loss: sum over batches of (batch loss * batch size) / n_samples,
-        # with batch loss = mean squared error / 2 + 0.5 * alpha * ||W||^2 / batch size.
-        epoch_loss = (acc_sq.numpy().astype(float) / (2 * N_OUT) + acc_l2.numpy().astype(float)) / na
-        for a, i in enumerate(act):
-            L = float(epoch_loss[a])
-            curves[i].append(L)
-            epochs[i] += 1
-            n_iter[i] += 1
-            noimp[i] = noimp[i] + 1 if L > best[i] - tol else 0
-            best[i] = min(best[i], L)
-            if noimp[i] > patience or not np.isfinite(L):
-                active[i] = False
+        losses, steps = _epoch(opt, act, data, rngs, hp)
+        stop.record(act, losses, hp.tol, hp.patience)
+        iterations += steps
         if progress is not None:
-            progress(epoch + 1, max_epochs)
-    dt_np = out.W1.dtype
-    Pn = P.numpy().astype(dt_np)
-    out.W1 = Pn[:, cuts[0]:cuts[1]].reshape(k, N_IN, H).copy()
-    out.b1 = Pn[:, cuts[1]:cuts[2]].copy()
-    out.W2 = Pn[:, cuts[2]:cuts[3]].reshape(k, H, N_OUT).copy()
-    out.b2 = Pn[:, cuts[3]:cuts[4]].copy()
-    out.best_loss, out.no_improvement, out.n_iter = best, noimp, n_iter
-    bad = [i for i, c in enumerate(curves) if c and not np.isfinite(c[-1])]
+            progress(epoch + 1, hp.max_epochs)
+    opt.unpack(out)
+    out.best_loss, out.no_improvement, out.n_iter = stop.best, stop.no_improvement, stop.n_iter
+    bad = [i for i, c in enumerate(stop.curves) if c and not np.isfinite(c[-1])]
     if bad:
         raise FloatingPointError(f"map training diverged (non-finite loss) for maps {bad}")
-    return TrainResult(out, [np.asarray(c) for c in curves], epochs, iterations)
+    epochs = np.array([len(c) for c in stop.curves], np.int64)
+    return TrainResult(out, [np.asarray(c) for c in stop.curves], epochs, iterations)

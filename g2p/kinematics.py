@@ -18,6 +18,10 @@ def kinematics(q: np.ndarray, dt: float) -> np.ndarray:
         raise ValueError(f"joint angles must have shape (N, 2), got {q.shape}")
     if q.shape[0] < 2:
         raise ValueError(f"need at least 2 samples to differentiate, got {q.shape[0]}")
+    if not (np.isfinite(dt) and dt > 0):
+        raise ValueError(f"kinematics: dt must be a finite step > 0 in s, got {dt!r}")
+    if not np.all(np.isfinite(q)):
+        raise ValueError(f"kinematics: q has non-finite angles at rows {np.flatnonzero(~np.isfinite(q).all(1))[:5].tolist()}")
     qd = np.gradient(q, axis=0) / dt
     qdd = np.gradient(qd, axis=0) / dt
     return np.stack([q[:, 0], qd[:, 0], qdd[:, 0], q[:, 1], qd[:, 1], qdd[:, 1]], axis=1)

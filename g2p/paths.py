@@ -17,6 +17,7 @@ CALIBRATION = f"{DATA}/calibration.json"   # mujoco.rollout us per step, measure
 FIGURES = f"{REPORTS}/figures"
 RECORDINGS = f"{REPORTS}/recordings"
 REPORT_MD = f"{REPORTS}/report.md"
+REPORT_FRONT_PAGE = f"{REPORTS}/report_front.html"   # report.md as the HTML report's front page
 SUMMARY_MD = f"{REPORTS}/summary.md"
 STATS_MD = f"{REPORTS}/stats.md"
 ROBUSTNESS_MD = f"{REPORTS}/robustness.md"

@@ -21,12 +21,9 @@ from g2p.artifacts.parquet import write_text
 
 
 def snapshot_config(cfg: Mapping[str, Any], path: str | Path) -> Path:
-    """Write the resolved config (only when it changed, so its mtime means something)."""
-    path = Path(path)
-    text = yaml.safe_dump(dict(cfg), sort_keys=True)
-    if not path.exists() or path.read_text() != text:
-        write_text(text, path)
-    return path
+    """Write the resolved config as YAML (the job of rule config_snapshot, which Snakemake reruns
+    when the config changes; nothing else writes it)."""
+    return write_text(yaml.safe_dump(dict(cfg), sort_keys=True), Path(path))
 
 
 def stage_params(cfg: Mapping[str, Any], keys: Iterable[str], extra: Mapping[str, Any]) -> str:

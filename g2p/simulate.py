@@ -6,9 +6,11 @@ Each trial has its own reference kinematics, map (an index into a `MapBank`), co
 of equations 2-6 (see `g2p.control`) every step on the angles sensed `delay + 1` steps ago.
 
 A trial whose state turns non-finite or that raises one of the configured MuJoCo warnings
-(MuJoCo resets such data and keeps going) is reported in `Result.diverged`; its arrays are
-NaN-filled from the step it diverged at, so no caller can average it by accident, and
-`check_finite()` raises `SimulationDiverged` naming the trials.
+(MuJoCo resets such data and keeps going) is reported in `Result.diverged`; so is a physically
+invalid one: its map produced a non-finite activation at some step (seen here before clipping:
+MuJoCo would zero a NaN and clamp an inf), or its angles left a joint's range by more than
+`joint_range_margin`. Its arrays are NaN-filled from the step it diverged at, so no caller can
+average it by accident, and `check_finite()` raises `SimulationDiverged` naming the trials.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ import numpy as np
 from g2p.control import ClosedLoopState, closed_loop_rows
 from g2p.inverse_map import MapBank
 from g2p.kinematics import velocities_of
-from g2p.plant import Leg
+from g2p.plant import JOINTS, Leg
 
 CONTROLLERS = ("open", "closed")
 
@@ -110,15 +112,22 @@ def simulate(
     divergence_warnings: Sequence[str] = ("mjWARN_BADQPOS", "mjWARN_BADQVEL", "mjWARN_BADQACC"),
     check_every: int = 200,
     progress: Callable[[int, int], None] | None = None,
+    joint_range_margin: float | None = None,
 ) -> Result:
-    """Simulate all trials in lockstep from the rest state. Returns a `Result` (see above)."""
+    """Simulate all trials in lockstep from the rest state. Returns a `Result` (see above).
+
+    joint_range_margin: rad a hinge angle may exceed its joint range before the run is invalid
+    (`plant.joint_range_margin`); None skips that check."""
     if len(trials) == 0:
         raise ValueError("no trials to simulate")
+    if joint_range_margin is not None and not (np.isfinite(joint_range_margin) and joint_range_margin >= 0):
+        raise ValueError(f"joint_range_margin must be a finite number of rad >= 0, got {joint_range_margin!r}")
     for tr in trials:
         tr.validate(maps.k)
     # Internally the closed-loop trials come first, so the per-step law works on slices.
     perm = sorted(range(len(trials)), key=lambda b: trials[b].controller != "closed")
     res = _simulate_sorted([trials[b] for b in perm], maps, divergence_warnings, check_every, progress)
+    _flag_invalid(res, [trials[b] for b in perm], joint_range_margin)
     inv = np.argsort(perm)
     for f in ("desired", "actual", "activations", "commanded_velocity", "chassis", "diverged", "labels"):
         vals = getattr(res, f)
@@ -133,14 +142,24 @@ def _simulate_sorted(trials: Sequence[Trial], maps: MapBank, divergence_warnings
     # weights would return plausible numbers; refuse it up front.
     used = sorted({int(t.map_index) for t in trials})
     bad_maps = [i for i in used if not all(np.all(np.isfinite(getattr(maps, a)[i]))
-                                           for a in ("W1", "b1", "W2", "b2", "x_mean", "x_scale"))]
+                                           for a in ("W1", "b1", "W2", "b2", "x_mean", "x_scale"))
+                or np.any(maps.x_scale[i] <= 0)]
     if bad_maps:
-        raise ValueError(f"maps {bad_maps} hold non-finite weights or input scaling; every map a trial uses must be finite")
+        raise ValueError(f"maps {bad_maps} hold non-finite weights or input scaling, or x_scale <= 0; every map "
+                         "a trial uses must be finite with x_scale > 0")
     warn_ids = [int(getattr(mujoco.mjtWarning, w)) for w in divergence_warnings]
     B = len(trials)
     lengths = np.array([t.reference.shape[0] for t in trials])
     n_max = int(lengths.max())
     models = [t.leg.model for t in trials]
+    # The maps' outputs go to ctrl unclipped (logged activations are clipped after the loop, and
+    # non-finite ones are flagged): MuJoCo clamps ctrl to ctrlrange, exactly as np.clip would.
+    for t in {id(t.leg.model): t for t in trials}.values():
+        m = t.leg.model
+        if (not np.all(m.actuator_ctrllimited) or not np.all(m.actuator_ctrlrange == [0.0, 1.0])
+                or m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CLAMPCTRL):
+            raise ValueError(f"plant {t.leg.variant!r}: every actuator must clamp its ctrl to [0, 1] "
+                             "(ctrllimited, ctrlrange 0 1, clampctrl enabled)")
     datas = [mujoco.MjData(m) for m in models]
     for m, d in zip(models, datas):
         mujoco.mj_forward(m, d)
@@ -164,7 +183,7 @@ def _simulate_sorted(trials: Sequence[Trial], maps: MapBank, divergence_warnings
     # Open loop: the whole run's activations up front, one batched forward per trial.
     for b in np.flatnonzero(is_open):
         r = ref[b, : lengths[b]]
-        acts[b, : lengths[b]] = np.clip(maps.predict(r, np.full(len(r), which[b])), 0.0, 1.0)
+        acts[b, : lengths[b]] = maps.predict(r, np.full(len(r), which[b]))
         cmd_v[b, : lengths[b]] = velocities_of(r)
     closed = np.flatnonzero(~is_open)
     if closed.size and len({trials[b].leg.dt for b in closed}) > 1:
@@ -193,15 +212,14 @@ def _simulate_sorted(trials: Sequence[Trial], maps: MapBank, divergence_warnings
     for n in range(n_max):
         if uniform and n < c_len and not any_dead:
             rows, qd_in = cl.uniform_step(n, qlog[:C], c_hinge, c_delay, rows_buf)
-            acts[:C, n] = np.clip(forward(rows), 0.0, 1.0)
+            acts[:C, n] = forward(rows)
             cmd_v[:C, n] = qd_in
         elif C:
             live = alive[closed] & (n < lengths[closed])
             if live.any():
                 rows, qd_in = closed_loop_rows(cl, n, qlog, closed, live, hinge_cols)
-                a = np.clip(forward(rows, None if live.all() else live), 0.0, 1.0)
                 sel = closed[live]
-                acts[sel, n] = a
+                acts[sel, n] = forward(rows, None if live.all() else live)
                 cmd_v[sel, n] = qd_in
         a_n = acts[:, n]
         t0 = time.perf_counter()
@@ -242,7 +260,36 @@ def _simulate_sorted(trials: Sequence[Trial], maps: MapBank, divergence_warnings
     desired = cut(ref[..., [0, 3]])
     actual = [qlog[b, : lengths[b], h0[b] : h0[b] + 2].copy() for b in range(B)]
     chassis = [t.leg.chassis_from_qpos(qlog[b, : lengths[b], : nq[b]]) for b, t in enumerate(trials)]
-    acts, cmd_v = cut(acts), cut(cmd_v)
+    acts, cmd_v = cut(acts), cut(cmd_v)  # acts: the maps' raw outputs (`_flag_invalid` clips them)
     total = time.perf_counter() - t_start
     return Result(desired, actual, acts, cmd_v, chassis, diverged, labels=[t.label for t in trials],
                   steps=int(lengths.sum()), timing={"physics": t_physics, "control": total - t_physics})
+
+
+def _flag_invalid(res: Result, trials: Sequence[Trial], margin: float | None) -> None:
+    """Flag (in place) the runs whose map output was non-finite at some step or whose hinge
+    angles left their joint range by more than `margin` rad, NaN-filling them from that step;
+    then clip every run's activations to the applied 0..1."""
+    for b, t in enumerate(trials):
+        raw = res.activations[b]
+        if res.diverged[b] is None:
+            reasons = {}
+            bad = np.flatnonzero(~np.all(np.isfinite(raw), axis=1))
+            if bad.size:
+                reasons[int(bad[0])] = f"map output non-finite at step {bad[0]} (activations {raw[bad[0]].tolist()})"
+            if margin is not None:
+                ang, m = res.actual[b], t.leg.model
+                rng = np.array([m.joint(j).range if m.jnt_limited[m.joint(j).id] else (-np.inf, np.inf) for j in JOINTS])
+                lo, hi = rng[:, 0] - margin, rng[:, 1] + margin
+                out = np.flatnonzero(np.any((ang < lo) | (ang > hi), axis=1))
+                if out.size:
+                    n = int(out[0])
+                    j = int(np.flatnonzero((ang[n] < lo) | (ang[n] > hi))[0])
+                    reasons.setdefault(n, f"{JOINTS[j]} angle {ang[n, j]:.4f} rad at step {n} outside its joint range "
+                                          f"[{rng[j, 0]:.4f}, {rng[j, 1]:.4f}] rad by more than {margin} rad")
+            if reasons:
+                n = min(reasons)
+                res.diverged[b] = reasons[n]
+                for arr in (res.actual, res.activations, res.commanded_velocity, res.chassis):
+                    arr[b][n:] = np.nan
+        np.clip(raw, 0.0, 1.0, out=raw)

@@ -28,9 +28,12 @@ STREAMS: dict[str, tuple[str, ...]] = {
     "demo_init": ("seed_key",),
     "demo_shuffle": ("seed_key",),
     "demo_tasks": (),
-    "bench": ("use",),
+    "bench": ("use",),                                # the benchmark's babbling/tasks, map init, shuffling
+    "bench_map": ("use", "map"),                      # the training benchmark's K maps (init, shuffling)
+    "calibration": (),                                # the physics calibration's activations
     "stats_bootstrap": ("pair", "refinement"),
     "claim_bootstrap": ("claim",),
+    "summary_bootstrap": ("group",),
 }
 
 _WORD = 2**32

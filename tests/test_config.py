@@ -49,11 +49,12 @@ def test_experiments_match_the_table(full_cfg):
         "point_to_point": (3, "in_air", "point_to_point", 50), "posture": (4, "heavy", "posture", 1),
         "gantry": (5, "gantry", "cyclical", 50), "delay": (8, "in_air", "cyclical", 50),
         "pi_sensitivity": (11, "in_air", "cyclical", 50), "switched_maps": (10, "in_air", "cyclical", 50),
+        "cyclical_exact_inertia": (12, "in_air", "cyclical", 50),
     }
     for name, (number, plant, task, trials) in table.items():
         assert (exp[name]["number"], exp[name]["plant"], exp[name]["task"], exp[name]["trials"]) == (
             number, plant, task, trials), name
-    assert sorted(e["number"] for e in exp.values()) == list(range(1, 12))
+    assert sorted(e["number"] for e in exp.values()) == list(range(1, 13))
     # Experiment 1: T = linspace(0.5, 10, 50) with all-ones features.
     sweep = exp["cycle_period"]["trial_sweep"]
     assert (sweep["param"], sweep["start"], sweep["stop"]) == ("period", 0.5, 10.0)
@@ -118,18 +119,19 @@ BAD_VALUES = [
     ("controller.delay=990", r"config key controller\.delay: delay 990 steps is beyond the run of \d+ steps of "
      r"experiment\.\w+ trial \d+ \(allowed: 0\.\.\d+\)"),
     ("task.cyclical.period=0.05",
-     r"config key experiment\.\w+: cycle period 0\.05 s is too short to sample.*need a period of at least 0\.1 s"),
+     r"config key task\.cyclical\.period: cycle period 0\.05 s is too short to sample.*need a period of at least 0\.1 s"),
     ("experiment.cycle_period.trial_sweep.start=0.05",
-     r"config key experiment\.cycle_period: cycle period 0\.05 s is too short"),
+     r"config key experiment\.cycle_period\.trial_sweep\.start: cycle period 0\.05 s is too short"),
     ("experiment.cyclical.task=walk", r"config key experiment\.cyclical\.task: 'walk' is not a registered task; allowed: \["),
     ("experiment.cyclical.kind=dance", r"config key experiment\.cyclical\.kind: 'dance' is not one of \['evaluation', 'refinement'\]"),
+    ("controller.P=[nan,15]", r"config key controller\.P\.0: nan is not allowed; allowed: a finite number"),
     ("experiment.cyclical.sample_trial=3",
      r"config key experiment\.cyclical\.sample_trial: 3 must be below experiment\.cyclical\.trials=3"),
     ("experiment.pi_sensitivity.closed_sweep.param=wobble",
-     r"config key experiment\.pi_sensitivity: closed_sweep\.param 'wobble' unknown; allowed: \['delay', 'gain_exponent'\]"),
+     r"config key experiment\.pi_sensitivity\.closed_sweep\.param: 'wobble' is not one of \['delay', 'gain_exponent'\]"),
     ("map.dtype=float16", r"config key map\.dtype: 'float16' is not one of \['float32', 'float64'\]"),
     ("plant.timestep=0", r"config key plant\.timestep: 0 is less than or equal to the minimum of 0"),
-    ("babbling.duration=4", r"config key babbling\.duration: 4 s is too short to keep any sample after dropping "
+    ("babbling.duration=4", r"config key babbling\.duration: 4\.0 s is too short to keep any sample after dropping "
                             r"babbling\.drop_samples=1000"),
     ("+experiment.walking.trials=3", r"experiment 'walking' is unknown; allowed: \['babbling_duration', 'cycle_period'"),
 ]
@@ -144,7 +146,7 @@ def test_bad_values_name_the_key_and_what_is_allowed(override, message):
 def test_unknown_preset_and_unknown_keys_are_refused():
     with pytest.raises(ConfigError, match=r"preset='huge' is unknown; allowed presets: \[.*'quick'"):
         g2p.config.load(["preset=huge"])
-    with pytest.raises(ConfigError, match=r"cannot apply overrides \['colour=3'\].*Could not override 'colour'"):
+    with pytest.raises(ConfigError, match=r"config key colour is not a known key; allowed keys of <root>: \['babbling', "):
         g2p.config.load(["preset=quick", "colour=3"])
     with pytest.raises(ConfigError, match=r"conf_dir '/nonexistent/conf' has no config\.yaml"):
         g2p.config.load([], conf_dir="/nonexistent/conf")

@@ -14,7 +14,9 @@ import mujoco
 import numpy as np
 import pyarrow as pa
 import pytest
+from matplotlib.colors import to_hex
 from matplotlib.container import BarContainer, ErrorbarContainer
+from scipy import stats as sps
 
 from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import write_table
@@ -28,6 +30,7 @@ from g2p.figures import (
     error_vs_delay,
     error_vs_period,
     last_refinement_box,
+    learners,
     pi_sensitivity,
     plot,
     posture_under_weight,
@@ -35,7 +38,8 @@ from g2p.figures import (
     sample_run,
     standing_chassis_height,
 )
-from g2p.figures.common import errors, save
+from g2p.figures.common import LEARNER, errors, save
+from g2p.figures.population import learner_means
 from g2p.pipeline import stage_params
 from g2p.plant.model import Leg
 
@@ -50,14 +54,14 @@ def cfg(quick_cfg) -> dict:
 
 @pytest.fixture(scope="module")
 def style(cfg) -> Style:
-    return Style.from_config(cfg["figures"])
+    return Style.from_config(cfg["figures"], cfg["palette"])
 
 
 # --- synthetic tables -------------------------------------------------------------------------
 
 def metrics(rows: list[dict]) -> pa.Table:
     """A METRICS_SCHEMA table; each row gives what differs from an in-air open-loop run."""
-    base = {S.EXPERIMENT: "x", S.TRIAL: 0, S.CONTROLLER: "open", S.CONDITION: "", S.CONDITION_VALUE: math.nan,
+    base = {LEARNER: 0, S.EXPERIMENT: "x", S.TRIAL: 0, S.CONTROLLER: "open", S.CONDITION: "", S.CONDITION_VALUE: math.nan,
             S.MAP: "main", S.REFINEMENT: 0, S.PLANT: "in_air", S.N_FRAMES: 100, S.FORWARD_TRAVEL: 0.0,
             S.CHASSIS_DROP: 0.0, S.DIVERGED: False, S.DIVERGENCE_REASON: ""}
     out = []
@@ -68,7 +72,10 @@ def metrics(rows: list[dict]) -> pa.Table:
             row[S.DIVERGENCE_REASON] = "mjWARN_BADQACC"
         row[S.RMSE_HIP] = row[S.RMSE_KNEE] = row[S.ERROR]
         out.append(row)
-    return pa.Table.from_pylist(out, schema=S.METRICS_SCHEMA)
+    table = pa.Table.from_pylist(out, schema=S.METRICS_SCHEMA)
+    if LEARNER not in table.column_names:  # until the schema carries the learner column
+        table = table.append_column(LEARNER, pa.array([r[LEARNER] for r in out], pa.int32()))
+    return table
 
 
 def raw(experiment: str, trials: list[int], n: int = 200, offsets=(0.3, 0.05), z_end=(0.1, 0.1),
@@ -84,12 +91,13 @@ def raw(experiment: str, trials: list[int], n: int = 200, offsets=(0.3, 0.05), z
             div = diverged_closed and ctrl == "closed"
             if div:
                 act[n // 2:] = np.nan
-            vals = {S.EXPERIMENT: experiment, S.TRIAL: trial, S.CONTROLLER: ctrl, S.CONDITION: "",
+            vals = {LEARNER: 0, S.EXPERIMENT: experiment, S.TRIAL: trial, S.CONTROLLER: ctrl, S.CONDITION: "",
                     S.CONDITION_VALUE: math.nan, S.MAP: "main", S.REFINEMENT: 0, S.PLANT: "in_air",
                     S.FRAME_INDEX: np.arange(n), S.TIMESTAMP: t, "q_des_hip": des[:, 0], "q_des_knee": des[:, 1],
                     "q_hip": act[:, 0], "q_knee": act[:, 1], "act_0": 0.1, "act_1": 0.2, "act_2": 0.3,
                     "qd_cmd_hip": 0.0, "qd_cmd_knee": 0.0, "chassis_x": np.linspace(0.0, 1.0 + trial, n),
-                    "chassis_z": np.linspace(0.1, z1, n), S.DIVERGED: div}
+                    "chassis_z": np.linspace(0.1, z1, n), S.DIVERGED: div,
+                    S.DIVERGENCE_REASON: "mjWARN_BADQACC" if div else ""}
             for c in S.RAW_SCHEMA.names:
                 v = vals[c]
                 cols[c].extend(v.tolist() if isinstance(v, np.ndarray) else [v] * n)
@@ -215,7 +223,12 @@ def test_across_tasks_bars_equal_means_and_count_divergence(tmp_path, cfg, style
     np.testing.assert_allclose(bars(ax, "phys closed loop")[0], np.deg2rad(phys["closed"]["cyclical"][0]))
     assert [t.get_text() for t in ax.texts] == ["1/3\ndiverged"]
     assert [t.get_text() for t in ax.get_xticklabels()] == ["cyclical", "gantry", "refinement (last)"]
-    np.testing.assert_allclose(sorted(line(ax, "published sim mean").get_ydata()), [0.10, 0.37])
+    # The published simulation mean of every task that has one, in the palette's published colour.
+    pub = cfg["reference"]["simulation"]["mean"]
+    marks = line(ax, "published sim mean")
+    want = [pub[c][e] for c in ("open", "closed") for e in ("cyclical", "gantry") if e in pub[c]]
+    np.testing.assert_allclose(sorted(marks.get_ydata()), sorted(want))
+    assert to_hex(marks.get_color()) == cfg["palette"]["published"]
 
 
 def test_error_vs_delay_means_per_delay_in_ms_with_open_reference(tmp_path, style):
@@ -278,12 +291,17 @@ def test_posture_traces_show_collapse(tmp_path, style):
     r = raw("posture", [0], z_end=(-0.45, 0.02))
     standing, drop = 0.025, 0.15
     assert collapse_verdicts(r, 0, standing, drop) == {"open": "collapsed", "closed": "held"}
-    fig = posture_under_weight(r, 0, standing, drop, style, outs(tmp_path, "posture"))
+    fig = posture_under_weight(r, 0, standing, drop, style, outs(tmp_path, "posture"), phases=[0.3, 0.7])
     assert_images(outs(tmp_path, "posture"))
     hip, knee, chassis = fig.axes
-    np.testing.assert_allclose(line(chassis, "open loop: collapsed").get_ydata(), np.linspace(0.1, -0.45, 200))
+    np.testing.assert_allclose(by_gid(chassis, "chassis open").get_ydata(), np.linspace(0.1, -0.45, 200))
     np.testing.assert_allclose(line(chassis, "collapse threshold").get_ydata(), [standing - drop] * 2)
-    assert "closed loop: held (final z 0.020 m)" in legend_texts(fig)
+    # One legend entry per loop: its error and its verdict; the first phase (0.3 s) shaded.
+    texts = legend_texts(fig)
+    assert "closed loop, error 0.050 rad; held (final z 0.020 m)" in texts
+    assert sum(t.startswith("open loop") for t in texts) == 1
+    span = [p for p in hip.patches if p.get_gid() == "earlier phases"]
+    assert len(span) == 1 and (span[0].get_x(), span[0].get_width()) == pytest.approx((0.0, 0.3))
     with pytest.raises(FigureError, match="collapse_drop=0"):
         posture_under_weight(r, 0, standing, 0.0, style, outs(tmp_path, "x"))
 
@@ -332,6 +350,9 @@ def test_refinement_curves_mean_sd_per_refinement(tmp_path, style):
     assert np.isclose(band[:, 1].max(), expected(1, 1, 4).mean() + expected(1, 1, 4).std(ddof=1))
     assert np.any(np.isclose(band[:, 1], expected(1, 3, 4, drop={0}).mean() - sd3))
     assert f"{rows[1].label} (1 of 12 runs diverged)" in legend_texts(fig)
+    # Each learner (trial) of each row as its own thin line; the diverged run is a gap (NaN).
+    np.testing.assert_allclose(by_gid(ax, f"{rows[0].label} learner 2").get_ydata(), [1 + 0.02, 0.5 + 0.02, 1 / 3 + 0.02])
+    np.testing.assert_allclose(by_gid(ax, f"{rows[1].label} learner 0").get_ydata(), [2.0, 1.0, np.nan])
     with pytest.raises(FigureError, match=r"no runs of row \(controller='closed', map='main'\)"):
         refinement_curves(m, [Row("closed", "main", "x", "k")], style, outs(tmp_path, "x"))
 
@@ -353,6 +374,17 @@ def test_babbling_duration_one_curve_per_duration(tmp_path, style):
         for ci, (_, sec) in enumerate(conds):
             ln = line(ax, f"{sec:g} s babbling")
             np.testing.assert_allclose(ln.get_ydata(), [expected(k, r, 4).mean() + 0.001 * ci for r in (1, 2, 3)])
+    # Mean ± sd error bars at refinements 1 and 3 (bars=2), each duration shifted by ± offset / 2.
+    fig = babbling_duration(m, rows, style, outs(tmp_path, "babbling2"), bars=2, offset=0.2)
+    bars_ = [c for c in fig.axes[0].containers if isinstance(c, ErrorbarContainer)]
+    assert len(bars_) == 2
+    seg = np.array([sg for sg in bars_[1].lines[2][0].get_segments()])
+    np.testing.assert_allclose(seg[:, 0, 0], [1.1, 3.1])
+    for seg_r, r in zip(seg, (1, 3)):
+        e = expected(0, r, 4) + 0.001
+        np.testing.assert_allclose(sorted(seg_r[:, 1]), [e.mean() - e.std(ddof=1), e.mean() + e.std(ddof=1)])
+    with pytest.raises(FigureError, match="error_bars=0"):
+        babbling_duration(m, rows, style, outs(tmp_path, "x"), bars=0)
     with pytest.raises(FigureError, match="mixes conditions"):
         refinement_curves(m, rows, style, outs(tmp_path, "x"))
 
@@ -373,6 +405,22 @@ def test_last_refinement_box_uses_only_the_last_refinement(tmp_path, style):
     np.testing.assert_allclose(points[3].get_ydata(), expected(3, 3, 4, drop={2}))
 
 
+def test_last_refinement_box_puts_each_pair_side_by_side_with_its_p_value(tmp_path, style):
+    rows = style.rows_of(ROWS4)
+    pairs = [("cl", ("closed", "cl_map"), ("closed", "ol_map")), ("ol", ("open", "ol_map"), ("open", "cl_map"))]
+    fig = last_refinement_box(refinement_metrics(), rows, style, outs(tmp_path, "box"), pairs=pairs,
+                              p_values={"cl": 1.2e-7, "ol": 3.1e-4}, test_label="(anova)")
+    ax = fig.axes[0]
+    labels = [t.get_text().split("\n")[0] for t in ax.get_xticklabels()]
+    assert labels == [rows[1].label, rows[3].label, rows[0].label, rows[2].label]
+    np.testing.assert_allclose(ax.get_xticks(), [1, 2, 3.5, 4.5])
+    assert [t.get_text() for t in ax.texts] == ["p = 1.2e-07 (anova)", "p = 0.00031 (anova)"]
+    np.testing.assert_allclose(by_gid(ax, "pair ol").get_xdata(), [3.5, 3.5, 4.5, 4.5])
+    with pytest.raises(FigureError, match=r"pair 'x' names rows \[\('open', 'main'\)\]"):
+        last_refinement_box(refinement_metrics(), rows, style, outs(tmp_path, "x"),
+                            pairs=[("x", ("open", "main"), ("open", "ol_map"))])
+
+
 # --- the pipeline entry -----------------------------------------------------------------------
 
 def test_plot_reads_files_and_dispatches(tmp_path, cfg):
@@ -381,7 +429,7 @@ def test_plot_reads_files_and_dispatches(tmp_path, cfg):
                   S.CONDITION_VALUE: 4.0, S.ERROR: 0.2}])
     path = write_table(m, tmp_path / "delay.parquet", {})
     # The params a rule passes: JSON of the config sections (as Snakemake hands them to the job).
-    params = json.loads(stage_params(cfg, ("figures", "plant"), {"experiment": "delay"}))
+    params = json.loads(stage_params(cfg, ("figures", "palette", "plant"), {"experiment": "delay"}))
     fig = plot("error_vs_delay", params, {"metrics": str(path)}, outs(tmp_path, "delay"))
     assert_images(outs(tmp_path, "delay"))
     np.testing.assert_allclose(errorbar_line(fig.axes[0], "closed loop").get_xydata(), [[4 * 1000 * DT, 0.2]])
@@ -408,10 +456,95 @@ def test_plot_across_tasks_keeps_the_configured_group_order(tmp_path, cfg):
         m = metrics([{S.EXPERIMENT: name, S.TRIAL: 0, S.CONTROLLER: "open", S.ERROR: ol},
                      {S.EXPERIMENT: name, S.TRIAL: 0, S.CONTROLLER: "closed", S.ERROR: cl}])
         files.append(str(write_table(m, tmp_path / f"{name}.parquet", {})))
-    params = json.loads(stage_params(cfg, ("figures", "reference", "experiment"), {}))
+    params = json.loads(stage_params(cfg, ("figures", "palette", "reference", "experiment"), {}))
     fig = plot("across_tasks", params, {"metrics": files, "refinement": []}, outs(tmp_path, "tasks"))
     ax = fig.axes[0]
     order = [name for name, _ in cfg["figures"]["across_tasks"]["experiments"]]
     assert order.index("cyclical") < order.index("cycle_period")
     assert [t.get_text() for t in ax.get_xticklabels()] == ["cyclical", "cycle period"]
     np.testing.assert_allclose(bars(ax, "sim closed loop"), [0.1, 0.3])
+
+
+# --- the population of learners ---------------------------------------------------------------
+
+def learner_metrics(experiment="cyclical", learners=3, tasks=4, diverge=()) -> pa.Table:
+    """Open error 0.4 + 0.05 m + 0.01 t, closed 0.1 + 0.02 m + 0.005 t for learner m, task t;
+    closed runs listed in `diverge` as (m, t) diverged."""
+    rows = []
+    for m in range(learners):
+        for t in range(tasks):
+            rows.append({LEARNER: m, S.EXPERIMENT: experiment, S.TRIAL: t, S.CONTROLLER: "open",
+                         S.ERROR: 0.4 + 0.05 * m + 0.01 * t})
+            rows.append({LEARNER: m, S.EXPERIMENT: experiment, S.TRIAL: t, S.CONTROLLER: "closed",
+                         S.ERROR: 0.1 + 0.02 * m + 0.005 * t, S.DIVERGED: (m, t) in diverge})
+    return metrics(rows)
+
+
+def by_gid(ax, gid):
+    found = [ln for ln in ax.get_lines() if ln.get_gid() == gid]
+    assert len(found) == 1, gid
+    return found[0]
+
+
+def test_learners_figure_draws_each_learner_the_population_mean_and_published(tmp_path, cfg, style):
+    m = learner_metrics(diverge={(2, 0)})
+    fig = learners({"cyclical": m, "gantry": learner_metrics("gantry", learners=2)},
+                   {"cyclical": "cyclical", "gantry": "gantry"}, style, outs(tmp_path, "learners"),
+                   published=cfg["reference"], level=0.95)
+    assert_images(outs(tmp_path, "learners"))
+    ax = fig.axes[0]
+    ol = np.array([np.mean([0.4 + 0.05 * k + 0.01 * t for t in range(4)]) for k in range(3)])
+    cl = np.array([np.mean([0.1 + 0.02 * k + 0.005 * t for t in range(4) if (k, t) != (2, 0)]) for k in range(3)])
+    np.testing.assert_allclose(by_gid(ax, "cyclical open learners").get_ydata(), ol)
+    np.testing.assert_allclose(by_gid(ax, "cyclical closed learners").get_ydata(), cl)
+    np.testing.assert_allclose(by_gid(ax, "cyclical learner 1").get_ydata(), [ol[1], cl[1]])  # paired by a line
+    # Population mean and its 95 % Student-t interval over the three learners' means.
+    cont = [c for c in ax.containers if isinstance(c, ErrorbarContainer) and c.lines[0].get_gid() == "cyclical closed mean"]
+    assert len(cont) == 1
+    assert cont[0].lines[0].get_ydata()[0] == pytest.approx(cl.mean())
+    lo, hi = sps.t.interval(0.95, 2, loc=cl.mean(), scale=sps.sem(cl))
+    seg = cont[0].lines[2][0].get_segments()[0]
+    np.testing.assert_allclose(sorted(seg[:, 1]), [lo, hi])
+    pub = cfg["reference"]["simulation"]["mean"]
+    assert by_gid(ax, "cyclical open published").get_ydata()[0] == pytest.approx(pub["open"]["cyclical"])
+    assert by_gid(ax, "gantry closed published").get_ydata()[0] == pytest.approx(pub["closed"]["gantry"])
+    assert [t.get_text() for t in ax.texts] == ["1 div."]
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["cyclical\n(n = 3 learners)", "gantry\n(n = 2 learners)"]
+    # Colours: the one palette.
+    pal = cfg["palette"]
+    assert to_hex(by_gid(ax, "cyclical open learners").get_color()) == pal["open"]
+    assert to_hex(cont[0].lines[0].get_color()) == pal["closed"]
+    assert to_hex(by_gid(ax, "cyclical open published").get_color()) == pal["published"]
+
+
+def test_a_table_without_learner_column_is_one_learner():
+    m = learner_metrics(learners=1).drop_columns([LEARNER])
+    ids, means, diverged = learner_means(m)
+    assert ids.tolist() == [0] and diverged == {"open": 0, "closed": 0}
+    np.testing.assert_allclose(means["open"], [np.mean([0.4 + 0.01 * t for t in range(4)])])
+
+
+def test_colours_come_from_the_palette(tmp_path, cfg, style):
+    pal = cfg["palette"]
+    fig = sample_run(raw("cyclical", [0]), 0, style, outs(tmp_path, "sample"))
+    hip = fig.axes[0]
+    assert to_hex(line(hip, "open loop").get_color()) == pal["open"]
+    assert to_hex(line(hip, "closed loop").get_color()) == pal["closed"]
+    assert to_hex(line(hip, "desired").get_color()) == pal["desired"]
+    fig = refinement_curves(refinement_metrics(), style.rows_of(ROWS4), style, outs(tmp_path, "refine"))
+    want = [pal["open"], pal["closed"], pal["ol_with_cl_map"], pal["cl_with_ol_map"]]
+    assert [to_hex(line(fig.axes[0], r.label).get_color()) for r in style.rows_of(ROWS4)] == want
+    with pytest.raises(FigureError, match=r"figures.colors.\['open'\] duplicate palette colours"):
+        Style.from_config({**cfg["figures"], "colors": {**cfg["figures"]["colors"], "open": "red"}}, pal)
+
+
+def test_job_config_is_compared_in_full_but_shown_short(cfg):
+    """Snakemake compares params by repr (the whole sections) and the report prints them with str."""
+    from g2p.figures.render import JobConfig
+
+    jc = JobConfig.of(cfg, ("figures", "palette"), "delay")
+    assert repr(jc) == repr(json.loads(stage_params(cfg, ("figures", "palette"), {"experiment": "delay"})))
+    assert jc["palette"] == cfg["palette"] and jc["experiment_name"] == "delay"
+    assert f"{jc}".startswith("sections experiment delay, figures, palette (sha256 ")
+    changed = JobConfig.of({**cfg, "palette": {**cfg["palette"], "open": "#000001"}}, ("figures", "palette"), "delay")
+    assert repr(changed) != repr(jc) and str(changed) != str(jc)

@@ -101,22 +101,56 @@ def test_epoch_loss_and_early_stop_with_frozen_weights(cfg):
     assert res.maps.no_improvement[0] == mc["n_iter_no_change"] + 1
 
 
-@pytest.mark.parametrize("dtype, atol", [("float64", 1e-12), ("float32", 1e-5)])
-def test_batched_training_equals_one_map_at_a_time(cfg, dtype, atol):
+@pytest.mark.parametrize("dtype", ["float64", "float32"])
+def test_batched_training_equals_one_map_at_a_time(cfg, dtype):
     """Three maps with their own data sizes (one below the batch size), seeds and stopping
-    epochs, trained together, equal three separate fits with the same generators."""
+    epochs, trained together, equal three separate fits with the same generators bit for bit,
+    and so does any subset of them trained together: a map never depends on its batch."""
     mc = map_cfg(cfg, dtype=dtype, max_epochs=40, tol=2e-3, n_iter_no_change=3)
     data = [synthetic(150, 10), synthetic(650, 11), synthetic(1000, 12)]
     together = train(init_maps(3, gens(20, 21, 22), H), data, gens(30, 31, 32), mc)
     assert len(set(together.epochs.tolist())) > 1, "the maps should stop at different epochs"
+    pair = train(init_maps(3, gens(20, 21, 22), H).select([2, 0]), [data[2], data[0]], gens(32, 30), mc)
     for k in range(3):
         alone = train(init_maps(1, gens(20 + k), H), [data[k]], gens(30 + k), mc)
         assert alone.epochs[0] == together.epochs[k]
-        for a in ("W1", "b1", "W2", "b2"):
-            np.testing.assert_allclose(getattr(together.maps, a)[k], getattr(alone.maps, a)[0], rtol=0, atol=atol)
-        np.testing.assert_allclose(together.loss_curves[k], alone.loss_curves[0], rtol=10 * atol)
-        for a in ("n_iter", "no_improvement"):
-            assert getattr(together.maps, a)[k] == getattr(alone.maps, a)[0]
+        for a in ("W1", "b1", "W2", "b2", "n_iter", "no_improvement", "best_loss"):
+            np.testing.assert_array_equal(getattr(together.maps, a)[k], getattr(alone.maps, a)[0], err_msg=a)
+        np.testing.assert_array_equal(together.loss_curves[k], alone.loss_curves[0])
+    for a in ("W1", "b1", "W2", "b2"):
+        np.testing.assert_array_equal(getattr(pair.maps, a), getattr(together.maps, a)[[2, 0]], err_msg=a)
+
+
+@pytest.mark.parametrize("dtype, atol", [("float64", 1e-12), ("float32", 1e-5)])
+def test_training_matches_a_plain_per_map_reference(cfg, dtype, atol):
+    """Against a direct transcription of scikit-learn's loop (one map, numpy float64: shuffle,
+    minibatches of min(batch_size, n) with the last one short, gradients, Adam), over epochs."""
+    mc = map_cfg(cfg, dtype=dtype, max_epochs=4, tol=-np.inf)
+    x, y = synthetic(450, 13)  # batches of 200, 200, 50
+    start = init_maps(1, gens(14), H)
+    res = train(start, [(x, y)], gens(15), mc)
+    params = [a[0].astype(float).copy() for a in (start.W1, start.b1, start.W2, start.b2)]
+    m = [np.zeros_like(p) for p in params]
+    v = [np.zeros_like(p) for p in params]
+    lr, b1, b2, eps, bs = mc["learning_rate"], mc["beta1"], mc["beta2"], mc["epsilon"], mc["batch_size"]
+    rng, t, curve = gens(15)[0], 0, []
+    for _ in range(mc["max_epochs"]):
+        order, total = rng.permutation(len(x)), 0.0
+        for s in range(0, len(x), bs):
+            i = order[s : s + bs]
+            loss, grads = sklearn_batch(*params, x[i], y[i], mc["alpha"])
+            total += loss * len(i)
+            t += 1
+            lr_t = lr * np.sqrt(1 - b2**t) / (1 - b1**t)
+            for p, g, mk, vk in zip(params, grads, m, v):
+                mk[...] = b1 * mk + (1 - b1) * g
+                vk[...] = b2 * vk + (1 - b2) * g * g
+                p -= lr_t * mk / (np.sqrt(vk) + eps)
+        curve.append(total / len(x))
+    for got, want in zip((res.maps.W1[0], res.maps.b1[0], res.maps.W2[0], res.maps.b2[0]), params):
+        np.testing.assert_allclose(got, want, rtol=0, atol=atol)
+    np.testing.assert_allclose(res.loss_curves[0], curve, rtol=10 * atol)
+    assert res.iterations == 3 * mc["max_epochs"]
 
 
 def replay_stopping(curve, best, count, tol, patience):

@@ -9,8 +9,11 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -18,11 +21,12 @@ import pyarrow as pa
 import pytest
 from scipy.spatial.transform import Rotation
 
+from g2p import palette
 from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import write_table
 from g2p.record import RecordError, record_run, record_summary, sample_set
 from g2p.record.cli import record_command, resolve_target
-from g2p.record.logs import Track, spread_conditions
+from g2p.record.logs import LEARNER, Track, spread_conditions
 from g2p.record.readback import read_entities
 from g2p.record.run import FRAME, TIME
 from g2p.record.settings import check, sample_refinements
@@ -81,16 +85,22 @@ def _run(rng, experiment, trial, controller, *, condition="", value=float("nan")
 def write_raw(path: Path, runs: list[dict], diverged_notes: list | None = None) -> Path:
     """Write the runs as a raw log; their signals are rounded in place to the logged precision, so
     the tests compare recordings with exactly what the log holds."""
+    schema = S.RAW_SCHEMA
+    if LEARNER not in schema.names:  # logs from before the learner column
+        schema = schema.insert(schema.get_field_index(S.TRIAL) + 1, pa.field(LEARNER, pa.int32()))
     for r in runs:
         for c in S.SIGNALS:
             r[c] = np.asarray(r[c], dtype=S.RAW_SCHEMA.field(c).type.to_pandas_dtype()).astype(float)
-    table = pa.concat_tables([pa.Table.from_pydict(r, schema=S.RAW_SCHEMA) for r in runs])
+        r.setdefault(LEARNER, np.zeros(len(r[S.TRIAL]), np.int32))
+        if S.DIVERGENCE_REASON in schema.names:  # the reason is in the file's note (logs.py reads either)
+            r.setdefault(S.DIVERGENCE_REASON, [""] * len(r[S.TRIAL]))
+    table = pa.concat_tables([pa.Table.from_pydict(r, schema=schema) for r in runs])
     return write_table(table, path, {"g2p.diverged": json.dumps(diverged_notes or [])})
 
 
 @pytest.fixture
 def rcfg(cfg):
-    cfg["record"]["decimate"] = {"pose_every": POSE_EVERY, "signal_every": SIGNAL_EVERY}
+    cfg["record"]["decimate"] = {"pose_every": POSE_EVERY, "signal_every": SIGNAL_EVERY, "across_refinements": 1}
     return cfg
 
 
@@ -100,6 +110,11 @@ def cyclical_log(tmp_path):
     runs = [_run(rng, "cyclical", 0, "open"), _run(rng, "cyclical", 0, "closed", correction=0.3),
             _run(rng, "cyclical", 1, "open"), _run(rng, "cyclical", 1, "closed", correction=0.3)]
     return write_raw(tmp_path / "runs" / "cyclical" / "shard_000.parquet", runs), runs
+
+
+def unpack(packed: int) -> list[int]:
+    """A Rerun colour (0xRRGGBBAA) as [r, g, b, a]."""
+    return [(packed >> s) & 0xFF for s in (24, 16, 8, 0)]
 
 
 def _rows(n: int, every: int) -> int:
@@ -176,7 +191,7 @@ def test_posed_leg_matches_the_logged_angles(rcfg, cyclical_log, tmp_path):
         np.testing.assert_allclose(offset, [0.0, i * spacing, 0.0])
 
 
-def test_tendon_paths_run_through_wrap_points_coloured_by_activation(rcfg, cyclical_log, tmp_path, legs):
+def test_tendon_paths_run_through_wrap_points_coloured_by_activation(rcfg, cyclical_log, tmp_path):
     path, runs = cyclical_log
     ents = read_entities(record_run(rcfg, [path], "cyclical", 0, tmp_path / "rec.rrd"))
     t0 = ents["/world/open/tendons/T0"]
@@ -186,11 +201,13 @@ def test_tendon_paths_run_through_wrap_points_coloured_by_activation(rcfg, cycli
     np.testing.assert_allclose(first[0], [0.40, 0.0, IN_AIR_Z + 1.8], atol=FLOAT32_TOL)
     assert first.shape[0] >= 5  # M0, hip wrap, thigh via, knee wrap, shank via (+ tangent points)
     colours = [c[0] for c in t0.data["LineStrips3D:colors"]]
-    rgba = lambda packed: [(packed >> s) & 0xFF for s in (24, 16, 8, 0)]  # noqa: E731
     idle = rcfg["record"]["style"]["tendon_idle"]
-    full = np.round(legs["in_air"].model.tendon_rgba[0, :3] * 255).astype(int).tolist()
-    assert rgba(colours[0])[:3] == idle        # act_0 = 0 at frame 0
-    assert rgba(colours[1])[:3] == full        # act_0 = 1 at frame POSE_EVERY
+    full = list(palette.rgb(rcfg["palette"]["muscles"][0]))  # the palette's first muscle colour
+    assert unpack(colours[0])[:3] == idle        # act_0 = 0 at frame 0
+    assert unpack(colours[1])[:3] == full        # act_0 = 1 at frame POSE_EVERY
+    # The first leg's tendons carry their names as the 3-D view's key; the other leg's do not.
+    assert t0.static["LineStrips3D:labels"] == ["T0"]
+    assert "LineStrips3D:labels" not in ents["/world/closed/tendons/T0"].static
 
 
 def test_gantry_chassis_slides_and_displacement(rcfg, tmp_path):
@@ -300,10 +317,10 @@ def _metrics(experiment, rows):
     for r in rows:
         base = {S.EXPERIMENT: experiment, S.CONDITION: "", S.CONDITION_VALUE: float("nan"), S.MAP: "main",
                 S.REFINEMENT: 0, S.PLANT: "in_air", S.RMSE_HIP: 0.0, S.RMSE_KNEE: 0.0, S.N_FRAMES: N,
-                S.FORWARD_TRAVEL: 0.0, S.CHASSIS_DROP: 0.0, S.DIVERGED: False, S.DIVERGENCE_REASON: ""}
+                S.FORWARD_TRAVEL: 0.0, S.CHASSIS_DROP: 0.0, S.DIVERGED: False, S.DIVERGENCE_REASON: "", LEARNER: 0}
         base.update(r)
         for k in cols:
-            cols[k].append(base[k])
+            cols[k].append(base.get(k))  # columns a summary does not read stay null
     return pa.Table.from_pydict(cols, schema=S.METRICS_SCHEMA)
 
 
@@ -314,10 +331,12 @@ def test_summary_of_an_evaluation_experiment(rcfg, tmp_path):
     rows[-1][S.DIVERGED], rows[-1][S.ERROR] = True, float("nan")  # trial 3, delay=10 diverged
     path = write_table(_metrics("delay", rows), tmp_path / "delay.parquet", {})
     ents = read_entities(record_summary(rcfg, path, "delay", tmp_path / "sum.rrd"))
-    e_open = ents["/error/open"]
+    e_open = ents["/error/open/mean"]  # one learner (no learner column): the mean is its value, sd 0
     np.testing.assert_array_equal(e_open.index["trial"], [0, 1, 2, 3])
     np.testing.assert_allclose(e_open.array("Scalars:scalars"), [0.5, 1.5, 2.5, 3.5])
-    np.testing.assert_array_equal(ents["/error/closed_delay_10"].index["trial"], [0, 1, 2])  # diverged left out
+    np.testing.assert_allclose(ents["/error/open/sd"].array("Scalars:scalars"), [[v, v] for v in (0.5, 1.5, 2.5, 3.5)])
+    np.testing.assert_allclose(ents["/error/open/learner_0"].array("Scalars:scalars"), [0.5, 1.5, 2.5, 3.5])
+    np.testing.assert_array_equal(ents["/error/closed_delay_10/mean"].index["trial"], [0, 1, 2])  # diverged left out
     text = ents["/info"].static["TextDocument:text"][0]
     assert "| closed | main | delay=10 | 0 | 1.2000 ± 1.0000 | 3 | 1 |" in text
 
@@ -325,14 +344,24 @@ def test_summary_of_an_evaluation_experiment(rcfg, tmp_path):
 def test_summary_of_a_learning_study_per_refinement(rcfg, tmp_path):
     rows = [{S.TRIAL: t, S.CONTROLLER: c, S.MAP: m, S.REFINEMENT: r, S.ERROR: base / r + 0.01 * t,
              S.CONDITION: "babbling=60s"}
-            for t in range(3) for r in (1, 2, 3) for c, m, base in (("open", "ol_map", 0.6), ("closed", "cl_map", 0.2))]
+            for t in range(3) for r in (1, 2, 3)
+            for c, m, base in (("open", "ol_map", 0.6), ("closed", "cl_map", 0.2), ("open", "cl_map", 0.4))]
     path = write_table(_metrics("switched_maps", rows), tmp_path / "sm.parquet", {})
     ents = read_entities(record_summary(rcfg, path, "switched_maps", tmp_path / "sum.rrd"))
     mean = ents["/error/open_ol_map/mean"]  # one condition for all rows: left out of the names
     np.testing.assert_array_equal(mean.index["refinement"], [1, 2, 3])
     np.testing.assert_allclose(mean.array("Scalars:scalars"), [0.6 / r + 0.01 for r in (1, 2, 3)])
+    sd = np.std([0.0, 0.01, 0.02])
+    np.testing.assert_allclose(ents["/error/open_ol_map/sd"].array("Scalars:scalars"),
+                               [[0.6 / r + 0.01 - sd, 0.6 / r + 0.01 + sd] for r in (1, 2, 3)])
     per_trial = ents["/error/closed_cl_map/trial_2"]
     np.testing.assert_allclose(per_trial.array("Scalars:scalars"), [0.2 / r + 0.02 for r in (1, 2, 3)])
+    # Per-trial lines are the row's colour tinted; the mean and sd lines carry the legend names.
+    tint = rcfg["record"]["summary"]["member_tint"]
+    green = np.array(palette.rgb(rcfg["palette"]["ol_with_cl_map"]))
+    assert unpack(ents["/error/open_cl_map/trial_0"].static["SeriesLines:colors"][0])[:3] == \
+        np.round(green + tint * (255 - green)).astype(int).tolist()
+    assert ents["/error/open_ol_map/mean"].static["SeriesLines:names"] == ["open ol_map"]
 
 
 def test_summary_without_metrics_or_with_every_run_diverged(rcfg, tmp_path):
@@ -397,7 +426,7 @@ def test_cli_records_from_a_data_folder(quick_cfg, tmp_path, capsys, monkeypatch
               [_run(rng, "posture", 0, "open", plant="heavy"), _run(rng, "posture", 0, "closed", plant="heavy")])
     (data / "config.yaml").write_text(yaml.safe_dump(quick_cfg))
     monkeypatch.chdir(tmp_path)
-    args = argparse.Namespace(experiment="posture", trial=0, refinement=None, data=str(data), out=None)
+    args = argparse.Namespace(experiment="posture", trial=0, refinement=None, data=str(data), out=None, learner=None)
     assert record_command(args) == 0
     out = tmp_path / "reports" / "recordings" / "posture" / "trial_0.rrd"
     assert out.exists() and str(out.relative_to(tmp_path)) in capsys.readouterr().out
@@ -433,3 +462,214 @@ def test_posture_plots_the_chassis_on_its_vertical_slide_only(rcfg, tmp_path):
     assert "/signals/closed/chassis_z" in ents and "/signals/closed/chassis_x" not in ents
     z = ents["/world/closed/chassis"].array("Transform3D:translation")[:, 2]
     np.testing.assert_allclose(z, run[S.CHASSIS[1]][::POSE_EVERY], atol=FLOAT32_TOL)
+
+
+def _static_colour(ent, component):
+    return unpack(ent.static[component][0])
+
+
+def test_colours_follow_the_one_palette(rcfg, tmp_path):
+    """Switched-map rows, muscles, the desired line and the ghost, read back from the recording."""
+    path, _ = _refinement_log(tmp_path, refinements=(1,))
+    ents = read_entities(record_run(rcfg, [path], "switched_maps", 0, tmp_path / "s.rrd"))
+    pal, st = rcfg["palette"], rcfg["record"]["style"]
+    expect = {"open_ol_map": pal["open"], "closed_cl_map": pal["closed"], "open_cl_map": pal["ol_with_cl_map"],
+              "closed_ol_map": pal["cl_with_ol_map"]}
+    assert pal["open"] == "#1f77b4" and pal["closed"] == "#ff7f0e"  # the paper's blue and orange
+    for slug, hex_ in expect.items():
+        rgb = list(palette.rgb(hex_))
+        assert _static_colour(ents[f"/signals/{slug}/q_hip"], "SeriesLines:colors") == rgb + [255]
+        assert _static_colour(ents[f"/world/{slug}/foot"], "Points3D:colors") == rgb + [255]
+        ctrl = slug.split("_")[0]
+        k = st["activation"]["shade"][ctrl]
+        for m, col in enumerate(S.ACT):  # activations in their muscle's colour, dimmer for the open loop
+            muscle = np.array(palette.rgb(pal["muscles"][m]))
+            ent = ents[f"/signals/{slug}/{col}"]
+            assert _static_colour(ent, "SeriesLines:colors") == np.round(muscle * k).astype(int).tolist() + [255]
+            assert ent.static["SeriesLines:widths"] == [pytest.approx(st["activation"]["width"][ctrl])]
+    # The desired line: the palette's desired lifted toward white, translucent and thicker than the runs.
+    black = np.array(palette.rgb(pal["desired"]))
+    lifted = np.round(black + st["desired_lift"] * (255 - black)).astype(int).tolist()
+    des = ents["/signals/desired/q_des_knee"]
+    assert _static_colour(des, "SeriesLines:colors") == lifted + [st["desired_alpha"]]
+    assert des.static["SeriesLines:widths"][0] > ents["/signals/open_ol_map/q_knee"].static["SeriesLines:widths"][0]
+    ghost = ents["/world/closed_ol_map/ghost/shank/shank_link"]
+    assert _static_colour(ghost, "Capsules3D:colors") == lifted + [st["ghost_alpha"]]
+    # The summary of the same rows uses the same colours for its means.
+    rows = [{S.TRIAL: 0, S.CONTROLLER: c, S.MAP: m, S.REFINEMENT: 1, S.ERROR: 0.1, S.CONDITION: "babbling=60s"}
+            for c, m in (("open", "ol_map"), ("closed", "cl_map"), ("open", "cl_map"), ("closed", "ol_map"))]
+    mpath = write_table(_metrics("switched_maps", rows), tmp_path / "m.parquet", {})
+    sents = read_entities(record_summary(rcfg, mpath, "switched_maps", tmp_path / "sum.rrd"))
+    for slug, hex_ in expect.items():
+        assert _static_colour(sents[f"/error/{slug}/mean"], "SeriesLines:colors") == list(palette.rgb(hex_)) + [255]
+
+
+def test_sweep_conditions_take_shades_of_the_loop_colour(rcfg, tmp_path):
+    rng = np.random.default_rng(4)
+    runs = [_run(rng, "delay", 0, "open")] + [_run(rng, "delay", 0, "closed", condition=f"delay={d}", value=float(d))
+                                              for d in (0, 10, 20)]
+    ents = read_entities(record_run(rcfg, [write_raw(tmp_path / "d.parquet", runs)], "delay", 0, tmp_path / "d.rrd"))
+    orange = np.array(palette.rgb(rcfg["palette"]["closed"]))
+    tint = rcfg["record"]["style"]["condition_tint"]
+    for d, k in ((0, 0.0), (10, tint / 2), (20, tint)):
+        got = _static_colour(ents[f"/signals/closed_delay_{d}/error"], "SeriesLines:colors")
+        assert got == np.round(orange + k * (255 - orange)).astype(int).tolist() + [255]
+    assert _static_colour(ents["/signals/open/error"], "SeriesLines:colors")[:3] == list(palette.rgb(rcfg["palette"]["open"]))
+
+
+def _drop_learner(path: Path) -> Path:
+    """The log as written before the learner column existed."""
+    import pyarrow.parquet as pq
+
+    pq.write_table(pq.read_table(path).drop_columns([LEARNER]), path)
+    return path
+
+
+def test_evaluation_recordings_pick_a_learner(rcfg, tmp_path):
+    rng = np.random.default_rng(9)
+    runs = [_run(rng, "cyclical", 0, c) for _ in range(2) for c in ("open", "closed")]
+    for r, k in zip(runs, (0, 0, 1, 1)):
+        r[LEARNER] = np.full(N, k, np.int32)
+    path = write_raw(tmp_path / "c.parquet", runs)
+    keep = np.arange(0, N, SIGNAL_EVERY)
+    rcfg["main_map"]["learners"] = 2
+    for learner, run in ((None, runs[1]), (1, runs[3])):  # None: record.sample.learner (0)
+        ents = read_entities(record_run(rcfg, [path], "cyclical", 0, tmp_path / f"l{learner}.rrd", learner=learner))
+        np.testing.assert_allclose(ents["/signals/closed/q_hip"].array("Scalars:scalars"), run[S.Q[0]][keep])
+        assert f"learner {learner or 0}" in ents["/info"].static["TextDocument:text"][0]
+    with pytest.raises(RecordError, match=r"--learner: 2; allowed: an integer in 0..1"):
+        record_run(rcfg, [path], "cyclical", 0, tmp_path / "x.rrd", learner=2)
+    old = _drop_learner(write_raw(tmp_path / "old.parquet", runs[:2]))  # before the learner column: learner 0 only
+    assert read_entities(record_run(rcfg, [old], "cyclical", 0, tmp_path / "o.rrd"))["/signals/open/q_hip"].rows
+    with pytest.raises(RecordError, match="no 'learner' column"):
+        record_run(rcfg, [old], "cyclical", 0, tmp_path / "x.rrd", learner=1)
+
+
+def test_refinement_recordings_scrub_by_refinement(rcfg, tmp_path):
+    path, runs = _refinement_log(tmp_path)
+    loss = pa.table({S.EXPERIMENT: ["switched_maps"] * 12, S.TRIAL: pa.array([0] * 12, pa.int32()),
+                     S.CONDITION: ["babbling=60s"] * 12, S.MAP: ["ol_map"] * 6 + ["cl_map"] * 6,
+                     S.REFINEMENT: pa.array([0, 0, 1, 1, 2, 2] * 2, pa.int32()), "epoch": pa.array([1, 2] * 6, pa.int32()),
+                     "loss": [0.5, 0.4, 0.3, 0.2, 0.1, 0.05, 0.6, 0.5, 0.4, 0.3, 0.2, 0.15]})
+    lpath = write_table(loss, tmp_path / "training" / "shard_000.parquet", {})
+    ents = read_entities(record_run(rcfg, [path], "switched_maps", 0, tmp_path / "s.rrd", loss_paths=[lpath]))
+    foot = ents["/world/open_cl_map/foot"]
+    k = _rows(N, POSE_EVERY)
+    np.testing.assert_array_equal(foot.index["refinement"], np.repeat([1, 2, 3], k))  # every row knows its refinement
+    err = ents["/progress/open_cl_map/error"]
+    np.testing.assert_array_equal(err.index["refinement"], [1, 2, 3])
+    np.testing.assert_array_equal(err.index[FRAME], [0, N, 2 * N])  # where each run starts playing
+    want = [np.mean([np.sqrt(np.mean((r[d] - r[a]) ** 2)) for d, a in zip(S.Q_DES, S.Q)]) for r in runs[2::4]]
+    np.testing.assert_allclose(err.array("Scalars:scalars"), want)
+    # The foot path of each refinement's run, against the desired one.
+    paths = ents["/world/open_cl_map/foot_path"].data["LineStrips3D:strips"]
+    assert len(paths) == 3
+    np.testing.assert_allclose(np.array(paths[2][0]), foot.array("Points3D:positions")[2 * k:], atol=FLOAT32_TOL)
+    np.testing.assert_allclose(np.array(ents["/joint_space/open_cl_map"].data["LineStrips2D:strips"][1][0]),
+                               np.column_stack([runs[6][c] for c in S.Q])[::SIGNAL_EVERY], atol=FLOAT32_TOL)
+    # At refinement r, the final loss of the map the run used: refit after run r - 1 (0: initial training).
+    np.testing.assert_array_equal(ents["/progress/loss/ol_map"].index["refinement"], [1, 2, 3])
+    np.testing.assert_allclose(ents["/progress/loss/ol_map"].array("Scalars:scalars"), [0.4, 0.2, 0.05])
+    np.testing.assert_allclose(ents["/progress/loss/cl_map"].array("Scalars:scalars"), [0.5, 0.3, 0.15])
+    # An evaluation recording has no refinement timeline.
+    one = read_entities(record_run(rcfg, [path], "switched_maps", 0, tmp_path / "one.rrd", refinements=[2]))
+    assert set(one["/world/open_cl_map/foot"].index) == {FRAME, TIME} and "/progress/open_cl_map/error" not in one
+
+
+def _babbling_file(data, path, rows):
+    from g2p.experiments.maps import babbling_table
+
+    return write_table(babbling_table(data, 0.005, 0).slice(rows.start, rows.stop - rows.start), path, {})
+
+
+def test_babbling_recording_poses_the_leg_and_shows_coverage(rcfg, babbling_data, tmp_path):
+    from g2p.record.stages import record_babbling
+
+    rcfg["record"]["babbling"]["window"] = 4.0
+    path = _babbling_file(babbling_data, tmp_path / "b.parquet", slice(0, len(babbling_data.activations)))
+    ents = read_entities(record_babbling(rcfg, path, tmp_path / "b.rrd"))
+    q, act = babbling_data.kinematics[:, [0, 3]], babbling_data.activations
+    n_win = int(round(4.0 / 0.005))
+    keep = np.arange(0, n_win, POSE_EVERY)
+    foot = ents["/world/babbling/foot"]
+    np.testing.assert_allclose(foot.array("Points3D:positions"),
+                               foot_fk(q[keep], np.tile([0.0, IN_AIR_Z], (keep.size, 1))), atol=FLOAT32_TOL)
+    np.testing.assert_allclose(foot.index[TIME], (keep + 1) * 0.005, atol=1e-9)
+    # Tendons go from idle grey to their muscle's palette colour with the babbled activation.
+    idle = np.array(rcfg["record"]["style"]["tendon_idle"], float)
+    full = np.array(palette.rgb(rcfg["palette"]["muscles"][2]), float)
+    want = np.round(idle + act[keep, 2:3] * (full - idle)).astype(int)
+    got = np.array([unpack(c[0])[:3] for c in ents["/world/babbling/tendons/T2"].data["LineStrips3D:colors"]])
+    np.testing.assert_array_equal(got, want)
+    sig = ents["/signals/act_1"]
+    np.testing.assert_allclose(sig.array("Scalars:scalars"), act[np.arange(0, n_win, SIGNAL_EVERY), 1])
+    assert _static_colour(sig, "SeriesLines:colors")[:3] == list(palette.rgb(rcfg["palette"]["muscles"][1]))
+    # Coverage: every n-th visited (hip, knee) of the whole babbling, and the task region outlined.
+    every = rcfg["record"]["babbling"]["coverage_every"]
+    np.testing.assert_allclose(ents["/coverage/visited"].static["Points2D:positions"], q[::every], atol=FLOAT32_TOL)
+    task = rcfg["task"]["point_to_point"]
+    corners = np.array(ents["/coverage/task_region"].static["LineStrips2D:strips"][0])
+    np.testing.assert_allclose(corners.min(axis=0), [task["hip_range"][0], task["knee_range"][0]], atol=FLOAT32_TOL)
+    np.testing.assert_allclose(corners.max(axis=0), [task["hip_range"][1], task["knee_range"][1]], atol=FLOAT32_TOL)
+    with pytest.raises(RecordError, match="babbling file .* does not exist"):
+        record_babbling(rcfg, tmp_path / "none.parquet", tmp_path / "x.rrd")
+    rcfg["record"]["babbling"]["region_task"] = "posture"
+    with pytest.raises(RecordError, match=r"record.babbling.region_task: 'posture' has no hip_range"):
+        record_babbling(rcfg, path, tmp_path / "x.rrd")
+
+
+def test_training_recording_shows_losses_and_held_out_predictions(rcfg, babbling_data, trained_maps, tmp_path):
+    from g2p.record.stages import record_training
+
+    rcfg["record"]["training"]["window"] = 2.0
+    half = len(babbling_data.activations) // 2
+    babs = [_babbling_file(babbling_data, tmp_path / f"b{i}.parquet", s)
+            for i, s in enumerate((slice(0, half), slice(half, 2 * half)))]
+    curves = [[0.3, 0.2, 0.1], [0.4, 0.25]]
+    maps = []
+    for m in range(2):
+        bank = trained_maps.select([m])
+        bank.meta = {"loss_curve": curves[m]}
+        maps.append(bank.save(tmp_path / f"map{m}.safetensors"))
+    ents = read_entities(record_training(rcfg, maps, babs, tmp_path / "t.rrd"))
+    for m in range(2):
+        bars = ents[f"/loss/learner_{m}"].static
+        np.testing.assert_allclose(bars["BarChart:values"][0]["buffer"], curves[m])
+        np.testing.assert_array_equal(bars["BarChart:abscissa"][0]["buffer"], np.arange(1, len(curves[m]) + 1))
+        # Learner m predicts on the other learner's babbling, which it never trained on.
+        other = slice(half, 2 * half) if m == 0 else slice(0, half)
+        kin, act = babbling_data.kinematics[other], babbling_data.activations[other]
+        keep = np.arange(0, int(round(2.0 / 0.005)), SIGNAL_EVERY)
+        pred = trained_maps.select([m]).predict(kin[None, : int(round(2.0 / 0.005))])[0]
+        np.testing.assert_allclose(ents[f"/prediction/learner_{m}/predicted/act_0"].array("Scalars:scalars"),
+                                   pred[keep, 0], rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(ents[f"/prediction/learner_{m}/applied/act_2"].array("Scalars:scalars"), act[keep, 2])
+    assert "| 1 | `map1.safetensors` | 2 | 0.25000 | `b0.parquet` (held out) |" in ents["/info"].static["TextDocument:text"][0]
+    with pytest.raises(RecordError, match="one babbling file per map"):
+        record_training(rcfg, maps, babs[:1], tmp_path / "x.rrd")
+
+
+def test_stopping_g2p_view_stops_the_viewer_it_started(tmp_path):
+    """The viewer command starts a child (as `python -m rerun_cli` starts the viewer binary);
+    terminating g2p view must take that child down too."""
+    pid_file = tmp_path / "child.pid"
+    fake_viewer = ("import subprocess, sys, time; p = subprocess.Popen([sys.executable, '-c', 'import time; "
+                   f"time.sleep(120)']); open({str(pid_file)!r}, 'w').write(str(p.pid)); p.wait()")
+    runner = subprocess.Popen([sys.executable, "-c", "import sys; from g2p.record.cli import run_viewer; "
+                               f"sys.exit(run_viewer([sys.executable, '-c', {fake_viewer!r}]))"])
+    for _ in range(300):
+        if pid_file.exists() and pid_file.read_text():
+            break
+        time.sleep(0.05)
+    child = int(pid_file.read_text())
+    os.kill(child, 0)  # running
+    runner.terminate()
+    assert runner.wait(timeout=30) == 128 + signal.SIGTERM
+    for _ in range(200):
+        try:
+            os.kill(child, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.05)
+    with pytest.raises(ProcessLookupError):
+        os.kill(child, 0)

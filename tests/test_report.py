@@ -20,26 +20,36 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 import pytest
 import yaml
 from scipy import stats as sps
 
+from g2p import paths
+from g2p.analysis import bootstrap as bs
 from g2p.analysis import stats as st
 from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import provenance, read_table, write_table
 from g2p.config import ConfigError, config_hash, load
+from g2p.experiments.spec import shards
 from g2p.figures.posture import standing_chassis_height
 from g2p.report import checks as ck
 from g2p.report import robustness as rb
 from g2p.report.build import evaluate_claims, write_report, write_report_job
+from g2p.report.claims import Context
 from g2p.report.settings import load_settings
 
 REPO = Path(__file__).resolve().parents[1]
 # The experiments the claims read; the others are left out of the synthetic config.
-USED = ("cyclical", "point_to_point", "cycle_period", "gantry", "posture", "switched_maps", "delay", "pi_sensitivity")
+USED = ("cyclical", "point_to_point", "cycle_period", "gantry", "posture", "switched_maps", "delay", "pi_sensitivity",
+        "refine_same_task", "refine_new_task", "babbling_duration", "cyclical_exact_inertia")
 TRIALS = {"cyclical": 6, "point_to_point": 6, "gantry": 6, "cycle_period": 12, "delay": 6, "pi_sensitivity": 6,
-          "switched_maps": 6, "posture": 1}
+          "switched_maps": 6, "posture": 1, "refine_same_task": 5, "refine_new_task": 5, "babbling_duration": 5,
+          "cyclical_exact_inertia": 6}
+EXACT_INERTIA_EFFECT = {"open": 0.03, "closed": 0.01}   # rad the exact-inertia twin adds to each cyclical run
 REFINEMENTS = 12
+LEARNERS = 3                  # maps of every evaluation experiment (crossed with its tasks)
+BABBLING = (60.0, 300.0)      # s, experiment 9's durations
 POSTURE_FRAMES = 300
 DELAYS = (0, 10, 20)          # steps: 0, 50, 100 ms at dt = 5 ms
 GAINS = (-6, 0, 6)
@@ -53,16 +63,20 @@ def base_cfg() -> dict:
     for name, n in TRIALS.items():
         cfg["experiment"][name]["trials"] = n
         cfg["experiment"][name]["sample_trial"] = 0
-    cfg["experiment"]["switched_maps"]["refinements"] = REFINEMENTS
+    for name in ("switched_maps", "refine_same_task", "refine_new_task", "babbling_duration"):
+        cfg["experiment"][name]["refinements"] = REFINEMENTS
+    cfg["experiment"]["babbling_duration"]["babbling_durations"] = list(BABBLING)
+    cfg["main_map"]["learners"] = LEARNERS
     cfg["experiment"]["delay"]["closed_sweep"]["values"] = list(DELAYS)
     cfg["experiment"]["pi_sensitivity"]["closed_sweep"]["values"] = list(GAINS)
     return cfg
 
 
 def _row(exp: str, trial: int, ctrl: str, err: float, *, cond: str = "", cv: float = math.nan, map_: str = "main",
-         ref: int = 0, plant: str = "in_air", travel: float = 0.0, drop: float = 0.0, diverged: bool = False) -> dict:
+         ref: int = 0, plant: str = "in_air", travel: float = 0.0, drop: float = 0.0, diverged: bool = False,
+         learner: int | None = None) -> dict:
     e = math.nan if diverged else float(err)
-    return {S.EXPERIMENT: exp, S.TRIAL: trial, S.CONTROLLER: ctrl, S.CONDITION: cond, S.CONDITION_VALUE: cv,
+    return {S.EXPERIMENT: exp, S.TRIAL: trial, S.LEARNER: trial if learner is None else learner, S.CONTROLLER: ctrl, S.CONDITION: cond, S.CONDITION_VALUE: cv,
             S.MAP: map_, S.REFINEMENT: ref, S.PLANT: plant, S.RMSE_HIP: e, S.RMSE_KNEE: e, S.ERROR: e,
             S.N_FRAMES: 1000, S.FORWARD_TRAVEL: math.nan if diverged else travel,
             S.CHASSIS_DROP: math.nan if diverged else drop, S.DIVERGED: diverged,
@@ -70,32 +84,43 @@ def _row(exp: str, trial: int, ctrl: str, err: float, *, cond: str = "", cv: flo
 
 
 def paper_like(cfg: dict) -> dict[str, list[dict]]:
-    """Metrics rows for which every claim holds by a wide margin (seeded noise)."""
+    """Metrics rows for which every claim holds by a wide margin (seeded noise).
+
+    Evaluation experiments run every task under LEARNERS maps (each map a little better or
+    worse); refinement experiments give each task its own learner (learner == trial).
+    """
     rng = np.random.default_rng(11)
     noise = lambda: float(rng.normal(0.0, 0.004))  # noqa: E731
+    maps = [(m, 0.01 * (m - 1)) for m in range(LEARNERS)]   # (learner, its offset)
     out: dict[str, list[dict]] = {}
     for name in ("cyclical", "point_to_point"):
-        out[name] = [_row(name, t, c, (0.40 if c == "open" else 0.10) + noise())
-                     for t in range(TRIALS[name]) for c in ("open", "closed")]
-    out["gantry"] = [_row("gantry", t, c, (0.50 if c == "open" else 0.12) + noise(), plant="gantry",
-                          travel=(0.1 if c == "open" else 1.0) * (-1) ** t)
-                     for t in range(TRIALS["gantry"]) for c in ("open", "closed")]
+        out[name] = [_row(name, t, c, (0.40 if c == "open" else 0.10) + dm + noise(), learner=m)
+                     for m, dm in maps for t in range(TRIALS[name]) for c in ("open", "closed")]
+    out["cyclical_exact_inertia"] = [{**r, S.EXPERIMENT: "cyclical_exact_inertia",
+                                      S.ERROR: r[S.ERROR] + EXACT_INERTIA_EFFECT[r[S.CONTROLLER]]} for r in out["cyclical"]]
+    out["gantry"] = [_row("gantry", t, c, (0.50 if c == "open" else 0.12) + dm + noise(), plant="gantry",
+                          travel=(0.1 if c == "open" else 1.0) * (-1) ** t, learner=m)
+                     for m, dm in maps for t in range(TRIALS["gantry"]) for c in ("open", "closed")]
     periods = np.linspace(0.5, 10.0, TRIALS["cycle_period"])
     out["cycle_period"] = []
-    for t, T in enumerate(periods):
-        # OL smallest near 1.6 s and about twice CL at long periods; CL poor below 2 s only.
-        out["cycle_period"] += [_row("cycle_period", t, "open", 0.20 + 0.02 * abs(T - 1.6) + noise()),
-                                _row("cycle_period", t, "closed", (0.40 if T < 2.0 else 0.12) + noise())]
+    for m, dm in maps:
+        for t, T in enumerate(periods):
+            # OL smallest near 1.6 s (and poor below 1 s) and about twice CL at long periods; CL poor below 2 s only.
+            ol = 0.20 + 0.02 * abs(T - 1.6) + (0.1 if T < 1.0 else 0.0)
+            out["cycle_period"] += [_row("cycle_period", t, "open", ol + dm + noise(), learner=m),
+                                    _row("cycle_period", t, "closed", (0.40 if T < 2.0 else 0.12) + dm + noise(),
+                                         learner=m)]
     out["delay"] = []
-    for t in range(TRIALS["delay"]):
-        out["delay"].append(_row("delay", t, "open", 0.40 + noise()))
-        out["delay"] += [_row("delay", t, "closed", 0.10 + 0.01 * d + noise(), cond=f"delay={d}", cv=float(d))
-                         for d in DELAYS]
     out["pi_sensitivity"] = []
-    for t in range(TRIALS["pi_sensitivity"]):
-        out["pi_sensitivity"].append(_row("pi_sensitivity", t, "open", 0.40 + noise()))
-        out["pi_sensitivity"] += [_row("pi_sensitivity", t, "closed", (0.15 if k < 0 else 0.10) + noise(),
-                                       cond=f"gain_exponent={k}", cv=float(k)) for k in GAINS]
+    for m, dm in maps:
+        for t in range(TRIALS["delay"]):
+            out["delay"].append(_row("delay", t, "open", 0.40 + dm + noise(), learner=m))
+            out["delay"] += [_row("delay", t, "closed", 0.10 + 0.01 * d + dm + noise(), cond=f"delay={d}", cv=float(d),
+                                  learner=m) for d in DELAYS]
+        for t in range(TRIALS["pi_sensitivity"]):
+            out["pi_sensitivity"].append(_row("pi_sensitivity", t, "open", 0.40 + dm + noise(), learner=m))
+            out["pi_sensitivity"] += [_row("pi_sensitivity", t, "closed", (0.15 if k < 0 else 0.10) + dm + noise(),
+                                           cond=f"gain_exponent={k}", cv=float(k), learner=m) for k in GAINS]
     r = np.arange(1, REFINEMENTS + 1)
     curves = {("open", "ol_map"): 0.15 + 0.35 * np.exp(-(r - 1) / 4.0),   # slow: flat only near the end
               ("closed", "cl_map"): 0.03 + 0.06 * np.exp(-(r - 1) / 1.0),  # fast: flat after a few
@@ -104,7 +129,16 @@ def paper_like(cfg: dict) -> dict[str, list[dict]]:
     out["switched_maps"] = [_row("switched_maps", t, c, curves[(c, m)][j] + noise() / 4, cond="babbling=60s",
                                  cv=60.0, map_=m, ref=int(ref))
                             for j, ref in enumerate(r) for t in range(TRIALS["switched_maps"]) for (c, m) in curves]
-    out["posture"] = [_row("posture", 0, c, 0.2, plant="heavy") for c in ("open", "closed")]
+    three = [("open", "ol_map"), ("closed", "cl_map"), ("open", "cl_map")]
+    for name in ("refine_same_task", "refine_new_task"):
+        out[name] = [_row(name, t, c, curves[(c, m)][j] + noise() / 4, cond="babbling=60s", cv=60.0, map_=m,
+                          ref=int(ref)) for j, ref in enumerate(r) for t in range(TRIALS[name]) for (c, m) in three]
+    # Experiment 9: after 60 s the CL error is as small as after 300 s (own learners per duration).
+    out["babbling_duration"] = [
+        _row("babbling_duration", t, c, curves[(c, m)][j] + (0.002 if d == BABBLING[0] else 0.0) + noise() / 4,
+             cond=f"babbling={d:g}s", cv=d, map_=m, ref=int(ref))
+        for d in BABBLING for j, ref in enumerate(r) for t in range(TRIALS["babbling_duration"]) for (c, m) in three]
+    out["posture"] = [_row("posture", 0, c, 0.2, plant="heavy", learner=m) for m, _ in maps for c in ("open", "closed")]
     return out
 
 
@@ -115,10 +149,12 @@ def posture_raw(cfg: dict, open_sink: float = 0.4, closed_sink: float = 0.0, clo
     standing = standing_chassis_height(cfg["plant"], cfg["experiment"]["posture"]["plant"], (0.0, 0.0))
     rows: dict[str, list] = {f.name: [] for f in S.RAW_SCHEMA}
     n = POSTURE_FRAMES
-    for ctrl, sink, q_err in (("open", open_sink, 0.5), ("closed", closed_sink, closed_q_err)):
+    for learner, (ctrl, sink, q_err) in ((m, run) for m in range(LEARNERS) for run in
+                                         (("open", open_sink, 0.5), ("closed", closed_sink, closed_q_err))):
         z = np.linspace(0.10, standing - sink, n)
-        cols = {S.EXPERIMENT: "posture", S.TRIAL: 0, S.CONTROLLER: ctrl, S.CONDITION: "", S.CONDITION_VALUE: math.nan,
-                S.MAP: "main", S.REFINEMENT: 0, S.PLANT: "heavy", S.DIVERGED: False}
+        cols = {S.EXPERIMENT: "posture", S.TRIAL: 0, S.LEARNER: learner, S.CONTROLLER: ctrl, S.CONDITION: "",
+                S.CONDITION_VALUE: math.nan, S.MAP: "main", S.REFINEMENT: 0, S.PLANT: "heavy", S.DIVERGED: False,
+                S.DIVERGENCE_REASON: ""}
         for i in range(n):
             for k, v in cols.items():
                 rows[k].append(v)
@@ -152,8 +188,11 @@ def write_study(root: Path, cfg: dict, rows: dict[str, list[dict]], raw: pa.Tabl
                               refinements=exp["refinements"])
         write_table(table, root / "data" / "stats" / "switched_maps.parquet", provenance("x", cfg["seed"]))
     if "posture" in cfg["experiment"]:
-        write_table(raw if raw is not None else posture_raw(cfg), root / "data" / "runs" / "posture" / "shard_000.parquet",
-                    provenance("x", cfg["seed"], {"physics_steps": 2 * POSTURE_FRAMES}))
+        frames = raw if raw is not None else posture_raw(cfg)
+        for i, shard in enumerate(shards(cfg, "posture")):  # the pipeline's shards: learners x trials
+            mine = pc.is_in(frames[S.LEARNER], pa.array(list(shard.learners), pa.int32()))
+            write_table(frames.filter(mine), root / paths.run_shard("posture", i),
+                        provenance("x", cfg["seed"], {"physics_steps": 2 * len(shard.learners) * POSTURE_FRAMES}))
     return root
 
 
@@ -197,7 +236,25 @@ FLIPS = {
                                                **{S.ERROR: 0.39}), ck.PARTLY),
     # The CL-refined map made worse under both controllers: every check of the claim fails.
     "cl_map_better": (lambda rows, cfg: _worse_cl_map(rows), ck.NOT_HOLD),
+    # Experiment 6: every row ends worse than it started.
+    "same_task_improves": (lambda rows, cfg: _edit(rows, "refine_same_task", lambda r: r[S.REFINEMENT] == REFINEMENTS,
+                                                   **{S.ERROR: 0.9}), ck.NOT_HOLD),
+    # Experiment 6: one row only (the closed loop) ends worse.
+    "same_task_improves/one row": (lambda rows, cfg: _edit(
+        rows, "refine_same_task", lambda r: r[S.REFINEMENT] == REFINEMENTS and r[S.CONTROLLER] == "closed",
+        **{S.ERROR: 0.9}), ck.PARTLY),
+    # Experiment 7: the error rises on new tasks (over-fitting): slope > 0 and a late rise.
+    "new_task_generalizes": (lambda rows, cfg: _rising(rows["refine_new_task"]), ck.NOT_HOLD),
+    # Experiment 9: after 60 s of babbling the closed loop is poor, and far worse than after 300 s.
+    "short_babbling_suffices": (lambda rows, cfg: _edit(rows, "babbling_duration", lambda r: r[S.CONTROLLER] == "closed"
+                                                        and r[S.CONDITION_VALUE] == BABBLING[0], **{S.ERROR: 0.3}),
+                                ck.NOT_HOLD),
 }
+
+
+def _rising(rows: list[dict]) -> None:
+    for r in rows:
+        r[S.ERROR] = 0.1 + 0.01 * r[S.REFINEMENT] + 0.001 * r[S.TRIAL]
 
 
 def _worse_cl_map(rows: dict[str, list[dict]]) -> None:
@@ -206,9 +263,10 @@ def _worse_cl_map(rows: dict[str, list[dict]]) -> None:
             r[S.ERROR] += 0.2
 
 
-@pytest.mark.parametrize("claim", sorted(FLIPS))
-def test_changing_a_metric_flips_its_verdict(claim, base_cfg, baseline, tmp_path):
-    edit, expected = FLIPS[claim]
+@pytest.mark.parametrize("case", sorted(FLIPS))
+def test_changing_a_metric_flips_its_verdict(case, base_cfg, baseline, tmp_path):
+    edit, expected = FLIPS[case]
+    claim = case.split("/")[0]
     rows = paper_like(base_cfg)
     edit(rows, base_cfg)
     v = verdicts(base_cfg, write_study(tmp_path, base_cfg, rows))
@@ -229,9 +287,72 @@ def test_learning_plateau_flips_when_feedback_does_not_speed_learning(base_cfg, 
     lp = res["learning_plateau"]
     assert lp.verdict == ck.PARTLY
     by_label = {c.label.split(":")[0]: c.status for c in lp.checks}
-    assert by_label["CL plateaus early"] == ck.FAIL
+    assert by_label["CL mean plateaus early"] == ck.FAIL
     assert by_label["feedback accelerates learning"] == ck.FAIL
     assert by_label["CL error falls"] == ck.PASS
+
+
+def test_learning_plateau_checks_the_sd_curve_too(base_cfg, tmp_path):
+    # The CL mean curve stays flat, but the learners spread apart until the last refinement:
+    # the sd curve has not plateaued by plateau_by, so the claim holds only partly.
+    rows = paper_like(base_cfg)
+    for r in rows["switched_maps"]:
+        if (r[S.CONTROLLER], r[S.MAP]) == ("closed", "cl_map"):
+            sign = 1.0 if r[S.TRIAL] % 2 else -1.0
+            r[S.ERROR] = 0.05 + sign * 0.002 * r[S.REFINEMENT]
+    res = {r.id: r for r in evaluate_claims(base_cfg, write_study(tmp_path, base_cfg, rows))}
+    lp = res["learning_plateau"]
+    by_label = {c.label.split(":")[0]: c for c in lp.checks}
+    # (the mean is flat only on the full sample: a resample mixing more rising than falling learners tilts it)
+    assert by_label["CL mean plateaus early"].estimate == 1.0
+    assert by_label["CL mean plateaus early"].status in (ck.PASS, ck.POINT)
+    assert by_label["CL sd plateaus early"].status == ck.FAIL
+    assert by_label["CL sd plateaus early"].estimate > load_settings(base_cfg).claims[4].params["plateau_by"]
+    assert lp.verdict == ck.PARTLY
+    assert any("sd curve" in n for n in lp.outcome.notes)
+
+
+def test_new_task_claim_catches_a_late_rise(base_cfg, tmp_path):
+    # Falls steeply over the first half, then climbs back by 0.05 rad: overall slope < 0, but the
+    # last half rises by more than late_rise_max.
+    rows = paper_like(base_cfg)
+    for r in rows["refine_new_task"]:
+        k = r[S.REFINEMENT]
+        r[S.ERROR] = (0.5 - 0.06 * k if k <= REFINEMENTS // 2 else 0.14 + 0.01 * (k - REFINEMENTS // 2)) + 0.001 * r[S.TRIAL]
+    res = {r.id: r for r in evaluate_claims(base_cfg, write_study(tmp_path, base_cfg, rows))}["new_task_generalizes"]
+    slopes = [c for c in res.checks if "slope" in c.label]
+    rises = [c for c in res.checks if "rise" in c.label]
+    assert len(slopes) == len(rises) == 3
+    assert all(c.status == ck.PASS for c in slopes) and all(c.status == ck.FAIL for c in rises)
+    span = REFINEMENTS - (REFINEMENTS // 2 + 1)
+    assert rises[0].estimate == pytest.approx(0.01 * span, rel=1e-9)  # an exact line: slope 0.01 × its span
+    assert res.verdict == ck.PARTLY
+
+
+def test_babbling_claim_needs_its_durations(base_cfg, tmp_path):
+    cfg = copy.deepcopy(base_cfg)
+    rows = paper_like(cfg)
+    rows["babbling_duration"] = [r for r in rows["babbling_duration"] if r[S.CONDITION_VALUE] == BABBLING[0]]
+    res = {r.id: r for r in evaluate_claims(cfg, write_study(tmp_path, cfg, rows))}["short_babbling_suffices"]
+    assert [c.status for c in res.checks] == [ck.PASS, ck.NA]
+    assert "needs 300 s" in res.checks[1].note
+    assert res.verdict == ck.PARTLY
+
+
+def test_new_claim_settings_are_validated(base_cfg):
+    for cid, key, value, match in (
+            ("new_task_generalizes", "late_rise_max", -0.1, r"late_rise_max: -0.1; allowed: a finite number >= 0"),
+            ("same_task_improves", "rows", [["sideways", "ol_map"]], r"rows\[0\]: .*controller open or closed"),
+            ("short_babbling_suffices", "long_babbling", 30.0, r"long_babbling: 30.0; allowed: a duration .* longer"),
+            ("short_babbling_suffices", "max_error", "small", r"max_error: 'small'; allowed: a finite number"),
+            ("cl_map_better", "paper_text_p", {"nope": 0.1}, r"paper_text_p: .*allowed: a mapping of stats.pairs ids"),
+            ("cl_map_better", "paper_text_p", {"open_loop_ol_map_vs_cl_map": 2.0}, r"allowed: a p-value in \[0, 1\]")):
+        cfg = copy.deepcopy(base_cfg)
+        cfg["report"]["claims"][cid][key] = value
+        with pytest.raises(ConfigError, match=rf"report\.claims\.{cid}\.{key}.*"):
+            load_settings(cfg)
+        with pytest.raises(ConfigError, match=match):
+            load_settings(cfg)
 
 
 def test_posture_flips_when_the_open_loop_stands(base_cfg, tmp_path):
@@ -254,15 +375,18 @@ def test_closed_beats_open_does_not_hold_when_open_wins_everywhere(base_cfg, tmp
 
 def test_diverged_runs_are_counted_not_averaged(base_cfg, tmp_path):
     rows = paper_like(base_cfg)
-    _edit(rows, "cyclical", lambda r: r[S.CONTROLLER] == "closed" and r[S.TRIAL] == 2,
+    _edit(rows, "cyclical", lambda r: r[S.CONTROLLER] == "closed" and r[S.TRIAL] == 2 and r[S.LEARNER] == 1,
           **{S.ERROR: math.nan, S.RMSE_HIP: math.nan, S.RMSE_KNEE: math.nan, S.DIVERGED: True,
              S.DIVERGENCE_REASON: "mjWARN_BADQACC"})
     res = {r.id: r for r in evaluate_claims(base_cfg, write_study(tmp_path, base_cfg, rows))}
     c = res["closed_beats_open"]
     cyc = next(ch for ch in c.checks if ch.label.startswith("cyclical"))
-    assert cyc.diverged == 1 and cyc.status == ck.POINT and "n=5" in cyc.note
-    ok = [0.40 - 0.10]  # the remaining five pairs average about OL - CL; NaN never enters the mean
-    assert math.isfinite(cyc.estimate) and abs(cyc.estimate - ok[0]) < 0.02
+    assert cyc.diverged == 1 and cyc.status == ck.POINT and f"{LEARNERS} maps × 6 tasks, crossed" in cyc.note
+    # The mean is over the 17 cells that finished under both loops; NaN never enters it.
+    kept = {(r[S.LEARNER], r[S.TRIAL]): r[S.ERROR] for r in rows["cyclical"] if r[S.CONTROLLER] == "open"}
+    cl = {(r[S.LEARNER], r[S.TRIAL]): r[S.ERROR] for r in rows["cyclical"] if r[S.CONTROLLER] == "closed"}
+    want = np.mean([kept[k] - cl[k] for k in kept if math.isfinite(cl[k])])
+    assert cyc.estimate == pytest.approx(want, rel=1e-12)
     assert c.verdict == ck.PARTLY
     assert "1 diverged run counted, not averaged" in cyc.text()
 
@@ -298,10 +422,9 @@ def test_unknown_claim_id_and_bad_settings_error_clearly(base_cfg):
     cfg["report"]["order"] = cfg["report"]["order"][:-1]
     with pytest.raises(ConfigError, match="report.order"):
         load_settings(cfg)
-    # The same through a command-line override of the composed config.
-    cfg = load(["preset=quick", "+report.claims.nope={title:x,paper:y,figures:[]}"])
+    # The same through a command-line override: composing the config already refuses it.
     with pytest.raises(ConfigError, match="claim id 'nope' is unknown"):
-        load_settings(cfg)
+        load(["preset=quick", "+report.claims.nope={title:x,paper:y,figures:[]}"])
 
 
 def _claim_rows(md: str) -> list[list[str]]:
@@ -343,6 +466,24 @@ def test_markdown_has_every_row_filled(base_cfg, baseline, tmp_path):
     assert re.search(r"\| statistics \| 1 \| 0\.8 \| 0\.8 \| job log \| — \(does not simulate\) \|", md)
     steps = sum(1000 * len(v) for k, v in paper_like(base_cfg).items() if base_cfg["experiment"][k]["kind"] == "evaluation")
     assert f"| evaluate | 1 | 12.5 | 12.5 | benchmarks/*.tsv | {steps:,} |" in md
+    # The published simulation means placed among this run's per-map means (cyclical: 3 maps).
+    sim = base_cfg["reference"]["simulation"]["mean"]
+    for ctrl in ("open", "closed"):
+        means = [np.mean([r[S.ERROR] for r in paper_like(base_cfg)["cyclical"]
+                          if r[S.CONTROLLER] == ctrl and r[S.LEARNER] == m]) for m in range(LEARNERS)]
+        pub = sim[ctrl]["cyclical"]
+        pct = 100 * (np.sum(np.asarray(means) < pub) + 0.5 * np.sum(np.asarray(means) == pub)) / LEARNERS
+        lo, hi = np.quantile(means, [0.025, 0.975])
+        where = "inside" if lo <= pub <= hi else "outside"
+        assert f"{pub:g}: percentile {pct:.0f} of {LEARNERS} per-map means, {where} their central 95 %" in md
+    # Both link-inertia populations side by side, and the effect of the choice (exactly the offsets here).
+    line = next(ln for ln in md.splitlines() if ln.startswith("| cyclical_exact_inertia (exact) |"))
+    assert "+0.03 [+0.03, +0.03] rad" in line and "+0.01 [+0.01, +0.01] rad" in line
+    assert any(ln.startswith("| cyclical (published) |") for ln in md.splitlines())
+    # The p-values: the paper's text attribution beside the authors' stored results, said to be swapped.
+    assert "swapped" in md
+    closed = next(ln for ln in md.splitlines() if ln.startswith("| closed loop + CL map vs closed loop + OL map |"))
+    assert "| 1.0234e-07 | 3.0927e-04 |" in closed
     # Side by side: the physical system's degrees converted to rad.
     deg = base_cfg["reference"]["physical"]["mean_sd"]["open"]["cyclical"][0]
     assert f"{deg * math.pi / 180:.3g} ± " in md
@@ -378,15 +519,21 @@ def test_check_statuses_and_verdict_rule():
         ck.Check("x", 1.0, "=~", 0.0)
 
 
-def test_bootstrap_is_seeded_and_covers_the_mean():
-    boot = ck.Bootstrap(2000, 0.95)
+def test_claim_intervals_are_seeded_and_cover_the_mean():
+    from g2p.report.claims import claim_rng
+
     x = np.random.default_rng(3).normal(1.0, 0.2, size=40)
-    a = boot.interval(np.mean, [x], np.random.default_rng(5))
-    b = boot.interval(np.mean, [x], np.random.default_rng(5))
-    assert a == b and a[0] < x.mean() < a[1]
+    units = (np.zeros(40, int), np.arange(40))
+
+    def ci(cid: str):
+        ctx = Context(None, ck.Bootstrap(2000, 0.95), claim_rng(2019, cid))
+        return ctx.estimate(bs.nanmean, *units, [x])
+
+    a, b, other = ci("gantry_contact"), ci("gantry_contact"), ci("delay_robust")
+    assert a == b and a.ci != other.ci and a.design == "one-level"
+    assert a.ci[0] < x.mean() < a.ci[1]
     half = sps.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / math.sqrt(x.size)
-    assert abs((a[1] - a[0]) / 2 - half) < 0.3 * half  # close to the t interval at n = 40
-    assert boot.interval(np.mean, [x[:1]], np.random.default_rng(5)) is None
+    assert abs((a.ci[1] - a.ci[0]) / 2 - half) < 0.3 * half  # close to the t interval at n = 40
 
 
 def test_robustness_aggregates_seeds(base_cfg, tmp_path):

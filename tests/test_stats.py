@@ -10,7 +10,10 @@ import pyarrow as pa
 import pytest
 from scipy import stats as sps
 
+from g2p.analysis import bootstrap as bs
+from g2p.analysis import population as pop
 from g2p.analysis import stats as st
+from g2p.analysis import stats_report as sr
 from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import read_meta, read_table
 from g2p.config import ConfigError, load
@@ -51,7 +54,7 @@ def metrics_table(vals: dict[tuple[str, str], np.ndarray], diverged: set = froze
                     continue
                 div = key in diverged
                 err = math.nan if div else float(v[r, t])
-                rows.append({S.EXPERIMENT: experiment, S.TRIAL: t, S.CONTROLLER: ctrl, S.CONDITION: "babbling=60s",
+                rows.append({S.EXPERIMENT: experiment, S.TRIAL: t, S.LEARNER: t, S.CONTROLLER: ctrl, S.CONDITION: "babbling=60s",
                              S.CONDITION_VALUE: 60.0, S.MAP: m, S.REFINEMENT: r + 1, S.PLANT: "in_air",
                              S.RMSE_HIP: err, S.RMSE_KNEE: err, S.ERROR: err, S.N_FRAMES: 1000,
                              S.FORWARD_TRAVEL: math.nan if div else 0.0, S.CHASSIS_DROP: math.nan if div else 0.0,
@@ -188,22 +191,113 @@ def test_align_by_trial_returns_matched_arrays(settings):
     assert paired.trials.tolist() == [1, 2, 3, 4, 5]
     np.testing.assert_array_equal(paired.a, vals[("open", "ol_map")][0, 1:])
     np.testing.assert_array_equal(paired.b, vals[("open", "cl_map")][0, 1:])
-    assert paired.dropped == ((0, "diverged in open loop + CL map"),)
+    assert paired.dropped == ((0, 0, "diverged in open loop + CL map"),)
 
 
-def test_bootstrap_ci(settings):
+def test_one_level_bootstrap_is_scipys_percentile_interval():
     rng = np.random.default_rng(5)
     d = rng.normal(0.3, 1.0, 200)
-    lo, hi = st.bootstrap_ci(d, 4000, 0.95, np.random.default_rng(11))
-    assert lo < d.mean() < hi
+    lo, hi = bs.one_level([d], bs.nanmean, 4000, 0.95, np.random.default_rng(11))
+    ref = sps.bootstrap((d,), np.mean, n_resamples=4000, method="percentile", rng=np.random.default_rng(11))
+    assert (lo, hi) == pytest.approx((ref.confidence_interval.low, ref.confidence_interval.high), rel=1e-12)
     # The percentile interval of a mean of 200 normal values is close to mean +- 1.96 se.
     se = d.std(ddof=0) / math.sqrt(d.size)
     assert lo == pytest.approx(d.mean() - 1.96 * se, abs=0.15 * se * 1.96)
     assert hi == pytest.approx(d.mean() + 1.96 * se, abs=0.15 * se * 1.96)
-    assert st.bootstrap_ci(d, 4000, 0.95, np.random.default_rng(11)) == (lo, hi)
-    assert st.bootstrap_ci(d, 4000, 0.95, np.random.default_rng(12)) != (lo, hi)
-    narrow = st.bootstrap_ci(d, 4000, 0.5, np.random.default_rng(11))
+    assert bs.one_level([d], bs.nanmean, 4000, 0.95, np.random.default_rng(12)) != (lo, hi)
+    narrow = bs.one_level([d], bs.nanmean, 4000, 0.5, np.random.default_rng(11))
     assert lo < narrow[0] < narrow[1] < hi
+    # Paired: one set of indices for both samples, so a constant shift has a zero-width interval.
+    assert bs.one_level([d, d - 0.25], bs.mean_diff, 500, 0.95, np.random.default_rng(1)) == pytest.approx((0.25, 0.25))
+    assert bs.one_level([d[:1]], bs.nanmean, 100, 0.95, np.random.default_rng(1)) is None
+    with pytest.raises(ValueError, match="equal lengths"):
+        bs.one_level([d, d[:5]], bs.mean_diff, 100, 0.95, np.random.default_rng(1))
+
+
+def test_crossed_bootstrap_by_hand():
+    # 2 learners x 2 tasks: a resample draws (learner rows) and (task columns) independently, so
+    # each of the 4 x 4 = 16 equally likely (row pair, column pair) draws gives the mean of the
+    # selected cells. Rows r and columns c of y = [[0, 1], [2, 4]]: the 16 means are enumerated.
+    y = np.array([[0.0, 1.0], [2.0, 4.0]])
+    means = sorted(y[np.ix_(r, c)].mean() for r in ((0, 0), (0, 1), (1, 0), (1, 1))
+                   for c in ((0, 0), (0, 1), (1, 0), (1, 1)))
+    assert means[0] == 0.0 and means[-1] == 4.0 and np.mean(means) == pytest.approx(y.mean())
+    lo, hi = bs.crossed_bootstrap(y, bs.nanmean, 200_000, 0.5, np.random.default_rng(0))
+    want = np.quantile(means * 1, [0.25, 0.75])  # quantiles of the exact bootstrap distribution
+    assert (lo, hi) == pytest.approx(tuple(want), abs=0.05)
+    assert bs.crossed_point(y, bs.nanmean) == pytest.approx(1.75)
+    # One task draw shared by the resampled learners: with no learner effect and a strong task
+    # effect, the interval is as wide as a bootstrap over tasks alone, not sqrt(L) narrower.
+    rng = np.random.default_rng(3)
+    task = rng.normal(0.0, 1.0, 30)
+    grid = np.tile(task, (10, 1)) + rng.normal(0.0, 1e-6, (10, 30))
+    c = bs.crossed_bootstrap(grid, bs.nanmean, 4000, 0.95, np.random.default_rng(4))
+    t = bs.one_level([task], bs.nanmean, 4000, 0.95, np.random.default_rng(4))
+    assert (c[1] - c[0]) == pytest.approx(t[1] - t[0], rel=0.15)
+    # NaN cells (diverged runs) are left out of every mean, never averaged.
+    holes = y.copy()
+    holes[1, 1] = np.nan
+    assert bs.crossed_point(holes, bs.nanmean) == pytest.approx(1.0)
+    assert bs.crossed_bootstrap(y[:1], bs.nanmean, 10, 0.95, np.random.default_rng(0)) is None
+
+
+def test_crossed_bootstrap_covers_the_population_mean():
+    # 1000 synthetic studies: 8 learners x 15 tasks with learner, task and interaction effects.
+    rng = np.random.default_rng(2026)
+    n_studies, n_l, n_t, mu = 1000, 8, 15, 0.4
+    hits = 0
+    for _ in range(n_studies):
+        y = (mu + rng.normal(0, 0.06, (n_l, 1)) + rng.normal(0, 0.08, (1, n_t)) + rng.normal(0, 0.04, (n_l, n_t)))
+        lo, hi = bs.crossed_bootstrap(y, bs.nanmean, 400, 0.95, rng)
+        hits += lo <= mu <= hi
+    assert 0.92 <= hits / n_studies <= 0.98, hits / n_studies
+
+
+def test_population_estimate_picks_the_design():
+    learners, trials = np.repeat([0, 1, 2], 4), np.tile(np.arange(4), 3)
+    v = np.arange(12, dtype=float)
+    e = pop.estimate(bs.nanmean, learners, trials, [v], 500, 0.95, np.random.default_rng(0))
+    assert (e.design, e.n_learners, e.n_tasks) == (pop.CROSSED, 3, 4) and e.value == pytest.approx(5.5)
+    nested = pop.estimate(bs.nanmean, np.arange(6), np.arange(6), [v[:6]], 500, 0.95, np.random.default_rng(0))
+    assert nested.design == pop.NESTED and nested.ci[0] < 2.5 < nested.ci[1]
+    spread = pop.per_map(st.Values(learners, trials, v, np.zeros(12, bool)))
+    assert spread.means.tolist() == [1.5, 5.5, 9.5] and spread.sd == pytest.approx(4.0)
+    assert (spread.min, spread.max) == (1.5, 9.5)
+    pct, (lo, hi), inside = pop.percentile_of(5.5, spread.means, 0.95, "mean")
+    assert pct == pytest.approx(50.0) and inside and lo == pytest.approx(1.5 + 0.025 * 8)
+    assert not pop.percentile_of(12.0, spread.means, 0.95, "mean")[2]
+
+
+def test_population_summary_per_group():
+    # Two groups: a crossed one (3 maps x 4 tasks) and a nested one (each task its own learner),
+    # with one diverged run counted and left out of the mean.
+    rows = []
+    for m in range(3):
+        for t in range(4):
+            rows.append((t, m, "open", "", 0.3 + 0.1 * m + 0.01 * t, m == 2 and t == 3))
+    rows += [(t, t, "closed", "babbling=60s", 0.1 + 0.01 * t, False) for t in range(5)]
+    table = pa.Table.from_pylist([
+        {S.EXPERIMENT: "x", S.TRIAL: t, S.LEARNER: m, S.CONTROLLER: c, S.CONDITION: cond, S.CONDITION_VALUE: math.nan,
+         S.MAP: "main", S.REFINEMENT: 0, S.PLANT: "in_air", S.RMSE_HIP: e, S.RMSE_KNEE: e,
+         S.ERROR: math.nan if div else e, S.N_FRAMES: 10, S.FORWARD_TRAVEL: 0.0, S.CHASSIS_DROP: 0.0, S.DIVERGED: div,
+         S.DIVERGENCE_REASON: "x" if div else ""} for t, m, c, cond, e, div in rows], schema=S.METRICS_SCHEMA)
+    out = {r["controller"]: r for r in pop.population_summary(table, 500, 0.95, lambda key: np.random.default_rng(1))
+           .to_pylist()}
+    crossed, nested = out["open"], out["closed"]
+    assert (crossed["design"], crossed["n_learners"], crossed["n_tasks"], crossed["n_runs"], crossed["n_diverged"]) == \
+        (pop.CROSSED, 3, 4, 12, 1)
+    ok = [e for t, m, c, _, e, div in rows if c == "open" and not div]
+    assert crossed["mean"] == pytest.approx(np.mean(ok))
+    per_map = [np.mean([e for t, m, c, _, e, div in rows if c == "open" and m == k and not div]) for k in range(3)]
+    assert crossed["map_sd"] == pytest.approx(np.std(per_map, ddof=1))
+    assert (crossed["map_min"], crossed["map_max"]) == (pytest.approx(min(per_map)), pytest.approx(max(per_map)))
+    assert crossed["ci_low"] < crossed["mean"] < crossed["ci_high"]
+    assert (nested["design"], nested["n_learners"], nested["n_tasks"]) == (pop.NESTED, 5, 5)
+    assert nested["mean"] == pytest.approx(0.12)
+    # A table without the learner column is one learner: one level over tasks.
+    one = pop.population_summary(table.drop_columns([S.LEARNER]).filter(pa.compute.equal(table[S.LEARNER], 0)),
+                                 500, 0.95, lambda key: np.random.default_rng(1)).to_pylist()
+    assert {r["design"] for r in one} == {pop.NESTED} and {r["n_learners"] for r in one} == {1}
 
 
 def test_bootstrap_in_pair_stats_is_seeded(settings):
@@ -244,7 +338,7 @@ def test_degenerate_inputs_give_outcomes_not_crashes(settings):
 
 def test_markdown_names_both_inputs_in_every_row(settings):
     table = st.pair_stats(metrics_table(values(8, 3), diverged={("open", "cl_map", 3, 1)}), settings)
-    md = st.format_report(table, settings, "experiment 10, switched maps")
+    md = sr.format_report(table, settings, "experiment 10, switched maps")
     rows = [ln for ln in md.splitlines() if ln.startswith("| ") and not ln.startswith(("| pair", "| ---"))]
     assert len(rows) == 2 * len(settings.tests) * 4  # last refinement, then refinements 1..3
     pairs = {CLOSED_PAIR: ("closed loop + CL map", "closed loop + OL map"),
@@ -268,7 +362,7 @@ def test_write_stats_end_to_end(cfg, tmp_path):
     write_table(metrics_table(values(5, 3)), metrics, provenance("abc", 0))
     exp = {**cfg["experiment"]["switched_maps"], "trials": 5, "refinements": 3}
     job_cfg = {"stats": cfg["stats"], "experiment": {"switched_maps": exp}}
-    pq_path, md_path = st.write_stats(job_cfg, metrics, tmp_path / "stats.parquet", tmp_path / "stats.md")
+    pq_path, md_path = sr.write_stats(job_cfg, metrics, tmp_path / "stats.parquet", tmp_path / "stats.md")
     out = read_table(pq_path)
     assert out.schema.equals(S.STATS_SCHEMA, check_metadata=False)
     assert out.num_rows == 3 * 2 * len(cfg["stats"]["tests"])
@@ -277,7 +371,7 @@ def test_write_stats_end_to_end(cfg, tmp_path):
     assert str(metrics) in meta["g2p.sources"]
     assert md_path.read_text().startswith("# Statistics: experiment 10, Switched inverse maps")
     with pytest.raises(ValueError, match=r"refinements \[1, 2, 3\]; expected 1..4"):
-        st.write_stats({**job_cfg, "experiment": {"switched_maps": {**exp, "refinements": 4}}}, metrics,
+        sr.write_stats({**job_cfg, "experiment": {"switched_maps": {**exp, "refinements": 4}}}, metrics,
                        tmp_path / "x.parquet", tmp_path / "x.md")
 
 
@@ -306,7 +400,7 @@ def test_bad_inputs_raise_clear_errors(cfg, settings):
     with pytest.raises(ValueError, match=r"holds experiments \['refine_same_task'\]"):
         st.pair_stats(metrics_table(values(3, 1), experiment="refine_same_task"), settings)
     dup = metrics_table(values(3, 1))
-    with pytest.raises(ValueError, match=r"trial 0 of \(open, ol_map\) at refinement 1 more than once"):
+    with pytest.raises(ValueError, match=r"\(open, ol_map\) at refinement 1: .*more than once"):
         st.pair_stats(pa.concat_tables([dup, dup.slice(0, 1)]), settings)
     with pytest.raises(ValueError, match=r"input B \(closed, ol_map\) has no runs"):
         st.pair_stats(metrics_table({k: v for k, v in values(3, 1).items() if k != ("closed", "ol_map")}), settings)

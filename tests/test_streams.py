@@ -41,8 +41,12 @@ def _uses(cfg: dict) -> dict[tuple, np.random.Generator]:
     for use in ("demo_babble", "demo_init", "demo_shuffle"):
         add(use, int(cfg["demo"]["seed_key"]))
     add("demo_tasks")
-    for k in range(4):
+    for k in range(3):
         add("bench", k)
+    for use in range(2):
+        for k in range(3):
+            add("bench_map", use, k)
+    add("calibration")
     for pair in range(4):
         for r in range(1, 30):
             add("stats_bootstrap", pair, r)

@@ -1,10 +1,13 @@
-# Appearance and content of the figures (g2p.figures). Sizes are inches; colours are any
-# matplotlib colour. Which trial a sample run shows is each experiment's `sample_trial`.
+# Appearance and content of the figures (g2p.figures). Sizes are inches. Loop, row and published
+# colours come from the one palette (conf/palette); `colors` below holds only what it lacks.
+# Which trial a sample run shows is each experiment's `sample_trial`, of learner `sample_learner`.
 dpi: 150
 font_size: 8
 line_width: 1.2
 marker_size: 4
 sd_alpha: 0.2            # opacity of the mean ± sd band of the refinement curves
+thin_alpha: 0.35         # opacity of the thin per-learner lines and dots beside a mean
+sample_learner: 0        # the learner whose sample trial the sample-run figures draw
 sizes:
   sample_run: [7.0, 4.0]         # two angle panels (one more per chassis panel, see height_per_panel)
   height_per_panel: 1.6          # extra height for each chassis panel of a sample run / posture
@@ -14,12 +17,9 @@ sizes:
   refinement_curves: [6.0, 3.8]
   babbling_duration_panel: [3.0, 3.2]   # one panel per (controller, map) row, side by side
   last_refinement_box: [5.5, 3.5]
+  learners: [7.5, 3.8]
 colors:
-  desired: black
-  open: "#1f77b4"        # paper: open loop blue
-  closed: "#ff7f0e"      # paper: closed loop orange
-  open_reference: "#d62728"   # paper fig. 10: the open-loop reference in red
-  collapse: "#7f7f7f"
+  collapse: "#7f7f7f"    # standing height and collapse threshold of the posture figure
   median: black          # box-plot medians (the boxes take their row's colour)
   babbling_cmap: viridis # one colour per babbling duration, sampled from this colormap
 labels:
@@ -33,12 +33,12 @@ experiments:
   pi_sensitivity: pi_sensitivity
   posture: posture
   babbling_duration: babbling_duration
-# (controller, map) rows of the refinement experiments; colours follow paper fig. 9.
+# (controller, map) rows of the refinement experiments; colours from the palette (paper fig. 9).
 rows:
-  - {controller: open, map: ol_map, label: "OL, OL-trained map", color: "#1f77b4"}
-  - {controller: closed, map: cl_map, label: "CL, CL-trained map", color: "#ff7f0e"}
-  - {controller: open, map: cl_map, label: "OL, CL-trained map", color: "#2ca02c"}
-  - {controller: closed, map: ol_map, label: "CL, OL-trained map", color: "#d62728"}
+  - {controller: open, map: ol_map, label: "OL, OL-trained map"}
+  - {controller: closed, map: cl_map, label: "CL, CL-trained map"}
+  - {controller: open, map: cl_map, label: "OL, CL-trained map"}
+  - {controller: closed, map: ol_map, label: "CL, OL-trained map"}
 # Sample runs (desired vs open vs closed angles): the experiment -> the paper figure it
 # reproduces and which chassis signals get a panel of their own.
 sample_runs:
@@ -51,6 +51,7 @@ sample_runs:
 across_tasks:
   experiments:           # bar groups in this order: [experiment, tick label]
     - [cyclical, cyclical]
+    - [cyclical_exact_inertia, "cyclical (exact inertia)"]
     - [point_to_point, point-to-point]
     - [cycle_period, cycle period]
     - [gantry, gantry]
@@ -62,7 +63,23 @@ across_tasks:
   show_published_simulation: true
 # Mean ± sd error per refinement, one line per row (paper fig. 9 is switched_maps).
 refinement_curves: [refine_same_task, refine_new_task, switched_maps]
-# Box plots of the last refinement, one box per row.
+# Box plots of the last refinement, one box per row; for the statistics experiment
+# (stats.experiment) the rows of each stats.pairs entry side by side, with this test's p-value.
 last_refinement_box: [refine_same_task, refine_new_task, switched_maps]
+p_value_test: anova_f_oneway   # one of stats.tests (the paper's test)
+babbling_duration:
+  error_bars: 5          # refinements (evenly spread) that get mean ± sd error bars
+  offset: 0.15           # refinements between the error bars of neighbouring durations
 pi_sensitivity:
   log_y: false
+# The population of learners (main_map.learners): per experiment, each learner's mean OL and CL
+# error over the tasks, paired by a line, the population mean with its interval, the published
+# simulation mean marked. Experiments in this order: [experiment, tick label].
+learners:
+  experiments:
+    - [cyclical, cyclical]
+    - [cyclical_exact_inertia, "cyclical (exact inertia)"]
+    - [point_to_point, point-to-point]
+    - [cycle_period, cycle period]
+    - [gantry, gantry]
+  level: 0.95            # coverage of the population mean's interval

@@ -3,20 +3,22 @@
 # in the row order of `order`. Adding a claim = one registered function + one entry (+ its id in `order`).
 #
 # A claim is a list of checks, each an estimate with a bootstrap confidence interval against a
-# threshold below. A check passes when its whole interval is on the claimed side of the
+# threshold below. Estimates are population estimates: where every learner (map) ran the same
+# tasks (evaluation experiments) the interval is the crossed learners × tasks bootstrap; where
+# each task has its own learner (refinement experiments) it is one level over learners. A check passes when its whole interval is on the claimed side of the
 # threshold, is "point only" when just the estimate is, and fails otherwise; a check whose runs
 # include diverged ones (counted, never averaged) cannot pass outright. A claim holds when every
 # check passes, does not hold when every check fails, and holds partly in between.
 # `paper` quotes the paper's words; the thresholds are those words' numbers with the tolerance
 # stated beside them (the published numbers are read off plots).
 bootstrap:
-  n_boot: 2000           # percentile-bootstrap resamples of tasks (trials) per interval
-  ci_level: 0.95
+  n_boot: 2000           # percentile-bootstrap resamples per interval (crossed or one-level)
+  ci_level: 0.95         # also the central range of per-map means a published value is placed in
   seed: ${seed}          # each claim has its own generator, derived from this and the claim's id
 
 # The table's rows, in this order (the config snapshot sorts mapping keys, so order is explicit).
 order: [closed_beats_open, error_vs_period, gantry_contact, posture_collapse, learning_plateau, cl_map_better,
-        delay_robust, pi_sensitivity]
+        delay_robust, pi_sensitivity, same_task_improves, new_task_generalizes, short_babbling_suffices]
 
 claims:
   closed_beats_open:
@@ -61,8 +63,10 @@ claims:
     experiment: switched_maps   # paper fig. 9
     open_row: [open, ol_map]
     closed_row: [closed, cl_map]
-    # A mean-error curve has plateaued from the first refinement after which it stays within
-    # max(plateau_fraction * (its range), plateau_abs) of its value at the last refinement.
+    # A curve has plateaued from the first refinement after which it stays within
+    # max(plateau_fraction * (its range), plateau_abs) of its value at the last refinement. The
+    # paper says both the mean and the sd plateau: the CL mean curve and the CL sd curve (across
+    # learners) are each checked with this rule against plateau_by.
     plateau_fraction: 0.1
     plateau_abs: 0.005   # rad
     plateau_by: 8        # refinement; the paper's ~6 plus 2
@@ -74,6 +78,9 @@ claims:
     # The pairs, the significance level and the published p-values are conf/stats (stats.pairs, stats.alpha).
     test: anova_f_oneway # the stats table's test whose p-value decides (the paper's)
     cl_map: cl_map       # the map refined on closed-loop runs
+    # The p-value the paper's text attaches to each pair (stats.pairs ids). The authors' stored
+    # results (stats.pairs[].published_anova_p) give them the other way round; the report says so.
+    paper_text_p: {closed_loop_cl_map_vs_ol_map: 3.0927e-04, open_loop_ol_map_vs_cl_map: 1.0234e-07}
 
   delay_robust:
     title: Closed loop beats open loop for feedback delays up to 100 ms
@@ -90,6 +97,35 @@ claims:
     experiment: pi_sensitivity
     exponent_range: [-6, 6]   # gains (P, I) * 2^k for k in this range are covered
     satisfactory_ratio: 0.5   # CL mean error at most this share of OL's on the same tasks is "satisfactory"
+
+  same_task_improves:
+    title: Learning on the same task keeps reducing the error
+    paper: "an efficient system should be able to start performing as soon as possible and improving the performance with the data coming from each experience [...] Both systems exhibit the expected reduction of error with increasing experience"
+    figures: [refinement_refine_same_task, last_refinement_refine_same_task]
+    experiment: refine_same_task
+    rows: [[open, ol_map], [closed, cl_map], [open, cl_map]]   # every row the experiment runs
+    margin: 0.0          # rad; mean paired error at the first refinement − at the last must exceed it, per row
+
+  new_task_generalizes:
+    title: Refining on new tasks back to back still reduces the error (no over-fitting)
+    paper: "we also tested refinements for both systems for 50 random cyclical movements introduced back to back and saw similar descending trend in the error even for the movement cycles that were not experienced before"
+    figures: [refinement_refine_new_task, last_refinement_refine_new_task]
+    experiment: refine_new_task
+    rows: [[open, ol_map], [closed, cl_map], [open, cl_map]]
+    # Per row: the least-squares slope of error over refinements (mean over learners) below 0, and
+    # the fitted rise over the last half of the refinements (slope × span) at most this (rad).
+    late_rise_max: 0.01
+
+  short_babbling_suffices:
+    title: Feedback performs well after only 60 s of babbling
+    paper: "feedback accelerates learning and enhances G2P's continual refinement of the initial inverse map by providing the system with more relevant data to train on. This allows the system to perform well even after only 60 seconds of initial motor babbling"
+    figures: [babbling_duration]
+    experiment: babbling_duration
+    row: [closed, cl_map]
+    short_babbling: 60.0   # s; the paper's "only 60 seconds"
+    long_babbling: 300.0   # s; the main map's 5 minutes
+    max_error: 0.1         # rad; CL mean error at the last refinement after short babbling at most this ("perform well")
+    margin: 0.02           # rad; and at most this much above the error after long babbling
 
 # Published simulation numbers the paper states only as plots (rad, approximate); the physical
 # system's numbers are conf/reference/published.yaml, the published p-values conf/stats.

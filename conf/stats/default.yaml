@@ -4,7 +4,7 @@ experiment: switched_maps    # metrics table read: data/metrics/<experiment>.par
 metric: error                # metrics column compared (rad)
 alpha: 0.05                  # significance level the report marks
 ci_level: 0.95               # confidence level of the bootstrap interval of the mean difference
-n_boot: 10000                # percentile-bootstrap resamples per pair and refinement
+n_boot: 10000                # bootstrap resamples per pair and refinement (scipy.stats.bootstrap, percentile)
 bootstrap_seed: ${seed}      # one generator per (pair, refinement) is derived from it
 tests: [anova_f_oneway, wilcoxon_signed_rank, paired_t]
 wilcoxon:
@@ -14,12 +14,15 @@ wilcoxon:
 labels:
   controller: {open: open loop, closed: closed loop}
   map: {ol_map: OL map, cl_map: CL map}
+# published_anova_p: the authors' stored results (scipy f_oneway on the last refinement). The
+# paper's text attaches them the other way round (experiments.md, "The statistics the paper
+# reports"); report.claims.cl_map_better.paper_text_p keeps the text's attribution.
 pairs:
   - id: closed_loop_cl_map_vs_ol_map
     a: {controller: closed, map: cl_map}
     b: {controller: closed, map: ol_map}
-    published_anova_p: 3.0927e-04   # paper, scipy f_oneway on the last refinement
+    published_anova_p: 1.0234e-07
   - id: open_loop_ol_map_vs_cl_map
     a: {controller: open, map: ol_map}
     b: {controller: open, map: cl_map}
-    published_anova_p: 1.0234e-07
+    published_anova_p: 3.0927e-04

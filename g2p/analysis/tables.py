@@ -91,7 +91,7 @@ def _experiment_metrics(cfg: dict | None, name: str | None, cols: dict, qd: np.n
                 seg = slice(max(s, e - keep), e)
                 out[S.HOLD_ERROR][i] = float(np.sqrt(((qd[seg] - q[seg]) ** 2).mean(axis=0)).mean())
     plant = cfg["plant"]
-    for i, (s, e) in enumerate(zip(starts, ends)):
+    for i, e in enumerate(ends):
         variant = str(cols[S.PLANT][i])
         if diverged[i] or Leg.load(variant, plant).chassis_slides[1] is None:
             continue  # a chassis that cannot move vertically cannot fall below standing
@@ -133,32 +133,48 @@ def write_metrics(raw_paths: Sequence[str | Path], out: str | Path, cfg: dict | 
     return write_table(metrics, out, meta)
 
 
-def format_summary(metrics: pa.Table, title: str) -> list[str]:
-    """Markdown rows: mean ± sd (n) of the error per controller/condition/map/refinement."""
-    s = summarize(metrics).to_pylist()
+def _num(x: float | None, spec: str = ".4f") -> str:
+    return "n/a" if x is None or not np.isfinite(x) else format(x, spec)
+
+
+def format_summary(summary: pa.Table, title: str) -> list[str]:
+    """Markdown rows of a population summary (g2p.analysis.population.population_summary)."""
     lines = []
-    for r in s:
-        cond = r[S.CONDITION] or "-"
-        mean, sd = r[f"{S.ERROR}_mean"], r[f"{S.ERROR}_stddev"]
-        sd_txt = f"{sd:.4f}" if sd is not None else "n/a"
-        mean_txt = f"{mean:.4f}" if mean is not None else "n/a"
-        lines.append(f"| {title} | {r[S.CONTROLLER]} | {cond} | {r[S.MAP]} | {r[S.REFINEMENT]} | {mean_txt} ± {sd_txt} "
-                     f"| {r[f'{S.ERROR}_count'] or 0} | {r[f'{S.DIVERGED}_sum']} |")
+    for r in summary.to_pylist():
+        ci = f"[{_num(r['ci_low'])}, {_num(r['ci_high'])}]"
+        spread = (f"{_num(r['map_sd'])} ({_num(r['map_min'])}..{_num(r['map_max'])})" if r["n_learners"] > 1
+                  else "one map")
+        lines.append(f"| {title} | {r[S.CONTROLLER]} | {r[S.CONDITION] or '-'} | {r[S.MAP]} | {r[S.REFINEMENT]} "
+                     f"| {_num(r['mean'])} {ci} | {spread} | {r['n_learners']} x {r['n_tasks']} ({r['design']}) "
+                     f"| {r['n_diverged']} |")
     return lines
 
 
 def write_summary(cfg: dict, metric_paths: Sequence[str | Path], out: str | Path) -> Path:
-    """reports/summary.md: mean ± sd error (rad) per experiment and controller."""
+    """reports/summary.md: per experiment and controller, the population's mean error with its
+    interval (crossed bootstrap over learners x tasks for evaluation experiments, one level over
+    learners for refinement ones), the spread of the per-map means, and the counts."""
+    from g2p import streams
+    from g2p.analysis.population import population_summary
+
+    b = cfg["report"]["bootstrap"]
+    level = float(b["ci_level"])
     out = Path(out)
-    lines = ["# Tracking error per experiment (rad; mean ± sd over trials)", "",
-             "| experiment | controller | condition | map | refinement | error | n | diverged |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    lines = [f"# Tracking error per experiment (rad): population mean [{level:.0%} interval]", "",
+             "Evaluation experiments run every task under each learner (an independently babbled map): the "
+             "interval resamples learners and tasks independently (crossed). Refinement experiments give each "
+             "task its own learner: one level over learners. Diverged runs are counted, never averaged.", "",
+             "| experiment | controller | condition | map | refinement | error [interval] | per-map sd (min..max) "
+             "| learners x tasks | diverged |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     total_steps = 0
     for p in metric_paths:
         name = Path(p).stem
         exp = cfg["experiment"].get(name, {})
         title = f"{exp.get('number', '?')}. {exp.get('title', name)}"
-        lines += format_summary(read_table(p), title)
+        summary = population_summary(read_table(p), int(b["n_boot"]), level,
+                                     lambda key: streams.cfg_rng(cfg, "summary_bootstrap", streams.stream_id(key)))
+        lines += format_summary(summary, title)
         total_steps += int(read_meta(p).get("g2p.physics_steps", 0))
     lines += ["", f"Physics steps behind these metrics: {total_steps:,}", ""]
     return write_text("\n".join(lines), out)

@@ -1,7 +1,15 @@
-"""Write Parquet atomically with provenance metadata; read tables back."""
+"""Write Parquet atomically with provenance metadata; read tables back, verified.
+
+Integrity: every file is written with Parquet page checksums (CRC32 of each data page, which the
+reader verifies), and its footer carries `g2p.integrity`, a SHA-256 of what page checksums do not
+cover: the schema, the `g2p.*` key-value metadata and the row count. Reads check both and read
+every row group (filters are applied after reading, never by pruning row groups on footer
+statistics), so a damaged file raises `CorruptArtifactError` naming it instead of giving numbers.
+"""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import platform
@@ -14,6 +22,7 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+INTEGRITY_KEY = "g2p.integrity"
 _PACKAGES = ("g2p", "mujoco", "torch", "numpy", "pyarrow", "scipy", "rerun-sdk", "hydra-core", "snakemake")
 
 
@@ -66,16 +75,42 @@ def write_text(text: str, path: str | Path) -> Path:
     return path
 
 
-def write_table(table: pa.Table, path: str | Path, meta: Mapping[str, str]) -> Path:
+class CorruptArtifactError(ValueError):
+    """An artifact that fails its integrity checks (the message names the file)."""
+
+
+def corrupt(path: str | Path, what: str) -> CorruptArtifactError:
+    return CorruptArtifactError(
+        f"{path}: {what}. The file is damaged (or was not written by this version of g2p): delete it and "
+        f"run snakemake again, or rerun the rule that writes it with `snakemake -R <rule>`")
+
+
+def _integrity(schema: pa.Schema, meta: Mapping[str, str], rows: int) -> str:
+    """The `g2p.integrity` record: row count and a SHA-256 of schema, g2p.* metadata and rows."""
+    body = {"schema": [[f.name, str(f.type)] for f in schema], "rows": rows,
+            "meta": {k: v for k, v in meta.items() if k.startswith("g2p.") and k != INTEGRITY_KEY}}
+    digest = hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()
+    return json.dumps({"rows": rows, "sha256": digest})
+
+
+def _writer_options(kwargs: Mapping[str, Any]) -> dict[str, Any]:
+    # Page checksums are always on: the reader verifies them.
+    return {"compression": "zstd", **kwargs, "write_page_checksum": True}
+
+
+def write_table(table: pa.Table, path: str | Path, meta: Mapping[str, str], **writer_kwargs: Any) -> Path:
     """Write `table` with `meta` in the file metadata; a temp file is renamed into place, so an
-    interrupted job never leaves a partial Parquet file behind."""
+    interrupted job never leaves a partial Parquet file behind. `writer_kwargs` go to
+    `pyarrow.parquet.write_table` (zstd by default; page checksums always)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    existing = table.schema.metadata or {}
-    table = table.replace_schema_metadata({**existing, **{k.encode(): v.encode() for k, v in meta.items()}})
+    existing = {k.decode(): v.decode() for k, v in (table.schema.metadata or {}).items()}
+    full = {**existing, **meta}
+    full[INTEGRITY_KEY] = _integrity(table.schema, full, table.num_rows)
+    table = table.replace_schema_metadata({k.encode(): v.encode() for k, v in full.items()})
     tmp = temp_path(path)
     try:
-        pq.write_table(table, tmp, compression="zstd")
+        pq.write_table(table, tmp, **_writer_options(writer_kwargs))
         os.replace(tmp, path)
     finally:
         if tmp.exists():
@@ -90,19 +125,23 @@ class ParquetSink:
     leaves only its temporary file, which is removed.
     """
 
-    def __init__(self, path: str | Path, schema: pa.Schema, meta: Mapping[str, str]):
+    def __init__(self, path: str | Path, schema: pa.Schema, meta: Mapping[str, str], **writer_kwargs: Any):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.tmp = temp_path(self.path)
+        self.schema, self.meta, self.rows = schema, dict(meta), 0
         md = {k.encode(): v.encode() for k, v in meta.items()}
-        self.writer = pq.ParquetWriter(self.tmp, schema.with_metadata(md), compression="zstd")
+        self.writer = pq.ParquetWriter(self.tmp, schema.with_metadata(md), **_writer_options(writer_kwargs))
 
     def write(self, table: pa.Table) -> None:
         self.writer.write_table(table)
+        self.rows += table.num_rows
 
     def close(self, meta: Mapping[str, str] | None = None) -> Path:
-        if meta:
-            self.writer.add_key_value_metadata(dict(meta))
+        """Finish the file (`meta` is added to its metadata) and rename it into place."""
+        extra = dict(meta or {})
+        extra[INTEGRITY_KEY] = _integrity(self.schema, {**self.meta, **extra}, self.rows)
+        self.writer.add_key_value_metadata(extra)
         self.writer.close()
         os.replace(self.tmp, self.path)
         return self.path
@@ -119,11 +158,63 @@ class ParquetSink:
             self.abort()
 
 
+# What a damaged file can raise while pyarrow parses or decodes it.
+_READ_ERRORS = (pa.ArrowException, OSError, ValueError, KeyError, IndexError, UnicodeDecodeError)
+
+
+def _open_verified(path: str | Path) -> tuple[pq.ParquetFile, dict[str, str], int]:
+    """Open `path` with page-checksum verification and check its footer against `g2p.integrity`.
+    Returns the file, its g2p.* metadata (without the record) and its row count."""
+    if not Path(path).is_file():
+        raise FileNotFoundError(f"{path}: no such Parquet file")
+    try:
+        pf = pq.ParquetFile(path, page_checksum_verification=True)
+        md = pf.metadata
+        meta = {k.decode(): v.decode() for k, v in (md.metadata or {}).items() if k.startswith(b"g2p.")}
+        schema, rows = pf.schema_arrow, md.num_rows
+        group_rows = sum(md.row_group(i).num_rows for i in range(md.num_row_groups))
+    except _READ_ERRORS as exc:
+        raise corrupt(path, f"its footer cannot be read ({exc})") from exc
+    record = meta.pop(INTEGRITY_KEY, None)
+    if record is None:
+        raise corrupt(path, f"it has no {INTEGRITY_KEY} record")
+    if record != _integrity(schema, meta, rows) or group_rows != rows:
+        raise corrupt(path, "its schema, metadata or row count differ from its integrity record")
+    return pf, meta, rows
+
+
+def _filter_columns(filters: Any) -> list[str] | None:
+    """Columns named by DNF `filters` ([(col, op, val), ...] or [[...], ...]); None: unknown."""
+    if isinstance(filters, list):
+        terms = [t for f in filters for t in (f if isinstance(f, list) else [f])]
+        if all(isinstance(t, tuple) and t and isinstance(t[0], str) for t in terms):
+            return [t[0] for t in terms]
+    return None
+
+
 def read_table(path: str | Path, columns: list[str] | None = None, filters=None) -> pa.Table:
-    return pq.read_table(path, columns=columns, filters=filters)
+    """`columns` of the file at `path`, verified (see the module docstring); `filters` as
+    `pyarrow.parquet.read_table` takes them, applied to the rows read (every row group is read)."""
+    pf, _, rows = _open_verified(path)
+    names = pf.schema_arrow.names
+    want = list(columns) if columns is not None else names
+    by = _filter_columns(filters) if filters is not None else []
+    need = names if by is None else list(dict.fromkeys(want + by))
+    unknown = [c for c in need if c not in names]
+    if unknown:
+        raise ValueError(f"{path} has no columns {unknown}; it has {names}")
+    try:
+        table = pf.read(columns=need)
+    except _READ_ERRORS as exc:
+        raise corrupt(path, f"its data fails verification ({exc})") from exc
+    if table.num_rows != rows:
+        raise corrupt(path, f"{table.num_rows} rows read, its integrity record says {rows}")
+    if filters is not None:
+        table = table.filter(pq.filters_to_expression(filters))
+    return table.select(want)
 
 
 def read_meta(path: str | Path) -> dict[str, str]:
-    """The g2p.* key-value metadata of a Parquet file (schema metadata and any added at close)."""
-    md = pq.ParquetFile(path).metadata.metadata or {}
-    return {k.decode(): v.decode() for k, v in md.items() if k.startswith(b"g2p.")}
+    """The g2p.* key-value metadata of a Parquet file (schema metadata and any added at close),
+    verified against its integrity record."""
+    return _open_verified(path)[1]

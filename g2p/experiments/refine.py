@@ -88,7 +88,8 @@ def run_refinement(cfg: dict, name: str, trials: Sequence[int], out_runs: str | 
     bab, mcfg = cfg["babbling"], cfg["map"]
     learners = [Learner(t, float(d)) for t in trials for d in exp["babbling_durations"]]
     prog = Progress(f"refine {name} trials {trials[0]}..{trials[-1]} ({len(learners)} learners x {R} refinements)")
-    timing = dict.fromkeys(("babbling", "physics", "control", "training", "io"), 0.0)
+    # training: the refits; initial_training: each learner's first map, reported apart.
+    timing = dict.fromkeys(("babbling", "initial_training", "physics", "control", "training", "io"), 0.0)
 
     # Babbling, batched per duration through mujoco.rollout.
     t0 = time.perf_counter()
@@ -122,7 +123,7 @@ def run_refinement(cfg: dict, name: str, trials: Sequence[int], out_runs: str | 
     for i, learner in enumerate(learners):
         for m in MAPS:
             _loss_rows(loss_rows, name, learner, m, 0, res.loss_curves[i], learner.dataset(m)[0].shape[0])
-    timing["training"] += time.perf_counter() - t0
+    timing["initial_training"] = time.perf_counter() - t0
     prog.note(f"babbled and trained {len(learners)} initial maps")
 
     legs = Leg.load(exp["plant"], cfg["plant"])

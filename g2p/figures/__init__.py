@@ -7,6 +7,7 @@ g2p.figures.render.plot reads a rule's files and dispatches by figure name.
 
 from g2p.figures.common import FigureError, Row, Style, save
 from g2p.figures.evaluation import across_tasks, error_vs_delay, error_vs_period, pi_sensitivity, sample_run
+from g2p.figures.population import learners
 from g2p.figures.posture import collapse_verdicts, posture_under_weight, standing_chassis_height
 from g2p.figures.refinement import babbling_duration, last_refinement_box, refinement_curves
 from g2p.figures.render import FIGURES, plot
@@ -22,6 +23,7 @@ __all__ = [
     "error_vs_delay",
     "error_vs_period",
     "last_refinement_box",
+    "learners",
     "pi_sensitivity",
     "plot",
     "posture_under_weight",

@@ -19,10 +19,13 @@ import pyarrow.compute as pc
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from g2p import palette as P
 from g2p.artifacts import schema as S
 
 FORMATS = ("png", "pdf")
 CONTROLLERS = ("open", "closed")
+# The learner column of the population of maps; a table without it holds one learner.
+LEARNER = getattr(S, "LEARNER", "learner")
 UNITS = ("deg", "rad")
 
 
@@ -39,7 +42,8 @@ def need(cfg: Mapping[str, Any], key: str, where: str) -> Any:
 
 @dataclass(frozen=True)
 class Row:
-    """One (controller, map) row of a refinement experiment, with how it is drawn."""
+    """One (controller, map) row of a refinement experiment, with how it is drawn (its colour from
+    the palette: g2p.palette.row_color)."""
 
     controller: str
     map: str
@@ -56,28 +60,37 @@ class Style:
     line_width: float
     marker_size: float
     sd_alpha: float
+    thin_alpha: float
     sizes: Mapping[str, Any]
     colors: Mapping[str, str]
     labels: Mapping[str, str]
     rows: tuple[Row, ...]
 
     @classmethod
-    def from_config(cls, fig_cfg: Mapping[str, Any]) -> Style:
+    def from_config(cls, fig_cfg: Mapping[str, Any], palette: Mapping[str, Any]) -> Style:
+        """The figures' style; every loop and row colour comes from `palette` (conf/palette), and
+        figures.colors holds only the colours the palette does not define."""
         w = "figures"
-        rows = tuple(Row(str(need(r, "controller", f"{w}.rows[]")), str(need(r, "map", f"{w}.rows[]")),
-                         str(need(r, "label", f"{w}.rows[]")), str(need(r, "color", f"{w}.rows[]")))
-                     for r in need(fig_cfg, "rows", w))
+        own = dict(need(fig_cfg, "colors", w))
+        dup = sorted(set(own) & set(palette))
+        if dup:
+            raise FigureError(f"config keys figures.colors.{dup} duplicate palette colours; define them once, in "
+                              f"palette (conf/palette), and remove them from figures.colors")
+        rows = tuple(Row(c, m, str(need(r, "label", f"{w}.rows[]")), P.row_color(palette, c, m))
+                     for r in need(fig_cfg, "rows", w)
+                     for c, m in [(str(need(r, "controller", f"{w}.rows[]")), str(need(r, "map", f"{w}.rows[]")))])
+        colors = {**own, **{k: P.hex_color(palette, k) for k in P.KEYS}}
         return cls(float(need(fig_cfg, "dpi", w)), float(need(fig_cfg, "font_size", w)),
                    float(need(fig_cfg, "line_width", w)), float(need(fig_cfg, "marker_size", w)),
-                   float(need(fig_cfg, "sd_alpha", w)), dict(need(fig_cfg, "sizes", w)),
-                   dict(need(fig_cfg, "colors", w)), dict(need(fig_cfg, "labels", w)), rows)
+                   float(need(fig_cfg, "sd_alpha", w)), float(need(fig_cfg, "thin_alpha", w)),
+                   dict(need(fig_cfg, "sizes", w)), colors, dict(need(fig_cfg, "labels", w)), rows)
 
     def size(self, key: str) -> tuple[float, float]:
         w, h = need(self.sizes, key, "figures.sizes")
         return float(w), float(h)
 
     def color(self, key: str) -> str:
-        return str(need(self.colors, key, "figures.colors"))
+        return str(need(self.colors, key, "figures.colors (or palette)"))
 
     def label(self, key: str) -> str:
         return str(need(self.labels, key, "figures.labels"))

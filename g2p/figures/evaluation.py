@@ -118,15 +118,18 @@ def _run_label(style: Style, controller: str, run: pa.Table) -> str:
     return f"{style.label(controller)}, error {m[S.ERROR][0].as_py():.3f} rad"
 
 
-def _angle_panels(axes: np.ndarray, runs: dict[str, pa.Table], style: Style) -> None:
-    """Desired (from the open-loop run) and each run's actual angle, one panel per joint."""
+def _angle_panels(axes: np.ndarray, runs: dict[str, pa.Table], style: Style,
+                  suffix: dict[str, str] | None = None) -> None:
+    """Desired (from the open-loop run) and each run's actual angle, one panel per joint; the
+    legend label of each run gets `suffix[controller]` appended."""
     t_des = runs["open"][S.TIMESTAMP].to_numpy()
     for ax, q_des, q in zip(axes, S.Q_DES, S.Q):
-        ax.plot(t_des, runs["open"][q_des].to_numpy(), color=style.color("desired"), lw=style.line_width,
-                label=style.label("desired"))
+        # On top and dashed, so the closed loop (which tracks it closely) does not hide it.
+        ax.plot(t_des, runs["open"][q_des].to_numpy(), color=style.color("desired"), lw=style.line_width, ls="--",
+                zorder=3, label=style.label("desired"))
         for ctrl, run in runs.items():
             ax.plot(run[S.TIMESTAMP].to_numpy(), run[q].to_numpy(), color=style.color(ctrl),
-                    lw=style.line_width, label=_run_label(style, ctrl, run))
+                    lw=style.line_width, label=_run_label(style, ctrl, run) + (suffix or {}).get(ctrl, ""))
         ax.set_ylabel(JOINT_LABELS[q])
 
 
@@ -223,10 +226,10 @@ def across_tasks(metrics: Mapping[str, pa.Table], labels: Mapping[str, str], sty
                     my.append(float(to_rad(sim_pub["mean"][ctrl][name], sim_pub["units"], "reference.simulation")))
         if mx:
             approx = " (approx.)" if sim_pub.get("approximate") else ""
-            ax.plot(mx, my, "D", color=style.color("desired"), ms=style.marker_size, ls="none",
+            ax.plot(mx, my, "D", color=style.color("published"), ms=style.marker_size, ls="none",
                     label=f"published sim mean{approx}")
     ax.set_xticks(x, [g[0] for g in groups])
-    ax.set_ylabel(ERROR_LABEL)
+    ax.set_ylabel(f"{ERROR_LABEL}, bars: mean ± sd")
     ax.set_ylim(bottom=0)
     outside_legend(fig, ax, style, ncols=3)
     if title:
@@ -238,7 +241,7 @@ def across_tasks(metrics: Mapping[str, pa.Table], labels: Mapping[str, str], sty
 def _error_vs_condition(metrics: pa.Table, x_of_value, xlabel: str, style: Style, out: Sequence[str | Path],
                         title: str, log_y: bool = False) -> Figure:
     """Closed-loop mean ± sd error per sweep value, with the open loop of the same tasks as a
-    reference band (mean: dashed line; mean ± sd: dotted lines)."""
+    reference band in the open-loop colour (mean: dashed line; mean ± sd: dotted lines)."""
     closed = select(metrics, controller="closed")
     values = unique(closed, S.CONDITION_VALUE)
     if not values or any(not np.isfinite(v) for v in values):
@@ -259,7 +262,7 @@ def _error_vs_condition(metrics: pa.Table, x_of_value, xlabel: str, style: Style
                         textcoords="offset points", ha="center", fontsize=style.font_size - 2)
     ol = errors(select(metrics, controller="open"))
     ol_mean, ol_sd = ol.mean_sd()
-    color = style.color("open_reference")
+    color = style.color("open")
     ax.axhline(ol_mean, color=color, ls="--", lw=style.line_width,
                label=f"{style.label('open')} mean ± sd{diverged_note(ol)}")
     if np.isfinite(ol_sd):

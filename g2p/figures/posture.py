@@ -74,10 +74,22 @@ def collapse_verdicts(raw: pa.Table, trial: int, standing_z: float, collapse_dro
     return out
 
 
+def _shade_phases(axes, durations: Sequence[float], style: Style) -> None:
+    """Shade every phase of the posture task but the last (the final posture, held under the
+    weight); `durations` are the task's phase durations (s)."""
+    if len(durations) < 2:
+        return
+    end = float(np.sum(durations[:-1]))
+    for i, ax in enumerate(axes):
+        ax.axvspan(0.0, end, color=style.color("collapse"), alpha=style.sd_alpha, lw=0, gid="earlier phases",
+                   label=f"0-{end:g} s: the task's first posture, before the final one" if i == 0 else "_nolegend_")
+
+
 def posture_under_weight(raw: pa.Table, trial: int, standing_z: float, collapse_drop: float, style: Style,
-            out: Sequence[str | Path], title: str = "") -> Figure:
+                         out: Sequence[str | Path], title: str = "", phases: Sequence[float] = ()) -> Figure:
     """Desired vs open- vs closed-loop angles and the chassis height under the weight, with the
-    standing height and the collapse threshold (standing_z - collapse_drop) drawn in."""
+    standing height and the collapse threshold (standing_z - collapse_drop) drawn in; the task's
+    phases before the last (durations `phases`, s) are shaded."""
     if not collapse_drop > 0:
         raise FigureError(f"collapse_drop={collapse_drop!r} m must be > 0")
     rows = _runs_of_trial(raw, trial)
@@ -85,12 +97,14 @@ def posture_under_weight(raw: pa.Table, trial: int, standing_z: float, collapse_
     verdict = collapse_verdicts(raw, trial, standing_z, collapse_drop)
     fig, axes = new_figure(style, _panel_size(style, 1), len(S.Q) + 1, 1, sharex=True)
     axes = axes[:, 0]
-    _angle_panels(axes[: len(S.Q)], runs, style)
+    final_z = {c: run[S.CHASSIS[1]].to_numpy()[-1] for c, run in runs.items()}
+    _angle_panels(axes[: len(S.Q)], runs, style,
+                  suffix={c: f"; {verdict[c]} (final z {final_z[c]:.3f} m)" for c in runs})
+    _shade_phases(axes, phases, style)
     ax = axes[-1]
     for ctrl, run in runs.items():
-        z = run[S.CHASSIS[1]].to_numpy()
-        ax.plot(run[S.TIMESTAMP].to_numpy(), z, color=style.color(ctrl), lw=style.line_width,
-                label=f"{style.label(ctrl)}: {verdict[ctrl]} (final z {z[-1]:.3f} m)")
+        ax.plot(run[S.TIMESTAMP].to_numpy(), run[S.CHASSIS[1]].to_numpy(), color=style.color(ctrl),
+                lw=style.line_width, label="_nolegend_", gid=f"chassis {ctrl}")
     ax.axhline(standing_z, color=style.color("collapse"), ls=":", lw=style.line_width,
                label=f"standing at the final posture ({standing_z:.3f} m)")
     ax.axhline(standing_z - collapse_drop, color=style.color("collapse"), ls="--", lw=style.line_width,

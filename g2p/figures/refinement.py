@@ -53,24 +53,40 @@ def per_refinement(runs: pa.Table) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
     return refs, ms[:, 0], ms[:, 1], errors(runs)
 
 
-def _curve(ax, runs: pa.Table, label: str, color: str, style: Style) -> None:
+def _curve(ax, runs: pa.Table, label: str, color: str, style: Style, band: bool = True) -> None:
+    """The row's mean per refinement (labelled, with its diverged count) and, if `band`, its
+    mean ± sd band."""
     refs, mean, sd, all_runs = per_refinement(runs)
     note = f" ({all_runs.n_diverged} of {all_runs.total} runs diverged)" if all_runs.n_diverged else ""
     ax.plot(refs, mean, "o-", color=color, lw=style.line_width, ms=style.marker_size, label=f"{label}{note}")
-    band = np.isfinite(sd)
-    ax.fill_between(refs[band], (mean - sd)[band], (mean + sd)[band], color=color, alpha=style.sd_alpha, lw=0)
+    ok = np.isfinite(sd)
+    if band:
+        ax.fill_between(refs[ok], (mean - sd)[ok], (mean + sd)[ok], color=color, alpha=style.sd_alpha, lw=0)
+    return refs, mean, sd
+
+
+def _learner_lines(ax, runs: pa.Table, row: Row, style: Style) -> None:
+    """One thin line per learner (a refinement experiment's trial is its own learner)."""
+    for t in unique(runs, S.TRIAL):
+        one = select(runs, trial=int(t)).sort_by(S.REFINEMENT)
+        err = one[S.ERROR].to_numpy(zero_copy_only=False).astype(float)
+        ax.plot(one[S.REFINEMENT].to_numpy(), err, "-", color=row.color, alpha=style.thin_alpha,
+                lw=style.line_width * 0.5, label="_nolegend_", gid=f"{row.label} learner {t}")
 
 
 def refinement_curves(metrics: pa.Table, rows: Sequence[Row], style: Style, out: Sequence[str | Path],
                       title: str = "") -> Figure:
     """Paper fig. 9 (and experiments 6, 7): mean ± sd error per refinement, one line and band
-    per (controller, map) row."""
+    per (controller, map) row, and each learner's own error as a thin line beside it (a diverged
+    run leaves a gap in its learner's line)."""
     if not rows:
         raise FigureError("refinement_curves needs at least one (controller, map) row")
     fig, axes = new_figure(style, style.size("refinement_curves"))
     ax = axes[0, 0]
     for row in rows:
-        _curve(ax, _row_runs(metrics, row), row.label, row.color, style)
+        runs = _row_runs(metrics, row)
+        _learner_lines(ax, runs, row, style)
+        _curve(ax, runs, row.label, row.color, style)
     ax.set_xlabel(REFINEMENT_LABEL)
     ax.set_ylabel(ERROR_LABEL)
     ax.set_ylim(bottom=0)
@@ -83,9 +99,10 @@ def refinement_curves(metrics: pa.Table, rows: Sequence[Row], style: Style, out:
 
 
 def babbling_duration(metrics: pa.Table, rows: Sequence[Row], style: Style, out: Sequence[str | Path],
-                      title: str = "") -> Figure:
-    """Experiment 9: one panel per row, one mean ± sd curve per babbling duration
-    (condition_value, s), so each loop's gain from longer babbling reads off one panel."""
+                      title: str = "", bars: int = 5, offset: float = 0.15) -> Figure:
+    """Experiment 9: one panel per row, one mean curve per babbling duration (condition_value,
+    s) with mean ± sd error bars at `bars` evenly spread refinements, each duration's bars
+    shifted by `offset` refinements so they do not overlap."""
     if not rows:
         raise FigureError("babbling_duration needs at least one (controller, map) row")
     durations = unique(metrics, S.CONDITION_VALUE)
@@ -93,18 +110,26 @@ def babbling_duration(metrics: pa.Table, rows: Sequence[Row], style: Style, out:
         raise FigureError(f"babbling durations (condition_value) must be finite seconds, got {durations}")
     cmap = colormaps[style.color("babbling_cmap")]
     colors = cmap(np.linspace(0.0, 1.0, len(durations))) if len(durations) > 1 else cmap([0.0])
+    if bars < 1 or not offset >= 0:
+        raise FigureError(f"config keys figures.babbling_duration.error_bars={bars!r} (allowed: >= 1) and "
+                          f".offset={offset!r} (allowed: >= 0)")
     w, h = style.size("babbling_duration_panel")
     fig, axes = new_figure(style, (w * len(rows), h), 1, len(rows), sharey=True)
     for ax, row in zip(axes[0], rows):
         runs = _row_runs(metrics, row, allow_conditions=True)
-        for d, color in zip(durations, colors):
+        for k, (d, color) in enumerate(zip(durations, colors)):
             sel = select(runs, condition_value=float(d))
             if sel.num_rows:
-                _curve(ax, sel, f"{d:g} s babbling", color, style)
+                refs, mean, sd = _curve(ax, sel, f"{d:g} s babbling", color, style, band=False)
+                at = np.unique(np.linspace(0, refs.size - 1, min(bars, refs.size)).round().astype(int))
+                shift = (k - (len(durations) - 1) / 2) * offset
+                ax.errorbar(refs[at] + shift, mean[at], yerr=np.nan_to_num(sd[at]), fmt="none", ecolor=color,
+                            capsize=2, lw=style.line_width, label="_nolegend_", gid=f"{row.label} {d:g} s sd")
         ax.set_title(row.label, fontsize=style.font_size)
         ax.set_xlabel("refinement")
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-        ax.legend(fontsize=style.font_size - 2)
+        # Below its panel, never over the data; each panel counts its own diverged runs.
+        ax.legend(fontsize=style.font_size - 2, loc="upper center", bbox_to_anchor=(0.5, -0.2), frameon=False)
     # The panels share y; set the floor once all are drawn, or the first panel's data fix the range.
     axes[0, 0].set_ylim(bottom=0)
     axes[0, 0].set_ylabel(ERROR_LABEL)
@@ -114,12 +139,41 @@ def babbling_duration(metrics: pa.Table, rows: Sequence[Row], style: Style, out:
     return fig
 
 
+def _pair_layout(rows: Sequence[Row], pairs: Sequence[tuple[str, tuple, tuple]]) -> tuple[list[Row], list[float],
+                                                                                           list[tuple]]:
+    """Rows in drawing order and their x positions: each pair's two rows side by side, a gap
+    between groups, then the rows in no pair; and per drawn pair (id, x_a, x_b)."""
+    by_key = {(r.controller, r.map): r for r in rows}
+    order, xs, drawn, x = [], [], [], 1.0
+    for pid, a, b in pairs:
+        missing = [k for k in (tuple(a), tuple(b)) if k not in by_key]
+        if missing:
+            raise FigureError(f"pair {pid!r} names rows {missing} that this experiment does not run; rows: "
+                              f"{list(by_key)}")
+        for k in (tuple(a), tuple(b)):
+            order.append(by_key[k])
+            xs.append(x)
+            x += 1.0
+        drawn.append((pid, xs[-2], xs[-1]))
+        x += 0.5
+    for r in rows:
+        if r not in order:
+            order.append(r)
+            xs.append(x)
+            x += 1.0
+    return order, xs, drawn
+
+
 def last_refinement_box(metrics: pa.Table, rows: Sequence[Row], style: Style, out: Sequence[str | Path],
-                        title: str = "") -> Figure:
+                        title: str = "", pairs: Sequence[tuple[str, tuple, tuple]] = (),
+                        p_values: dict[str, float] | None = None, test_label: str = "") -> Figure:
     """Box plots of the error at the last refinement, one box per row, with every finished
-    run drawn as a point; the tick label gives n and the number of diverged runs."""
+    run drawn as a point; the tick label gives n and the number of diverged runs. The rows of
+    each of `pairs` (id, (controller, map), (controller, map)) stand side by side, with the
+    pair's p-value (`p_values[id]`, from the statistics stage) on a bracket above them."""
     if not rows:
         raise FigureError("last_refinement_box needs at least one (controller, map) row")
+    rows, xs, drawn = _pair_layout(rows, pairs)
     runs = [_row_runs(metrics, row) for row in rows]
     last = max(max(unique(r, S.REFINEMENT)) for r in runs)
     errs = [errors(select(r, refinement=int(last))) for r in runs]
@@ -129,17 +183,28 @@ def last_refinement_box(metrics: pa.Table, rows: Sequence[Row], style: Style, ou
     data = [e.values if e.n else np.array([np.nan]) for e in errs]
     ticks = [f"{row.label}\nn={e.n}" + (f", {e.n_diverged} diverged" if e.n_diverged else "")
              for row, e in zip(rows, errs)]
-    boxes = ax.boxplot(data, tick_labels=ticks, patch_artist=True, showfliers=False, widths=0.5)
+    boxes = ax.boxplot(data, positions=xs, tick_labels=ticks, patch_artist=True, showfliers=False, widths=0.5)
     for patch, median, row in zip(boxes["boxes"], boxes["medians"], rows):
         patch.set_facecolor(row.color)
         patch.set_alpha(0.5)
         median.set_color(style.color("median"))
         median.set_gid(f"median {row.label}")  # so a reader of the figure can find each box's median
-    for i, (e, row) in enumerate(zip(errs, rows), start=1):
-        ax.plot(np.full(e.n, float(i)), e.values, "o", color=row.color, ms=style.marker_size * 0.6, ls="none")
+    for x, e, row in zip(xs, errs, rows):
+        ax.plot(np.full(e.n, x), e.values, "o", color=row.color, ms=style.marker_size * 0.6, ls="none")
+    top = max([float(np.max(e.values)) for e in errs if e.n] or [1.0])
+    for pid, xa, xb in drawn:
+        p = (p_values or {}).get(pid)
+        if p is None:
+            continue
+        y = top * 1.05
+        ax.plot([xa, xa, xb, xb], [y * 0.98, y, y, y * 0.98], "-", color=style.color("median"),
+                lw=style.line_width * 0.8, gid=f"pair {pid}")
+        text = "p not computed" if not np.isfinite(p) else f"p = {p:.2g}"
+        ax.annotate(f"{text} {test_label}".strip(), ((xa + xb) / 2, y), xytext=(0, 2), textcoords="offset points",
+                    ha="center", va="bottom", fontsize=style.font_size - 1)
     ax.set_ylabel(f"{ERROR_LABEL} at refinement {last}")
     ax.tick_params(axis="x", labelsize=style.font_size - 1)
-    ax.set_ylim(bottom=0)
+    ax.set_ylim(0, top * 1.2 if drawn and p_values else None)
     if title:
         ax.set_title(title, fontsize=style.font_size + 1)
     save(fig, out)

@@ -8,6 +8,8 @@ one-experiment figure, experiment_name); `inputs` maps input names ("metrics", "
 
 from __future__ import annotations
 
+import hashlib
+import json
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -19,10 +21,33 @@ from matplotlib.figure import Figure
 from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import read_table
 from g2p.experiments.spec import task_params
-from g2p.figures import evaluation, posture, refinement
-from g2p.figures.common import FigureError, Style, need, select, unique
+from g2p.figures import evaluation, population, posture, refinement
+from g2p.figures.common import LEARNER, FigureError, Style, need, select, unique
+from g2p.pipeline import stage_params
 
 Paths = str | Path | Sequence[str | Path]
+
+
+class JobConfig(dict):
+    """A figure job's config sections (the `config` param of rule plot_figure).
+
+    Snakemake compares params by `repr`, which is the full dict's, so any change of a section
+    reruns the figure; the HTML report's job-parameters panel prints params with `str`, which
+    names the sections and a hash instead of dumping escaped JSON.
+    """
+
+    @classmethod
+    def of(cls, cfg: Mapping[str, Any], sections: Sequence[str], experiment: str = "") -> JobConfig:
+        return cls(json.loads(stage_params(cfg, sections, {"experiment": experiment} if experiment else {})))
+
+    def __str__(self) -> str:
+        digest = hashlib.sha256(json.dumps(self, sort_keys=True).encode()).hexdigest()[:12]
+        name = self.get("experiment_name")
+        keys = [f"experiment {name}" if k == "experiment" and name else k for k in self
+                if k not in ("experiment_name", "task_modules")]
+        return f"sections {', '.join(keys)} (sha256 {digest})"
+
+    __format__ = lambda self, spec: format(str(self), spec)  # noqa: E731  (f-strings use __format__)
 
 
 def _paths(inputs: Mapping[str, Paths], key: str) -> list[Path]:
@@ -49,7 +74,19 @@ def _title(exp: Mapping[str, Any]) -> str:
 
 
 def _style(cfg: Mapping[str, Any]) -> Style:
-    return Style.from_config(need(cfg, "figures", "params"))
+    return Style.from_config(need(cfg, "figures", "params"), need(cfg, "palette", "params"))
+
+
+def _sample_learner(cfg: Mapping[str, Any], raw: pa.Table) -> pa.Table:
+    """The rows of learner figures.sample_learner (all rows when the log has no learner column)."""
+    if LEARNER not in raw.column_names:
+        return raw
+    learner = int(need(cfg["figures"], "sample_learner", "figures"))
+    rows = select(raw, **{LEARNER: learner})
+    if rows.num_rows == 0:
+        raise FigureError(f"config key figures.sample_learner={learner}: no rows of that learner; "
+                          f"learners present: {unique(raw, LEARNER)}")
+    return rows
 
 
 def plot_error_vs_period(cfg: Mapping[str, Any], inputs: Mapping[str, Paths], outputs: Sequence[str | Path]) -> Figure:
@@ -71,17 +108,16 @@ def plot_sample_run(cfg: Mapping[str, Any], inputs: Mapping[str, Paths], outputs
     sweep = exp.get("trial_sweep")
     if sweep:
         title += f", {sweep['param']} = {task_params(cfg, name, trial)[sweep['param']]:.3g}"
-    return evaluation.sample_run(_read(inputs, "raw", trial), trial, _style(cfg), outputs,
+    raw = _sample_learner(cfg, _read(inputs, "raw", trial))
+    if LEARNER in raw.column_names:
+        title += f", learner {int(cfg['figures']['sample_learner'])}"
+    return evaluation.sample_run(raw, trial, _style(cfg), outputs,
                                  f"{title} (paper fig. {spec['paper_figure']})", chassis=spec.get("chassis", []))
 
 
 def plot_across_tasks(cfg: Mapping[str, Any], inputs: Mapping[str, Paths], outputs: Sequence[str | Path]) -> Figure:
     spec = need(cfg["figures"], "across_tasks", "figures")
-    metrics = {}
-    for p in _paths(inputs, "metrics"):
-        table = read_table(p)
-        for name in unique(table, S.EXPERIMENT):
-            metrics[name] = select(table, experiment=name)
+    metrics = _tables_by_experiment(inputs, "metrics")
     ref = spec.get("refinement") or {}
     refinement_table = _read(inputs, "refinement") if "refinement" in inputs and inputs["refinement"] else None
     # A list of pairs, not a mapping: the order of the groups must survive the JSON params.
@@ -92,6 +128,23 @@ def plot_across_tasks(cfg: Mapping[str, Any], inputs: Mapping[str, Paths], outpu
         refinement_rows=ref.get("rows"), show_physical=bool(spec.get("show_physical", True)),
         show_published_simulation=bool(spec.get("show_published_simulation", True)),
         title="Mean error across tasks (paper fig. 3)")
+
+
+def _tables_by_experiment(inputs: Mapping[str, Paths], key: str) -> dict[str, pa.Table]:
+    out = {}
+    for p in _paths(inputs, key):
+        table = read_table(p)
+        for name in unique(table, S.EXPERIMENT):
+            out[name] = select(table, experiment=name)
+    return out
+
+
+def plot_learners(cfg: Mapping[str, Any], inputs: Mapping[str, Paths], outputs: Sequence[str | Path]) -> Figure:
+    spec = need(cfg["figures"], "learners", "figures")
+    labels = {str(name): str(label) for name, label in need(spec, "experiments", "figures.learners")}
+    return population.learners(_tables_by_experiment(inputs, "metrics"), labels, _style(cfg), outputs,
+                             published=cfg.get("reference"), level=float(need(spec, "level", "figures.learners")),
+                             title="The population of learners: each map's mean error over the tasks")
 
 
 def plot_error_vs_delay(cfg: Mapping[str, Any], inputs: Mapping[str, Paths], outputs: Sequence[str | Path]) -> Figure:
@@ -108,9 +161,9 @@ def plot_pi_sensitivity(cfg: Mapping[str, Any], inputs: Mapping[str, Paths], out
 
 
 def plot_posture(cfg: Mapping[str, Any], inputs: Mapping[str, Paths], outputs: Sequence[str | Path]) -> Figure:
-    _, exp = _experiment(cfg)
+    name, exp = _experiment(cfg)
     trial = int(exp.get("sample_trial", 0))
-    raw = _read(inputs, "raw", trial)
+    raw = _sample_learner(cfg, _read(inputs, "raw", trial))
     run = select(raw, controller="open").sort_by(S.FRAME_INDEX)
     if run.num_rows == 0:
         raise FigureError(f"posture trial {trial} has no open-loop run in {[str(p) for p in _paths(inputs, 'raw')]}")
@@ -118,8 +171,9 @@ def plot_posture(cfg: Mapping[str, Any], inputs: Mapping[str, Paths], outputs: S
     if not np.all(np.isfinite(final)):
         raise FigureError(f"final desired posture {final} is not finite")
     standing = posture.standing_chassis_height(need(cfg, "plant", "params"), exp["plant"], final)
+    phases = [float(need(p, "duration", "task.phases[]")) for p in task_params(cfg, name, trial).get("phases", [])]
     return posture.posture_under_weight(raw, trial, standing, float(need(exp, "collapse_drop", "experiment.posture")),
-                           _style(cfg), outputs, _title(exp))
+                                        _style(cfg), outputs, _title(exp), phases=phases)
 
 
 def _rows(cfg: Mapping[str, Any]) -> tuple[Mapping[str, Any], Style, list]:
@@ -137,20 +191,39 @@ def plot_refinement_curves(cfg: Mapping[str, Any], inputs: Mapping[str, Paths],
 def plot_babbling_duration(cfg: Mapping[str, Any], inputs: Mapping[str, Paths],
                            outputs: Sequence[str | Path]) -> Figure:
     exp, style, rows = _rows(cfg)
-    return refinement.babbling_duration(_read(inputs, "metrics"), rows, style, outputs, _title(exp))
+    spec = need(cfg["figures"], "babbling_duration", "figures")
+    return refinement.babbling_duration(_read(inputs, "metrics"), rows, style, outputs, _title(exp),
+                                        bars=int(need(spec, "error_bars", "figures.babbling_duration")),
+                                        offset=float(need(spec, "offset", "figures.babbling_duration")))
 
 
 def plot_last_refinement_box(cfg: Mapping[str, Any], inputs: Mapping[str, Paths],
                              outputs: Sequence[str | Path]) -> Figure:
     exp, style, rows = _rows(cfg)
+    pairs, p_values, test = [], {}, ""
+    if inputs.get("stats"):
+        stats_cfg = need(cfg, "stats", "params")
+        test = str(need(cfg["figures"], "p_value_test", "figures"))
+        pairs = [(str(p["id"]), (p["a"]["controller"], p["a"]["map"]), (p["b"]["controller"], p["b"]["map"]))
+                 for p in need(stats_cfg, "pairs", "stats")]
+        table = _read(inputs, "stats")
+        for r in table.filter(table[S.LAST_REFINEMENT]).to_pylist():
+            if r[S.TEST] == test:
+                p_values[r[S.PAIR_ID]] = float("nan") if r[S.P_VALUE] is None else float(r[S.P_VALUE])
+        missing = [pid for pid, _, _ in pairs if pid not in p_values]
+        if missing:
+            raise FigureError(f"config key figures.p_value_test={test!r}: the statistics table has no last-refinement "
+                              f"row of that test for pairs {missing}; tests present: {unique(table, S.TEST)}")
     return refinement.last_refinement_box(_read(inputs, "metrics"), rows, style, outputs,
-                                          f"{_title(exp)}: last refinement")
+                                          f"{_title(exp)}: last refinement", pairs=pairs, p_values=p_values,
+                                          test_label=f"({test})" if test else "")
 
 
 FIGURES: dict[str, Callable[[Mapping[str, Any], Mapping[str, Paths], Sequence[str | Path]], Figure]] = {
     "error_vs_period": plot_error_vs_period,
     "sample_run": plot_sample_run,
     "across_tasks": plot_across_tasks,
+    "learners": plot_learners,
     "error_vs_delay": plot_error_vs_delay,
     "pi_sensitivity": plot_pi_sensitivity,
     "posture": plot_posture,

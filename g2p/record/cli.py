@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -17,7 +18,7 @@ import yaml
 from g2p.record.logs import shard_paths
 from g2p.record.run import record_run
 from g2p.record.screenshot import serve_command, viewer_url
-from g2p.record.settings import RECORDINGS_DIR, RecordError, check, run_path, sample_refinements
+from g2p.record.settings import RecordError, check, run_path, sample_refinements
 
 
 def load_config(data_dir: str | Path) -> dict:
@@ -26,39 +27,48 @@ def load_config(data_dir: str | Path) -> dict:
 
     snap = Path(data_dir) / "config.yaml"
     cfg = yaml.safe_load(snap.read_text()) if snap.exists() else config.load()
-    if "record" not in cfg:
-        # Snapshots written before the record group existed: how to draw is not part of the run.
-        cfg["record"] = config.load()["record"]
+    for group in ("record", "palette"):
+        if group not in cfg:
+            # Snapshots written before these groups existed: how to draw is not part of the run.
+            cfg[group] = config.load()[group]
     check(cfg)
     return cfg
 
 
 def record(experiment: str, trial: int, refinement: int | None = None, data_dir: str | Path = "data",
-           out: str | Path | None = None) -> Path:
+           out: str | Path | None = None, learner: int | None = None) -> Path:
     """Record one trial from <data_dir>/runs/<experiment>/.
 
     refinement None: an evaluation experiment's only run set, or a learning study's sampled
     refinements (`record.sample.refinement_every`), exactly as the pipeline records them at the
-    same default path; an integer records that one refinement.
+    same default path; an integer records that one refinement. learner None: the sample
+    learner (`record.sample.learner`), at the pipeline's path; another learner of an evaluation
+    experiment goes to trial_<N>_learner_<M>.rrd.
     """
     cfg = load_config(data_dir)
     if experiment not in cfg["experiment"]:
         raise RecordError(f"unknown experiment {experiment!r}; allowed: {sorted(cfg['experiment'])}")
+    learning = cfg["experiment"][experiment]["kind"] == "refinement"
+    if learner is not None and learning:
+        raise RecordError(f"--learner {learner}: experiment {experiment!r} is a refinement study, whose learner is "
+                          f"its trial; use --trial")
     if out is None:
-        out = run_path(experiment, trial, refinement, Path(RECORDINGS_DIR))
+        out = run_path(experiment, trial, refinement, learner=learner)
     if refinement is not None:
         refs: list[int] | None = [refinement]
-    elif cfg["experiment"][experiment]["kind"] == "refinement":
+    elif learning:
         refs = list(sample_refinements(cfg, experiment))
     else:
         refs = None
-    return record_run(cfg, shard_paths(data_dir, experiment), experiment, trial, out, refs)
+    losses = sorted((Path(data_dir) / "training" / experiment).glob("shard_*.parquet")) if learning else []
+    return record_run(cfg, shard_paths(data_dir, experiment), experiment, trial, out, refs, learner=learner,
+                      loss_paths=losses)
 
 
 def record_command(args: argparse.Namespace) -> int:
     """`g2p record EXPERIMENT --trial N [--refinement R] [--data DIR] [--out PATH]`."""
     try:
-        path = record(args.experiment, args.trial, args.refinement, args.data, args.out)
+        path = record(args.experiment, args.trial, args.refinement, args.data, args.out, getattr(args, "learner", None))
     except RecordError as exc:
         print(f"g2p record: {exc}", file=sys.stderr)
         return 2
@@ -97,4 +107,32 @@ def view_command(args: argparse.Namespace) -> int:
     cmd = _viewer_command(path, cfg["record"]["view"])
     if "--web-viewer" in cmd:
         print(f"no display: open {viewer_url(cfg['record']['view'])} in a browser (Ctrl-C stops the server)")
-    return subprocess.call(cmd)
+    return run_viewer(cmd)
+
+
+def _stop(signum: int, frame: object) -> None:
+    raise SystemExit(128 + signum)
+
+
+def run_viewer(cmd: list[str]) -> int:
+    """Run the viewer in its own process group and stop that whole group when it ends, on Ctrl-C or
+    on SIGTERM/SIGHUP: `python -m rerun_cli` starts the viewer binary as a child, which would
+    otherwise keep running (and keep its ports) after g2p view is gone."""
+    proc = subprocess.Popen(cmd, start_new_session=True)
+    old = {s: signal.signal(s, _stop) for s in (signal.SIGTERM, signal.SIGHUP)}
+    try:
+        return proc.wait()
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+        try:
+            os.killpg(proc.pid, signal.SIGTERM)
+        except ProcessLookupError:
+            pass
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()

@@ -87,8 +87,19 @@ def shard_paths(data_dir: str | Path, experiment: str) -> list[Path]:
     return paths
 
 
-def _read(paths: Sequence[Path], trial: int, refinements: Sequence[int] | None) -> pa.Table:
+# The learner column (which main map ran the run); logs written before it hold learner 0 only.
+LEARNER = getattr(S, "LEARNER", "learner")
+REASON = getattr(S, "DIVERGENCE_REASON", "divergence_reason")
+
+
+def _has_learner(paths: Sequence[Path]) -> bool:
+    return all(LEARNER in pq.read_schema(p).names for p in paths)
+
+
+def _read(paths: Sequence[Path], trial: int, refinements: Sequence[int] | None, learner: int | None) -> pa.Table:
     filters = [(S.TRIAL, "=", int(trial))]
+    if learner is not None:
+        filters.append((LEARNER, "=", int(learner)))
     if refinements is not None:
         filters.append((S.REFINEMENT, "in", [int(r) for r in refinements]))
     parts = [pq.read_table(p, filters=filters) for p in paths]
@@ -131,10 +142,12 @@ class Selection:
 
 
 def load_tracks(paths: Sequence[str | Path], experiment: str, trial: int,
-                refinements: Sequence[int] | None = None, diverged: str = "fail") -> Selection:
+                refinements: Sequence[int] | None = None, diverged: str = "fail", learner: int | None = None) -> Selection:
     """The tracks of `trial`, each run checked to be complete and finite.
 
-    refinements: the refinement indices to keep (None: every logged one). diverged: "fail"
+    refinements: the refinement indices to keep (None: every logged one). learner: the runs of
+    that learner only (evaluation experiments; None: the trial's own, as in refinement studies;
+    a log without the learner column holds learner 0 only). diverged: "fail"
     raises on a diverged run; "skip" leaves out the track it belongs to (and still raises if
     nothing is left). Raises RecordError when the trial or a refinement is not logged, a run
     holds non-finite values without being marked diverged, its frames are not 0..N-1, or a
@@ -148,8 +161,16 @@ def load_tracks(paths: Sequence[str | Path], experiment: str, trial: int,
     for p in paths:
         if not p.exists():
             raise RecordError(f"raw log {p} does not exist")
-    table = _read(paths, trial, refinements)
+    if learner is not None and not _has_learner(paths):
+        if learner != 0:
+            raise RecordError(f"learner {learner} of experiment {experiment!r}: its raw logs have no {LEARNER!r} column "
+                              f"(written before learners), so they hold learner 0 only")
+        learner = None
+    table = _read(paths, trial, refinements, learner)
     if table.num_rows == 0:
+        if learner is not None and learner not in _logged(paths, LEARNER):
+            raise RecordError(f"learner {learner} of experiment {experiment!r} is not in its raw logs; logged learners: "
+                              f"{_span(_logged(paths, LEARNER))}")
         trials = _logged(paths, S.TRIAL)
         if trial not in trials:
             raise RecordError(f"trial {trial} of experiment {experiment!r} is not in its raw logs; logged trials: "
@@ -176,8 +197,9 @@ def load_tracks(paths: Sequence[str | Path], experiment: str, trial: int,
                      cols[S.FRAME_INDEX][rows].astype(np.int64), cols[S.TIMESTAMP][rows].astype(float),
                      {c: cols[c][rows].astype(float) for c in S.SIGNALS})
         key = (run.controller, run.condition, run.map)
+        why = [w for w in cols.get(REASON, np.array([], str))[rows] if w] if REASON in cols else []
         try:
-            _check_run(run, bool(cols[S.DIVERGED][rows].any()), reasons)
+            _check_run(run, bool(cols[S.DIVERGED][rows].any()), reasons, why[0] if why else None)
         except DivergedRun as exc:
             if diverged == "fail":
                 raise
@@ -212,11 +234,12 @@ def run_name(run: RunLog) -> str:
     return f"{run.experiment}/trial {run.trial}/{run.controller}{cond}/map {run.map}{ref}"
 
 
-def _check_run(run: RunLog, diverged: bool, reasons: dict[str, str]) -> None:
+def _check_run(run: RunLog, diverged: bool, reasons: dict[str, str], logged: str | None) -> None:
+    """logged: the run's divergence_reason column (logs before that column: the file's note)."""
     name = run_name(run)
     if diverged:
         label = f"{run.experiment}/trial {run.trial}/{run.controller}{'/' + run.condition if run.condition else ''}"
-        why = reasons.get(label, "no reason logged")
+        why = logged or reasons.get(label, "no reason logged")
         raise DivergedRun(f"cannot record {name}: the run diverged ({why}); its log is NaN from the divergence on, "
                           f"so there is no motion to draw")
     bad = [c for c, v in run.signals.items() if not np.all(np.isfinite(v))]

@@ -13,9 +13,11 @@ from typing import Any
 
 import numpy as np
 
+from g2p import paths
+
 ALL = "all"
 SAMPLE_TRIAL = "sample_trial"
-RECORDINGS_DIR = Path("reports") / "recordings"
+RECORDINGS_DIR = Path(paths.RECORDINGS)
 
 
 class RecordError(ValueError):
@@ -33,6 +35,16 @@ def _colour(value: Any, where: str, channels: tuple[int, ...] = (3, 4)) -> None:
 def _positive_int(value: Any, where: str) -> None:
     if not isinstance(value, int) or isinstance(value, bool) or value < 1:
         raise RecordError(f"config key record.{where}: {value!r}; allowed: an integer >= 1")
+
+
+def _fraction(value: Any, where: str) -> None:
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or not 0 <= value <= 1:
+        raise RecordError(f"config key record.{where}: {value!r}; allowed: a number in [0, 1]")
+
+
+def _positive(value: Any, where: str) -> None:
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or not value > 0:
+        raise RecordError(f"config key record.{where}: {value!r}; allowed: a number > 0")
 
 
 def _names(value: Any, where: str, allowed: Iterable[str]) -> list[str]:
@@ -57,7 +69,7 @@ def check(cfg: Mapping[str, Any]) -> None:
 
 
 def _check(rc: Mapping[str, Any]) -> None:
-    for key in ("pose_every", "signal_every"):
+    for key in ("pose_every", "signal_every", "across_refinements"):
         _positive_int(rc["decimate"][key], f"decimate.{key}")
     for key in ("run_spacing", "floor_margin", "floor_thickness"):
         v = rc["layout"][key]
@@ -66,18 +78,23 @@ def _check(rc: Mapping[str, Any]) -> None:
     if not isinstance(rc["pose_tolerance"], (int, float)) or rc["pose_tolerance"] <= 0:
         raise RecordError(f"config key record.pose_tolerance: {rc['pose_tolerance']!r}; allowed: a number > 0")
     st = rc["style"]
-    for key in ("tendon_idle", "desired"):
-        _colour(st[key], f"style.{key}")
-    _colour(st["ghost"], "style.ghost", (4,))
+    _colour(st["tendon_idle"], "style.tendon_idle")
+    for key in ("desired_lift", "condition_tint", "second_series_shade"):
+        _fraction(st[key], f"style.{key}")
+    for key in ("desired_alpha", "ghost_alpha"):
+        if not isinstance(st[key], int) or not 0 <= st[key] <= 255:
+            raise RecordError(f"config key record.style.{key}: {st[key]!r}; allowed: an integer 0..255")
+    for key in ("desired_width", "run_width", "joint_path_radius", "coverage_radius"):
+        _positive(st[key], f"style.{key}")
     for ctrl in ("open", "closed"):
-        pal = st["palette"].get(ctrl)
-        if not pal:
-            raise RecordError(f"config key record.style.palette.{ctrl}: needs at least one colour")
-        for i, c in enumerate(pal):
-            _colour(c, f"style.palette.{ctrl}[{i}]")
-    shades = st["muscle_shade"]
-    if not isinstance(shades, (list, tuple)) or len(shades) != 3 or any(not 0 <= s <= 1 for s in shades):
-        raise RecordError(f"config key record.style.muscle_shade: {shades!r}; allowed: 3 numbers in [0, 1]")
+        _fraction(st["activation"]["shade"][ctrl], f"style.activation.shade.{ctrl}")
+        _positive(st["activation"]["width"][ctrl], f"style.activation.width.{ctrl}")
+    _positive(rc["summary"]["mean_width"], "summary.mean_width")
+    for key in ("sd_tint", "member_tint"):
+        _fraction(rc["summary"][key], f"summary.{key}")
+    _positive(rc["babbling"]["window"], "babbling.window")
+    _positive(rc["training"]["window"], "training.window")
+    _positive_int(rc["babbling"]["coverage_every"], "babbling.coverage_every")
     d = np.asarray(rc["camera"]["direction"], float)
     if d.shape != (3,) or not np.linalg.norm(d) > 0:
         raise RecordError(f"config key record.camera.direction: {rc['camera']['direction']!r}; allowed: 3 numbers, "
@@ -129,6 +146,7 @@ def sample_set(cfg: Mapping[str, Any]) -> Sample:
     s = cfg["record"]["sample"]
     if s["diverged"] not in ("fail", "skip"):
         raise RecordError(f"config key record.sample.diverged: {s['diverged']!r}; allowed: ['fail', 'skip']")
+    sample_learner(cfg)
     runs = [(n, sample_trial(cfg, n), None) for n in _names(s["evaluation"], "sample.evaluation", _kind(cfg, "evaluation"))]
     runs += [(n, sample_trial(cfg, n), sample_refinements(cfg, n))
              for n in _names(s["refinement"], "sample.refinement", _kind(cfg, "refinement"))]
@@ -136,11 +154,29 @@ def sample_set(cfg: Mapping[str, Any]) -> Sample:
     return Sample(tuple(runs), tuple(summaries))
 
 
-def run_path(experiment: str, trial: int, refinement: int | None = None, root: Path = RECORDINGS_DIR) -> Path:
-    """Where a run recording goes: <root>/<experiment>/trial_<N>[_refinement_<R>].rrd."""
-    tail = "" if refinement is None else f"_refinement_{refinement}"
-    return Path(root) / experiment / f"trial_{trial}{tail}.rrd"
+def sample_learner(cfg: Mapping[str, Any], learner: int | None = None) -> int:
+    """The main-map learner an evaluation recording shows: `learner`, else `record.sample.learner`."""
+    n = int(cfg["main_map"].get("learners", 1))
+    m = cfg["record"]["sample"]["learner"] if learner is None else learner
+    if not isinstance(m, int) or isinstance(m, bool) or not 0 <= m < n:
+        where = "record.sample.learner" if learner is None else "--learner"
+        raise RecordError(f"{where}: {m!r}; allowed: an integer in 0..{n - 1} (main_map.learners = {n})")
+    return m
 
 
-def summary_path(experiment: str, root: Path = RECORDINGS_DIR) -> Path:
-    return Path(root) / experiment / "summary.rrd"
+def run_path(experiment: str, trial: int, refinement: int | None = None, root: Path | None = None,
+             learner: int | None = None) -> Path:
+    """Where a run recording goes (g2p.paths): the sample learner's at trial_<N>.rrd, another
+    learner's at trial_<N>_learner_<M>.rrd, one refinement at trial_<N>_refinement_<R>.rrd."""
+    if refinement is not None:
+        rel = paths.recording_refinement_run(experiment, trial, refinement)
+    elif learner is not None:
+        rel = paths.recording_learner_run(experiment, trial, learner)
+    else:
+        rel = paths.recording_run(experiment, trial)
+    return Path(rel) if root is None else Path(root) / Path(rel).relative_to(paths.RECORDINGS)
+
+
+def summary_path(experiment: str, root: Path | None = None) -> Path:
+    rel = paths.recording_summary(experiment)
+    return Path(rel) if root is None else Path(root) / Path(rel).relative_to(paths.RECORDINGS)

@@ -1,10 +1,12 @@
 """The summary recording of one experiment, rebuilt from its metrics table (one row per run).
 
-Evaluation experiments: the error of each run against the trial (timeline `trial`), one series
-per controller and condition. Learning studies: the error against the refinement (timeline
-`refinement`), the mean over trials per (controller, map, condition) and every trial's own
-line. Entity paths: `error/<run>` (evaluation), `error/<run>/mean` and
-`error/<run>/trial_<k>` (learning studies), `info` (a markdown table of mean ± sd).
+Evaluation experiments: the error against the trial (timeline `trial`), one line per learner
+(main map) and their mean ± sd; learning studies: the error against the refinement (timeline
+`refinement`), one line per trial (learner) and their mean ± sd. Rows are (controller, map,
+condition) in the palette's colours. Entity paths: `error/<row>/mean`, `error/<row>/sd` (mean - sd,
+mean + sd), `error/<row>/<member>_<k>` (member: learner or trial), `info` (a markdown table).
+The mean view has a legend; the per-member view has none (hundreds of lines), its colours are the
+mean view's.
 """
 
 from __future__ import annotations
@@ -23,15 +25,13 @@ import rerun.blueprint as rrb
 from g2p.analysis.tables import summarize
 from g2p.artifacts import schema as S
 from g2p.record import settings
-from g2p.record.logs import Track
-from g2p.record.run import INFO, _rgba, _shade, rrd_stream
+from g2p.record.logs import LEARNER, Track
+from g2p.record.run import INFO, _tint, row_colours, rrd_stream
 from g2p.record.settings import RecordError
 
 TRIAL_TIMELINE = "trial"
 REFINEMENT_TIMELINE = "refinement"
 ERROR_ROOT = "error"
-# Every trial's own line is drawn dimmer than the mean over trials.
-_TRIAL_SHADE = 0.6
 
 
 def _groups(table) -> list[tuple[Track, np.ndarray]]:
@@ -90,50 +90,52 @@ def record_summary(cfg: Mapping[str, Any], metrics_path: str | Path, experiment:
     trial = table[S.TRIAL].to_numpy().astype(np.int64)
     ref = table[S.REFINEMENT].to_numpy().astype(np.int64)
 
+    if learning:
+        x, member, axis, who = ref, trial, REFINEMENT_TIMELINE, "trial"
+    else:
+        lrn = table[LEARNER].to_numpy().astype(np.int64) if LEARNER in table.column_names else np.zeros_like(trial)
+        x, member, axis, who = trial, lrn, TRIAL_TIMELINE, "learner"
+    st = rc["summary"]
+    groups = _groups(table)
+    colours = row_colours(cfg, [h for h, _ in groups])
+
     out = Path(out)
-    views = []
     with rrd_stream(out, f"g2p:{experiment}:summary") as rec:
-        count = {"open": 0, "closed": 0}
-        mean_paths, trial_paths = [], []
-        for holder, rows in _groups(table):
-            pal = rc["style"]["palette"][holder.controller]
-            colour = _rgba(pal[count[holder.controller] % len(pal)])
-            count[holder.controller] += 1
+        mean_paths, member_paths = [], []
+        for (holder, rows), colour in zip(groups, colours):
             ok = rows[~diverged[rows]]
             if ok.size == 0:
                 continue  # every run of this group diverged: the info table counts them
-            if not learning:
-                path = f"{ERROR_ROOT}/{holder.slug}"
-                rows_sorted = ok[np.argsort(trial[ok])]
-                rec.log(path, rr.SeriesLines(names=[holder.label], colors=[colour]), static=True)
-                rec.log(path, rr.SeriesPoints(colors=[colour]), static=True)
-                rec.send_columns(path, [rr.TimeColumn(TRIAL_TIMELINE, sequence=trial[rows_sorted])],
-                                 rr.Scalars.columns(scalars=err[rows_sorted]))
-                mean_paths.append(path)
-                continue
-            refs = np.unique(ref[ok])
-            means = np.array([err[ok][ref[ok] == r].mean() for r in refs])
+            xs = np.unique(x[ok])
+            vals = [err[ok][x[ok] == v] for v in xs]
+            means, sds = np.array([v.mean() for v in vals]), np.array([v.std() for v in vals])
+            idx = [rr.TimeColumn(axis, sequence=xs)]
             path = f"{ERROR_ROOT}/{holder.slug}/mean"
-            rec.log(path, rr.SeriesLines(names=[f"{holder.label} (mean)"], colors=[colour]), static=True)
-            rec.send_columns(path, [rr.TimeColumn(REFINEMENT_TIMELINE, sequence=refs)], rr.Scalars.columns(scalars=means))
-            mean_paths.append(path)
-            for k in np.unique(trial[ok]):
-                sel = ok[trial[ok] == k]
-                sel = sel[np.argsort(ref[sel])]
-                tpath = f"{ERROR_ROOT}/{holder.slug}/trial_{k}"
-                rec.log(tpath, rr.SeriesLines(names=[f"{holder.label} trial {k}"],
-                                              colors=[_shade(colour, _TRIAL_SHADE)]), static=True)
-                rec.send_columns(tpath, [rr.TimeColumn(REFINEMENT_TIMELINE, sequence=ref[sel])],
-                                 rr.Scalars.columns(scalars=err[sel]))
-                trial_paths.append(tpath)
+            rec.log(path, rr.SeriesLines(names=[holder.label], colors=[colour], widths=[float(st["mean_width"])]),
+                    static=True)
+            rec.log(path, rr.SeriesPoints(names=[holder.label], colors=[colour]), static=True)
+            rec.send_columns(path, idx, rr.Scalars.columns(scalars=means))
+            band = _tint(colour, float(st["sd_tint"]))
+            spath = f"{ERROR_ROOT}/{holder.slug}/sd"
+            rec.log(spath, rr.SeriesLines(names=[f"{holder.label} ± sd"] * 2, colors=[band] * 2), static=True)
+            rec.send_columns(spath, idx, rr.Scalars.columns(scalars=np.column_stack([means - sds, means + sds])))
+            mean_paths += [path, spath]
+            thin = _tint(colour, float(st["member_tint"]))
+            for k in np.unique(member[ok]):
+                sel = ok[member[ok] == k]
+                sel = sel[np.argsort(x[sel])]
+                mpath = f"{ERROR_ROOT}/{holder.slug}/{who}_{k}"
+                rec.log(mpath, rr.SeriesLines(names=[f"{holder.label} {who} {k}"], colors=[thin]), static=True)
+                rec.send_columns(mpath, [rr.TimeColumn(axis, sequence=x[sel])], rr.Scalars.columns(scalars=err[sel]))
+                member_paths.append(mpath)
         rec.log(INFO, rr.TextDocument(_info(cfg, experiment, table, learning, metrics_path),
                                       media_type=rr.MediaType.MARKDOWN), static=True)
-        axis = REFINEMENT_TIMELINE if learning else TRIAL_TIMELINE
-        views.append(rrb.TimeSeriesView(origin=f"/{ERROR_ROOT}", contents=[f"+ /{p}" for p in mean_paths],
-                                        name=f"error (rad) per {axis}" + (", mean over trials" if learning else "")))
-        if learning:
-            views.append(rrb.TimeSeriesView(origin=f"/{ERROR_ROOT}", contents=[f"+ /{p}" for p in trial_paths],
-                                            name="error (rad) per refinement, every trial"))
+        views = [rrb.TimeSeriesView(origin=f"/{ERROR_ROOT}", contents=[f"+ /{p}" for p in mean_paths],
+                                    name=f"error (rad) per {axis}: mean ± sd over {who}s",
+                                    plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.RightTop)),
+                 rrb.TimeSeriesView(origin=f"/{ERROR_ROOT}", contents=[f"+ /{p}" for p in member_paths],
+                                    name=f"error (rad) per {axis}, every {who} (colours as on the left)",
+                                    plot_legend=rrb.PlotLegend(visible=False))]
         bp = rrb.Blueprint(rrb.Vertical(rrb.Horizontal(*views), rrb.TextDocumentView(origin=f"/{INFO}", name="summary"),
                                         row_shares=[3, 2]),
                            rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),

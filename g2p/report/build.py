@@ -17,15 +17,21 @@ from typing import Any
 
 import numpy as np
 
+from g2p import paths
+from g2p.analysis.bootstrap import mean_diff, nanmean
+from g2p.analysis.population import per_map, percentile_of
 from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import write_text
 from g2p.report import provenance
 from g2p.report.checks import HOLDS, NOT_EVALUATED, NOT_HOLD, PARTLY, Check, format_value, verdict
-from g2p.report.claims import REGISTRY, Context, Outcome, claim_rng
-from g2p.report.data import NotEvaluable, Study, mean_sd, values
+from g2p.report.claims import REGISTRY, Context, Outcome, claim_rng, swapped_pvalues
+from g2p.report.data import NotEvaluable, Study, Values, mean_sd, pair, values
 from g2p.report.settings import Settings, load_settings
 
-FIGURE_DIR = Path("reports") / "figures"
+FIGURE_DIR = Path(paths.FIGURES)
+# Where a published value falls among per-map means: the percentage of maps below it, ties half
+# (scipy.stats.percentileofscore kind="mean").
+PERCENTILE_KIND = "mean"
 # Rules that are not stages of the study: the report itself and the robustness target (whose
 # nested runs are accounted for in reports/robustness.md).
 NOT_STAGES = ("write_report", "repeat_seed", "summarize_robustness")
@@ -166,34 +172,115 @@ def _pub_ms(pair_sd: Sequence[float], units: str) -> str:
     return f"{m * scale:.3g} ± {s * scale:.2g}{tail}"
 
 
+def _pop_cell(ctx: Context, v: Values) -> str:
+    """Population mean [interval] of one input's finished runs."""
+    f = v.finite()
+    if not f.trials.size:
+        return "n/a"
+    e = ctx.estimate(nanmean, f.learners, f.trials, [f.values])
+    return format_value(e.value, e.ci, "")
+
+
+def _placement(ctx: Context, value: float | None, v: Values) -> str:
+    """Percentile of a published value among this run's per-map means, and whether it is central."""
+    if value is None:
+        return "not published"
+    spread = per_map(v)
+    if spread.n < 2:
+        return f"{value:g} (one map: no population to place it in)"
+    level = ctx.boot.level
+    pct, (lo, hi), inside = percentile_of(float(value), spread.means, level, PERCENTILE_KIND)
+    where = "inside" if inside else "outside"
+    return f"{value:g}: percentile {pct:.0f} of {spread.n} per-map means, {where} their central {level * 100:g} % " \
+           f"[{lo:.3g}, {hi:.3g}]"
+
+
 def side_by_side(cfg: Mapping[str, Any], study: Study, settings: Settings) -> list[str]:
-    """This run's errors beside the published simulation and physical-system numbers (rad)."""
+    """This run's population beside the published simulation and physical-system numbers (rad)."""
     ref = cfg.get("reference", {})
     phys = ref.get("physical", {})
     units = phys.get("units", "rad")
     sim = ref.get("simulation", {}).get("mean", {})
+    ctx = Context(study, settings.bootstrap, claim_rng(settings.bootstrap_seed, "side_by_side"))
     lines = ["## Side by side with the published figures", "",
              "Errors in rad (the physical system's published degrees converted, the degrees in parentheses). "
-             "This run: mean ± sd over the trials that finished; n counts trials, diverged runs are counted and "
-             "left out. Published simulation values are read off the paper's plots (approximate).", "",
-             "| task | this run OL | this run CL | n (diverged) | published simulation OL | published simulation CL "
-             "| physical OL | physical CL |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+             f"This run: the population mean over every map and task that finished, with its "
+             f"{settings.bootstrap.level * 100:g} % crossed learners × tasks bootstrap interval (one level over "
+             "tasks with a single map); diverged runs are counted and left out. The per-map spread is the sd of "
+             "the per-map means (min..max). The published simulation means (the authors' 50-trial results) are "
+             "placed among this run's per-map means: the percentage of maps whose mean is below the published "
+             f"value (ties count half), and whether it lies inside the central {settings.bootstrap.level * 100:g} % "
+             "of them (numpy quantiles).", "",
+             "| task | this run OL | this run CL | per-map OL | per-map CL | maps × tasks (diverged) | published "
+             "simulation OL | published simulation CL | physical OL | physical CL |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for name in settings.side_by_side["tasks"]:
         try:
             table = study.metrics(name)
         except NotEvaluable:
-            lines.append(f"| {name} | not in the config | | | | | | |")
+            lines.append(f"| {name} | not in the config | | | | | | | | |")
             continue
         ol = values(table, controller="open", condition="")
         cl = values(table, controller="closed", condition="")
         n_div = ol.n_diverged + cl.n_diverged
-        ps = [f"{sim[c][name]:g}" if name in sim.get(c, {}) else "not published" for c in ("open", "closed")]
+        ps = [_placement(ctx, sim[c][name] if name in sim.get(c, {}) else None, v)
+              for c, v in (("open", ol), ("closed", cl))]
         pp = [_pub_ms(phys["mean_sd"][c][name], units) if name in phys.get("mean_sd", {}).get(c, {})
               else "not published" for c in ("open", "closed")]
-        lines.append(f"| {name} | {_ms(ol.values[ol.ok])} | {_ms(cl.values[cl.ok])} | {ol.trials.size} ({n_div}) | "
+        lines.append(f"| {name} | {_pop_cell(ctx, ol)} | {_pop_cell(ctx, cl)} | {per_map(ol).text()} | "
+                     f"{per_map(cl).text()} | {ol.n_learners} × {int(np.unique(ol.trials).size)} ({n_div}) | "
                      f"{ps[0]} | {ps[1]} | {pp[0]} | {pp[1]} |")
+    lines += _inertia_table(cfg, study, ctx)
     lines += _period_table(cfg, study, settings, phys, units)
     lines += _refinement_table(cfg, study, settings)
+    return lines
+
+
+def inertia_twins(cfg: Mapping[str, Any]) -> list[tuple[str, str]]:
+    """(experiment on the default link inertia, its twin on another) pairs: evaluation experiments
+    equal in task, task stream, task parameters, sweeps and plant but for `link_inertia`."""
+    default = cfg.get("plant", {}).get("link_inertia")
+    same = ("kind", "plant", "task", "task_stream", "task_params", "trial_sweep", "closed_sweep")
+    exps = cfg.get("experiment", {})
+    out = []
+    for twin, e in sorted(exps.items(), key=lambda kv: kv[1].get("number", 0)):
+        if e.get("kind") != "evaluation" or e.get("link_inertia", default) == default:
+            continue
+        base = [n for n, b in sorted(exps.items(), key=lambda kv: kv[1].get("number", 0))
+                if b.get("link_inertia", default) == default and all(b.get(k) == e.get(k) for k in same)]
+        if base:
+            out.append((base[0], twin))
+    return out
+
+
+def _inertia_table(cfg: Mapping[str, Any], study: Study, ctx: Context) -> list[str]:
+    pairs = inertia_twins(cfg)
+    if not pairs:
+        return []
+    default = cfg["plant"]["link_inertia"]
+    lines = ["", "The published physics: link inertia (`plant.link_inertia`). Each pair below runs the same tasks "
+                 f"on the default `{default}` inertia and on the twin experiment's, each with its own learners "
+                 "babbled on that plant (same seed keys, so learner m of both is paired). The effect is the mean "
+                 "paired difference twin − default over learners × tasks, with its crossed interval.", "",
+             "| experiment (inertia) | OL [CI] | CL [CI] | per-map OL | per-map CL | effect on OL (twin − default) "
+             "| effect on CL (twin − default) |", "| --- | --- | --- | --- | --- | --- | --- |"]
+    for base, twin in pairs:
+        tables = {}
+        for name in (base, twin):
+            tables[name] = {c: values(study.metrics(name), controller=c, condition="") for c in ("open", "closed")}
+        for name in (base, twin):
+            inertia = cfg["experiment"][name].get("link_inertia", default)
+            effect = ["—", "—"]
+            if name == twin:
+                effect = []
+                for c in ("open", "closed"):
+                    pr = pair(tables[twin][c], tables[base][c])
+                    e = ctx.estimate(mean_diff, pr.learners, pr.trials, [pr.a, pr.b])
+                    effect.append(f"{format_value(e.value, e.ci, 'rad', '+.3g')} ({pr.n} paired runs)" if pr.n
+                                  else "no paired runs")
+            t = tables[name]
+            lines.append(f"| {name} ({inertia}) | {_pop_cell(ctx, t['open'])} | {_pop_cell(ctx, t['closed'])} | "
+                         f"{per_map(t['open']).text()} | {per_map(t['closed']).text()} | {effect[0]} | {effect[1]} |")
     return lines
 
 
@@ -208,21 +295,25 @@ def _period_table(cfg, study: Study, settings: Settings, phys: Mapping[str, Any]
         table = study.metrics(name)
     except NotEvaluable as exc:
         return ["", f"Error against cycle period: {exc}."]
-    ol = values(table, controller="open", condition="")
-    cl = values(table, controller="closed", condition="")
-    periods = np.asarray([task_params(dict(cfg), name, int(t))["period"] for t in ol.trials])
+    means = {}
+    for c in ("open", "closed"):
+        v = values(table, controller=c, condition="")
+        f = v.finite()
+        # Each period's mean over the maps that finished it; "diverged" when every map diverged.
+        means[c] = {int(t): f.values[f.trials == t].mean() if (f.trials == t).any() else math.nan
+                    for t in np.unique(v.trials)}
+        n_maps = v.n_learners
+    trials = np.asarray(sorted(means["open"]), dtype=int)
+    periods = np.asarray([task_params(dict(cfg), name, int(t))["period"] for t in trials])
     scale = math.pi / 180.0 if units == "deg" else 1.0
     lines = ["", f"Error against cycle period (paper fig. 6): at each published period, this run's trial of the "
-                 f"nearest period (its period shown; {ol.trials.size} trials in this run).", "",
-             "| published period (s) | this run's period (s) | this run OL | this run CL | physical OL | physical CL |",
+                 f"nearest period (its period shown; {trials.size} trials in this run), mean over {n_maps} map(s).",
+             "", "| published period (s) | this run's period (s) | this run OL | this run CL | physical OL | physical CL |",
              "| --- | --- | --- | --- | --- | --- |"]
-    cl_by_trial = dict(zip(cl.trials.tolist(), zip(cl.values.tolist(), cl.diverged.tolist())))
     for P, po, pc_ in zip(cp["period"], cp["open"], cp["closed"]):
         i = int(np.argmin(np.abs(periods - float(P))))
-        t = int(ol.trials[i])
-        o = "diverged" if ol.diverged[i] else f"{ol.values[i]:.3g}"
-        cv, cd = cl_by_trial.get(t, (math.nan, False))
-        c = "diverged" if cd else (f"{cv:.3g}" if math.isfinite(cv) else "n/a")
+        o, c = (means[k].get(int(trials[i]), math.nan) for k in ("open", "closed"))
+        o, c = ("diverged" if not math.isfinite(x) else f"{x:.3g}" for x in (o, c))
         deg = (lambda v: f"{v * scale:.3g} ({v:g}°)") if units == "deg" else (lambda v: f"{v:.3g}")
         lines.append(f"| {float(P):g} | {periods[i]:.3g} | {o} | {c} | {deg(float(po))} | {deg(float(pc_))} |")
     return lines
@@ -247,21 +338,27 @@ def _refinement_table(cfg, study: Study, settings: Settings) -> list[str]:
             last = values(table, controller=ctrl, map=m, refinement=refs[-1])
             out.append(f"| {ctrl} loop, {m} | {spec['first']:g} → {spec['last']:g} | {_ms(first.values[first.ok])} | "
                        f"{_ms(last.values[last.ok])} | {last.trials.size} ({first.n_diverged + last.n_diverged}) |")
-    out += _pvalue_lines(cfg, study)
+    out += _pvalue_lines(cfg, study, settings)
     return out
 
 
-def _pvalue_lines(cfg, study: Study) -> list[str]:
+def _pvalue_lines(cfg, study: Study, settings: Settings) -> list[str]:
     stats_cfg = cfg.get("stats") or {}
     try:
         table = study.stats()
     except NotEvaluable:
         return []
     labels = stats_cfg.get("labels", {})
+    claim = next((c for c in settings.claims if c.id == "cl_map_better"), None)
+    text_p = dict(claim.params.get("paper_text_p") or {}) if claim else {}
     lines = ["", "One-way ANOVA (scipy f_oneway) at the last refinement, the paper's test, beside the paired tests "
-                 "(full table: [stats.md](stats.md)):", "",
-             "| comparison | published p | this run: ANOVA p | Wilcoxon p | paired t p | n tasks (dropped) |",
-             "| --- | --- | --- | --- | --- | --- |"]
+                 "(full table: [stats.md](stats.md)). Published p: the authors' stored results."]
+    if claim and swapped_pvalues(cfg, claim.params):
+        lines[-1] += (f" The paper's text says: “{claim.paper}”. The text swapped the two values (the authors' "
+                      "stored results attach them the other way round: compare the two columns below), so each of "
+                      "this run's p-values is compared with the stored value of its own pair.")
+    lines += ["", "| comparison | published p | the paper's text | this run: ANOVA p | Wilcoxon p | paired t p "
+                  "| n tasks (dropped) |", "| --- | --- | --- | --- | --- | --- | --- |"]
     rows = [r for r in table.to_pylist() if r[S.LAST_REFINEMENT]]
     for pr in stats_cfg.get("pairs", []):
         mine = {r[S.TEST]: r for r in rows if r[S.PAIR_ID] == pr["id"]}
@@ -277,9 +374,15 @@ def _pvalue_lines(cfg, study: Study) -> list[str]:
         pub = pr.get("published_anova_p")
         name = (f"{labels['controller'][pr['a']['controller']]} + {labels['map'][pr['a']['map']]} vs "
                 f"{labels['controller'][pr['b']['controller']]} + {labels['map'][pr['b']['map']]}")
-        lines.append(f"| {name} | {'not published' if pub is None else f'{float(pub):.4e}'} | {p('anova_f_oneway')} | "
+        said = f"{float(text_p[pr['id']]):.4e}" if pr["id"] in text_p else "—"
+        lines.append(f"| {name} | {'not published' if pub is None else f'{float(pub):.4e}'} | {said} | "
+                     f"{p('anova_f_oneway')} | "
                      f"{p('wilcoxon_signed_rank')} | {p('paired_t')} | {any_row[S.N_PAIRS]} ({any_row[S.N_DROPPED]}) |")
     return lines
+
+
+def _learners(cfg: Mapping[str, Any]) -> int:
+    return int(cfg.get("main_map", {}).get("learners", 1))
 
 
 def _experiment_sizes(cfg: Mapping[str, Any]) -> str:
@@ -306,9 +409,15 @@ def render_report(cfg: Mapping[str, Any], root: Path, results: Sequence[ClaimRes
         "## Claims", "",
         f"Verdicts: {counts[HOLDS]} hold, {counts[PARTLY]} partly, {counts[NOT_HOLD]} do not hold, "
         f"{counts[NOT_EVALUATED]} not evaluated.", "",
-        f"Intervals are {boot.level * 100:g} % percentile bootstraps over tasks ({boot.n_boot} resamples, seed "
-        f"{settings.bootstrap_seed}; paired where the same tasks ran under both inputs); the switched-maps "
-        "intervals and p-values are the statistics stage's. A check is ✓ when its estimate and whole interval "
+        f"Every estimate is a population estimate with a {boot.level * 100:g} % percentile bootstrap interval "
+        f"({boot.n_boot} resamples, seed {settings.bootstrap_seed}). Evaluation experiments run every task under "
+        f"each of {_learners(cfg)} independently babbled maps (learners × tasks, crossed): their intervals resample "
+        "maps and tasks independently, one task draw shared by every resampled map (g2p.analysis.bootstrap."
+        "crossed_bootstrap), and the per-map spread (sd of the per-map means, min..max) is given beside them. "
+        "Refinement experiments give each task its own learner (nested): their intervals are one-level "
+        "bootstraps over learners (scipy.stats.bootstrap, method='percentile'). Comparisons are paired by "
+        "(map, task) where both inputs ran the same units. The switched-maps intervals and p-values are the "
+        "statistics stage's. A check is ✓ when its estimate and whole interval "
         "are on the claimed side of its threshold, ≈ when only the estimate is (or diverged runs were left out "
         "of it), ✗ when the estimate is not, – when it has no data. A claim **holds** when every check is ✓, "
         "**does not hold** when every check is ✗, and holds **partly** otherwise.", "",

@@ -1,7 +1,8 @@
 """Checks, verdicts and bootstrap intervals: the arithmetic every claim of the report shares.
 
 A claim is decided by a list of `Check`s. Each check is an estimate with (when there are enough
-tasks) a percentile-bootstrap interval, compared against a threshold from conf/report. The rule
+tasks) a percentile-bootstrap interval (g2p.analysis: crossed over learners × tasks where every
+learner ran the same tasks, else one level over units), compared against a threshold from conf/report. The rule
 is deliberately conservative, so "holds" means the data leave no doubt at the chosen level:
 
     pass        the estimate and the whole interval are on the claimed side of the threshold
@@ -17,10 +18,10 @@ otherwise; a claim none of whose checks has data is "not evaluated".
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
-import numpy as np
+from g2p.analysis.bootstrap import MIN_BOOT, Interval
 
 PASS, POINT, FAIL, NA = "pass", "point only", "fail", "n/a"
 HOLDS, PARTLY, NOT_HOLD, NOT_EVALUATED = "holds", "partly", "does not hold", "not evaluated"
@@ -28,10 +29,6 @@ VERDICTS = (HOLDS, PARTLY, NOT_HOLD, NOT_EVALUATED)
 OPS = ("<", "<=", ">", ">=", "in")
 MARKS = {PASS: "✓", POINT: "≈", FAIL: "✗", NA: "–"}
 SYMBOLS = {"<": "<", "<=": "≤", ">": ">", ">=": "≥"}
-# A bootstrap of fewer tasks has no spread to speak of.
-MIN_BOOT = 2
-
-Interval = tuple[float, float]
 
 
 def _holds(x: float, op: str, bound: float | Interval) -> bool:
@@ -88,7 +85,7 @@ class Check:
             want = f"{SYMBOLS[self.op]} {float(self.bound):{fmt}}"  # type: ignore[arg-type]
         extra = []
         if self.ci is None and self.ci_expected:
-            extra.append(f"fewer than {MIN_BOOT} tasks: no interval")
+            extra.append(f"fewer than {MIN_BOOT} tasks (or maps): no interval")
         if self.diverged:
             extra.append(f"{self.diverged} diverged run{'s' if self.diverged != 1 else ''} counted, not averaged")
         if self.note:
@@ -121,45 +118,7 @@ def format_value(x: float, ci: Interval | None, units: str = "", fmt: str = ".3g
 
 @dataclass(frozen=True)
 class Bootstrap:
-    """Percentile bootstrap over tasks: `n_boot` resamples at confidence `level`."""
+    """The report's bootstrap: `n_boot` resamples at confidence `level` (g2p.analysis.bootstrap)."""
 
     n_boot: int
     level: float
-
-    def interval(self, stat: Callable[..., float], samples: Sequence[np.ndarray], rng: np.random.Generator,
-                 paired: bool = True) -> Interval | None:
-        """Percentile interval of `stat(*samples)` over resampled tasks.
-
-        Paired samples (equal lengths, sample i of each the same task) are resampled with one
-        set of indices; independent samples each with their own. None when any sample has
-        fewer than MIN_BOOT tasks (no interval is defined) or every resampled value is NaN.
-        """
-        samples = [np.asarray(s, dtype=float) for s in samples]
-        if any(s.shape[0] < MIN_BOOT for s in samples):
-            return None
-        if paired and len({s.shape[0] for s in samples}) != 1:
-            raise ValueError(f"paired samples must have equal lengths, got {[s.shape[0] for s in samples]}")
-        if paired:
-            idx = rng.integers(0, samples[0].shape[0], size=(self.n_boot, samples[0].shape[0]))
-            values = [stat(*(s[i] for s in samples)) for i in idx]
-        else:
-            idxs = [rng.integers(0, s.shape[0], size=(self.n_boot, s.shape[0])) for s in samples]
-            values = [stat(*(s[ix[k]] for s, ix in zip(samples, idxs))) for k in range(self.n_boot)]
-        values = np.asarray(values, dtype=float)
-        values = values[np.isfinite(values)]
-        if values.size == 0:
-            return None
-        tail = (1.0 - self.level) / 2.0
-        lo, hi = np.quantile(values, [tail, 1.0 - tail])
-        return float(lo), float(hi)
-
-
-def mean_diff(a: np.ndarray, b: np.ndarray) -> float:
-    """mean(a - b) of paired samples."""
-    return float(np.mean(a - b))
-
-
-def ratio_of_means(a: np.ndarray, b: np.ndarray) -> float:
-    """mean(a) / mean(b); NaN when mean(b) is 0."""
-    mb = float(np.mean(b))
-    return float(np.mean(a)) / mb if mb != 0 else math.nan

@@ -11,19 +11,29 @@ in conf/report/claims.yaml gives the thresholds, the quoted words and the figure
 from __future__ import annotations
 
 import math
-import zlib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from g2p import streams
+from g2p.analysis.bootstrap import (
+    Interval,
+    Stat,
+    diff_of_means,
+    mean_diff,
+    nanmean,
+    one_level,
+    one_level_rows,
+    ratio_of_means,
+)
+from g2p.analysis.population import CROSSED, Estimate, estimate, per_map
 from g2p.artifacts import schema as S
-from g2p.report.checks import Bootstrap, Check, Interval, format_value, mean_diff, ratio_of_means
+from g2p.config import ConfigError
+from g2p.report import settings as conf
+from g2p.report.checks import Bootstrap, Check, format_value
 from g2p.report.data import NotEvaluable, Study, Values, pair, select, values
-
-# Keeps the report's generators apart from the other streams derived from the root seed.
-REPORT_STREAM = 31
 
 
 @dataclass
@@ -34,8 +44,17 @@ class Context:
     boot: Bootstrap
     rng: np.random.Generator
 
-    def ci(self, stat: Callable[..., float], samples: Sequence[np.ndarray], paired: bool = True) -> Interval | None:
-        return self.boot.interval(stat, samples, self.rng, paired=paired)
+    def estimate(self, stat: Stat, learners: np.ndarray, trials: np.ndarray, arrays: Sequence[np.ndarray]) -> Estimate:
+        """`stat` of aligned per-unit arrays: crossed interval over learners × tasks, else one level."""
+        return estimate(stat, learners, trials, arrays, self.boot.n_boot, self.boot.level, self.rng)
+
+    def unpaired(self, stat: Stat, samples: Sequence[np.ndarray]) -> Interval | None:
+        """One-level interval of `stat` of independent samples (different learners)."""
+        return one_level(samples, stat, self.boot.n_boot, self.boot.level, self.rng, paired=False)
+
+    def rows(self, n: int, stat_rows: Callable[[np.ndarray], np.ndarray]) -> Interval | None:
+        """One-level interval of a statistic of whole units (e.g. a curve over refinements)."""
+        return one_level_rows(n, stat_rows, self.boot.n_boot, self.boot.level, self.rng)
 
 
 @dataclass
@@ -58,22 +77,25 @@ class ClaimDef:
     published: Callable[[Mapping[str, Any], Mapping[str, Any]], str]
     params: tuple[str, ...]
     raw_key: str | None = None  # the parameter naming an experiment whose raw logs the claim reads
+    # check(cfg, params, where) raises ConfigError naming a bad parameter value (g2p.report.settings)
+    check: Callable[[Mapping[str, Any], Mapping[str, Any], str], None] | None = None
 
 
 REGISTRY: dict[str, ClaimDef] = {}
 
 
 def register(cid: str, params: Sequence[str], published: Callable[[Mapping[str, Any], Mapping[str, Any]], str],
-             raw_key: str | None = None):
+             raw_key: str | None = None, check: Callable[[Mapping[str, Any], Mapping[str, Any], str], None] | None = None):
     """Register a claim function under `cid`; `params` are the conf keys it requires, `raw_key`
-    the one naming an experiment whose raw logs it reads (so the report rule depends on them)."""
+    the one naming an experiment whose raw logs it reads (so the report rule depends on them),
+    `check` validates the parameters' values when the settings load."""
 
     def deco(fn: Callable[[Context, Mapping[str, Any]], Outcome]):
         if cid in REGISTRY:
             raise ValueError(f"claim id {cid!r} is registered twice")
         if raw_key is not None and raw_key not in params:
             raise ValueError(f"claim {cid!r}: raw_key {raw_key!r} must be one of its params {list(params)}")
-        REGISTRY[cid] = ClaimDef(cid, fn, published, tuple(params), raw_key)
+        REGISTRY[cid] = ClaimDef(cid, fn, published, tuple(params), raw_key, check)
         return fn
 
     return deco
@@ -81,7 +103,7 @@ def register(cid: str, params: Sequence[str], published: Callable[[Mapping[str, 
 
 def claim_rng(seed: int, cid: str) -> np.random.Generator:
     """The claim's own generator: adding or reordering claims leaves the others' intervals alone."""
-    return np.random.default_rng([int(seed), REPORT_STREAM, zlib.crc32(cid.encode())])
+    return streams.rng(int(seed), "claim_bootstrap", streams.stream_id(cid))
 
 
 # ---------------------------------------------------------------- helpers
@@ -95,16 +117,33 @@ def _na(label: str, why: str, op: str = ">", bound: float | Interval = 0.0, unit
     return Check(label, math.nan, op, bound, units=units, note=why)
 
 
+def _n_text(e: Estimate) -> str:
+    if e.design == CROSSED:
+        return f"{e.n_learners} maps × {e.n_tasks} tasks, crossed"
+    return f"n={e.n_tasks}" if e.n_learners <= 1 else f"n={e.n_learners} learners"
+
+
 def _paired_check(ctx: Context, label: str, a: Values, b: Values, op: str, bound: float | Interval,
-                  stat: Callable[[np.ndarray, np.ndarray], float] = mean_diff, units: str = "rad",
-                  note: str = "") -> Check:
-    """A check on stat(A, B) over the trials both ran, with the trial counts in the note."""
+                  stat: Stat = mean_diff, units: str = "rad", note: str = "") -> Check:
+    """A check on stat(A, B) over the units (learner, trial) both ran, with the counts in the note."""
     pr = pair(a, b)
     if pr.n == 0:
         return _na(label, f"no trial ran under both inputs without diverging ({pr.n_diverged} diverged)", op, bound,
                    units)
-    extra = f"n={pr.n}" + (f", {pr.n_missing} unpaired" if pr.n_missing else "") + (f"; {note}" if note else "")
-    return Check(label, stat(pr.a, pr.b), op, bound, ctx.ci(stat, [pr.a, pr.b]), units, pr.n_diverged, extra)
+    e = ctx.estimate(stat, pr.learners, pr.trials, [pr.a, pr.b])
+    extra = _n_text(e) + (f", {pr.n_missing} unpaired" if pr.n_missing else "") + (f"; {note}" if note else "")
+    return Check(label, e.value, op, bound, e.ci, units, pr.n_diverged, extra)
+
+
+def _mean_check(ctx: Context, label: str, v: Values, op: str, bound: float | Interval, units: str = "rad",
+                note: str = "") -> Check:
+    """A check on the population mean of one input's finished runs."""
+    f = v.finite()
+    if not f.trials.size:
+        return _na(label, "no run finished", op, bound, units)
+    e = ctx.estimate(nanmean, f.learners, f.trials, [f.values])
+    extra = _n_text(e) + (f"; {note}" if note else "")
+    return Check(label, e.value, op, bound, e.ci, units, v.n_diverged, extra, ci_expected=f.trials.size > 1)
 
 
 def _worst(checks: Sequence[Check], largest: bool = False) -> Check | None:
@@ -115,14 +154,13 @@ def _worst(checks: Sequence[Check], largest: bool = False) -> Check | None:
 
 
 def _open_closed(table, column: str = S.ERROR) -> tuple[Values, Values]:
-    """The open- and the closed-loop runs without a sweep condition (one of each per trial)."""
+    """The open- and the closed-loop runs without a sweep condition (one of each per unit)."""
     return (values(table, column, controller="open", condition=""),
             values(table, column, controller="closed", condition=""))
 
 
 def _only(v: Values, trials: set[int]) -> Values:
-    keep = np.asarray([int(t) in trials for t in v.trials], dtype=bool)
-    return Values(v.trials[keep], v.values[keep], v.diverged[keep])
+    return v.keep(np.isin(v.trials, sorted(trials)))
 
 
 def _mean_sd_text(pair_sd: Sequence[float]) -> str:
@@ -162,6 +200,8 @@ def closed_beats_open(ctx: Context, p: Mapping[str, Any]) -> Outcome:
             continue
         ol, cl = _open_closed(table)
         note = f"OL {_mean(ol.values[ol.ok]):.3g}, CL {_mean(cl.values[cl.ok]):.3g} rad"
+        if ol.n_learners > 1:
+            note += f"; OL {per_map(ol).text()}, CL {per_map(cl).text()}"
         checks.append(_paired_check(ctx, label, ol, cl, ">", margin, note=note))
     worst = _worst(checks)
     if worst is None:
@@ -207,28 +247,29 @@ def error_vs_period(ctx: Context, p: Mapping[str, Any]) -> Outcome:
     t0 = float(p["beyond_period"])
     ol, cl = _open_closed(table)
     period = {int(t): float(task_params(cfg, name, int(t))["period"]) for t in set(ol.trials) | set(cl.trials)}
-    long_cl = np.asarray([period[t] >= t0 for t in cl.trials], dtype=bool)
     checks = []
 
-    short, long_ = cl.values[cl.ok & ~long_cl], cl.values[cl.ok & long_cl]
+    f = cl.finite()
+    long_f = np.asarray([period[int(t)] >= t0 for t in f.trials], dtype=bool)
     lab = f"CL improves beyond {t0:g} s: mean CL error (T < {t0:g} s) − (T ≥ {t0:g} s)"
-    div_cl = int(cl.diverged.sum())
-    if short.size and long_.size:
-        checks.append(Check(lab, _mean(short) - _mean(long_), ">", 0.0,
-                            ctx.ci(lambda a, b: _mean(a) - _mean(b), [short, long_], paired=False), "rad", div_cl,
-                            f"{short.size} short, {long_.size} long periods"))
+    if long_f.any() and (~long_f).any():
+        e = ctx.estimate(diff_of_means, f.learners, f.trials,
+                         [np.where(~long_f, f.values, np.nan), np.where(long_f, f.values, np.nan)])
+        checks.append(Check(lab, e.value, ">", 0.0, e.ci, "rad", cl.n_diverged,
+                            f"{int(np.unique(f.trials[~long_f]).size)} short, {int(np.unique(f.trials[long_f]).size)} "
+                            f"long periods; {_n_text(e)}"))
     else:
-        checks.append(_na(lab, f"{short.size} trials below and {long_.size} at or above {t0:g} s; need both"))
+        checks.append(_na(lab, f"{int((~long_f).sum())} runs below and {int(long_f.sum())} at or above {t0:g} s; "
+                               f"need both"))
 
     band = tuple(float(v) for v in p["plateau_band"])
     lab = f"CL plateau: mean CL error, T ≥ {t0:g} s"
-    n_div_long = int((cl.diverged & long_cl).sum())
-    plateau = (Check(lab, _mean(long_), "in", band, ctx.ci(_mean, [long_]), "rad", n_div_long, f"n={long_.size}")
-               if long_.size else _na(lab, f"no trial at or above {t0:g} s", "in", band))
-    checks.append(plateau)
-
     long_set = {t for t in period if period[t] >= t0}
     ol_long, cl_long = _only(ol, long_set), _only(cl, long_set)
+    plateau = _mean_check(ctx, lab, cl_long, "in", band) if long_set else \
+        _na(lab, f"no trial at or above {t0:g} s", "in", band)
+    checks.append(plateau)
+
     checks.append(_paired_check(ctx, f"OL above CL, T ≥ {t0:g} s: mean OL − CL", ol_long, cl_long, ">", 0.0))
     rb = tuple(float(v) for v in p["ratio_band"])
     checks.append(_paired_check(ctx, f"OL about twice CL, T ≥ {t0:g} s: mean OL / mean CL", ol_long, cl_long, "in",
@@ -236,14 +277,18 @@ def error_vs_period(ctx: Context, p: Mapping[str, Any]) -> Outcome:
 
     mb = tuple(float(v) for v in p["ol_min_band"])
     lab = "OL minimum: period of the lowest OL error"
-    t_ok = ol.trials[ol.ok]
-    if t_ok.size:
+    fo = ol.finite()
+    if fo.trials.size:
+        # The population's curve: each period's mean over the maps that finished it.
+        t_ok = np.unique(fo.trials)
+        curve = np.asarray([fo.values[fo.trials == t].mean() for t in t_ok])
         per = np.asarray([period[int(t)] for t in t_ok])
         order = np.argsort(per)
         width = int(p["smooth_trials"])
-        smooth = _running_median(ol.values[ol.ok][order], width)
+        smooth = _running_median(curve[order], width)
         checks.append(Check(lab, float(per[order][int(np.argmin(smooth))]), "in", mb, None, "s", ol.n_diverged,
-                            f"one trial per period, so no interval; running median of {width}", ci_expected=False))
+                            f"one task per period, so no interval; mean over {fo.n_learners} map(s), running median "
+                            f"of {width}", ci_expected=False))
     else:
         checks.append(_na(lab, "no open-loop run finished", "in", mb, "s"))
     return Outcome(plateau.estimate, plateau.ci, "rad", f"CL mean error at periods ≥ {t0:g} s", checks)
@@ -264,15 +309,12 @@ def gantry_contact(ctx: Context, p: Mapping[str, Any]) -> Outcome:
     fail = _paired_check(ctx, "OL cannot complete the cycle: mean OL / mean CL error", ol, cl, ">=",
                          float(p["fail_ratio"]), stat=ratio_of_means, units="×")
     # Travel is signed (a random cycle may push either way); how far the leg moves the chassis is |travel|.
-    tol, tcl = (Values(v.trials, np.abs(v.values), v.diverged) for v in _open_closed(table, S.FORWARD_TRAVEL))
+    tol, tcl = (Values(v.learners, v.trials, np.abs(v.values), v.diverged)
+                for v in _open_closed(table, S.FORWARD_TRAVEL))
     travel = _paired_check(ctx, "OL does not clear the ground: mean |travel| OL / CL", tol, tcl, "<=",
                            float(p["travel_ratio"]), stat=ratio_of_means, units="×",
                            note=f"|travel| OL {_mean(tol.values[tol.ok]):.3g}, CL {_mean(tcl.values[tcl.ok]):.3g} m")
-    good = cl.values[cl.ok]
-    lab = "CL recovers: mean CL error"
-    rec = (Check(lab, _mean(good), "<=", float(p["recover_error"]), ctx.ci(_mean, [good]), "rad", cl.n_diverged,
-                 f"n={good.size}") if good.size else _na(lab, "no closed-loop run finished", "<=",
-                                                         float(p["recover_error"])))
+    rec = _mean_check(ctx, "CL recovers: mean CL error", cl, "<=", float(p["recover_error"]))
     return Outcome(fail.estimate, fail.ci, "×", "mean OL / mean CL error on the gantry", [fail, travel, rec])
 
 
@@ -280,7 +322,7 @@ def gantry_contact(ctx: Context, p: Mapping[str, Any]) -> Outcome:
 
 
 def _one(n: int) -> str:
-    return ", one trial as the experiment is designed, so no interval" if n == 1 else ""
+    return "one run (one map, one trial), so no interval; " if n == 1 else ""
 
 
 def _hold_rmse(run, window: float) -> float:
@@ -302,39 +344,37 @@ def posture_collapse(ctx: Context, p: Mapping[str, Any]) -> Outcome:
     metrics = ctx.study.metrics(name)
     raw = ctx.study.raw(name)
     window = float(p["hold_window"])
-    depth: dict[str, list[float]] = {"open": [], "closed": []}
-    hold: list[float] = []
-    diverged = {"open": 0, "closed": 0}
+    # Per (learner, trial) unit that finished: how far the chassis ends below standing, and (CL) the hold error.
+    depth: dict[str, Values] = {}
+    hold: dict[str, list] = {"learners": [], "trials": [], "values": []}
     standing_cache: dict[tuple[float, float], float] = {}
     for ctrl in ("open", "closed"):
         m = values(metrics, S.CHASSIS_DROP, controller=ctrl, condition="")
-        for trial, div in zip(m.trials, m.diverged):
+        d = np.full(m.trials.size, np.nan)
+        for i, (learner, trial, div) in enumerate(zip(m.learners, m.trials, m.diverged)):
             if div:
-                diverged[ctrl] += 1
                 continue
-            run = select(raw, controller=ctrl, trial=int(trial)).sort_by(S.FRAME_INDEX)
+            run = select(raw, controller=ctrl, trial=int(trial), learner=int(learner)).sort_by(S.FRAME_INDEX)
             if run.num_rows == 0:
-                raise ValueError(f"raw logs of {name!r} have no {ctrl}-loop run of trial {trial}, but its metrics do")
+                raise ValueError(f"raw logs of {name!r} have no {ctrl}-loop run of learner {learner}, trial {trial}, "
+                                 f"but its metrics do")
             final = (float(run[S.Q_DES[0]][-1].as_py()), float(run[S.Q_DES[1]][-1].as_py()))
             if final not in standing_cache:
                 standing_cache[final] = standing_chassis_height(ctx.study.cfg["plant"], exp["plant"], final)
-            z_last = float(run[S.CHASSIS[1]][-1].as_py())
-            depth[ctrl].append(standing_cache[final] - z_last)
+            d[i] = standing_cache[final] - float(run[S.CHASSIS[1]][-1].as_py())
             if ctrl == "closed":
-                hold.append(_hold_rmse(run, window))
+                for k, v in (("learners", learner), ("trials", trial), ("values", _hold_rmse(run, window))):
+                    hold[k].append(v)
+        depth[ctrl] = Values(m.learners, m.trials, d, m.diverged)
     checks = []
     for ctrl, op, words in (("open", ">", "OL collapses"), ("closed", "<=", "CL holds")):
-        d = np.asarray(depth[ctrl])
-        lab = f"{words}: chassis end below the standing height"
-        checks.append(Check(lab, _mean(d), op, drop, ctx.ci(_mean, [d]), "m", diverged[ctrl],
-                            f"n={d.size}{_one(d.size)}; threshold: experiment.{name}.collapse_drop", ci_expected=d.size > 1)
-                      if d.size else
-                      _na(lab, f"every {ctrl}-loop run diverged ({diverged[ctrl]})", op, drop, "m"))
-    h = np.asarray(hold)
-    lab = f"CL keeps the posture: angle RMSE over the last {window:g} s"
-    checks.append(Check(lab, _mean(h), "<=", float(p["hold_error"]), ctx.ci(_mean, [h]), "rad", diverged["closed"],
-                        f"n={h.size}{_one(h.size)}", ci_expected=h.size > 1) if h.size else _na(lab, "no closed-loop run finished", "<=",
-                                                          float(p["hold_error"])))
+        v = depth[ctrl]
+        checks.append(_mean_check(ctx, f"{words}: chassis end below the standing height", v, op, drop, "m",
+                                  f"{_one(int(v.ok.sum()))}threshold: experiment.{name}.collapse_drop"))
+    h = Values(np.asarray(hold["learners"], int), np.asarray(hold["trials"], int),
+               np.asarray(hold["values"], float), np.zeros(len(hold["values"]), bool))
+    checks.append(_mean_check(ctx, f"CL keeps the posture: angle RMSE over the last {window:g} s", h, "<=",
+                              float(p["hold_error"]), note=_one(h.trials.size).rstrip("; ")))
     o, c = checks[0], checks[1]
     text = (f"end below standing: OL {o.estimate:.3g} m, CL {c.estimate:.3g} m (collapse beyond {drop:g} m)"
             if math.isfinite(o.estimate) and math.isfinite(c.estimate) else None)
@@ -351,17 +391,22 @@ def _pub_learning(cfg: Mapping[str, Any], p: Mapping[str, Any]) -> str:
     return "published simulation (fig. 9, approx.): " + "; ".join(parts) if parts else _pub_none(cfg, p)
 
 
-def _curves(table, row: Sequence[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(trials, refinements, errors[trial, refinement]) of one (controller, map) row; NaN if diverged."""
-    rows = select(table, controller=str(row[0]), map=str(row[1]))
+def _curves(table, row: Sequence[str], **match: Any) -> tuple[list[tuple[int, int]], np.ndarray, np.ndarray]:
+    """(units, refinements, errors[unit, refinement]) of one (controller, map) row; NaN if diverged.
+
+    A unit is (learner, trial); in a refinement experiment each trial is its own learner.
+    """
+    rows = select(table, controller=str(row[0]), map=str(row[1]), **match)
     refs = np.asarray(sorted(set(rows[S.REFINEMENT].to_pylist())), dtype=int)
-    trials = np.asarray(sorted(set(rows[S.TRIAL].to_pylist())), dtype=int)
-    out = np.full((trials.size, refs.size), np.nan)
-    ti = {t: i for i, t in enumerate(trials.tolist())}
     ri = {r: j for j, r in enumerate(refs.tolist())}
-    for t, r, e, d in zip(*(rows[c].to_pylist() for c in (S.TRIAL, S.REFINEMENT, S.ERROR, S.DIVERGED))):
-        out[ti[t], ri[r]] = math.nan if d or e is None else e
-    return trials, refs, out
+    by_unit: dict[tuple[int, int], np.ndarray] = {}
+    for r in refs.tolist():
+        v = values(rows, S.ERROR, refinement=r)
+        for lr, t, e, d in zip(v.learners.tolist(), v.trials.tolist(), v.values, v.diverged):
+            by_unit.setdefault((lr, t), np.full(refs.size, np.nan))[ri[r]] = math.nan if d else e
+    units = sorted(by_unit)
+    out = np.asarray([by_unit[u] for u in units], dtype=float).reshape(len(units), refs.size)
+    return units, refs, out
 
 
 def plateau_refinement(curve: np.ndarray, refs: np.ndarray, fraction: float, floor: float) -> float:
@@ -383,50 +428,84 @@ def learning_plateau(ctx: Context, p: Mapping[str, Any]) -> Outcome:
     table = ctx.study.metrics(p["experiment"])
     t_ol, r_ol, e_ol = _curves(table, p["open_row"])
     t_cl, r_cl, e_cl = _curves(table, p["closed_row"])
-    if not (r_ol.size and r_cl.size) or not np.array_equal(r_ol, r_cl) or not np.array_equal(t_ol, t_cl):
+    if not (r_ol.size and r_cl.size) or not np.array_equal(r_ol, r_cl) or t_ol != t_cl:
         raise ValueError(f"rows {p['open_row']} and {p['closed_row']} of {p['experiment']!r} must run the same "
-                         f"trials and refinements; got trials {t_ol.tolist()} / {t_cl.tolist()}, refinements "
+                         f"(learner, trial) units and refinements; got {t_ol} / {t_cl}, refinements "
                          f"{r_ol.tolist()} / {r_cl.tolist()}")
     ok = np.all(np.isfinite(e_ol), axis=1) & np.all(np.isfinite(e_cl), axis=1)
     n_div = int((~np.isfinite(e_ol)).sum() + (~np.isfinite(e_cl)).sum())
     a, b = e_ol[ok], e_cl[ok]
+    units = np.asarray(t_ol, dtype=int).reshape(-1, 2)[ok]
     refs = r_ol
     frac, floor = float(p["plateau_fraction"]), float(p["plateau_abs"])
 
-    def plateau(m: np.ndarray) -> float:
-        return plateau_refinement(m.mean(axis=0), refs, frac, floor)
+    def plateau(m: np.ndarray, curve: Callable[[np.ndarray], np.ndarray]) -> float:
+        return plateau_refinement(curve(m), refs, frac, floor)
+
+    def mean_curve(m: np.ndarray) -> np.ndarray:
+        return m.mean(axis=0)
+
+    def sd_curve(m: np.ndarray) -> np.ndarray:
+        return m.std(axis=0, ddof=1) if m.shape[0] > 1 else np.full(m.shape[1], np.nan)
+
+    def boot(fn: Callable[[np.ndarray], float]) -> Interval | None:
+        return ctx.rows(b.shape[0], lambda idx: np.asarray([fn(i) for i in idx], dtype=float))
 
     checks = []
-    note = f"{int(ok.sum())} learners, refinements {refs[0]}..{refs[-1]}"
+    note = f"{int(ok.sum())} learners (one per task), refinements {refs[0]}..{refs[-1]}"
     if n_div:
         note += "; learners with a diverged run are left out"
     for words, m in (("OL", a), ("CL", b)):
         first, last = m[:, 0], m[:, -1]
         lab = f"{words} error falls: mean error at refinement {refs[0]} − at {refs[-1]}"
-        checks.append(Check(lab, mean_diff(first, last), ">", 0.0, ctx.ci(mean_diff, [first, last]), "rad", n_div,
-                            f"{_mean(first):.3g} → {_mean(last):.3g} rad")
-                      if m.shape[0] else _na(lab, "no learner finished every refinement"))
+        if m.shape[0]:
+            e = ctx.estimate(mean_diff, units[:, 0], units[:, 1], [first, last])
+            checks.append(Check(lab, e.value, ">", 0.0, e.ci, "rad", n_div,
+                                f"{_mean(first):.3g} → {_mean(last):.3g} rad; {_n_text(e)}"))
+        else:
+            checks.append(_na(lab, "no learner finished every refinement"))
     by = float(p["plateau_by"])
-    lab = "CL plateaus early: refinement from which the CL mean error stays flat"
-    value, value_ci = (plateau(b), ctx.ci(plateau, [b])) if b.shape[0] else (math.nan, None)
-    if not b.shape[0]:
-        cl_check = _na(lab, "no learner finished every refinement", "<=", by, "refinements")
-    elif refs[-1] <= by:
-        # Every plateau found in so short a run is "by plateau_by": the check could not fail.
-        cl_check = _na(lab, f"the run has refinements up to {refs[-1]} only, so a plateau by {by:g} cannot be "
-                            f"told from the end of the run (this run: {value:g})", "<=", by, "refinements")
+    # The paper: "both the mean and the standard deviation of the error plateau after only ~6
+    # refinements": the sd curve is checked with the same rule and threshold as the mean curve.
+    value, value_ci = math.nan, None
+    for words, curve in (("mean", mean_curve), ("sd", sd_curve)):
+        lab = f"CL {words} plateaus early: refinement from which the {words} of the CL error across learners stays flat"
+        est = plateau(b, curve) if b.shape[0] else math.nan
+        ci = boot(lambda i, curve=curve: plateau(b[i], curve)) if b.shape[0] else None
+        if words == "mean":
+            value, value_ci = est, ci
+        if not b.shape[0]:
+            checks.append(_na(lab, "no learner finished every refinement", "<=", by, "refinements"))
+        elif refs[-1] <= by:
+            # Every plateau found in so short a run is "by plateau_by": the check could not fail.
+            checks.append(_na(lab, f"the run has refinements up to {refs[-1]} only, so a plateau by {by:g} cannot be "
+                                   f"told from the end of the run (this run: {est:g})", "<=", by, "refinements"))
+        else:
+            checks.append(Check(lab, est, "<=", by, ci, "refinements", n_div, note))
+    lab = "feedback accelerates learning: OL plateau refinement − CL plateau refinement (mean curves)"
+    if b.shape[0]:
+        both = np.concatenate([a, b], axis=1)
+        k = a.shape[1]
+        checks.append(Check(lab, plateau(a, mean_curve) - plateau(b, mean_curve), ">", 0.0,
+                            boot(lambda i: plateau(both[i][:, :k], mean_curve) - plateau(both[i][:, k:], mean_curve)),
+                            "refinements", n_div, note))
     else:
-        cl_check = Check(lab, value, "<=", by, value_ci, "refinements", n_div, note)
-    checks.append(cl_check)
-    lab = "feedback accelerates learning: OL plateau refinement − CL plateau refinement"
-    checks.append(Check(lab, plateau(a) - plateau(b), ">", 0.0, ctx.ci(lambda x, y: plateau(x) - plateau(y), [a, b]),
-                        "refinements", n_div, note) if b.shape[0] else _na(lab, "no learner finished", ">", 0.0,
-                                                                          "refinements"))
+        checks.append(_na(lab, "no learner finished", ">", 0.0, "refinements"))
+    notes = ["the plateau rule (plateau_fraction, plateau_abs) and plateau_by apply to both the CL mean curve and "
+             "the CL sd curve, as the paper says both plateau"]
     return Outcome(value, value_ci, "refinements",
-                   "refinement from which the CL mean error stays flat", checks)
+                   "refinement from which the CL mean error stays flat", checks, notes)
 
 
 # ---------------------------------------------------------------- claim 6: switched maps
+
+
+def swapped_pvalues(cfg: Mapping[str, Any], p: Mapping[str, Any]) -> list[str]:
+    """Pair ids whose published p-value (the authors' stored results) differs from the paper's text."""
+    text = p.get("paper_text_p") or {}
+    return [pr["id"] for pr in cfg.get("stats", {}).get("pairs", [])
+            if pr["id"] in text and pr.get("published_anova_p") is not None
+            and float(text[pr["id"]]) != float(pr["published_anova_p"])]
 
 
 def _pub_pvalues(cfg: Mapping[str, Any], p: Mapping[str, Any]) -> str:
@@ -434,16 +513,38 @@ def _pub_pvalues(cfg: Mapping[str, Any], p: Mapping[str, Any]) -> str:
     labels = stats.get("labels", {}).get("controller", {})
     parts = [f"{labels.get(pr['a']['controller'], pr['a']['controller'])}: p = {float(pr['published_anova_p']):.4e}"
              for pr in stats.get("pairs", []) if pr.get("published_anova_p") is not None]
-    return "published one-way ANOVA at the last refinement: " + "; ".join(parts) if parts else _pub_none(cfg, p)
+    if not parts:
+        return _pub_none(cfg, p)
+    out = "published one-way ANOVA at the last refinement (the authors' stored results): " + "; ".join(parts)
+    swapped = swapped_pvalues(cfg, p)
+    if swapped:
+        who = {pr["id"]: labels.get(pr["a"]["controller"], pr["a"]["controller"]) for pr in stats["pairs"]}
+        said = " and ".join(f"p = {float(p['paper_text_p'][pid]):.4e} to the {who[pid]} pair" for pid in swapped)
+        out += (f". The paper's text (quoted) attaches {said}: it swapped the two values; this run is compared "
+                "with the stored results")
+    return out
 
 
-@register("cl_map_better", params=("test", "cl_map"), published=_pub_pvalues)
+def _check_pvalues(cfg: Mapping[str, Any], p: Mapping[str, Any], where: str) -> None:
+    text = p["paper_text_p"]
+    ids = [pr["id"] for pr in cfg.get("stats", {}).get("pairs", [])]
+    if not isinstance(text, Mapping) or not set(text) <= set(ids):
+        raise ConfigError(f"config key {where}.paper_text_p: {text!r}; allowed: a mapping of stats.pairs ids {ids} "
+                          f"to the p-value the paper's text attaches to that pair")
+    for pid, v in text.items():
+        if conf.number(v, f"{where}.paper_text_p.{pid}", 0.0) > 1:
+            raise ConfigError(f"config key {where}.paper_text_p.{pid}: {v!r}; allowed: a p-value in [0, 1]")
+
+
+@register("cl_map_better", params=("test", "cl_map", "paper_text_p"), published=_pub_pvalues, check=_check_pvalues)
 def cl_map_better(ctx: Context, p: Mapping[str, Any]) -> Outcome:
     stats_cfg = ctx.study.cfg.get("stats") or {}
     table = ctx.study.stats()
     alpha = float(stats_cfg["alpha"])
     labels = stats_cfg.get("labels", {}).get("controller", {})
     cl_map = str(p["cl_map"])
+    published = {pr["id"]: float(pr["published_anova_p"]) for pr in stats_cfg.get("pairs", [])
+                 if pr.get("published_anova_p") is not None}
     rows = [r for r in table.to_pylist() if r[S.LAST_REFINEMENT] and r[S.TEST] == p["test"]]
     if not rows:
         raise ValueError(f"statistics table has no last-refinement rows of test {p['test']!r}; tests present: "
@@ -466,6 +567,9 @@ def cl_map_better(ctx: Context, p: Mapping[str, Any]) -> Outcome:
         two = r[S.P_VALUE]
         one = (two / 2.0 if est > 0 else 1.0 - two / 2.0) if two is not None and math.isfinite(two) else math.nan
         why = r[S.OUTCOME] if r[S.OUTCOME] != "ok" else f"two-sided p = {two:.3g}"
+        pub = published.get(r[S.PAIR_ID])
+        if pub is not None:
+            why += f"; published p = {pub:.4e} (the authors' stored results)"
         checks.append(Check(f"{who}: one-sided p of {p['test']}, the {cl_map} lower", one, "<", alpha / 2.0, None, "",
                             int(r[S.N_DROPPED]), why, ci_expected=False))
         adv.append(checks[-2])
@@ -535,3 +639,133 @@ def pi_sensitivity(ctx: Context, p: Mapping[str, Any]) -> Outcome:
     worst = _worst(checks, largest=True)
     return Outcome(worst.estimate if worst else math.nan, worst.ci if worst else None, "×",
                    "largest CL / OL error ratio over the gains", checks, notes)
+
+
+# ---------------------------------------------------------------- claims 9-11: refinement studies
+
+
+def _rows_of(p: Mapping[str, Any]) -> list[tuple[str, str]]:
+    return [(str(r[0]), str(r[1])) for r in p["rows"]]
+
+
+def _row_label(row: Sequence[str]) -> str:
+    return f"{'OL' if row[0] == 'open' else 'CL'} with the {row[1]}"
+
+
+def _check_same_task(cfg: Mapping[str, Any], p: Mapping[str, Any], where: str) -> None:
+    conf.experiment(p["experiment"], f"{where}.experiment")
+    conf.rows(p["rows"], f"{where}.rows")
+    conf.number(p["margin"], f"{where}.margin", 0.0)
+
+
+@register("same_task_improves", params=("experiment", "rows", "margin"), published=_pub_none, check=_check_same_task)
+def same_task_improves(ctx: Context, p: Mapping[str, Any]) -> Outcome:
+    """Experiment 6: for each row, the error at the last refinement is below the first, paired over learners."""
+    table = ctx.study.metrics(p["experiment"])
+    margin = float(p["margin"])
+    checks = []
+    for row in _rows_of(p):
+        units, refs, e = _curves(table, row)
+        lab = f"{_row_label(row)}: mean error at the first refinement − at the last"
+        if not refs.size:
+            checks.append(_na(lab, f"the experiment has no runs of row {list(row)}", ">", margin))
+            continue
+        first = Values(*np.asarray(units, int).reshape(-1, 2).T, e[:, 0], ~np.isfinite(e[:, 0]))
+        last = Values(*np.asarray(units, int).reshape(-1, 2).T, e[:, -1], ~np.isfinite(e[:, -1]))
+        checks.append(_paired_check(ctx, lab, first, last, ">", margin,
+                                    note=f"refinement {refs[0]} → {refs[-1]}: {_mean(first.finite().values):.3g} → "
+                                         f"{_mean(last.finite().values):.3g} rad"))
+    worst = _worst(checks)
+    return Outcome(worst.estimate if worst else math.nan, worst.ci if worst else None, "rad",
+                   "smallest drop in mean error from the first to the last refinement over rows", checks,
+                   ["paired over learners (one learner per task, so a one-level bootstrap over learners)"])
+
+
+def _slopes(e: np.ndarray, refs: np.ndarray) -> np.ndarray:
+    """Per unit (row of e) the least-squares slope of error against refinement."""
+    x = refs.astype(float) - refs.mean()
+    return (e - e.mean(axis=1, keepdims=True)) @ x / float(x @ x)
+
+
+def _check_new_task(cfg: Mapping[str, Any], p: Mapping[str, Any], where: str) -> None:
+    conf.experiment(p["experiment"], f"{where}.experiment")
+    conf.rows(p["rows"], f"{where}.rows")
+    conf.number(p["late_rise_max"], f"{where}.late_rise_max", 0.0)
+
+
+@register("new_task_generalizes", params=("experiment", "rows", "late_rise_max"), published=_pub_none,
+          check=_check_new_task)
+def new_task_generalizes(ctx: Context, p: Mapping[str, Any]) -> Outcome:
+    """Experiment 7: every refinement meets a task never seen; the error still falls (slope < 0)
+    and does not rise over the last half of the refinements (fitted rise <= late_rise_max)."""
+    table = ctx.study.metrics(p["experiment"])
+    rise_max = float(p["late_rise_max"])
+    checks = []
+    for row in _rows_of(p):
+        units, refs, e = _curves(table, row)
+        ok = np.all(np.isfinite(e), axis=1) if refs.size else np.zeros(0, bool)
+        n_div = int((~np.isfinite(e)).sum())
+        u = np.asarray(units, int).reshape(-1, 2)[ok]
+        good = e[ok]
+        lab = f"{_row_label(row)}: slope of error over refinements (rad per refinement)"
+        lab_late = f"{_row_label(row)}: fitted rise of error over the last half of the refinements"
+        # A slope over the last half needs two refinements there, so three in all.
+        if refs.size < 3 or not good.shape[0]:
+            why = f"{refs.size} refinements and {good.shape[0]} learners without a diverged run; need 3 and 1"
+            checks += [_na(lab, why, "<", 0.0, "rad/refinement"), _na(lab_late, why, "<=", rise_max)]
+            continue
+        note = f"{good.shape[0]} learners" + ("; learners with a diverged run left out" if n_div else "")
+        half = refs.size // 2
+        late = refs[half:]
+        for label, op, bound, units_, per_unit in (
+                (lab, "<", 0.0, "rad/refinement", _slopes(good, refs)),
+                (lab_late, "<=", rise_max, "rad", _slopes(good[:, half:], late) * float(late[-1] - late[0]))):
+            est = ctx.estimate(nanmean, u[:, 0], u[:, 1], [per_unit])
+            checks.append(Check(label, est.value, op, bound, est.ci, units_, n_div, f"{note}; {_n_text(est)}",
+                                ci_expected=good.shape[0] > 1))
+    worst = _worst(checks[0::2], largest=True)
+    return Outcome(worst.estimate if worst else math.nan, worst.ci if worst else None, "rad/refinement",
+                   "largest (least negative) slope of error over refinements on new tasks, over rows", checks,
+                   [f"rise over the last half = fitted slope × its span; at most {rise_max:g} rad counts as no rise"])
+
+
+def _check_babbling(cfg: Mapping[str, Any], p: Mapping[str, Any], where: str) -> None:
+    conf.experiment(p["experiment"], f"{where}.experiment")
+    conf.row(p["row"], f"{where}.row")
+    short = conf.number(p["short_babbling"], f"{where}.short_babbling", 0.0)
+    if conf.number(p["long_babbling"], f"{where}.long_babbling", 0.0) <= short:
+        raise ConfigError(f"config key {where}.long_babbling: {p['long_babbling']!r}; allowed: a duration (s) longer "
+                          f"than short_babbling ({short:g})")
+    for key in ("max_error", "margin"):
+        conf.number(p[key], f"{where}.{key}", 0.0)
+
+
+@register("short_babbling_suffices", params=("experiment", "row", "short_babbling", "long_babbling", "max_error",
+                                             "margin"), published=_pub_none, check=_check_babbling)
+def short_babbling_suffices(ctx: Context, p: Mapping[str, Any]) -> Outcome:
+    """Experiment 9: after short babbling the row's error at the last refinement is small and not
+    worse than after long babbling by more than `margin` (different learners: unpaired)."""
+    table = ctx.study.metrics(p["experiment"])
+    row = (str(p["row"][0]), str(p["row"][1]))
+    short, long_ = float(p["short_babbling"]), float(p["long_babbling"])
+    rows = select(table, controller=row[0], map=row[1])
+    durations = sorted({float(v) for v in rows[S.CONDITION_VALUE].to_pylist()})
+    refs = sorted(set(rows[S.REFINEMENT].to_pylist()))
+    lab_err = f"{_row_label(row)}, {short:g} s babbling: mean error at the last refinement"
+    lab_gap = f"{_row_label(row)}: mean error after {short:g} s − after {long_:g} s babbling, last refinement"
+    missing = [d for d in (short, long_) if d not in durations]
+    if not refs or short in missing:
+        why = f"the experiment runs babbling durations {durations} s; the claim needs {short:g} s"
+        return Outcome(math.nan, None, "rad", lab_err, [_na(lab_err, why, "<=", float(p["max_error"])),
+                                                        _na(lab_gap, why, "<=", float(p["margin"]))])
+    at = {d: values(rows, S.ERROR, condition_value=d, refinement=refs[-1]) for d in durations}
+    err = _mean_check(ctx, lab_err, at[short], "<=", float(p["max_error"]), note=f"refinement {refs[-1]}")
+    if long_ in missing:
+        gap = _na(lab_gap, f"the experiment runs babbling durations {durations} s; the claim needs {long_:g} s",
+                  "<=", float(p["margin"]))
+    else:
+        a, b = at[short].finite().values, at[long_].finite().values
+        gap = Check(lab_gap, float(a.mean() - b.mean()) if a.size and b.size else math.nan, "<=", float(p["margin"]),
+                    ctx.unpaired(diff_of_means, [a, b]), "rad", at[short].n_diverged + at[long_].n_diverged,
+                    f"{a.size} and {b.size} learners (each its own babbling: unpaired)")
+    return Outcome(err.estimate, err.ci, "rad", lab_err, [err, gap])

@@ -1,8 +1,7 @@
 """What the claims read: the metrics, the statistics and the raw logs of one working directory.
 
-Every table is found by the pipeline's own layout (data/metrics/<experiment>.parquet,
-data/stats/<experiment>.parquet, data/runs/<experiment>/shard_NNN.parquet) under a root
-directory, so the same code reports on the main run and on each robustness seed's directory.
+Every table is found by the pipeline's own layout (g2p.paths: metrics, stats, run shards) under
+a root directory, so the same code reports on the main run and on each robustness seed's directory.
 An experiment absent from the config makes its claims "not evaluated"; an experiment that is
 configured but whose file is missing is an error (the report would otherwise be silently thin).
 """
@@ -17,95 +16,22 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.compute as pc
 
+from g2p import paths
+from g2p.analysis.paired import LEARNER, Paired, Values, pair, select, values
 from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import read_meta, read_table
+
+__all__ = ["NotEvaluable", "Paired", "Study", "Values", "mean_sd", "pair", "select", "values"]
 
 
 class NotEvaluable(Exception):
     """A claim cannot be evaluated on this config (e.g. its experiment is not configured)."""
 
 
-def metrics_path(root: Path, name: str) -> Path:
-    return Path(root) / "data" / "metrics" / f"{name}.parquet"
-
-
-def stats_path(root: Path, name: str) -> Path:
-    return Path(root) / "data" / "stats" / f"{name}.parquet"
-
-
 def _missing(path: Path, what: str) -> FileNotFoundError:
     return FileNotFoundError(f"{what} {str(path)!r} does not exist; the report reads it: run the pipeline "
                              f"(`snakemake --cores 1 all`) so the stage that writes it has run")
-
-
-@dataclass(frozen=True)
-class Values:
-    """One input's runs: per trial the value, and which runs diverged (their value is NaN)."""
-
-    trials: np.ndarray
-    values: np.ndarray
-    diverged: np.ndarray
-
-    @property
-    def ok(self) -> np.ndarray:
-        return ~self.diverged & np.isfinite(self.values)
-
-    @property
-    def n_diverged(self) -> int:
-        return int(self.diverged.sum())
-
-
-@dataclass(frozen=True)
-class Paired:
-    """Two inputs' values on the trials both ran without diverging (trial order)."""
-
-    trials: np.ndarray
-    a: np.ndarray
-    b: np.ndarray
-    n_diverged: int    # runs (of either input) that diverged: their trials are left out
-    n_missing: int     # trials run by only one input
-
-    @property
-    def n(self) -> int:
-        return int(self.trials.size)
-
-
-def select(table: pa.Table, **match: Any) -> pa.Table:
-    """Rows whose columns equal the given values (e.g. controller="open", condition="")."""
-    mask = None
-    for col, v in match.items():
-        if v is None:
-            continue
-        m = pc.equal(table[col], pa.scalar(v, table.schema.field(col).type))
-        mask = m if mask is None else pc.and_(mask, m)
-    return table if mask is None else table.filter(mask)
-
-
-def values(table: pa.Table, column: str = S.ERROR, **match: Any) -> Values:
-    """Per-trial `column` of the runs matching `match`; one run per trial or ValueError."""
-    rows = select(table, **match)
-    trials = np.asarray(rows[S.TRIAL].to_numpy(), dtype=int)
-    if np.unique(trials).size != trials.size:
-        raise ValueError(f"metrics rows matching {match} hold some trial more than once (trials {sorted(trials)}); "
-                         f"narrow the selection (condition, map, refinement)")
-    order = np.argsort(trials)
-    v = np.asarray(rows[column].to_numpy(zero_copy_only=False), dtype=float)[order]
-    div = np.asarray(rows[S.DIVERGED].to_numpy(zero_copy_only=False), dtype=bool)[order]
-    return Values(trials[order], v, div)
-
-
-def pair(a: Values, b: Values) -> Paired:
-    """Match two inputs by trial; diverged runs and one-sided trials are dropped and counted."""
-    ia = dict(zip(a.trials.tolist(), range(a.trials.size)))
-    ib = dict(zip(b.trials.tolist(), range(b.trials.size)))
-    both = sorted(set(ia) & set(ib))
-    keep = [t for t in both if a.ok[ia[t]] and b.ok[ib[t]]]
-    n_div = sum(int(a.diverged[ia[t]]) + int(b.diverged[ib[t]]) for t in both)
-    missing = len(set(ia) ^ set(ib))
-    return Paired(np.asarray(keep, dtype=int), np.asarray([a.values[ia[t]] for t in keep], dtype=float),
-                  np.asarray([b.values[ib[t]] for t in keep], dtype=float), n_div, missing)
 
 
 @dataclass
@@ -127,11 +53,12 @@ class Study:
         self.experiment(name)
         key = ("metrics", name)
         if key not in self._cache:
-            path = metrics_path(self.root, name)
+            path = paths.under(self.root, paths.metrics(name))
             if not path.is_file():
                 raise _missing(path, f"metrics file of experiment {name!r}")
             table = read_table(path)
-            lacking = [c for c in S.METRICS_SCHEMA.names if c not in table.column_names]
+            # A table without learners is one learner (learner 0).
+            lacking = [c for c in S.METRICS_SCHEMA.names if c not in table.column_names and c != LEARNER]
             if lacking:
                 raise ValueError(f"metrics file {str(path)!r} lacks columns {lacking}; it must follow METRICS_SCHEMA")
             found = sorted(set(table[S.EXPERIMENT].to_pylist()))
@@ -141,7 +68,7 @@ class Study:
         return self._cache[key]
 
     def metrics_meta(self, name: str) -> dict[str, str]:
-        return read_meta(metrics_path(self.root, name))
+        return read_meta(paths.under(self.root, paths.metrics(name)))
 
     def stats(self) -> pa.Table:
         """data/stats/<stats.experiment>.parquet (the statistics stage's table)."""
@@ -152,7 +79,7 @@ class Study:
         self.experiment(name)
         key = ("stats", name)
         if key not in self._cache:
-            path = stats_path(self.root, name)
+            path = paths.under(self.root, paths.stats(name))
             if not path.is_file():
                 raise _missing(path, f"statistics table of experiment {name!r}")
             self._cache[key] = read_table(path)
@@ -164,7 +91,7 @@ class Study:
 
         self.experiment(name)
         n = len(shards(dict(self.cfg), name))
-        return [Path(self.root) / "data" / "runs" / name / f"shard_{i:03d}.parquet" for i in range(n)]
+        return [paths.under(self.root, paths.run_shard(name, i)) for i in range(n)]
 
     def raw(self, name: str) -> pa.Table:
         key = ("raw", name)

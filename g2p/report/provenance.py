@@ -19,9 +19,9 @@ from typing import Any
 
 import yaml
 
+from g2p import paths
 from g2p.artifacts.parquet import git_revision, package_versions, read_meta
 from g2p.config import config_hash
-from g2p.report.data import metrics_path
 
 DONE = re.compile(r"^\[(?P<rule>[A-Za-z0-9_]+)\] done in (?P<s>[0-9.]+) s\s*$", re.MULTILINE)
 # The rule that runs each experiment kind (workflow/rules/evaluate.smk, refine.smk).
@@ -83,11 +83,12 @@ def physics_steps(cfg: Mapping[str, Any], root: Path) -> dict[str, int]:
     """Physics steps per simulating rule, from the artifacts' metadata."""
     root = Path(root)
     out: dict[str, int] = {}
-    babbling = sorted((root / "data" / "babbling").glob("*.parquet"))
+    # every learner's babbling, whatever its link-inertia folder (g2p.paths.babbling)
+    babbling = sorted((root / Path(paths.babbling("x", "x", "x")).parent.parent).rglob("*.parquet"))
     if babbling:
         out[BABBLE_RULE] = sum(int(read_meta(p).get("g2p.physics_steps", 0)) for p in babbling)
     for name, exp in sorted(cfg.get("experiment", {}).items()):
-        path = metrics_path(root, name)
+        path = paths.under(root, paths.metrics(name))
         rule = KIND_RULE.get(exp.get("kind", ""))
         if rule and path.is_file():
             out[rule] = out.get(rule, 0) + int(read_meta(path).get("g2p.physics_steps", 0))
@@ -96,7 +97,7 @@ def physics_steps(cfg: Mapping[str, Any], root: Path) -> dict[str, int]:
 
 def load_snapshot(root: Path) -> dict[str, Any]:
     """data/config.yaml of a working directory (the resolved config the pipeline ran with)."""
-    path = Path(root) / "data" / "config.yaml"
+    path = paths.under(root, paths.CONFIG_SNAPSHOT)
     if not path.is_file():
         raise FileNotFoundError(f"config snapshot {str(path)!r} does not exist; the Snakefile writes it when the "
                                 f"workflow loads (run `snakemake` in {str(Path(root))!r})")
@@ -107,7 +108,7 @@ def artifact_rows(cfg: Mapping[str, Any], root: Path) -> list[dict[str, Any]]:
     """Per experiment: its metrics file's config hash, seed, versions and physics steps."""
     rows = []
     for name in sorted(cfg.get("experiment", {})):
-        path = metrics_path(root, name)
+        path = paths.under(root, paths.metrics(name))
         if not path.is_file():
             continue
         meta = read_meta(path)

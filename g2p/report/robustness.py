@@ -22,6 +22,7 @@ import numpy as np
 import pyarrow as pa
 from scipy import stats as sps
 
+from g2p import paths
 from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import git_revision, provenance, read_meta, read_table, write_table, write_text
 from g2p.config import config_hash
@@ -30,19 +31,17 @@ from g2p.report.checks import FAIL, HOLDS, NA, NOT_EVALUATED, NOT_HOLD, PARTLY, 
 from g2p.report.provenance import load_snapshot, stages
 from g2p.report.settings import load_settings
 
-ROBUSTNESS_DIR = Path("data") / "robustness"
-
 
 def seed_dir(seed: int) -> Path:
-    return ROBUSTNESS_DIR / f"seed_{int(seed)}"
+    return Path(paths.robustness_claims(int(seed))).parent
 
 
 def seed_targets(cfg: Mapping[str, Any]) -> list[str]:
     """What a seed's nested run makes: every experiment's metrics and the statistics table."""
-    out = [f"data/metrics/{e}.parquet" for e in sorted(cfg["experiment"])]
+    out = [paths.CONFIG_SNAPSHOT] + [paths.metrics(e) for e in sorted(cfg["experiment"])]
     stats = cfg.get("stats") or {}
     if stats.get("experiment") in cfg["experiment"]:
-        out.append(f"data/stats/{stats['experiment']}.parquet")
+        out.append(paths.stats(stats["experiment"]))
     return out
 
 

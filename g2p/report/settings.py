@@ -59,6 +59,35 @@ def _int(v: Any, where: str, low: int) -> int:
     return int(v)
 
 
+def number(v: Any, where: str, low: float | None = None) -> float:
+    """A finite number (>= low when given); ConfigError names the key otherwise."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or v != v or v in (float("inf"), float("-inf")) \
+            or (low is not None and v < low):
+        raise ConfigError(f"config key {where}: {v!r}; allowed: a finite number" + (f" >= {low:g}" if low is not None
+                                                                                     else ""))
+    return float(v)
+
+
+def row(v: Any, where: str) -> tuple[str, str]:
+    """A (controller, map) row."""
+    if not isinstance(v, (list, tuple)) or len(v) != 2 or v[0] not in ("open", "closed") or \
+            not (isinstance(v[1], str) and v[1]):
+        raise ConfigError(f"config key {where}: {v!r}; allowed: a [controller, map] pair, controller open or closed")
+    return str(v[0]), str(v[1])
+
+
+def rows(v: Any, where: str) -> list[tuple[str, str]]:
+    if not isinstance(v, (list, tuple)) or not v:
+        raise ConfigError(f"config key {where}: {v!r}; allowed: a non-empty list of [controller, map] rows")
+    return [row(r, f"{where}[{i}]") for i, r in enumerate(v)]
+
+
+def experiment(v: Any, where: str) -> str:
+    if not isinstance(v, str) or not v:
+        raise ConfigError(f"config key {where}: {v!r}; allowed: an experiment name (conf/experiment/<name>.yaml)")
+    return v
+
+
 def load_settings(cfg: Mapping[str, Any]) -> Settings:
     """Settings from a full config holding a `report` section; ConfigError names a bad key."""
     from g2p.report.claims import REGISTRY  # the registry imports nothing from here at import time
@@ -102,6 +131,8 @@ def load_settings(cfg: Mapping[str, Any]) -> Settings:
         if missing:
             raise ConfigError(f"config keys {[f'{where}.{k}' for k in missing]} are missing; claim {cid!r} needs "
                               f"{list(REGISTRY[cid].params)}")
+        if REGISTRY[cid].check is not None:
+            REGISTRY[cid].check(cfg, params, where)
         claims.append(ClaimConf(str(cid), title.strip(), paper.strip(), tuple(figures), params))
     rob = _need(rep, "robustness", "report")
     seeds = _need(rob, "seeds", "report.robustness")

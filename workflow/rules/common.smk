@@ -17,8 +17,8 @@ except g2p_config.ConfigError as exc:
     raise SystemExit(2)
 
 
-# The resolved config snapshot is a job's output (its params are the whole config), so only a run
-# that holds the lock writes it; a dry run, --unlock or a run refused by the lock leaves it be.
+# The resolved config snapshot is a job's output (rerun when the config's hash changes), so only a
+# run that holds the lock writes it; a dry run, --unlock or a run refused by the lock leaves it be.
 localrules: config_snapshot
 
 
@@ -26,9 +26,9 @@ rule config_snapshot:
     output:
         g2p_paths.CONFIG_SNAPSHOT,
     params:
-        cfg=json.dumps(CFG, sort_keys=True),
+        config_hash=g2p_config.config_hash(CFG),
     run:
-        snapshot_config(json.loads(params.cfg), output[0])
+        snapshot_config(CFG, output[0])
 
 
 EXPERIMENTS = sorted(CFG["experiment"])
@@ -58,6 +58,6 @@ def params_of(*keys, **extra):
 
 def all_outputs():
     out = [g2p_paths.metrics(e) for e in EVALUATION]
-    out += refine_targets() + stats_targets() + figure_targets() + record_targets() + report_targets()
-    out.append(g2p_paths.SUMMARY_MD)
+    out += refine_targets() + stats_targets() + figure_targets() + record_targets() + report_targets() + html_targets()
+    out += [g2p_paths.SUMMARY_MD, g2p_paths.CONFIG_SNAPSHOT]
     return out

@@ -52,7 +52,7 @@ rule summary_table:
     log:
         "logs/summary_table/summary.log",
     params:
-        cfg=lambda w: params_of("experiment"),
+        cfg=lambda w: params_of("experiment", "report", "seed"),
     threads: 1
     script:
         "../scripts/summary_table.py"

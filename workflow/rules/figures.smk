@@ -1,15 +1,19 @@
 # Figures (PNG + PDF under reports/figures/), each drawn from the metrics stage's tables and,
 # for sample runs and the posture, the raw frame logs: so they rebuild from the raw logs alone.
+# One rule over a {figure} wildcard; FIGURES below is the table of figure -> what draws it.
 # A figure is a target only when a stage of this workflow makes the metrics it draws.
+from dataclasses import dataclass, field
+
+from g2p import paths as g2p_paths
+from g2p.figures.render import JobConfig
 
 FIG = CFG["figures"]
-FIG_DIR = "reports/figures"
 FIG_SINGLE = FIG["experiments"]
 FIG_SAMPLE_RUNS = list(FIG["sample_runs"])
 
 
 def metrics_file(name):
-    return f"data/metrics/{name}.parquet"
+    return g2p_paths.metrics(name)
 
 
 def has_metrics(name):
@@ -19,186 +23,108 @@ def has_metrics(name):
 
 
 def figure_files(name):
-    return [f"{FIG_DIR}/{name}.png", f"{FIG_DIR}/{name}.pdf"]
+    return [g2p_paths.figure(name, fmt) for fmt in ("png", "pdf")]
 
 
 def sample_shard(name):
-    """The raw shard holding the experiment's sample_trial."""
+    """The raw shard holding the experiment's sample_trial (of learner figures.sample_learner)."""
     trial = int(CFG["experiment"][name].get("sample_trial", 0))
-    for i, trials in enumerate(g2p_spec.shards(CFG, name)):
-        if trial in trials:
-            return f"data/runs/{name}/shard_{i:03d}.parquet"
-    raise ValueError(f"experiment.{name}.sample_trial={trial} is in no shard (trials: {CFG['experiment'][name]['trials']})")
+    return g2p_paths.run_shard(name, g2p_spec.shard_of(CFG, name, trial, int(FIG["sample_learner"])))
 
 
-def across_task_metrics():
-    return [metrics_file(e) for e, _ in FIG["across_tasks"]["experiments"] if has_metrics(e)]
+@dataclass
+class Figure:
+    """One figure: the g2p.figures function that draws it (`kind`), the experiments whose metrics
+    it needs (it is made when any of them is), its inputs (name -> function giving the files),
+    the config sections it reads, and its label and group in the HTML report."""
+
+    kind: str
+    label: str
+    group: str
+    needs: list
+    inputs: dict
+    sections: tuple = ()
+    experiment: str = ""
+    paper_figure: str = ""
 
 
-def across_task_refinement():
-    name = FIG["across_tasks"]["refinement"]["experiment"]
-    return [metrics_file(name)] if has_metrics(name) else []
+def _metrics_of(names):
+    return lambda: [metrics_file(e) for e in names if has_metrics(e)]
+
+
+def _figure_table():
+    t = {}
+    single = {"error_vs_period": ("error vs cycle period (fig. 6)", ("reference", "plant", "task")),
+              "error_vs_delay": ("error vs feedback delay (fig. 10)", ("plant",)),
+              "pi_sensitivity": ("PI gain sensitivity", ()),
+              "babbling_duration": ("babbling duration", ())}
+    for kind, (label, sections) in single.items():
+        e = FIG_SINGLE[kind]
+        group = "Refinement" if kind == "babbling_duration" else "Evaluation"
+        t[kind] = Figure(kind, label, group, [e], {"metrics": (lambda e=e: metrics_file(e))}, sections, e)
+    e = FIG_SINGLE["posture"]
+    t["posture"] = Figure("posture", "posture under a weight", "Evaluation", [e], {"raw": lambda e=e: sample_shard(e)},
+                          ("plant", "task"), e)
+    for e, spec in FIG["sample_runs"].items():
+        t[f"sample_run_{e}"] = Figure("sample_run", f"sample run: {e}", "Evaluation", [e],
+                                      {"raw": lambda e=e: sample_shard(e)}, ("plant", "task"), e,
+                                      str(spec["paper_figure"]))
+    tasks = [e for e, _ in FIG["across_tasks"]["experiments"]]
+    ref = FIG["across_tasks"]["refinement"]["experiment"]
+    t["across_tasks"] = Figure("across_tasks", "mean error across tasks (fig. 3)", "Evaluation", tasks + [ref],
+                               {"metrics": _metrics_of(tasks), "refinement": _metrics_of([ref])},
+                               ("reference", "experiment"))
+    pop = [e for e, _ in FIG["learners"]["experiments"]]
+    t["learners"] = Figure("learners", "population of learners", "Evaluation", pop, {"metrics": _metrics_of(pop)},
+                           ("reference", "experiment"))
+    for e in FIG["refinement_curves"]:
+        t[f"refinement_{e}"] = Figure("refinement_curves", f"error per refinement: {e}", "Refinement", [e],
+                                      {"metrics": lambda e=e: metrics_file(e)}, (), e)
+    for e in FIG["last_refinement_box"]:
+        tested = e == STATS_EXPERIMENT
+        inputs = {"metrics": lambda e=e: metrics_file(e)}
+        if tested:  # the statistics stage's p-values on the figure
+            inputs["stats"] = lambda: [g2p_paths.stats(STATS_EXPERIMENT)] if stats_targets() else []
+        t[f"last_refinement_{e}"] = Figure("last_refinement_box", f"last refinement: {e}", "Refinement", [e],
+                                           inputs, ("stats",) if tested else (), e)
+    return t
+
+
+FIGURES = _figure_table()
 
 
 def figure_targets():
-    out = []
-    for fig, name in FIG_SINGLE.items():
-        if has_metrics(name):
-            out += figure_files(fig)
-    out += [f for e in FIG_SAMPLE_RUNS if has_metrics(e) for f in figure_files(f"sample_run_{e}")]
-    if across_task_metrics() or across_task_refinement():
-        out += figure_files("across_tasks")
-    out += [f for e in FIG["refinement_curves"] if has_metrics(e) for f in figure_files(f"refinement_{e}")]
-    out += [f for e in FIG["last_refinement_box"] if has_metrics(e) for f in figure_files(f"last_refinement_{e}")]
-    return out
+    return [f for name, fig in FIGURES.items() if any(has_metrics(e) for e in fig.needs) for f in figure_files(name)]
 
 
-def fig_out(name, caption, label, group):
-    """PNG and PDF of one figure, both in the report under Figures / `group`."""
-    return {fmt: report(f"{FIG_DIR}/{name}.{fmt}", caption=f"../report/{caption}.rst", category="Figures",
-                        subcategory=group, labels={"figure": label, "format": fmt.upper()})
-            for fmt in ("png", "pdf")}
+def figure_inputs(wildcards):
+    return {k: f() for k, f in FIGURES[wildcards.figure].inputs.items()}
 
 
-rule plot_error_vs_period:
+def figure_config(wildcards):
+    """The config sections the figure reads: compared in full for reruns, shown in the HTML
+    report's job-parameters panel as their names and a hash (g2p.figures.render.JobConfig)."""
+    fig = FIGURES[wildcards.figure]
+    return JobConfig.of(CFG, ("figures", "palette", *fig.sections), fig.experiment)
+
+
+rule plot_figure:
     input:
-        metrics=metrics_file(FIG_SINGLE["error_vs_period"]),
+        unpack(figure_inputs),
     output:
-        **fig_out("error_vs_period", "fig_error_vs_period", "error vs cycle period (fig. 6)", "Evaluation"),
+        **{fmt: report(g2p_paths.figure("{figure}", fmt), caption="../report/figure.rst", category="Figures",
+                       subcategory=lambda w: FIGURES[w.figure].group,
+                       labels=lambda w, fmt=fmt: {"figure": FIGURES[w.figure].label, "format": fmt.upper()})
+           for fmt in ("png", "pdf")},
     log:
-        "logs/plot_error_vs_period/error_vs_period.log",
+        "logs/plot_figure/{figure}.log",
     params:
-        figure="error_vs_period",
-        cfg=lambda w: params_of("figures", "reference", "plant", "task", experiment=FIG_SINGLE["error_vs_period"]),
-    threads: 1
-    script:
-        "../scripts/plot_figure.py"
-
-
-rule plot_sample_run:
-    input:
-        raw=lambda w: sample_shard(w.experiment),
-    output:
-        **fig_out("sample_run_{experiment}", "fig_sample_run", "sample run: {experiment}", "Evaluation"),
-    log:
-        "logs/plot_sample_run/{experiment}.log",
-    params:
-        figure="sample_run",
-        paper_figure=lambda w: FIG["sample_runs"][w.experiment]["paper_figure"],
-        cfg=lambda w: params_of("figures", "plant", "task", experiment=w.experiment),
+        figure=lambda w: FIGURES[w.figure].kind,
+        experiment=lambda w: FIGURES[w.figure].experiment,
+        paper_figure=lambda w: FIGURES[w.figure].paper_figure,
+        config=figure_config,
     wildcard_constraints:
-        experiment="|".join(FIG_SAMPLE_RUNS) or "none",
-    threads: 1
-    script:
-        "../scripts/plot_figure.py"
-
-
-rule plot_across_tasks:
-    input:
-        metrics=across_task_metrics(),
-        refinement=across_task_refinement(),
-    output:
-        **fig_out("across_tasks", "fig_across_tasks", "mean error across tasks (fig. 3)", "Evaluation"),
-    log:
-        "logs/plot_across_tasks/across_tasks.log",
-    params:
-        figure="across_tasks",
-        cfg=lambda w: params_of("figures", "reference", "experiment"),
-    threads: 1
-    script:
-        "../scripts/plot_figure.py"
-
-
-rule plot_error_vs_delay:
-    input:
-        metrics=metrics_file(FIG_SINGLE["error_vs_delay"]),
-    output:
-        **fig_out("error_vs_delay", "fig_error_vs_delay", "error vs feedback delay (fig. 10)", "Evaluation"),
-    log:
-        "logs/plot_error_vs_delay/error_vs_delay.log",
-    params:
-        figure="error_vs_delay",
-        cfg=lambda w: params_of("figures", "plant", experiment=FIG_SINGLE["error_vs_delay"]),
-    threads: 1
-    script:
-        "../scripts/plot_figure.py"
-
-
-rule plot_pi_sensitivity:
-    input:
-        metrics=metrics_file(FIG_SINGLE["pi_sensitivity"]),
-    output:
-        **fig_out("pi_sensitivity", "fig_pi_sensitivity", "PI gain sensitivity", "Evaluation"),
-    log:
-        "logs/plot_pi_sensitivity/pi_sensitivity.log",
-    params:
-        figure="pi_sensitivity",
-        cfg=lambda w: params_of("figures", experiment=FIG_SINGLE["pi_sensitivity"]),
-    threads: 1
-    script:
-        "../scripts/plot_figure.py"
-
-
-rule plot_posture:
-    input:
-        raw=sample_shard(FIG_SINGLE["posture"]) if FIG_SINGLE["posture"] in CFG["experiment"] else [],
-    output:
-        **fig_out("posture", "fig_posture", "posture under a weight", "Evaluation"),
-    log:
-        "logs/plot_posture/posture.log",
-    params:
-        figure="posture",
-        cfg=lambda w: params_of("figures", "plant", experiment=FIG_SINGLE["posture"]),
-    threads: 1
-    script:
-        "../scripts/plot_figure.py"
-
-
-rule plot_refinement_curves:
-    input:
-        metrics=metrics_file("{experiment}"),
-    output:
-        **fig_out("refinement_{experiment}", "fig_refinement", "error per refinement: {experiment}", "Refinement"),
-    log:
-        "logs/plot_refinement_curves/{experiment}.log",
-    params:
-        figure="refinement_curves",
-        cfg=lambda w: params_of("figures", experiment=w.experiment),
-    wildcard_constraints:
-        experiment="|".join(FIG["refinement_curves"]) or "none",
-    threads: 1
-    script:
-        "../scripts/plot_figure.py"
-
-
-rule plot_babbling_duration:
-    input:
-        metrics=metrics_file(FIG_SINGLE["babbling_duration"]),
-    output:
-        **fig_out("babbling_duration", "fig_babbling_duration", "babbling duration", "Refinement"),
-    log:
-        "logs/plot_babbling_duration/babbling_duration.log",
-    params:
-        figure="babbling_duration",
-        cfg=lambda w: params_of("figures", experiment=FIG_SINGLE["babbling_duration"]),
-    threads: 1
-    script:
-        "../scripts/plot_figure.py"
-
-
-rule plot_last_refinement_box:
-    input:
-        metrics=metrics_file("{experiment}"),
-    output:
-        **fig_out("last_refinement_{experiment}", "fig_last_refinement", "last refinement: {experiment}",
-                  "Refinement"),
-    log:
-        "logs/plot_last_refinement_box/{experiment}.log",
-    params:
-        figure="last_refinement_box",
-        cfg=lambda w: params_of("figures", experiment=w.experiment),
-    wildcard_constraints:
-        experiment="|".join(FIG["last_refinement_box"]) or "none",
+        figure="|".join(FIGURES),
     threads: 1
     script:
         "../scripts/plot_figure.py"

@@ -1,23 +1,32 @@
-# Rerun recordings rebuilt from the Parquet logs after the runs (g2p.record): a sample run per
-# experiment and a summary per experiment, chosen in conf/record/default.yaml.
+# Rerun recordings rebuilt from the Parquet artifacts after the runs (g2p.record): per experiment a
+# sample run (a learning study's across every refinement) and a summary; the sample learner's
+# babbling and the main maps' training. The set is chosen in conf/record/default.yaml.
 from g2p.record import settings as g2p_record
 
 RECORD_SAMPLE = g2p_record.sample_set(CFG)  # a bad record config fails here, before any job
 # Experiments whose logs some rule of this workflow produces.
-RECORDABLE = set(EVALUATION) | {Path(p).stem for p in refine_targets()}
+RECORDABLE = set(EVALUATION) | set(REFINEMENT)
+MAIN_DURATION = float(CFG["main_map"]["babbling_duration"])
+MAIN_INERTIA = g2p_spec.link_inertia(CFG)
+SAMPLE_LEARNER = g2p_record.sample_learner(CFG)
 
 
 def record_targets():
-    runs = [str(g2p_record.run_path(e, t)) for e, t, _ in RECORD_SAMPLE.runs if e in RECORDABLE]
-    return runs + [str(g2p_record.summary_path(e)) for e in RECORD_SAMPLE.summaries if e in RECORDABLE]
+    runs = [g2p_paths.recording_run(e, t) for e, t, _ in RECORD_SAMPLE.runs if e in RECORDABLE]
+    runs += [g2p_paths.recording_summary(e) for e in RECORD_SAMPLE.summaries if e in RECORDABLE]
+    key = g2p_spec.main_seed_key(CFG, SAMPLE_LEARNER)
+    return runs + [g2p_paths.recording_babbling(MAIN_DURATION, key, MAIN_INERTIA),
+                   g2p_paths.recording_training(MAIN_DURATION, MAIN_INERTIA)]
 
 
-def trial_shard(wildcards):
-    """The one raw-log shard that holds the trial."""
-    for i, trials in enumerate(g2p_spec.shards(CFG, wildcards.experiment)):
-        if int(wildcards.trial) in trials:
-            return f"data/runs/{wildcards.experiment}/shard_{i:03d}.parquet"
-    raise ValueError(f"trial {wildcards.trial} is not a trial of experiment {wildcards.experiment}")
+def record_inputs(wildcards):
+    """The raw-log shard holding the sample learner's trial, and a learning study's loss shards."""
+    e, trial = wildcards.experiment, int(wildcards.trial)
+    shard = g2p_spec.shard_of(CFG, e, trial, SAMPLE_LEARNER)
+    out = {"runs": g2p_paths.run_shard(e, shard)}
+    if CFG["experiment"][e]["kind"] == "refinement":
+        out["loss"] = g2p_paths.loss_shard(e, shard)
+    return out
 
 
 def drawing_params():
@@ -33,16 +42,21 @@ def sample_refinements(experiment):
     return list(g2p_record.sample_refinements(CFG, experiment))
 
 
+def main_learner_files(kind):
+    keys = [g2p_spec.main_seed_key(CFG, m) for m in g2p_spec.learners(CFG)]
+    return [getattr(g2p_paths, kind)(MAIN_DURATION, k, MAIN_INERTIA) for k in keys]
+
+
 rule record_run:
     input:
-        trial_shard,
+        unpack(record_inputs),
     output:
-        "reports/recordings/{experiment}/trial_{trial}.rrd",
+        report(g2p_paths.recording_run("{experiment}", "{trial}"), caption="../report/recording.rst", category="Recordings"),
     log:
         "logs/record_run/{experiment}_trial_{trial}.log",
     params:
-        cfg=lambda w: params_of("plant", experiment=w.experiment, record=drawing_params(),
-                                refinements=sample_refinements(w.experiment),
+        cfg=lambda w: params_of("plant", "palette", "main_map", experiment=w.experiment, record=drawing_params(),
+                                refinements=sample_refinements(w.experiment), learner=SAMPLE_LEARNER,
                                 diverged=CFG["record"]["sample"]["diverged"]),
     wildcard_constraints:
         experiment="|".join(EXPERIMENTS),
@@ -57,13 +71,13 @@ rule record_run:
 
 rule record_summary:
     input:
-        "data/metrics/{experiment}.parquet",
+        g2p_paths.metrics("{experiment}"),
     output:
-        "reports/recordings/{experiment}/summary.rrd",
+        report(g2p_paths.recording_summary("{experiment}"), caption="../report/recording.rst", category="Recordings"),
     log:
         "logs/record_summary/{experiment}.log",
     params:
-        cfg=lambda w: params_of(experiment=w.experiment, record=drawing_params()),
+        cfg=lambda w: params_of("palette", experiment=w.experiment, record=drawing_params()),
     wildcard_constraints:
         experiment="|".join(EXPERIMENTS),
     threads: 1
@@ -72,3 +86,41 @@ rule record_summary:
         runtime=5,
     script:
         "../scripts/record_summary.py"
+
+
+rule record_babbling:
+    input:
+        g2p_paths.babbling("{duration}", "{seed}", "{inertia}"),
+    output:
+        report(g2p_paths.recording_babbling("{duration}", "{seed}", "{inertia}"), caption="../report/recording.rst", category="Recordings"),
+    log:
+        "logs/record_babbling/babble_{duration}s_{inertia}_seed{seed}.log",
+    params:
+        cfg=lambda w: params_of("plant", "babbling", "task", "palette", record=drawing_params()),
+    wildcard_constraints:
+        inertia="|".join(LINK_INERTIA),
+        seed=r"\d+",
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    script:
+        "../scripts/record_babbling.py"
+
+
+rule record_training:
+    input:
+        maps=main_learner_files("inverse_map"),
+        babbling=main_learner_files("babbling"),
+    output:
+        report(g2p_paths.recording_training(MAIN_DURATION, MAIN_INERTIA), caption="../report/recording.rst", category="Recordings"),
+    log:
+        "logs/record_training/maps.log",
+    params:
+        cfg=lambda w: params_of("palette", record=drawing_params()),
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    script:
+        "../scripts/record_training.py"

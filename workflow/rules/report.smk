@@ -46,6 +46,7 @@ rule calibrate:
 
 rule write_report:
     input:
+        snapshot=g2p_paths.CONFIG_SNAPSHOT,
         calibration=g2p_paths.CALIBRATION,
         metrics=[g2p_paths.metrics(e) for e in EVALUATION] + refine_targets(),
         stats=stats_targets(),
@@ -56,8 +57,8 @@ rule write_report:
     log:
         "logs/write_report/report.log",
     params:
-        # data/config.yaml is read when the job runs (it is not an input: it is rewritten only
-        # when the config changes); these sections make a change of thresholds rerun the report.
+        # The snapshot (rule config_snapshot) is an input; these sections make a change of
+        # thresholds rerun the report.
         cfg=lambda w: params_of("report", "reference", "stats", "experiment", "plant", "task", "seed"),
     threads: 1
     resources:

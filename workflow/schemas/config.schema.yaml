@@ -1,83 +1,578 @@
 $schema: "https://json-schema.org/draft/2020-12/schema"
 description: >
-  The resolved g2p configuration (composed from conf/ by g2p.config). Checked when the
-  workflow loads; g2p.config adds the checks a schema cannot express (registered tasks,
-  delays against run lengths, sampleable cycle periods).
+  The resolved g2p configuration (composed from conf/ by g2p.config), closed at every level: an
+  unknown key is an error wherever it is and whatever its `+` prefix. Every `number` is finite
+  (g2p.validate refuses NaN and infinities). g2p.validate adds the checks a schema cannot
+  express: registered tasks and their signatures, plant variants, run lengths against delays,
+  sampleable cycle periods, and each section's own settings (report, stats, record).
+  A new key is one entry here (and its value in conf/).
 type: object
-required: [seed, plant, babbling, map, controller, refinement, experiment, pipeline]
+additionalProperties: false
+required: [seed, task_modules, pipeline, main_map, plant, babbling, map, controller, refinement, task, experiment]
+$defs:
+  positive: {type: number, exclusiveMinimum: 0}
+  nonnegative: {type: number, minimum: 0}
+  fraction: {type: number, minimum: 0, maximum: 1}
+  level: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, description: "a probability strictly between 0 and 1"}
+  count: {type: integer, minimum: 1}
+  index: {type: integer, minimum: 0}
+  name: {type: string, minLength: 1}
+  names: {type: array, items: {$ref: "#/$defs/name"}}
+  hex: {type: string, pattern: "^#[0-9a-fA-F]{6}$", description: "#rrggbb sRGB colour"}
+  colour: {type: string, minLength: 1, description: "any matplotlib colour"}
+  rgb: {type: array, items: {type: integer, minimum: 0, maximum: 255}, minItems: 3, maxItems: 4, description: "RGB(A) 0..255"}
+  rgba: {type: array, items: {type: integer, minimum: 0, maximum: 255}, minItems: 4, maxItems: 4}
+  size: {type: array, items: {$ref: "#/$defs/positive"}, minItems: 2, maxItems: 2, description: "width, height in inches"}
+  joint_pair: {type: array, items: {type: number}, minItems: 2, maxItems: 2, description: "(hip, knee)"}
+  range: {type: array, items: {type: number}, minItems: 2, maxItems: 2, description: "[low, high]"}
+  row: {type: array, prefixItems: [{enum: [open, closed]}, {enum: [ol_map, cl_map]}], minItems: 2, maxItems: 2,
+        description: "(controller, map)"}
+  vec3: {type: array, items: {type: number}, minItems: 3, maxItems: 3}
+  link_inertia: {enum: [published, exact], description: "link inertia: the published values or MuJoCo's exact ones"}
+  slide:
+    oneOf:
+      - {type: "null"}
+      - type: object
+        additionalProperties: false
+        required: [frictionloss, damping, springdamper]
+        properties:
+          frictionloss: {$ref: "#/$defs/nonnegative"}
+          damping: {$ref: "#/$defs/nonnegative"}
+          springdamper: {type: array, items: {$ref: "#/$defs/nonnegative"}, minItems: 2, maxItems: 2}
+  inertial:
+    type: object
+    additionalProperties: false
+    required: [mass, ipos, iquat, inertia]
+    properties:
+      mass: {$ref: "#/$defs/positive", description: "kg"}
+      ipos: {$ref: "#/$defs/vec3", description: "centre of mass in the body frame, m"}
+      iquat: {type: array, items: {type: number}, minItems: 4, maxItems: 4, description: "principal axes (w, x, y, z)"}
+      inertia: {type: array, items: {$ref: "#/$defs/positive"}, minItems: 3, maxItems: 3, description: "principal moments, kg m^2"}
+  per_loop_fraction: {type: object, additionalProperties: false, properties: {open: {$ref: "#/$defs/fraction"}, closed: {$ref: "#/$defs/fraction"}}}
+  per_loop_positive: {type: object, additionalProperties: false, properties: {open: {$ref: "#/$defs/positive"}, closed: {$ref: "#/$defs/positive"}}}
+  sweep_values: {type: array, items: {type: number}, minItems: 1}
+  per_experiment_number: {type: object, additionalProperties: {type: number}}
+  claim:
+    type: object
+    required: [title, paper, figures]
+    description: "one claim; its own parameters are checked by g2p.report.settings against the claim's function"
+    properties:
+      title: {$ref: "#/$defs/name"}
+      paper: {$ref: "#/$defs/name"}
+      figures: {$ref: "#/$defs/names"}
+  cyclical_params:
+    type: object
+    properties:
+      period: {$ref: "#/$defs/positive", description: "s, cycle period T"}
+      cycles: {$ref: "#/$defs/count"}
+      n_features: {type: integer, minimum: 3}
+      features:
+        oneOf:
+          - {enum: [random, ones]}
+          - {type: array, minItems: 3, items: {$ref: "#/$defs/fraction"}}
+      hip_amplitude: {type: number}
+      knee_amplitude: {type: number}
+  point_to_point_params:
+    type: object
+    properties:
+      n_targets: {$ref: "#/$defs/count"}
+      hold: {$ref: "#/$defs/positive", description: "s per target"}
+      hip_range: {$ref: "#/$defs/range"}
+      knee_range: {$ref: "#/$defs/range"}
+  posture_params:
+    type: object
+    properties:
+      phases:
+        type: array
+        minItems: 1
+        items:
+          type: object
+          additionalProperties: false
+          required: [duration, angles]
+          properties:
+            duration: {$ref: "#/$defs/positive", description: "s"}
+            angles: {$ref: "#/$defs/joint_pair"}
 properties:
   seed: {type: integer, minimum: 0, description: "root seed of every generator"}
+  task_modules: {$ref: "#/$defs/names", description: "modules imported first; they register tasks"}
+  pipeline:
+    type: object
+    additionalProperties: false
+    required: [shard_size, refine_shard_size, shard_learners, max_shard_steps, torch_threads, check_every]
+    properties:
+      shard_size: {$ref: "#/$defs/count", description: "trials per evaluate job"}
+      refine_shard_size: {$ref: "#/$defs/count", description: "trials per refine job"}
+      shard_learners: {$ref: "#/$defs/count", description: "learners per evaluate job"}
+      max_shard_steps: {$ref: "#/$defs/count", description: "physics steps per evaluate job at most (bounds its memory)"}
+      torch_threads: {$ref: "#/$defs/count", description: "torch intra-op threads per job"}
+      check_every: {$ref: "#/$defs/count", description: "steps between divergence checks"}
   plant:
     type: object
-    required: [timestep, solver_tolerance, variants]
+    additionalProperties: false
+    required: [timestep, solver_tolerance, variants, divergence_warnings]
     properties:
-      timestep: {type: number, exclusiveMinimum: 0, description: "physics step, s"}
-      solver_tolerance: {type: number, exclusiveMinimum: 0}
+      timestep: {$ref: "#/$defs/positive", description: "physics step, s"}
+      solver_tolerance: {$ref: "#/$defs/positive"}
+      joint_range_margin: {$ref: "#/$defs/nonnegative", description: "rad beyond the joint range before a run is invalid"}
+      link_inertia: {$ref: "#/$defs/link_inertia"}
+      published_inertia:
+        type: object
+        additionalProperties: false
+        required: [thigh, shank]
+        properties:
+          thigh: {$ref: "#/$defs/inertial"}
+          shank: {$ref: "#/$defs/inertial"}
+      divergence_warnings:
+        type: array
+        items: {type: string, pattern: "^mjWARN_[A-Z]+$"}
+        description: "MuJoCo warnings that mark a run diverged"
       variants:
         type: object
         minProperties: 1
         additionalProperties:
           type: object
-          required: [chassis_z, chassis_mass]
+          additionalProperties: false
+          required: [chassis_z, chassis_mass, slide_x, slide_z]
           properties:
-            chassis_z: {type: number}
-            chassis_mass: {type: number, exclusiveMinimum: 0}
+            chassis_z: {type: number, description: "m"}
+            chassis_mass: {$ref: "#/$defs/positive", description: "kg"}
+            slide_x: {$ref: "#/$defs/slide"}
+            slide_z: {$ref: "#/$defs/slide"}
   babbling:
     type: object
-    required: [duration, switch_probability, drop_samples, plant]
+    additionalProperties: false
+    required: [duration, switch_probability, initial_level, drop_samples, plant]
     properties:
-      duration: {type: number, exclusiveMinimum: 0, description: "s of babbling"}
-      switch_probability: {type: number, minimum: 0, maximum: 1}
-      drop_samples: {type: integer, minimum: 0}
-      plant: {type: string}
+      duration: {$ref: "#/$defs/positive", description: "s of babbling"}
+      switch_probability: {$ref: "#/$defs/fraction", description: "per step, per muscle"}
+      initial_level: {$ref: "#/$defs/fraction", description: "activation before the first switch"}
+      drop_samples: {$ref: "#/$defs/index"}
+      plant: {$ref: "#/$defs/name"}
+  main_map:
+    type: object
+    additionalProperties: false
+    required: [babbling_duration]
+    properties:
+      babbling_duration: {$ref: "#/$defs/positive", description: "s of babbling of the evaluation maps"}
+      learners: {$ref: "#/$defs/count", description: "learners (own babbling and map) per evaluation"}
+      seed_key: {$ref: "#/$defs/index", description: "first babbling/map seed key"}
   map:
     type: object
-    required: [hidden, learning_rate, batch_size, alpha, max_epochs, tol, n_iter_no_change, dtype]
+    additionalProperties: false
+    required: [hidden, activation, learning_rate, batch_size, alpha, max_epochs, tol, n_iter_no_change, beta1, beta2,
+               epsilon, standardize, dtype]
     properties:
-      hidden: {type: integer, minimum: 1}
-      learning_rate: {type: number, exclusiveMinimum: 0}
-      batch_size: {type: integer, minimum: 1}
-      alpha: {type: number, minimum: 0}
-      max_epochs: {type: integer, minimum: 1}
-      tol: {type: number, minimum: 0}
-      n_iter_no_change: {type: integer, minimum: 1}
-      dtype: {enum: [float32, float64]}
+      hidden: {$ref: "#/$defs/count"}
+      activation: {enum: [logistic]}
+      learning_rate: {$ref: "#/$defs/positive"}
+      batch_size: {$ref: "#/$defs/count"}
+      alpha: {$ref: "#/$defs/nonnegative"}
+      max_epochs: {$ref: "#/$defs/count"}
+      tol: {$ref: "#/$defs/nonnegative"}
+      n_iter_no_change: {$ref: "#/$defs/count"}
+      beta1: {type: number, minimum: 0, exclusiveMaximum: 1}
+      beta2: {type: number, minimum: 0, exclusiveMaximum: 1}
+      epsilon: {$ref: "#/$defs/positive"}
       standardize: {type: boolean}
+      dtype: {enum: [float32, float64]}
   controller:
     type: object
+    additionalProperties: false
     required: [P, I, delay]
     properties:
-      P: {type: array, items: {type: number}, minItems: 2, maxItems: 2, description: "proportional gains (hip, knee)"}
-      I: {type: array, items: {type: number}, minItems: 2, maxItems: 2, description: "integral gains (hip, knee)"}
-      delay: {type: integer, minimum: 0, description: "sensory delay, physics steps"}
+      P: {$ref: "#/$defs/joint_pair", description: "proportional gains (hip, knee)"}
+      I: {$ref: "#/$defs/joint_pair", description: "integral gains (hip, knee)"}
+      delay: {$ref: "#/$defs/index", description: "sensory delay, physics steps"}
   refinement:
     type: object
+    additionalProperties: false
     required: [drop_fraction, warm_start]
     properties:
       drop_fraction: {type: number, minimum: 0, exclusiveMaximum: 1, description: "share of each run dropped before it is learned from"}
       warm_start: {type: boolean}
-  pipeline:
+  task:
     type: object
-    required: [shard_size]
+    description: "defaults of each registered task (conf/task/<name>.yaml), checked against its function's signature"
     properties:
-      shard_size: {type: integer, minimum: 1, description: "trials per evaluate job"}
-      refine_shard_size: {type: integer, minimum: 1, description: "trials per refine job"}
-      torch_threads: {type: integer, minimum: 1, description: "torch intra-op threads per job"}
+      cyclical: {$ref: "#/$defs/cyclical_params"}
+      point_to_point: {$ref: "#/$defs/point_to_point_params"}
+      posture: {$ref: "#/$defs/posture_params"}
+    additionalProperties: {type: object}
   experiment:
     type: object
+    minProperties: 1
     additionalProperties:
       type: object
-      required: [number, kind, plant, trials, task]
+      additionalProperties: false
+      required: [number, title, kind, plant, trials, task, task_params, trial_sweep, closed_sweep, sample_trial]
       properties:
-        number: {type: integer}
+        number: {type: integer, minimum: 1}
+        title: {$ref: "#/$defs/name"}
         kind: {enum: [evaluation, refinement]}
-        plant: {type: string}
-        trials: {type: integer, minimum: 1, description: "tasks (trials) in the experiment"}
-        task: {type: string}
-        sample_trial: {type: integer, minimum: 0}
-        refinements: {type: integer, minimum: 1, description: "runs per learner in a refinement study"}
-        babbling_durations:
-          type: array
-          minItems: 1
-          items: {type: number, exclusiveMinimum: 0}
-          description: "s of babbling per learner line"
+        plant: {$ref: "#/$defs/name"}
+        trials: {$ref: "#/$defs/count", description: "tasks (trials) in the experiment"}
+        task: {$ref: "#/$defs/name"}
+        task_params: {type: object, description: "overrides of the task's defaults"}
+        task_stream: {type: [string, "null"], description: "name of a shared stream of tasks"}
+        link_inertia: {oneOf: [{type: "null"}, {$ref: "#/$defs/link_inertia"}]}
+        trial_sweep:
+          oneOf:
+            - {type: "null"}
+            - type: object
+              additionalProperties: false
+              required: [param, start, stop]
+              description: "trial i runs with param = linspace(start, stop, trials)[i]"
+              properties:
+                param: {$ref: "#/$defs/name"}
+                start: {type: number}
+                stop: {type: number}
+        closed_sweep:
+          oneOf:
+            - {type: "null"}
+            - type: object
+              additionalProperties: false
+              required: [param, values]
+              properties:
+                param: {enum: [delay, gain_exponent]}
+                values: {$ref: "#/$defs/sweep_values"}
+              if: {properties: {param: {const: delay}}}
+              then: {properties: {values: {items: {type: integer, minimum: 0}}}}
+        sample_trial: {$ref: "#/$defs/index"}
+        collapse_drop: {$ref: "#/$defs/positive", description: "m below the standing height that counts as collapsed"}
+        hold_window: {$ref: "#/$defs/positive", description: "s at the end of the run whose tracking error is the hold-phase error"}
+        babbling_durations: {type: array, minItems: 1, items: {$ref: "#/$defs/positive"}, description: "s of babbling per learner line"}
+        refinements: {$ref: "#/$defs/count", description: "runs per learner in a refinement study"}
+        new_task_each_refinement: {type: boolean}
+        rows: {type: array, minItems: 1, items: {$ref: "#/$defs/row"}}
+      allOf:
+        - if: {properties: {kind: {const: refinement}}}
+          then: {required: [babbling_durations, refinements, new_task_each_refinement, rows]}
+        - if: {properties: {task: {const: cyclical}}}
+          then: {properties: {task_params: {$ref: "#/$defs/cyclical_params"}}}
+        - if: {properties: {task: {const: point_to_point}}}
+          then: {properties: {task_params: {$ref: "#/$defs/point_to_point_params"}}}
+        - if: {properties: {task: {const: posture}}}
+          then: {properties: {task_params: {$ref: "#/$defs/posture_params"}}}
+  demo:
+    type: object
+    additionalProperties: false
+    required: [babbling_duration, tasks, task, plant, seed_key]
+    properties:
+      babbling_duration: {$ref: "#/$defs/positive", description: "s of babbling for the demo's map"}
+      tasks: {$ref: "#/$defs/count", description: "random tasks run open- and closed-loop"}
+      task: {$ref: "#/$defs/name", description: "a registered task"}
+      plant: {$ref: "#/$defs/name", description: "a plant variant"}
+      seed_key: {$ref: "#/$defs/index", description: "babbling/map seed key under the root seed"}
+  bench:
+    type: object
+    additionalProperties: false
+    required: [trials, task, babbling_duration, rollout_threads, train_samples, train_maps, train_epochs, repeats]
+    properties:
+      trials: {$ref: "#/$defs/count", description: "closed-loop trials in lockstep"}
+      task: {$ref: "#/$defs/name", description: "a registered task"}
+      babbling_duration: {$ref: "#/$defs/positive", description: "s of babbling for the map"}
+      rollout_threads: {$ref: "#/$defs/count"}
+      train_samples: {$ref: "#/$defs/count"}
+      train_maps: {type: array, minItems: 1, items: {$ref: "#/$defs/count"}, description: "maps K per training benchmark"}
+      train_epochs: {$ref: "#/$defs/count"}
+      repeats: {$ref: "#/$defs/count", description: "best-of repeats"}
+  calibration:
+    type: object
+    additionalProperties: false
+    required: [plant, trials, seconds, repeats]
+    description: "the physics floor of a run (report provenance)"
+    properties:
+      plant: {$ref: "#/$defs/name", description: "a plant variant"}
+      trials: {$ref: "#/$defs/count", description: "rollouts of one calibration"}
+      seconds: {$ref: "#/$defs/positive", description: "simulated s per rollout"}
+      repeats: {$ref: "#/$defs/count", description: "best-of repeats"}
+  palette:
+    type: object
+    additionalProperties: false
+    required: [open, closed, desired, muscles]
+    properties:
+      open: {$ref: "#/$defs/hex"}
+      closed: {$ref: "#/$defs/hex"}
+      desired: {$ref: "#/$defs/hex"}
+      ol_with_cl_map: {$ref: "#/$defs/hex"}
+      cl_with_ol_map: {$ref: "#/$defs/hex"}
+      published: {$ref: "#/$defs/hex"}
+      muscles: {type: array, items: {$ref: "#/$defs/hex"}, minItems: 3, maxItems: 3}
+  reference:
+    type: object
+    additionalProperties: false
+    properties:
+      physical:
+        type: object
+        additionalProperties: false
+        required: [units]
+        properties:
+          units: {enum: [deg, rad]}
+          cycle_period:
+            type: object
+            additionalProperties: false
+            properties:
+              period: {type: array, items: {$ref: "#/$defs/positive"}}
+              open: {type: array, items: {type: number}}
+              closed: {type: array, items: {type: number}}
+          mean_sd:
+            type: object
+            additionalProperties: false
+            properties:
+              open: {type: object, additionalProperties: {$ref: "#/$defs/range"}}
+              closed: {type: object, additionalProperties: {$ref: "#/$defs/range"}}
+      simulation:
+        type: object
+        additionalProperties: false
+        required: [units, approximate, mean]
+        properties:
+          units: {enum: [deg, rad]}
+          approximate: {type: boolean}
+          mean:
+            type: object
+            additionalProperties: false
+            properties:
+              open: {$ref: "#/$defs/per_experiment_number"}
+              closed: {$ref: "#/$defs/per_experiment_number"}
+  stats:
+    type: object
+    additionalProperties: false
+    description: "checked further by g2p.analysis.stats"
+    properties:
+      experiment: {$ref: "#/$defs/name"}
+      metric: {$ref: "#/$defs/name"}
+      alpha: {$ref: "#/$defs/level"}
+      ci_level: {$ref: "#/$defs/level"}
+      n_boot: {$ref: "#/$defs/count"}
+      bootstrap_seed: {$ref: "#/$defs/index"}
+      tests: {$ref: "#/$defs/names"}
+      wilcoxon:
+        type: object
+        additionalProperties: false
+        properties:
+          zero_method: {enum: [wilcox, pratt, zsplit]}
+          method: {enum: [auto, exact, asymptotic]}
+      labels:
+        type: object
+        additionalProperties: false
+        properties:
+          controller: {type: object, additionalProperties: {$ref: "#/$defs/name"}}
+          map: {type: object, additionalProperties: {$ref: "#/$defs/name"}}
+      pairs:
+        type: array
+        minItems: 1
+        items:
+          type: object
+          additionalProperties: false
+          required: [id, a, b]
+          properties:
+            id: {$ref: "#/$defs/name"}
+            a: {type: object, additionalProperties: false, required: [controller, map], properties: {controller: {type: string}, map: {type: string}}}
+            b: {type: object, additionalProperties: false, required: [controller, map], properties: {controller: {type: string}, map: {type: string}}}
+            published_anova_p: {type: [number, "null"], minimum: 0, maximum: 1}
+            paper_text_p: {type: [number, "null"], minimum: 0, maximum: 1}
+  figures:
+    type: object
+    additionalProperties: false
+    properties:
+      dpi: {$ref: "#/$defs/count"}
+      font_size: {$ref: "#/$defs/positive"}
+      line_width: {$ref: "#/$defs/positive"}
+      marker_size: {$ref: "#/$defs/positive"}
+      sd_alpha: {$ref: "#/$defs/fraction"}
+      thin_alpha: {$ref: "#/$defs/fraction", description: "opacity of per-learner lines and dots"}
+      sample_learner: {type: integer, minimum: 0, description: "learner whose sample trial sample-run figures draw"}
+      learners:
+        type: object
+        additionalProperties: false
+        properties:
+          experiments: {type: array, items: {type: array, minItems: 2, maxItems: 2, items: {type: string}}}
+          level: {$ref: "#/$defs/fraction"}
+      sizes: {type: object, additionalProperties: {oneOf: [{$ref: "#/$defs/size"}, {$ref: "#/$defs/positive"}]}}
+      colors: {type: object, additionalProperties: {$ref: "#/$defs/colour"}}
+      labels: {type: object, additionalProperties: {type: string}}
+      experiments: {type: object, additionalProperties: {$ref: "#/$defs/name"}}
+      rows:
+        type: array
+        items:
+          type: object
+          additionalProperties: false
+          required: [controller, map, label]
+          properties:
+            controller: {enum: [open, closed]}
+            map: {enum: [ol_map, cl_map]}
+            label: {type: string}
+      sample_runs:
+        type: object
+        additionalProperties:
+          type: object
+          additionalProperties: false
+          required: [paper_figure, chassis]
+          properties:
+            paper_figure: {$ref: "#/$defs/count"}
+            chassis: {$ref: "#/$defs/names"}
+      across_tasks:
+        type: object
+        additionalProperties: false
+        properties:
+          experiments: {type: array, items: {type: array, items: {$ref: "#/$defs/name"}, minItems: 2, maxItems: 2}}
+          refinement:
+            type: object
+            additionalProperties: false
+            properties:
+              experiment: {$ref: "#/$defs/name"}
+              label: {type: string}
+              rows: {type: object, additionalProperties: false, properties: {open: {enum: [ol_map, cl_map]}, closed: {enum: [ol_map, cl_map]}}}
+          show_physical: {type: boolean}
+          show_published_simulation: {type: boolean}
+      refinement_curves: {$ref: "#/$defs/names"}
+      last_refinement_box: {$ref: "#/$defs/names"}
+      p_value_test: {$ref: "#/$defs/name", description: "one of stats.tests, whose p-value the box plots show"}
+      pi_sensitivity: {type: object, additionalProperties: false, properties: {log_y: {type: boolean}}}
+      babbling_duration:
+        type: object
+        additionalProperties: false
+        properties:
+          error_bars: {$ref: "#/$defs/count", description: "refinements that get mean ± sd error bars"}
+          offset: {$ref: "#/$defs/nonnegative", description: "refinements between neighbouring durations' error bars"}
+  record:
+    type: object
+    additionalProperties: false
+    description: "checked further by g2p.record.settings"
+    properties:
+      babbling:
+        type: object
+        additionalProperties: false
+        properties:
+          window: {$ref: "#/$defs/positive", description: "s of babbling drawn"}
+          region_task: {type: string, description: "task whose angle ranges outline the coverage"}
+          coverage_every: {$ref: "#/$defs/count"}
+      summary:
+        type: object
+        additionalProperties: false
+        properties:
+          mean_width: {$ref: "#/$defs/positive", description: "px"}
+          sd_tint: {$ref: "#/$defs/fraction"}
+          member_tint: {$ref: "#/$defs/fraction"}
+      training:
+        type: object
+        additionalProperties: false
+        properties:
+          window: {$ref: "#/$defs/positive", description: "s of held-out babbling"}
+      sample:
+        type: object
+        additionalProperties: false
+        properties:
+          evaluation: {oneOf: [{const: all}, {$ref: "#/$defs/names"}]}
+          refinement: {oneOf: [{const: all}, {$ref: "#/$defs/names"}]}
+          trial: {oneOf: [{const: sample_trial}, {$ref: "#/$defs/index"}]}
+          learner: {$ref: "#/$defs/index"}
+          refinement_every: {$ref: "#/$defs/count"}
+          summaries: {oneOf: [{const: all}, {$ref: "#/$defs/names"}]}
+          diverged: {enum: [skip, fail]}
+      max_conditions: {oneOf: [{type: "null"}, {$ref: "#/$defs/count"}]}
+      decimate:
+        type: object
+        additionalProperties: false
+        properties: {pose_every: {$ref: "#/$defs/count"}, signal_every: {$ref: "#/$defs/count"},
+                     across_refinements: {$ref: "#/$defs/count"}}
+      layout:
+        type: object
+        additionalProperties: false
+        properties:
+          run_spacing: {$ref: "#/$defs/nonnegative"}
+          floor_margin: {$ref: "#/$defs/nonnegative"}
+          floor_thickness: {$ref: "#/$defs/nonnegative"}
+      pose_tolerance: {$ref: "#/$defs/positive"}
+      style:
+        type: object
+        additionalProperties: false
+        properties:
+          tendon_radius: {$ref: "#/$defs/positive"}
+          tendon_idle: {$ref: "#/$defs/rgb"}
+          foot_radius: {$ref: "#/$defs/positive"}
+          coverage_radius: {$ref: "#/$defs/positive", description: "rad"}
+          joint_path_radius: {$ref: "#/$defs/positive", description: "rad"}
+          desired_lift: {$ref: "#/$defs/fraction"}
+          desired_alpha: {type: integer, minimum: 0, maximum: 255}
+          desired_width: {$ref: "#/$defs/positive", description: "px"}
+          ghost_alpha: {type: integer, minimum: 0, maximum: 255}
+          run_width: {$ref: "#/$defs/positive", description: "px"}
+          condition_tint: {$ref: "#/$defs/fraction"}
+          activation:
+            type: object
+            additionalProperties: false
+            properties:
+              shade: {$ref: "#/$defs/per_loop_fraction"}
+              width: {$ref: "#/$defs/per_loop_positive"}
+          second_series_shade: {$ref: "#/$defs/fraction"}
+      camera:
+        type: object
+        additionalProperties: false
+        properties:
+          direction: {$ref: "#/$defs/vec3"}
+          distance: {$ref: "#/$defs/nonnegative"}
+          distance_per_leg: {$ref: "#/$defs/nonnegative"}
+          view_per_leg_on_slide: {type: boolean, description: "on a forward slide each leg gets its own 3-D view"}
+      babbling:
+        type: object
+        additionalProperties: false
+        properties:
+          window: {$ref: "#/$defs/positive", description: "s"}
+          region_task: {$ref: "#/$defs/name"}
+          coverage_every: {$ref: "#/$defs/count"}
+      summary:
+        type: object
+        additionalProperties: false
+        properties:
+          mean_width: {$ref: "#/$defs/positive", description: "px"}
+          sd_tint: {$ref: "#/$defs/fraction"}
+          member_tint: {$ref: "#/$defs/fraction"}
+      training:
+        type: object
+        additionalProperties: false
+        properties:
+          window: {$ref: "#/$defs/positive", description: "s"}
+      view:
+        type: object
+        additionalProperties: false
+        properties:
+          bind: {$ref: "#/$defs/name"}
+          web_viewer_port: {type: integer, minimum: 1, maximum: 65535}
+          grpc_port: {type: integer, minimum: 1, maximum: 65535}
+          screenshot:
+            type: object
+            additionalProperties: false
+            properties:
+              browser: {$ref: "#/$defs/name"}
+              window: {type: array, items: {$ref: "#/$defs/count"}, minItems: 2, maxItems: 2}
+              wait: {$ref: "#/$defs/positive"}
+              server_timeout: {$ref: "#/$defs/positive"}
+  report:
+    type: object
+    additionalProperties: false
+    description: "checked further by g2p.report.settings (each claim's parameters)"
+    properties:
+      bootstrap:
+        type: object
+        additionalProperties: false
+        properties: {n_boot: {$ref: "#/$defs/count"}, ci_level: {$ref: "#/$defs/level"}, seed: {$ref: "#/$defs/index"}}
+      order: {$ref: "#/$defs/names"}
+      claims: {type: object, minProperties: 1, additionalProperties: {$ref: "#/$defs/claim"}}
+      published_simulation:
+        type: object
+        additionalProperties:
+          type: object
+          additionalProperties:
+            type: object
+            additionalProperties: false
+            required: [row, first, last]
+            properties: {row: {$ref: "#/$defs/row"}, first: {type: number}, last: {type: number}}
+      side_by_side:
+        type: object
+        additionalProperties: false
+        properties: {tasks: {$ref: "#/$defs/names"}, cycle_period: {$ref: "#/$defs/name"}}
+      robustness:
+        type: object
+        additionalProperties: false
+        properties: {seeds: {type: array, minItems: 1, items: {$ref: "#/$defs/index"}}, ci_level: {$ref: "#/$defs/level"}}

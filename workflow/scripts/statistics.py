@@ -1,4 +1,4 @@
-from g2p.analysis.stats import write_stats
+from g2p.analysis.stats_report import write_stats
 from g2p.pipeline import job
 
 with job(snakemake) as cfg:  # noqa: F821

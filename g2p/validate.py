@@ -1,0 +1,257 @@
+"""Validation of the resolved config: the closed JSON schema, then what a schema cannot say.
+
+`validate(cfg)` raises `g2p.config.ConfigError` for the first bad value, naming the key the
+user wrote and what is allowed. It never builds a built-in task's reference (run lengths are
+computed arithmetically), so absurd values (a 1e-9 s timestep, a billion trials) answer at once.
+"""
+
+from __future__ import annotations
+
+import functools
+import inspect
+import math
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import jsonschema
+import numpy as np
+import yaml
+
+from g2p import tasks
+from g2p.config import SCHEMA, ConfigError
+from g2p.experiments.spec import closed_conditions, reference, task_params
+
+
+def _finite_number(checker, x) -> bool:
+    return jsonschema.Draft202012Validator.TYPE_CHECKER.is_type(x, "number") and math.isfinite(x)
+
+
+# JSON schema's `number` takes NaN and infinities (YAML reads .nan, 1e400); g2p's does not.
+Validator = jsonschema.validators.extend(
+    jsonschema.Draft202012Validator,
+    type_checker=jsonschema.Draft202012Validator.TYPE_CHECKER.redefine("number", _finite_number),
+)
+
+
+@functools.cache
+def schema() -> dict:
+    return yaml.safe_load(SCHEMA.read_text())
+
+
+def _key(path) -> str:
+    return ".".join(str(p) for p in path) or "<root>"
+
+
+def _schema_error(e: jsonschema.ValidationError) -> ConfigError:
+    where = _key(e.absolute_path)
+    if e.validator == "additionalProperties" and isinstance(e.instance, Mapping):
+        allowed = sorted(e.schema.get("properties", {}))
+        extra = sorted(set(e.instance) - set(allowed))
+        return ConfigError(f"config key {_key([*e.absolute_path, extra[0]])} is not a known key; allowed keys of "
+                           f"{where}: {allowed}")
+    if e.validator == "type" and isinstance(e.instance, float) and not math.isfinite(e.instance):
+        return ConfigError(f"config key {where}: {e.instance} is not allowed; allowed: a finite number")
+    desc = e.schema.get("description")
+    return ConfigError(f"config key {where}: {e.message} (schema: {e.validator} {e.validator_value!r})"
+                       + (f"; {where} is {desc}" if desc else ""))
+
+
+def allowed_keys(dotted: str) -> list[str] | None:
+    """The keys the schema allows under `dotted` (e.g. "controller"), or None if it is open."""
+    node = schema()
+    for part in dotted.split(".") if dotted else []:
+        props = node.get("properties", {})
+        node = props.get(part) if part in props else node.get("additionalProperties")
+        if not isinstance(node, dict):
+            return None
+        while "$ref" in node:
+            node = schema()["$defs"][node["$ref"].rsplit("/", 1)[1]]
+    return sorted(node["properties"]) if node.get("additionalProperties") is False else None
+
+
+def validate(cfg: dict) -> None:
+    """Raise ConfigError for the first bad value, naming its key and what is allowed."""
+    # The first error in the schema's section order (sources such as babbling before main_map,
+    # which interpolates them), narrowed to its most specific part.
+    first = next(Validator(schema()).iter_errors(cfg), None)
+    if first is not None:
+        raise _schema_error(jsonschema.exceptions.best_match([first]))
+    _semantic_checks(cfg)
+    _section_checks(cfg)
+
+
+# ------------------------------------------------------------------ tasks and run lengths
+
+
+def _signature(name: str) -> tuple[set[str], set[str], bool]:
+    """(parameters, required parameters, takes **kwargs) of task `name`, rng and dt excluded."""
+    sig = inspect.signature(tasks._REGISTRY[name])
+    ps = {k: p for k, p in sig.parameters.items() if k not in ("rng", "dt")}
+    var = any(p.kind is p.VAR_KEYWORD for p in ps.values())
+    named = {k for k, p in ps.items() if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)}
+    return named, {k for k in named if ps[k].default is inspect.Parameter.empty}, var
+
+
+def _check_params(task: str, keys, where: str, sweep: bool = False) -> None:
+    named, _, var = _signature(task)
+    unknown = sorted(set(keys) - named) if not var else []
+    if unknown:
+        key, value = (where, f": {unknown[0]!r}") if sweep else (f"{where}.{unknown[0]}", "")
+        raise ConfigError(f"config key {key}{value} is not a parameter of task {task!r}; allowed: {sorted(named)}")
+
+
+def _cyclical_length(p: dict, dt: float) -> int:
+    n = int(p["n_features"]) if isinstance(p["features"], str) else len(p["features"])
+    return (n * tasks.samples_per_side(float(p["period"]), dt, n) - 1) * int(p["cycles"])
+
+
+def _p2p_length(p: dict, dt: float) -> int:
+    n_hold = int(round(float(p["hold"]) / dt))
+    if n_hold < 1:
+        raise ValueError(f"hold {p['hold']} s is shorter than one step; allowed: hold >= dt={dt} s")
+    return int(p["n_targets"]) * n_hold
+
+
+def _posture_length(p: dict, dt: float) -> int:
+    steps = [int(round(float(ph["duration"]) / dt)) for ph in p["phases"]]
+    if min(steps) < 1:
+        raise ValueError(f"a phase of {min(float(ph['duration']) for ph in p['phases'])} s is shorter than one step; allowed: durations >= dt={dt} s")
+    return sum(steps)
+
+
+# Samples of a built-in task's reference from its parameters, without building it (a test
+# checks each against the built reference). Any other task is built (trial 0 and the last).
+LENGTHS: dict[Callable, Callable[[dict, float], int]] = {
+    tasks.cyclical: _cyclical_length, tasks.point_to_point: _p2p_length, tasks.posture: _posture_length,
+}
+
+
+def _where(cfg: dict, name: str, param: str | None, trial: int) -> str:
+    """The key a user wrote for `param` of experiment `name` (its sweep, its task_params or the task)."""
+    exp = cfg["experiment"][name]
+    sweep = exp.get("trial_sweep") or {}
+    if param is None:
+        return f"experiment.{name}"
+    if sweep.get("param") == param:
+        return f"experiment.{name}.trial_sweep.{'start' if trial == 0 else 'stop'}"
+    if param in (exp.get("task_params") or {}):
+        return f"experiment.{name}.task_params.{param}"
+    return f"task.{exp['task']}.{param}"
+
+
+def _blame(exc: Exception, params: Mapping) -> str | None:
+    """The parameter an error message is about (the first one it names), if any."""
+    text = str(exc)
+    hits = [(text.find(k), k) for k in params if k in text]
+    if "cycle period" in text:
+        hits.append((text.find("cycle period"), "period"))
+    return min(hits)[1] if hits else None
+
+
+def run_length(cfg: dict, name: str, trial: int) -> int:
+    """Samples of trial `trial` of experiment `name`; ConfigError names the key at fault."""
+    dt = float(cfg["plant"]["timestep"])
+    params = task_params(cfg, name, trial)
+    fn = tasks._REGISTRY[cfg["experiment"][name]["task"]]
+    try:
+        n = LENGTHS[fn](params, dt) if fn in LENGTHS else reference(cfg, name, trial)[0].shape[0]
+    except (ValueError, TypeError, KeyError, OverflowError) as exc:
+        raise ConfigError(f"config key {_where(cfg, name, _blame(exc, params), trial)}: {exc}") from exc
+    if n < 2:
+        raise ConfigError(f"config key {_where(cfg, name, None, trial)}: trial {trial} has {n} samples; allowed: "
+                          f"task parameters giving a run of at least 2 samples")
+    return n
+
+
+# ------------------------------------------------------------------ semantic checks
+
+
+def _one_of(value: Any, allowed, where: str, what: str) -> None:
+    if value not in allowed:
+        raise ConfigError(f"config key {where}: {value!r} is not {what}; allowed: {sorted(allowed)}")
+
+
+def _babbling_steps(duration: float, cfg: dict, where: str) -> None:
+    dt, drop = float(cfg["plant"]["timestep"]), int(cfg["babbling"]["drop_samples"])
+    if round(duration / dt) <= drop + 2:
+        raise ConfigError(f"config key {where}: {duration} s is too short to keep any sample after dropping "
+                          f"babbling.drop_samples={drop} at dt={dt} (allowed: more than {(drop + 2) * dt:g} s)")
+
+
+def _semantic_checks(cfg: dict) -> None:
+    variants = list(cfg["plant"]["variants"])
+    registered = tasks.names()
+    for where, plant in (("babbling.plant", cfg["babbling"]["plant"]), ("demo.plant", cfg.get("demo", {}).get("plant")),
+                         ("calibration.plant", cfg.get("calibration", {}).get("plant"))):
+        if plant is not None:
+            _one_of(plant, variants, where, "a plant variant")
+    _babbling_steps(float(cfg["babbling"]["duration"]), cfg, "babbling.duration")
+    for section in ("demo", "bench"):
+        if section in cfg:
+            task = cfg[section]["task"]
+            _one_of(task, registered, f"{section}.task", "a registered task")
+            missing = sorted(_signature(task)[1] - set(cfg["task"].get(task) or {}))
+            if missing:
+                raise ConfigError(f"config key {section}.task: task {task!r} has no defaults for {missing}; "
+                                  f"allowed: a task whose conf/task/{task}.yaml sets every parameter")
+            _babbling_steps(float(cfg[section]["babbling_duration"]), cfg, f"{section}.babbling_duration")
+    for task, defaults in cfg["task"].items():
+        _one_of(task, registered, f"task.{task}", "a registered task (conf/task/<name>.yaml names one)")
+        _check_params(task, defaults, f"task.{task}")
+    for name, exp in cfg["experiment"].items():
+        _check_experiment(cfg, name, exp, variants, registered)
+
+
+def _check_experiment(cfg: dict, name: str, exp: dict, variants, registered) -> None:
+    where = f"experiment.{name}"
+    _one_of(exp["plant"], variants, f"{where}.plant", "a plant variant")
+    _one_of(exp["task"], registered, f"{where}.task", "a registered task")
+    if exp["sample_trial"] >= exp["trials"]:
+        raise ConfigError(f"config key {where}.sample_trial: {exp['sample_trial']} must be below "
+                          f"{where}.trials={exp['trials']} (allowed: 0..{exp['trials'] - 1})")
+    _check_params(exp["task"], exp["task_params"] or {}, f"{where}.task_params")
+    sweep = exp["trial_sweep"]
+    if sweep:
+        _check_params(exp["task"], [sweep["param"]], f"{where}.trial_sweep.param", sweep=True)
+    _, required, _ = _signature(exp["task"])
+    missing = sorted(required - set(task_params(cfg, name, 0)))
+    if missing:
+        raise ConfigError(f"config key {where}.task_params: task {exp['task']!r} needs {missing} (allowed: set them in "
+                          f"task.{exp['task']} or {where}.task_params)")
+    sw = exp["closed_sweep"]
+    swept = f"{where}.closed_sweep.values" if sw else None
+    try:
+        conds = closed_conditions(cfg, name)
+        gains = np.concatenate([np.concatenate([P, I]) for _, _, P, I, _ in conds])
+    except OverflowError:
+        gains = np.array([np.inf])
+    if not np.all(np.isfinite(gains)):
+        raise ConfigError(f"config key {swept}: {sw['values']} scales the gains by 2**value beyond the floating-point "
+                          f"range; allowed: exponents whose scaled gains P, I stay finite")
+    delay = max(d for *_, d in conds)
+    # Run lengths are monotone along a linear sweep: its two ends bound every trial.
+    for trial in sorted({0, exp["trials"] - 1}):
+        n = run_length(cfg, name, trial)
+        if delay >= n - 1:
+            key = swept if sw and sw["param"] == "delay" else "controller.delay"
+            raise ConfigError(f"config key {key}: delay {delay} steps is beyond the run of {n} steps of {where} "
+                              f"trial {trial} (allowed: 0..{n - 2})")
+
+
+def _section_checks(cfg: dict) -> None:
+    """Each section's own settings (their modules own those rules; imported here lazily)."""
+    if "report" in cfg:
+        from g2p.report.settings import load_settings
+
+        load_settings(cfg)
+    if "stats" in cfg:
+        from g2p.analysis.stats import load_settings as stats_settings
+
+        _one_of(stats_settings(cfg).experiment, cfg["experiment"], "stats.experiment", "a configured experiment")
+    if "record" in cfg:
+        from g2p.record.settings import RecordError, sample_set
+
+        try:
+            sample_set(cfg)
+        except RecordError as exc:
+            raise ConfigError(str(exc)) from exc

@@ -1,0 +1,330 @@
+"""Every bad value is refused before any work, naming the key the user wrote; the config snapshot
+is written only by a run that holds the lock; the library refuses bad arguments by name."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+import g2p.config
+import g2p.validate
+from g2p import tasks
+from g2p.babbling import babble, babbling_activations
+from g2p.cli import main as cli_main
+from g2p.config import ConfigError
+from g2p.control import pi_row
+from g2p.kinematics import kinematics
+
+REPO = Path(__file__).resolve().parents[1]
+
+# (override, the key the message must name). Each is applied on top of the quick preset.
+BAD = [
+    # typos are errors whatever the prefix
+    ("+experiment.cyclical.trails=5", "experiment.cyclical.trails"),
+    ("+controller.Pgain=[1,2]", "controller.Pgain"),
+    ("controller.Pgain=[1,2]", "controller.Pgain"),
+    ("colour=3", "colour"),
+    ("+bench.trails=3", "bench.trails"),
+    ("+plant.variants.in_air.mass=3", "plant.variants.in_air.mass"),
+    ("+task.cyclical.perod=3", "task.cyclical.perod"),
+    ("+experiment.cyclical.task_params.perod=3", "experiment.cyclical.task_params.perod"),
+    ("+record.style.colour=3", "record.style.colour"),
+    ("+figures.sizes.x=[1,2,3]", "figures.sizes.x"),
+    ("+report.bootstrap.nboot=3", "report.bootstrap.nboot"),
+    ("+stats.wilcoxon.mode=x", "stats.wilcoxon.mode"),
+    ("+palette.purple='#800080'", "palette.purple"),
+    ("+reference.simulation.mean.open.walk=0.1", None),  # open mapping: accepted (see test below)
+    # non-finite numbers
+    ("controller.P=[nan,15]", "controller.P"),
+    ("controller.I=[inf,6]", "controller.I"),
+    ("controller.P=[1e400,15]", "controller.P"),
+    ("plant.timestep=nan", "plant.timestep"),
+    ("babbling.duration=inf", "babbling.duration"),
+    ("plant.solver_tolerance=-inf", "plant.solver_tolerance"),
+    ("task.cyclical.hip_amplitude=nan", "task.cyclical.hip_amplitude"),
+    ("experiment.cycle_period.trial_sweep.stop=inf", "experiment.cycle_period.trial_sweep.stop"),
+    ("map.learning_rate=nan", "map.learning_rate"),
+    # task parameters, named where they were written
+    ("task.cyclical.period=-1", "task.cyclical.period"),
+    ("task.cyclical.period=0", "task.cyclical.period"),
+    ("task.cyclical.period=0.05", "task.cyclical.period"),
+    ("task.cyclical.cycles=0", "task.cyclical.cycles"),
+    ("task.cyclical.features=[1,2]", "task.cyclical.features"),
+    ("task.cyclical.features=spiral", "task.cyclical.features"),
+    ("task.point_to_point.hold=0.001", "task.point_to_point.hold"),
+    ("task.point_to_point.n_targets=0", "task.point_to_point.n_targets"),
+    ("task.posture.phases=[]", "task.posture.phases"),
+    ("experiment.cycle_period.trial_sweep.start=0.05", "experiment.cycle_period.trial_sweep.start"),
+    ("experiment.cycle_period.trial_sweep.param=speed", "experiment.cycle_period.trial_sweep.param"),
+    ("+experiment.cyclical.task_params.period=0.01", "experiment.cyclical.task_params.period"),
+    # sweeps, delays, gains
+    ("experiment.delay.closed_sweep.values=[]", "experiment.delay.closed_sweep.values"),
+    ("experiment.delay.closed_sweep.values=[0,5000]", "experiment.delay.closed_sweep.values"),
+    ("experiment.delay.closed_sweep.values=[1.5]", "experiment.delay.closed_sweep.values"),
+    ("experiment.pi_sensitivity.closed_sweep.values=[2000]", "experiment.pi_sensitivity.closed_sweep.values"),
+    ("experiment.pi_sensitivity.closed_sweep.param=wobble", "experiment.pi_sensitivity.closed_sweep.param"),
+    ("controller.delay=990", "controller.delay"),
+    ("controller.delay=-1", "controller.delay"),
+    ("controller.P=[10,15,20]", "controller.P"),
+    # experiments
+    ("experiment.cyclical.trials=0", "experiment.cyclical.trials"),
+    ("experiment.cyclical.trials=abc", "experiment.cyclical.trials"),
+    ("experiment.cyclical.sample_trial=3", "experiment.cyclical.sample_trial"),
+    ("experiment.cyclical.task=walk", "experiment.cyclical.task"),
+    ("experiment.gantry.plant=moon", "experiment.gantry.plant"),
+    ("experiment.cyclical.kind=dance", "experiment.cyclical.kind"),
+    ("experiment.cyclical.task_stream=[1]", "experiment.cyclical.task_stream"),
+    ("experiment.switched_maps.rows=[[open,bad_map]]", "experiment.switched_maps.rows"),
+    ("experiment.switched_maps.refinements=0", "experiment.switched_maps.refinements"),
+    ("+experiment.walking.trials=3", "walking"),
+    # pipeline, babbling, map, plant, population
+    ("pipeline.check_every=0", "pipeline.check_every"),
+    ("pipeline.shard_size=0", "pipeline.shard_size"),
+    ("babbling.duration=4", "babbling.duration"),
+    ("babbling.plant=moon", "babbling.plant"),
+    ("babbling.switch_probability=1.5", "babbling.switch_probability"),
+    ("babbling.initial_level=5", "babbling.initial_level"),
+    ("map.dtype=float16", "map.dtype"),
+    ("map.hidden=0", "map.hidden"),
+    ("refinement.drop_fraction=1", "refinement.drop_fraction"),
+    ("plant.timestep=0", "plant.timestep"),
+    ("plant.link_inertia=wrong", "plant.link_inertia"),
+    ("plant.published_inertia.thigh.mass=0", "plant.published_inertia.thigh.mass"),
+    ("plant.published_inertia.shank.inertia=[1,2]", "plant.published_inertia.shank.inertia"),
+    ("plant.divergence_warnings=[BADQPOS]", "plant.divergence_warnings"),
+    ("main_map.learners=0", "main_map.learners"),
+    ("main_map.seed_key=-1", "main_map.seed_key"),
+    ("pipeline.shard_learners=0", "pipeline.shard_learners"),
+    ("seed=-1", "seed"),
+    ("task_modules=[no_such_module]", "task_modules"),
+    # demo and bench sections
+    ("demo.task=circle", "demo.task"),
+    ("demo.tasks=abc", "demo.tasks"),
+    ("demo.tasks=0", "demo.tasks"),
+    ("demo.seed_key=-1", "demo.seed_key"),
+    ("demo.babbling_duration=-1", "demo.babbling_duration"),
+    ("demo.babbling_duration=abc", "demo.babbling_duration"),
+    ("demo.babbling_duration=2", "demo.babbling_duration"),
+    ("demo.plant=moon", "demo.plant"),
+    ("bench.trials=0", "bench.trials"),
+    ("bench.task=circle", "bench.task"),
+    ("bench.train_maps=[]", "bench.train_maps"),
+    ("bench.babbling_duration=nan", "bench.babbling_duration"),
+    # presentation and report sections
+    ("palette.open=blue", "palette.open"),
+    ("palette.muscles=['#000000']", "palette.muscles"),
+    ("figures.dpi=0", "figures.dpi"),
+    ("record.sample.diverged=maybe", "record.sample.diverged"),
+    ("record.sample.trial=99", "record.sample.trial"),
+    ("reference.simulation.approximate=maybe", "reference.simulation.approximate"),
+    ("report.bootstrap.ci_level=1.5", "report.bootstrap.ci_level"),
+    ("report.order=[closed_beats_open]", "report.order"),
+    ("stats.alpha=2", "stats.alpha"),
+    ("stats.experiment=nothing", "stats.experiment"),
+]
+REFUSED = [(o, k) for o, k in BAD if k is not None]
+
+
+@pytest.mark.parametrize("override, key", REFUSED, ids=[o for o, _ in REFUSED])
+def test_bad_value_is_refused_naming_its_key(override, key, in_tmp_dir):
+    with pytest.raises(ConfigError) as err:
+        g2p.config.load(["preset=quick", override])
+    msg = str(err.value)
+    assert f"config key {key}" in msg or (key == "walking" and "'walking' is unknown" in msg), msg
+    assert any(w in msg for w in ("allowed", "(schema:", "need")), msg  # and what is allowed
+    assert not (in_tmp_dir / "data").exists() and not (in_tmp_dir / "reports").exists()
+
+
+def test_there_are_at_least_60_refused_configurations():
+    assert len(REFUSED) >= 60
+
+
+def test_open_mappings_take_new_entries(in_tmp_dir):
+    """Where a section is a mapping of names (published means per experiment), a new name is data."""
+    cfg = g2p.config.load(["preset=quick", "+reference.simulation.mean.open.walk=0.1"])
+    assert cfg["reference"]["simulation"]["mean"]["open"]["walk"] == 0.1
+
+
+def test_malformed_overrides_are_refused_as_a_whole():
+    with pytest.raises(ConfigError, match=r"config key overrides: 'not-json' is not a list; allowed: a JSON list"):
+        g2p.config.load("not-json")
+    with pytest.raises(ConfigError, match=r"config key overrides: 3 is not a string"):
+        g2p.config.load(["preset=quick", 3])
+
+
+def test_absurd_sizes_are_validated_without_building_them(in_tmp_dir):
+    """A 1 ns step or a billion trials would need terabytes of references; lengths are computed
+    arithmetically, so these valid (if impractical) configs are simply accepted."""
+    cfg = g2p.config.load(["preset=quick", "plant.timestep=1e-9"])
+    assert g2p.validate.run_length(cfg, "cyclical", 0) == (10 * 250_000_000 - 1) * 10
+    g2p.config.load(["preset=quick", "experiment.cycle_period.trials=1000000000",
+                     "experiment.cyclical.trials=1000000000"])
+
+
+@pytest.mark.parametrize("name, trials", [("cyclical", [0, 2]), ("cycle_period", [0, 1, 3]), ("point_to_point", [0, 1]),
+                                          ("posture", [0])])
+def test_arithmetic_run_lengths_equal_the_built_references(quick_cfg, name, trials):
+    from g2p.experiments.spec import reference
+
+    for trial in trials:
+        assert g2p.validate.run_length(quick_cfg, name, trial) == reference(quick_cfg, name, trial)[0].shape[0]
+
+
+def test_user_task_parameters_are_checked_against_its_signature(cfg):
+    name = "toy_line_for_validation"
+    if name not in tasks.names():
+        @tasks.register(name)
+        def toy(*, rng, dt, duration, slope=1.0):
+            t = np.arange(int(round(duration / dt))) * dt
+            return np.stack([slope * t, -t], axis=1)
+
+    exp = dict(cfg["experiment"]["cyclical"], task=name, task_params={"duration": 2.0}, task_stream=None)
+    cfg["experiment"] = {"toy": exp}
+    cfg["record"]["sample"].update(evaluation=[], refinement=[], summaries=[])
+    cfg["stats"]["experiment"] = "toy"
+    cfg["task"][name] = {}
+    g2p.validate._semantic_checks(cfg)  # the toy task is built (trial 0 and the last) and fits
+    assert g2p.validate.run_length(cfg, "toy", 0) == 400
+    exp["task_params"] = {"duration": 2.0, "slop": 3}
+    with pytest.raises(ConfigError, match=r"config key experiment\.toy\.task_params\.slop is not a parameter of task "
+                                          r"'toy_line_for_validation'; allowed: \['duration', 'slope'\]"):
+        g2p.validate._semantic_checks(cfg)
+    exp["task_params"] = {}
+    with pytest.raises(ConfigError, match=r"config key experiment\.toy\.task_params: task 'toy_line_for_validation' "
+                                          r"needs \['duration'\]"):
+        g2p.validate._semantic_checks(cfg)
+    exp["task_params"] = {"duration": 0.004}
+    with pytest.raises(ConfigError, match=r"config key experiment\.toy: need at least 2 samples to differentiate, got 1"):
+        g2p.validate._semantic_checks(cfg)
+
+
+# ---------------------------------------------------------------- through the command lines
+
+
+def _smk(workdir: Path, *args: str, overrides) -> subprocess.CompletedProcess:
+    cfg = overrides if isinstance(overrides, str) else json.dumps(list(overrides))
+    cmd = [sys.executable, "-m", "snakemake", "-s", str(REPO / "Snakefile"), "--directory", str(workdir),
+           "--cores", "1", *args, "--config", f"overrides={cfg}"]
+    return subprocess.run(cmd, capture_output=True, text=True)
+
+
+def _no_frames(text: str) -> None:
+    assert "Traceback" not in text and 'File "' not in text, text
+
+
+SNAKEMAKE_BAD = [
+    ('["preset=quick","controller.P=[nan,15]"]', "config key controller.P.0: nan is not allowed"),
+    ('["preset=quick","+experiment.cyclical.trails=5"]', "config key experiment.cyclical.trails is not a known key"),
+    ('["preset=quick","task.cyclical.period=-1"]', "config key task.cyclical.period: -1"),
+    ('["preset=quick","pipeline.check_every=0"]', "config key pipeline.check_every: 0"),
+    ("not-json", "config key overrides: 'not-json' is not a list"),
+]
+
+
+@pytest.mark.parametrize("overrides, message", SNAKEMAKE_BAD, ids=[m for _, m in SNAKEMAKE_BAD])
+def test_snakemake_refuses_before_any_job_with_only_the_message(tmp_path, overrides, message):
+    proc = _smk(tmp_path, "all", overrides=overrides)
+    assert proc.returncode == 2, proc.stderr
+    assert message in proc.stderr
+    _no_frames(proc.stdout + proc.stderr)
+    assert not (tmp_path / "data").exists() and not (tmp_path / "reports").exists()
+    assert not (tmp_path / "logs").exists()
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["demo", "demo.task=circle"], "config key demo.task: 'circle' is not a registered task"),
+    (["demo", "demo.tasks=abc"], "config key demo.tasks: 'abc' is not of type 'integer'"),
+    (["demo", "demo.seed_key=-1"], "config key demo.seed_key: -1 is less than the minimum of 0"),
+    (["demo", "demo.babbling_duration=-1"], "config key demo.babbling_duration: -1"),
+    (["demo", "demo.babbling_duration=abc"], "config key demo.babbling_duration: 'abc' is not of type 'number'"),
+    (["demo", "demo.babbling_duration=2"], "config key demo.babbling_duration: 2.0 s is too short"),
+    (["demo", "demo.plant=moon"], "config key demo.plant: 'moon' is not a plant variant"),
+    (["demo", "+demo.colour=3"], "config key demo.colour is not a known key"),
+    (["bench", "bench.trials=0"], "config key bench.trials: 0 is less than the minimum of 1"),
+    (["bench", "bench.task=circle"], "config key bench.task: 'circle' is not a registered task"),
+    (["bench", "bench.repeats=nan"], "config key bench.repeats"),
+    (["bench", "bench.train_maps=[0]"], "config key bench.train_maps.0: 0 is less than the minimum of 1"),
+])
+def test_cli_refuses_bad_demo_and_bench_values(argv, message, capsys, in_tmp_dir):
+    assert cli_main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"g2p {argv[0]}: ") and message in err, err
+    assert list(in_tmp_dir.iterdir()) == []
+
+
+@pytest.mark.parametrize("argv", [["demo", "demo.task=circle"], ["bench", "bench.trials=0"]])
+def test_cli_prints_no_traceback(argv, tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "g2p.cli", *argv], capture_output=True, text=True, cwd=tmp_path)
+    assert proc.returncode == 2 and "config key" in proc.stderr
+    _no_frames(proc.stdout + proc.stderr)
+
+
+# ---------------------------------------------------------------- the config snapshot
+
+
+def test_only_a_run_holding_the_lock_writes_the_snapshot(tmp_path):
+    quick = ["preset=quick"]
+    first = _smk(tmp_path, "data/config.yaml", overrides=quick)
+    assert first.returncode == 0, first.stderr
+    snap = tmp_path / "data" / "config.yaml"
+    before = snap.read_bytes()
+    assert yaml.safe_load(before) == g2p.config.load(quick)
+    other = [*quick, "seed=7"]
+    dry = _smk(tmp_path, "-n", "data/config.yaml", overrides=other)
+    assert dry.returncode == 0 and "config_snapshot" in dry.stdout, dry.stdout
+    assert snap.read_bytes() == before
+    # Another run holds the lock on the snapshot (Snakemake's file lock: one path per line).
+    locks = tmp_path / ".snakemake" / "locks"
+    locks.mkdir(parents=True, exist_ok=True)
+    (locks / "0.output.lock").write_text("data/config.yaml\n")
+    refused = _smk(tmp_path, "data/config.yaml", overrides=other)
+    assert refused.returncode != 0 and "cannot be locked" in refused.stdout + refused.stderr
+    assert snap.read_bytes() == before
+    unlock = _smk(tmp_path, "--unlock", overrides=other)
+    assert unlock.returncode == 0 and not locks.exists()
+    assert snap.read_bytes() == before
+    # The run that holds the lock rewrites it; a second run has nothing to do.
+    rerun = _smk(tmp_path, "data/config.yaml", overrides=other)
+    assert rerun.returncode == 0, rerun.stderr
+    assert yaml.safe_load(snap.read_text())["seed"] == 7
+    again = _smk(tmp_path, "-n", "data/config.yaml", overrides=other)
+    assert again.returncode == 0 and "Nothing to be done" in again.stdout + again.stderr
+
+
+# ---------------------------------------------------------------- the library's own inputs
+
+
+def test_kinematics_refuses_non_finite_angles_and_bad_steps():
+    q = np.zeros((5, 2))
+    for dt in (0.0, -0.005, np.nan):
+        with pytest.raises(ValueError, match=r"kinematics: dt must be a finite step > 0"):
+            kinematics(q, dt)
+    q[3, 1] = np.nan
+    with pytest.raises(ValueError, match=r"kinematics: q has non-finite angles at rows \[3\]"):
+        kinematics(q, 0.005)
+
+
+def test_pi_row_refuses_non_finite_inputs():
+    ref, sensed, integ, gains = np.zeros(6), np.array([np.nan, 0.0]), np.zeros(2), np.ones(2)
+    with pytest.raises(ValueError, match=r"pi_row: q_sensed must be finite"):
+        pi_row(ref, ref, sensed, integ, gains, gains, 0.005)
+    with pytest.raises(ValueError, match=r"pi_row: P must be finite"):
+        pi_row(ref, ref, np.zeros(2), integ, np.array([np.inf, 1.0]), gains, 0.005)
+    with pytest.raises(ValueError, match=r"pi_row: dt must be a positive step in s"):
+        pi_row(ref, ref, np.zeros(2), integ, gains, gains, np.inf)
+
+
+def test_babbling_refuses_levels_outside_0_1_and_non_finite_durations(legs):
+    rng = np.random.default_rng(0)
+    for level in (5.0, -0.1, np.nan):
+        with pytest.raises(ValueError, match=r"initial_level must be an activation in \[0, 1\]"):
+            babbling_activations(rng, 10, 3, 0.1, level)
+    for duration in (np.nan, np.inf, -1.0):
+        with pytest.raises(ValueError, match=r"babble: duration must be a finite number of s > 0"):
+            babble(legs["in_air"], rng, duration=duration, switch_probability=0.1, initial_level=0.0, drop_samples=0)
