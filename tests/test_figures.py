@@ -16,8 +16,8 @@ import pyarrow as pa
 import pytest
 from matplotlib.colors import to_hex
 from matplotlib.container import BarContainer, ErrorbarContainer
-from scipy import stats as sps
 
+from g2p import streams
 from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import write_table
 from g2p.figures import (
@@ -39,7 +39,7 @@ from g2p.figures import (
     standing_chassis_height,
 )
 from g2p.figures.common import LEARNER, errors, save
-from g2p.figures.population import learner_means
+from g2p.figures.population import learner_means, population_interval
 from g2p.pipeline import stage_params
 from g2p.plant.model import Leg
 
@@ -488,9 +488,10 @@ def by_gid(ax, gid):
 
 def test_learners_figure_draws_each_learner_the_population_mean_and_published(tmp_path, cfg, style):
     m = learner_metrics(diverge={(2, 0)})
+    rng_for = lambda key: streams.rng(7, "figure_bootstrap", streams.stream_id(key))  # noqa: E731
     fig = learners({"cyclical": m, "gantry": learner_metrics("gantry", learners=2)},
-                   {"cyclical": "cyclical", "gantry": "gantry"}, style, outs(tmp_path, "learners"),
-                   published=cfg["reference"], level=0.95)
+                   {"cyclical": "cyclical", "gantry": "gantry"}, style, outs(tmp_path, "learners"), rng_for,
+                   published=cfg["reference"], level=0.95, n_boot=500)
     assert_images(outs(tmp_path, "learners"))
     ax = fig.axes[0]
     ol = np.array([np.mean([0.4 + 0.05 * k + 0.01 * t for t in range(4)]) for k in range(3)])
@@ -498,11 +499,14 @@ def test_learners_figure_draws_each_learner_the_population_mean_and_published(tm
     np.testing.assert_allclose(by_gid(ax, "cyclical open learners").get_ydata(), ol)
     np.testing.assert_allclose(by_gid(ax, "cyclical closed learners").get_ydata(), cl)
     np.testing.assert_allclose(by_gid(ax, "cyclical learner 1").get_ydata(), [ol[1], cl[1]])  # paired by a line
-    # Population mean and its 95 % Student-t interval over the three learners' means.
+    # Population mean over the finished (learner, task) runs and its crossed bootstrap interval,
+    # the report's (g2p.analysis.population), from the same named stream.
     cont = [c for c in ax.containers if isinstance(c, ErrorbarContainer) and c.lines[0].get_gid() == "cyclical closed mean"]
     assert len(cont) == 1
-    assert cont[0].lines[0].get_ydata()[0] == pytest.approx(cl.mean())
-    lo, hi = sps.t.interval(0.95, 2, loc=cl.mean(), scale=sps.sem(cl))
+    cells = [0.1 + 0.02 * k + 0.005 * t for k in range(3) for t in range(4) if (k, t) != (2, 0)]
+    assert cont[0].lines[0].get_ydata()[0] == pytest.approx(np.mean(cells))
+    mean, lo, hi = population_interval(m, "closed", 0.95, 500, rng_for("cyclical/closed"))
+    assert lo < mean < hi and mean == pytest.approx(np.mean(cells))
     seg = cont[0].lines[2][0].get_segments()[0]
     np.testing.assert_allclose(sorted(seg[:, 1]), [lo, hi])
     pub = cfg["reference"]["simulation"]["mean"]

@@ -169,6 +169,19 @@ def test_filtered_reads_do_not_trust_footer_statistics(run_file, tmp_path):
     np.testing.assert_array_equal(got[S.Q[0]].to_numpy(), table[S.Q[0]].to_numpy()[900:])
 
 
+def same_table(a: pa.Table, b: pa.Table) -> bool:
+    """Equal schemas and values, NaN equal to NaN (metrics a task does not define are NaN)."""
+    if not a.schema.equals(b.schema):
+        return False
+    for x, y in zip(a.columns, b.columns):
+        if pa.types.is_floating(x.type):
+            if not np.array_equal(x.to_numpy(), y.to_numpy(), equal_nan=True):
+                return False
+        elif x.to_pylist() != y.to_pylist():
+            return False
+    return True
+
+
 def test_random_8_byte_flips_are_refused_or_change_nothing(run_file, tmp_path):
     """Issue 10 item 1: each of 200 random 8-byte XORs (100 anywhere in the file, 100 in its
     footer, which page checksums do not cover) is refused naming the file, or leaves the metrics
@@ -191,7 +204,7 @@ def test_random_8_byte_flips_are_refused_or_change_nothing(run_file, tmp_path):
             assert str(exc).startswith(f"{path}: ") and "snakemake -R" in str(exc), exc
             outcome[where, "refused"] += 1
             continue
-        assert after.equals(before), f"flip {i} changed the metrics silently"
+        assert same_table(after, before), f"flip {i} changed the metrics silently"
         outcome[where, "same"] += 1
     # Most of the footer is thrift structure, the schema and the metadata: refused. A flip in a page
     # of a column the metrics do not read (activations, commands) changes nothing.

@@ -518,11 +518,12 @@ def test_sweep_conditions_take_shades_of_the_loop_colour(rcfg, tmp_path):
 
 
 def _drop_learner(path: Path) -> Path:
-    """The log as written before the learner column existed."""
-    import pyarrow.parquet as pq
+    """A log without the learner column (as g2p wrote them before there were learners)."""
+    from g2p.artifacts.parquet import read_meta, read_table, write_table
 
-    pq.write_table(pq.read_table(path).drop_columns([LEARNER]), path)
-    return path
+    meta = read_meta(path)
+    table = read_table(path).drop_columns([LEARNER])
+    return write_table(table.replace_schema_metadata(None), path, meta)
 
 
 def test_evaluation_recordings_pick_a_learner(rcfg, tmp_path):

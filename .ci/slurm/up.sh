@@ -31,7 +31,7 @@ sed -e "s|@HOST@|$host|g" -e "s|@STATE@|$state|g" -e "s|@CPUS@|$(nproc)|" -e "s|
 pkgs=(slurmctld slurmd slurm-client munge)
 if ! dpkg -s "${pkgs[@]}" >/dev/null 2>&1; then
     log="$state/apt.log"
-    { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${pkgs[@]}"; } \
+    { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${pkgs[@]}"; } \
         >"$log" 2>&1 || { cat "$log" >&2; die "apt-get install ${pkgs[*]} failed"; }
 fi
 

@@ -82,4 +82,5 @@ learners:
     - [point_to_point, point-to-point]
     - [cycle_period, cycle period]
     - [gantry, gantry]
-  level: 0.95            # coverage of the population mean's interval
+  level: 0.95            # coverage of the population mean's interval (crossed learners x tasks bootstrap)
+  n_boot: 2000           # its resamples

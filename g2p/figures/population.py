@@ -9,14 +9,13 @@ learner column holds one learner.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pyarrow as pa
 from matplotlib.figure import Figure
-from scipy import stats
 
 from g2p.figures.common import (
     CONTROLLERS,
@@ -53,24 +52,31 @@ def learner_means(metrics: pa.Table) -> tuple[np.ndarray, dict[str, np.ndarray],
     return ids, means, diverged
 
 
-def population_interval(means: np.ndarray, level: float) -> tuple[float, float, float]:
-    """Mean of the learners' means and its Student-t interval over learners (NaN bounds with
-    fewer than two learners)."""
+def population_interval(metrics: pa.Table, controller: str, level: float, n_boot: int,
+                        rng: np.random.Generator) -> tuple[float, float, float]:
+    """The population mean error of `controller` (closed loop at its default condition) over the
+    finished runs and its `level` interval: the crossed learners x tasks bootstrap of the report
+    (g2p.analysis.population.estimate), one level where the design is not crossed."""
+    from g2p.analysis.bootstrap import nanmean
+    from g2p.analysis.paired import values
+    from g2p.analysis.population import estimate
+
     if not 0 < level < 1:
         raise FigureError(f"config key figures.learners.level={level!r}; allowed: 0 < level < 1")
-    ok = means[np.isfinite(means)]
-    mean = float(ok.mean()) if ok.size else float("nan")
-    if ok.size < 2:
-        return mean, float("nan"), float("nan")
-    half = float(stats.t.ppf(0.5 + level / 2, ok.size - 1) * ok.std(ddof=1) / np.sqrt(ok.size))
-    return mean, mean - half, mean + half
+    match = {"controller": controller} | ({"condition": ""} if controller == "closed" else {})
+    f = values(metrics, **match).finite()
+    est = estimate(nanmean, f.learners, f.trials, [f.values], int(n_boot), level, rng)
+    lo, hi = est.ci or (float("nan"), float("nan"))
+    return float(est.value), float(lo), float(hi)
 
 
 def learners(metrics: Mapping[str, pa.Table], labels: Mapping[str, str], style: Style, out: Sequence[str | Path],
-             published: Mapping[str, Any] | None = None, level: float = 0.95, title: str = "") -> Figure:
+             rng_for: Callable[[str], np.random.Generator], published: Mapping[str, Any] | None = None,
+             level: float = 0.95, n_boot: int = 2000, title: str = "") -> Figure:
     """Per experiment (in the order of `labels`, those present in `metrics`): each learner's mean
     open- and closed-loop error joined by a thin line, the population mean with its `level`
-    interval over learners (error bar), and the published simulation mean (diamond)."""
+    interval (crossed bootstrap over learners x tasks; `rng_for(name)` gives each experiment's
+    generator), and the published simulation mean (diamond)."""
     groups = [(name, label) for name, label in labels.items() if name in metrics]
     if not groups:
         raise FigureError(f"no experiment to draw: labels name {list(labels)}, metrics hold {list(metrics)}")
@@ -87,7 +93,7 @@ def learners(metrics: Mapping[str, pa.Table], labels: Mapping[str, str], style: 
         for ctrl in CONTROLLERS:
             ax.plot(np.full(ids.size, xs[ctrl]), means[ctrl], "o", color=style.color(ctrl), alpha=thin,
                     ms=style.marker_size, ls="none", gid=f"{name} {ctrl} learners")
-            mean, lo, hi = population_interval(means[ctrl], level)
+            mean, lo, hi = population_interval(metrics[name], ctrl, level, n_boot, rng_for(f"{name}/{ctrl}"))
             x = xs[ctrl] + np.sign(OFFSET[ctrl]) * MEAN_SHIFT
             yerr = None if not np.isfinite(lo) else [[mean - lo], [hi - mean]]
             label = f"{style.label(ctrl)}: population mean, {level * 100:g} % interval" if g == 0 else "_nolegend_"

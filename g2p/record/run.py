@@ -44,13 +44,12 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
-import pyarrow.parquet as pq
 import rerun as rr
 import rerun.blueprint as rrb
 
 from g2p import palette
 from g2p.artifacts import schema as S
-from g2p.artifacts.parquet import temp_path
+from g2p.artifacts.parquet import read_table, temp_path
 from g2p.experiments import spec
 from g2p.kinematics import kinematics, velocities_of
 from g2p.metrics import rmse_per_joint
@@ -386,7 +385,7 @@ def _log_losses(rec: rr.RecordingStream, loss_paths: Sequence[Path], track: Trac
     if not loss_paths:
         return []
     run = track.runs[0]
-    parts = [pq.read_table(p, filters=[(S.TRIAL, "=", run.trial), (S.CONDITION, "=", track.condition)])
+    parts = [read_table(p, filters=[(S.TRIAL, "=", run.trial), (S.CONDITION, "=", track.condition)])
              for p in loss_paths]
     t = pa.concat_tables(parts)
     out = []

@@ -54,5 +54,6 @@ groups:
   record_babbling: post
   record_training: post
   write_report: post
+  report_front_page: post
 group-components:
   post: 1000

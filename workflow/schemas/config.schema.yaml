@@ -388,6 +388,7 @@ properties:
         properties:
           experiments: {type: array, items: {type: array, minItems: 2, maxItems: 2, items: {type: string}}}
           level: {$ref: "#/$defs/fraction"}
+          n_boot: {$ref: "#/$defs/count", description: "resamples of its crossed bootstrap"}
       sizes: {type: object, additionalProperties: {oneOf: [{$ref: "#/$defs/size"}, {$ref: "#/$defs/positive"}]}}
       colors: {type: object, additionalProperties: {$ref: "#/$defs/colour"}}
       labels: {type: object, additionalProperties: {type: string}}
