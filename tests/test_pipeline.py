@@ -25,6 +25,7 @@ import pytest
 from g2p.analysis.tables import metrics_from_files
 from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import read_meta
+from g2p.inverse_map import MapBank
 
 REPO = Path(__file__).resolve().parents[1]
 QUICK = ["preset=quick"]
@@ -165,7 +166,11 @@ def test_one_learner_is_the_first_learner_of_many(run_dir, tmp_path):
         assert one[col].tolist() == first[col].tolist()
     m0 = sorted((tmp_path / "data" / "maps").rglob("*.safetensors"))
     assert [p.name for p in m0] == ["map_60s_seed0.safetensors"]
-    assert m0[0].read_bytes() == (run_dir["dir"] / m0[0].relative_to(tmp_path)).read_bytes()
+    # The same map: every array and the metadata (safetensors may order its JSON header differently).
+    a, b = MapBank.load(m0[0]), MapBank.load(run_dir["dir"] / m0[0].relative_to(tmp_path))
+    for name in ("W1", "b1", "W2", "b2", "x_mean", "x_scale", "best_loss", "no_improvement", "n_iter"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    assert a.meta == b.meta
 
 
 def test_parameter_change_reruns_only_dependents(run_dir):
