@@ -10,6 +10,7 @@ min_version("9.0")
 # Snakemake's config holds only Hydra overrides (`--config overrides='[...]'`); every
 # parameter lives in conf/.
 include: "workflow/rules/common.smk"
+include: "workflow/rules/config.smk"
 include: "workflow/rules/maps.smk"
 include: "workflow/rules/evaluate.smk"
 include: "workflow/rules/refine.smk"

@@ -1,6 +1,7 @@
 # Compose the Hydra config once, validate it, snapshot it, and derive every job's parameters.
 import json
 import sys
+from dataclasses import dataclass, field
 from pathlib import Path
 
 sys.path.insert(0, str(Path(workflow.basedir)))
@@ -8,27 +9,19 @@ sys.path.insert(0, str(Path(workflow.basedir)))
 from g2p import config as g2p_config
 from g2p import paths as g2p_paths
 from g2p.experiments import spec as g2p_spec
+from g2p.figures.render import JobConfig
 from g2p.pipeline import snapshot_config, stage_params
+from g2p.record import settings as g2p_record
+from g2p.report import build as g2p_report
+from g2p.report import html as g2p_html
+from g2p.report import robustness as g2p_robustness
+from g2p.report.settings import load_settings as load_report_settings
 
 try:  # a bad value stops here, before any job: only the message (key, allowed values), exit 2
     CFG = g2p_config.load(config.get("overrides", []), conf_dir=config.get("conf_dir"))
 except g2p_config.ConfigError as exc:
     print(f"g2p config error: {exc}", file=sys.stderr)
     raise SystemExit(2)
-
-
-# The resolved config snapshot is a job's output (rerun when the config's hash changes), so only a
-# run that holds the lock writes it; a dry run, --unlock or a run refused by the lock leaves it be.
-localrules: config_snapshot
-
-
-rule config_snapshot:
-    output:
-        g2p_paths.CONFIG_SNAPSHOT,
-    params:
-        config_hash=g2p_config.config_hash(CFG),
-    run:
-        snapshot_config(CFG, output[0])
 
 
 EXPERIMENTS = sorted(CFG["experiment"])
@@ -61,3 +54,199 @@ def all_outputs():
     out += refine_targets() + stats_targets() + figure_targets() + record_targets() + report_targets() + html_targets()
     out += [g2p_paths.SUMMARY_MD, g2p_paths.CONFIG_SNAPSHOT]
     return out
+
+
+# ---- refine.smk's helpers
+REFINEMENT = [e for e in EXPERIMENTS if CFG["experiment"][e]["kind"] == "refinement"]
+
+
+def refine_targets():
+    return [g2p_paths.metrics(e) for e in REFINEMENT]
+
+
+# ---- stats.smk's helpers
+STATS_EXPERIMENT = CFG["stats"]["experiment"]
+
+
+def stats_targets():
+    if STATS_EXPERIMENT not in CFG["experiment"]:
+        return []
+    return [g2p_paths.stats(STATS_EXPERIMENT), g2p_paths.STATS_MD]
+
+
+# ---- figures.smk's helpers
+
+
+FIG = CFG["figures"]
+FIG_SINGLE = FIG["experiments"]
+FIG_SAMPLE_RUNS = list(FIG["sample_runs"])
+
+
+def metrics_file(name):
+    return g2p_paths.metrics(name)
+
+
+def has_metrics(name):
+    """The experiment is configured and some stage (evaluate or refine) produces its metrics."""
+    made = [metrics_file(e) for e in EVALUATION] + refine_targets()
+    return name in CFG["experiment"] and metrics_file(name) in made
+
+
+def figure_files(name):
+    return [g2p_paths.figure(name, fmt) for fmt in ("png", "pdf")]
+
+
+def sample_shard(name):
+    """The raw shard holding the experiment's sample_trial (of learner figures.sample_learner)."""
+    trial = int(CFG["experiment"][name].get("sample_trial", 0))
+    return g2p_paths.run_shard(name, g2p_spec.shard_of(CFG, name, trial, int(FIG["sample_learner"])))
+
+
+@dataclass
+class Figure:
+    """One figure: the g2p.figures function that draws it (`kind`), the experiments whose metrics
+    it needs (it is made when any of them is), its inputs (name -> function giving the files),
+    the config sections it reads, and its label and group in the HTML report."""
+
+    kind: str
+    label: str
+    group: str
+    needs: list
+    inputs: dict
+    sections: tuple = ()
+    experiment: str = ""
+    paper_figure: str = ""
+
+
+def _metrics_of(names):
+    return lambda: [metrics_file(e) for e in names if has_metrics(e)]
+
+
+def _figure_table():
+    t = {}
+    single = {"error_vs_period": ("error vs cycle period (fig. 6)", ("reference", "plant", "task")),
+              "error_vs_delay": ("error vs feedback delay (fig. 10)", ("plant",)),
+              "pi_sensitivity": ("PI gain sensitivity", ()),
+              "babbling_duration": ("babbling duration", ())}
+    for kind, (label, sections) in single.items():
+        e = FIG_SINGLE[kind]
+        group = "Refinement" if kind == "babbling_duration" else "Evaluation"
+        t[kind] = Figure(kind, label, group, [e], {"metrics": (lambda e=e: metrics_file(e))}, sections, e)
+    e = FIG_SINGLE["posture"]
+    t["posture"] = Figure("posture", "posture under a weight", "Evaluation", [e], {"raw": lambda e=e: sample_shard(e)},
+                          ("plant", "task"), e)
+    for e, spec in FIG["sample_runs"].items():
+        t[f"sample_run_{e}"] = Figure("sample_run", f"sample run: {e}", "Evaluation", [e],
+                                      {"raw": lambda e=e: sample_shard(e)}, ("plant", "task"), e,
+                                      str(spec["paper_figure"]))
+    tasks = [e for e, _ in FIG["across_tasks"]["experiments"]]
+    ref = FIG["across_tasks"]["refinement"]["experiment"]
+    t["across_tasks"] = Figure("across_tasks", "mean error across tasks (fig. 3)", "Evaluation", tasks + [ref],
+                               {"metrics": _metrics_of(tasks), "refinement": _metrics_of([ref])},
+                               ("reference", "experiment"))
+    pop = [e for e, _ in FIG["learners"]["experiments"]]
+    t["learners"] = Figure("learners", "population of learners", "Evaluation", pop, {"metrics": _metrics_of(pop)},
+                           ("reference", "experiment", "seed"))
+    for e in FIG["refinement_curves"]:
+        t[f"refinement_{e}"] = Figure("refinement_curves", f"error per refinement: {e}", "Refinement", [e],
+                                      {"metrics": lambda e=e: metrics_file(e)}, (), e)
+    for e in FIG["last_refinement_box"]:
+        tested = e == STATS_EXPERIMENT
+        inputs = {"metrics": lambda e=e: metrics_file(e)}
+        if tested:  # the statistics stage's p-values on the figure
+            inputs["stats"] = lambda: [g2p_paths.stats(STATS_EXPERIMENT)] if stats_targets() else []
+        t[f"last_refinement_{e}"] = Figure("last_refinement_box", f"last refinement: {e}", "Refinement", [e],
+                                           inputs, ("stats",) if tested else (), e)
+    return t
+
+
+FIGURES = _figure_table()
+
+
+def figure_targets():
+    return [f for name, fig in FIGURES.items() if any(has_metrics(e) for e in fig.needs) for f in figure_files(name)]
+
+
+def figure_inputs(wildcards):
+    return {k: f() for k, f in FIGURES[wildcards.figure].inputs.items()}
+
+
+def figure_config(wildcards):
+    """The config sections the figure reads: compared in full for reruns, shown in the HTML
+    report's job-parameters panel as their names and a hash (g2p.figures.render.JobConfig)."""
+    fig = FIGURES[wildcards.figure]
+    return JobConfig.of(CFG, ("figures", "palette", *fig.sections), fig.experiment)
+
+
+# ---- record.smk's helpers
+
+RECORD_SAMPLE = g2p_record.sample_set(CFG)  # a bad record config fails here, before any job
+# Experiments whose logs some rule of this workflow produces.
+RECORDABLE = set(EVALUATION) | set(REFINEMENT)
+MAIN_DURATION = float(CFG["main_map"]["babbling_duration"])
+MAIN_INERTIA = g2p_spec.link_inertia(CFG)
+SAMPLE_LEARNER = g2p_record.sample_learner(CFG)
+
+
+def record_targets():
+    runs = [g2p_paths.recording_run(e, t) for e, t, _ in RECORD_SAMPLE.runs if e in RECORDABLE]
+    runs += [g2p_paths.recording_summary(e) for e in RECORD_SAMPLE.summaries if e in RECORDABLE]
+    key = g2p_spec.main_seed_key(CFG, SAMPLE_LEARNER)
+    return runs + [g2p_paths.recording_babbling(MAIN_DURATION, key, MAIN_INERTIA),
+                   g2p_paths.recording_training(MAIN_DURATION, MAIN_INERTIA)]
+
+
+def record_inputs(wildcards):
+    """The raw-log shard holding the sample learner's trial, and a learning study's loss shards."""
+    e, trial = wildcards.experiment, int(wildcards.trial)
+    shard = g2p_spec.shard_of(CFG, e, trial, SAMPLE_LEARNER)
+    out = {"runs": g2p_paths.run_shard(e, shard)}
+    if CFG["experiment"][e]["kind"] == "refinement":
+        out["loss"] = g2p_paths.loss_shard(e, shard)
+    return out
+
+
+def drawing_params():
+    """The record settings a recording's content depends on: not which runs are sampled, nor
+    how the viewer is served, so changing those reruns nothing."""
+    return {k: v for k, v in CFG["record"].items() if k not in ("sample", "view")}
+
+
+def sample_refinements(experiment):
+    """Refinements a run recording plays: the sample's for learning studies, None (all) otherwise."""
+    if CFG["experiment"][experiment]["kind"] != "refinement":
+        return None
+    return list(g2p_record.sample_refinements(CFG, experiment))
+
+
+def main_learner_files(kind):
+    keys = [g2p_spec.main_seed_key(CFG, m) for m in g2p_spec.learners(CFG)]
+    return [getattr(g2p_paths, kind)(MAIN_DURATION, k, MAIN_INERTIA) for k in keys]
+
+
+# ---- report.smk's helpers
+
+REPORT = load_report_settings(CFG)  # a bad report config fails here, before any job
+
+
+def _known_figures():
+    """Every figure name the figure rule can make (the FIGURES table), whether or not this config does."""
+    return set(FIGURES)
+
+
+for _claim in REPORT.claims:
+    _unknown = sorted(set(_claim.figures) - _known_figures())
+    if _unknown:
+        raise ValueError(f"config key report.claims.{_claim.id}.figures: {_unknown} are not figures of this workflow; "
+                         f"allowed: {sorted(_known_figures())}")
+
+
+def report_targets():
+    return [g2p_paths.REPORT_MD]
+
+
+# ---- html.smk's helpers
+
+
+def html_targets():
+    return [g2p_html.FRONT_PAGE] if report_targets() else []

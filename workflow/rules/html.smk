@@ -1,10 +1,5 @@
 # The HTML report's front page (`snakemake --report`): reports/report.md rendered to an HTML
 # fragment that workflow/report/workflow.rst includes, so the verdicts are read in the browser.
-from g2p.report import html as g2p_html
-
-
-def html_targets():
-    return [g2p_html.FRONT_PAGE] if report_targets() else []
 
 
 rule report_front_page:

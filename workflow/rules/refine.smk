@@ -1,7 +1,5 @@
 # Learning from each experience: refinement studies (experiments 6, 7, 9, 10).
 
-REFINEMENT = [e for e in EXPERIMENTS if CFG["experiment"][e]["kind"] == "refinement"]
-
 
 rule refine:
     output:
@@ -24,7 +22,3 @@ rule refine:
         runtime=120,
     script:
         "../scripts/refine.py"
-
-
-def refine_targets():
-    return [g2p_paths.metrics(e) for e in REFINEMENT]

@@ -1,31 +1,6 @@
 # The reproduction report (g2p.report): every claim of the paper checked against this run's
 # metrics, side by side with the published numbers, with provenance; and, apart from `all`,
 # `snakemake robustness`: the study repeated per seed (conf/report/claims.yaml) in its own directory.
-from g2p.report import build as g2p_report
-from g2p.report import robustness as g2p_robustness
-from g2p.report.settings import load_settings as load_report_settings
-
-REPORT = load_report_settings(CFG)  # a bad report config fails here, before any job
-
-
-def _known_figures():
-    """Every figure name the figure rules can make (figures.smk), whether or not this config does."""
-    names = set(FIG_SINGLE) | {"across_tasks"}
-    names |= {f"sample_run_{e}" for e in FIG_SAMPLE_RUNS}
-    names |= {f"refinement_{e}" for e in FIG["refinement_curves"]}
-    names |= {f"last_refinement_{e}" for e in FIG["last_refinement_box"]}
-    return names
-
-
-for _claim in REPORT.claims:
-    _unknown = sorted(set(_claim.figures) - _known_figures())
-    if _unknown:
-        raise ValueError(f"config key report.claims.{_claim.id}.figures: {_unknown} are not figures of this workflow; "
-                         f"allowed: {sorted(_known_figures())}")
-
-
-def report_targets():
-    return [g2p_paths.REPORT_MD]
 
 
 rule calibrate:

@@ -1,13 +1,5 @@
 # Statistics: paired tests of experiment 10 (switched maps) per refinement, to Parquet and Markdown.
 
-STATS_EXPERIMENT = CFG["stats"]["experiment"]
-
-
-def stats_targets():
-    if STATS_EXPERIMENT not in CFG["experiment"]:
-        return []
-    return [g2p_paths.stats(STATS_EXPERIMENT), g2p_paths.STATS_MD]
-
 
 rule statistics:
     input:
