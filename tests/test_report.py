@@ -28,11 +28,12 @@ from scipy import stats as sps
 from g2p import paths
 from g2p.analysis import bootstrap as bs
 from g2p.analysis import stats as st
+from g2p.analysis.tables import metrics_from_frames
 from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import provenance, read_table, write_table
 from g2p.config import ConfigError, config_hash, load
 from g2p.experiments.spec import shards
-from g2p.figures.posture import standing_chassis_height
+from g2p.plant.standing import standing_chassis_height
 from g2p.report import checks as ck
 from g2p.report import robustness as rb
 from g2p.report.build import evaluate_claims, write_report, write_report_job
@@ -74,12 +75,13 @@ def base_cfg() -> dict:
 
 def _row(exp: str, trial: int, ctrl: str, err: float, *, cond: str = "", cv: float = math.nan, map_: str = "main",
          ref: int = 0, plant: str = "in_air", travel: float = 0.0, drop: float = 0.0, diverged: bool = False,
-         learner: int | None = None) -> dict:
+         learner: int | None = None, period: float = math.nan) -> dict:
     e = math.nan if diverged else float(err)
     return {S.EXPERIMENT: exp, S.TRIAL: trial, S.LEARNER: trial if learner is None else learner, S.CONTROLLER: ctrl, S.CONDITION: cond, S.CONDITION_VALUE: cv,
             S.MAP: map_, S.REFINEMENT: ref, S.PLANT: plant, S.RMSE_HIP: e, S.RMSE_KNEE: e, S.ERROR: e,
             S.N_FRAMES: 1000, S.FORWARD_TRAVEL: math.nan if diverged else travel,
             S.CHASSIS_DROP: math.nan if diverged else drop, S.DIVERGED: diverged,
+            S.TASK_PERIOD: period, S.HOLD_ERROR: math.nan, S.BELOW_STANDING: math.nan, S.COLLAPSED: False,
             S.DIVERGENCE_REASON: "non-finite state" if diverged else ""}
 
 
@@ -107,9 +109,9 @@ def paper_like(cfg: dict) -> dict[str, list[dict]]:
         for t, T in enumerate(periods):
             # OL smallest near 1.6 s (and poor below 1 s) and about twice CL at long periods; CL poor below 2 s only.
             ol = 0.20 + 0.02 * abs(T - 1.6) + (0.1 if T < 1.0 else 0.0)
-            out["cycle_period"] += [_row("cycle_period", t, "open", ol + dm + noise(), learner=m),
+            out["cycle_period"] += [_row("cycle_period", t, "open", ol + dm + noise(), learner=m, period=float(T)),
                                     _row("cycle_period", t, "closed", (0.40 if T < 2.0 else 0.12) + dm + noise(),
-                                         learner=m)]
+                                         learner=m, period=float(T))]
     out["delay"] = []
     out["pi_sensitivity"] = []
     for m, dm in maps:
@@ -179,6 +181,8 @@ def write_study(root: Path, cfg: dict, rows: dict[str, list[dict]], raw: pa.Tabl
         if name not in cfg["experiment"]:
             continue
         table = pa.Table.from_pylist(rs, schema=S.METRICS_SCHEMA)
+        if name == "posture":  # the posture's metrics come from its raw frames, as compute_metrics makes them
+            table = metrics_from_frames(raw if raw is not None else posture_raw(cfg), cfg, "posture")
         write_table(table, root / "data" / "metrics" / f"{name}.parquet",
                     provenance(config_hash(cfg["experiment"][name]), cfg["seed"], {"physics_steps": 1000 * len(rs)}))
     if "switched_maps" in rows and "switched_maps" in cfg["experiment"]:

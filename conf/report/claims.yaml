@@ -53,7 +53,6 @@ claims:
     paper: "the open-loop system cannot compensate when a weight is applied to the chassis of the leg (the leg collapses under the weight). In contrast, the close-loop system [...] maintains the prescribed posture"
     figures: [posture]
     experiment: posture  # collapse threshold: that experiment's collapse_drop (m below the standing height)
-    hold_window: 1.0     # s at the end of the run over which the held posture's angle error is taken
     hold_error: 0.2      # rad; CL angle RMSE over hold_window at most this: the posture is held
 
   learning_plateau:

@@ -8,11 +8,9 @@ itself (forward kinematics of the heavy plant), so it follows any change to the 
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
-import mujoco
 import numpy as np
 import pyarrow as pa
 from matplotlib.figure import Figure
@@ -20,44 +18,7 @@ from matplotlib.figure import Figure
 from g2p.artifacts import schema as S
 from g2p.figures.common import FigureError, Style, new_figure, outside_legend, save
 from g2p.figures.evaluation import CHASSIS_LABELS, _angle_panels, _one_run, _panel_size, _runs_of_trial
-from g2p.plant.model import Leg
-
-_PLANE = int(mujoco.mjtGeom.mjGEOM_PLANE)
-
-
-def _lowest_point(model: mujoco.MjModel, data: mujoco.MjData, g: int) -> float:
-    """World z of the lowest point of geom g (capsule, cylinder, sphere or box)."""
-    kind = int(model.geom_type[g])
-    size, zc = model.geom_size[g], float(data.geom_xpos[g][2])
-    rz = data.geom_xmat[g].reshape(3, 3)[2]  # z components of the geom's local axes
-    if kind == mujoco.mjtGeom.mjGEOM_SPHERE:
-        return zc - size[0]
-    if kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
-        return zc - abs(rz[2]) * size[1] - size[0]
-    if kind == mujoco.mjtGeom.mjGEOM_CYLINDER:
-        return zc - abs(rz[2]) * size[1] - size[0] * np.sqrt(max(0.0, 1.0 - rz[2] ** 2))
-    if kind == mujoco.mjtGeom.mjGEOM_BOX:
-        return zc - float(np.abs(rz) @ size)
-    raise FigureError(f"geom {model.geom(g).name!r} has type {kind}; allowed: sphere, capsule, cylinder, box")
-
-
-def standing_chassis_height(plant_cfg: Mapping[str, Any], variant: str, angles: Sequence[float]) -> float:
-    """Chassis z (m) with the hinges at `angles` (hip, knee; rad) and the leg's lowest point
-    resting on the floor plane."""
-    leg = Leg.load(variant, plant_cfg)
-    model = leg.model
-    data = mujoco.MjData(model)
-    if len(angles) != len(leg.hinge_qpos):
-        raise FigureError(f"angles {list(angles)} must give one value per hinge (hip, knee)")
-    data.qpos[leg.hinge_qpos] = np.asarray(angles, dtype=float)
-    mujoco.mj_kinematics(model, data)
-    floors = [g for g in range(model.ngeom) if int(model.geom_type[g]) == _PLANE]
-    if not floors:
-        raise FigureError(f"plant variant {variant!r} has no floor plane to stand on")
-    floor_z = max(float(data.geom_xpos[g][2]) for g in floors)
-    lowest = min(_lowest_point(model, data, g) for g in range(model.ngeom)
-                 if int(model.geom_type[g]) != _PLANE and model.geom_bodyid[g] != 0)
-    return float(data.xpos[leg.chassis_id][2]) + floor_z - lowest
+from g2p.plant.standing import standing_chassis_height  # noqa: F401  (re-exported for figures)
 
 
 def collapse_verdicts(raw: pa.Table, trial: int, standing_z: float, collapse_drop: float) -> dict[str, str]:

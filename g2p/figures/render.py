@@ -94,8 +94,9 @@ def plot_error_vs_period(cfg: Mapping[str, Any], inputs: Mapping[str, Paths], ou
     sweep = exp.get("trial_sweep") or {}
     if sweep.get("param") != "period":
         raise FigureError(f"experiment {name!r}: error_vs_period needs trial_sweep.param 'period', got {sweep!r}")
-    periods = {t: float(task_params(cfg, name, t)["period"]) for t in range(int(exp["trials"]))}
-    return evaluation.error_vs_period(_read(inputs, "metrics"), periods, cfg.get("reference"), _style(cfg), outputs,
+    metrics = _read(inputs, "metrics")
+    periods = dict(zip(metrics[S.TRIAL].to_pylist(), metrics[S.TASK_PERIOD].to_pylist()))  # compute_metrics' column
+    return evaluation.error_vs_period(metrics, periods, cfg.get("reference"), _style(cfg), outputs,
                                       _title(exp))
 
 

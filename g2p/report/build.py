@@ -285,8 +285,6 @@ def _inertia_table(cfg: Mapping[str, Any], study: Study, ctx: Context) -> list[s
 
 
 def _period_table(cfg, study: Study, settings: Settings, phys: Mapping[str, Any], units: str) -> list[str]:
-    from g2p.experiments.spec import task_params
-
     name = settings.side_by_side["cycle_period"]
     cp = phys.get("cycle_period")
     if not cp:
@@ -304,7 +302,8 @@ def _period_table(cfg, study: Study, settings: Settings, phys: Mapping[str, Any]
                     for t in np.unique(v.trials)}
         n_maps = v.n_learners
     trials = np.asarray(sorted(means["open"]), dtype=int)
-    periods = np.asarray([task_params(dict(cfg), name, int(t))["period"] for t in trials])
+    period_of = dict(zip(table[S.TRIAL].to_pylist(), table[S.TASK_PERIOD].to_pylist()))  # compute_metrics' column
+    periods = np.asarray([period_of[int(t)] for t in trials])
     scale = math.pi / 180.0 if units == "deg" else 1.0
     lines = ["", f"Error against cycle period (paper fig. 6): at each published period, this run's trial of the "
                  f"nearest period (its period shown; {trials.size} trials in this run), mean over {n_maps} map(s).",

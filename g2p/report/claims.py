@@ -239,14 +239,12 @@ def _running_median(x: np.ndarray, width: int) -> np.ndarray:
 @register("error_vs_period", params=("experiment", "beyond_period", "plateau_band", "ratio_band", "ol_min_band",
                                      "smooth_trials"), published=_pub_period)
 def error_vs_period(ctx: Context, p: Mapping[str, Any]) -> Outcome:
-    from g2p.experiments.spec import task_params
-
     name = p["experiment"]
     table = ctx.study.metrics(name)
-    cfg = dict(ctx.study.cfg)
     t0 = float(p["beyond_period"])
     ol, cl = _open_closed(table)
-    period = {int(t): float(task_params(cfg, name, int(t))["period"]) for t in set(ol.trials) | set(cl.trials)}
+    # Each trial's task period, from the metrics (compute_metrics' task_period column).
+    period = dict(zip(table[S.TRIAL].to_pylist(), table[S.TASK_PERIOD].to_pylist()))
     checks = []
 
     f = cl.finite()
@@ -325,56 +323,23 @@ def _one(n: int) -> str:
     return "one run (one map, one trial), so no interval; " if n == 1 else ""
 
 
-def _hold_rmse(run, window: float) -> float:
-    t = run[S.TIMESTAMP].to_numpy()
-    keep = t > t[-1] - window
-    errs = [np.sqrt(np.mean((run[d].to_numpy().astype(float)[keep] - run[q].to_numpy().astype(float)[keep]) ** 2))
-            for d, q in zip(S.Q_DES, S.Q)]
-    return float(np.mean(errs))
-
-
-@register("posture_collapse", params=("experiment", "hold_window", "hold_error"), published=_pub_sim_only,
-          raw_key="experiment")
+@register("posture_collapse", params=("experiment", "hold_error"), published=_pub_sim_only)
 def posture_collapse(ctx: Context, p: Mapping[str, Any]) -> Outcome:
-    from g2p.figures.posture import standing_chassis_height
-
+    """From the metric columns compute_metrics writes: below_standing (the chassis end below its
+    standing height at the final desired angles) and hold_error (over experiment.<name>.hold_window)."""
     name = p["experiment"]
     exp = ctx.study.experiment(name)
     drop = float(exp["collapse_drop"])
+    window = float(exp["hold_window"])
     metrics = ctx.study.metrics(name)
-    raw = ctx.study.raw(name)
-    window = float(p["hold_window"])
-    # Per (learner, trial) unit that finished: how far the chassis ends below standing, and (CL) the hold error.
-    depth: dict[str, Values] = {}
-    hold: dict[str, list] = {"learners": [], "trials": [], "values": []}
-    standing_cache: dict[tuple[float, float], float] = {}
-    for ctrl in ("open", "closed"):
-        m = values(metrics, S.CHASSIS_DROP, controller=ctrl, condition="")
-        d = np.full(m.trials.size, np.nan)
-        for i, (learner, trial, div) in enumerate(zip(m.learners, m.trials, m.diverged)):
-            if div:
-                continue
-            run = select(raw, controller=ctrl, trial=int(trial), learner=int(learner)).sort_by(S.FRAME_INDEX)
-            if run.num_rows == 0:
-                raise ValueError(f"raw logs of {name!r} have no {ctrl}-loop run of learner {learner}, trial {trial}, "
-                                 f"but its metrics do")
-            final = (float(run[S.Q_DES[0]][-1].as_py()), float(run[S.Q_DES[1]][-1].as_py()))
-            if final not in standing_cache:
-                standing_cache[final] = standing_chassis_height(ctx.study.cfg["plant"], exp["plant"], final)
-            d[i] = standing_cache[final] - float(run[S.CHASSIS[1]][-1].as_py())
-            if ctrl == "closed":
-                for k, v in (("learners", learner), ("trials", trial), ("values", _hold_rmse(run, window))):
-                    hold[k].append(v)
-        depth[ctrl] = Values(m.learners, m.trials, d, m.diverged)
     checks = []
     for ctrl, op, words in (("open", ">", "OL collapses"), ("closed", "<=", "CL holds")):
-        v = depth[ctrl]
+        v = values(metrics, S.BELOW_STANDING, controller=ctrl, condition="")
         checks.append(_mean_check(ctx, f"{words}: chassis end below the standing height", v, op, drop, "m",
                                   f"{_one(int(v.ok.sum()))}threshold: experiment.{name}.collapse_drop"))
-    h = Values(np.asarray(hold["learners"], int), np.asarray(hold["trials"], int),
-               np.asarray(hold["values"], float), np.zeros(len(hold["values"]), bool))
+    h = values(metrics, S.HOLD_ERROR, controller="closed", condition="")
     checks.append(_mean_check(ctx, f"CL keeps the posture: angle RMSE over the last {window:g} s", h, "<=",
-                              float(p["hold_error"]), note=_one(h.trials.size).rstrip("; ")))
+                              float(p["hold_error"]), note=_one(int(h.ok.sum())).rstrip("; ")))
     o, c = checks[0], checks[1]
     text = (f"end below standing: OL {o.estimate:.3g} m, CL {c.estimate:.3g} m (collapse beyond {drop:g} m)"
             if math.isfinite(o.estimate) and math.isfinite(c.estimate) else None)
