@@ -17,6 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+OPEN, CLOSED = "open", "closed"
+CONTROLLERS = (OPEN, CLOSED)  # the two controllers every run is one of
+
 
 @dataclass
 class ClosedLoopState:

@@ -22,12 +22,10 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from g2p.control import ClosedLoopState, closed_loop_rows
+from g2p.control import CONTROLLERS, ClosedLoopState, closed_loop_rows
 from g2p.inverse_map import MapBank
 from g2p.kinematics import velocities_of
 from g2p.plant import JOINTS, Leg
-
-CONTROLLERS = ("open", "closed")
 
 
 class SimulationDiverged(RuntimeError):

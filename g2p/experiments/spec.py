@@ -17,10 +17,10 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from g2p import paths, streams, tasks
+from g2p.control import CLOSED, OPEN
 from g2p.kinematics import kinematics
 
 KINDS = ("evaluation", "refinement")
-OPEN, CLOSED = "open", "closed"
 
 
 def kinds() -> tuple[str, ...]:

@@ -23,7 +23,6 @@ from g2p import palette as P
 from g2p.artifacts import schema as S
 
 FORMATS = ("png", "pdf")
-CONTROLLERS = ("open", "closed")
 # The learner column of the population of maps; a table without it holds one learner.
 LEARNER = getattr(S, "LEARNER", "learner")
 UNITS = ("deg", "rad")

@@ -18,8 +18,8 @@ from matplotlib.figure import Figure
 
 from g2p.analysis.tables import metrics_from_frames
 from g2p.artifacts import schema as S
+from g2p.control import CONTROLLERS
 from g2p.figures.common import (
-    CONTROLLERS,
     Errors,
     FigureError,
     Style,

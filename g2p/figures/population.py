@@ -17,8 +17,8 @@ import numpy as np
 import pyarrow as pa
 from matplotlib.figure import Figure
 
+from g2p.control import CONTROLLERS
 from g2p.figures.common import (
-    CONTROLLERS,
     LEARNER,
     FigureError,
     Style,

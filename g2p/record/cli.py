@@ -13,26 +13,10 @@ import subprocess
 import sys
 from pathlib import Path
 
-import yaml
-
 from g2p.record.logs import shard_paths
 from g2p.record.run import record_run
 from g2p.record.screenshot import serve_command, viewer_url
-from g2p.record.settings import RecordError, check, run_path, sample_refinements
-
-
-def load_config(data_dir: str | Path) -> dict:
-    """The pipeline's config snapshot in `data_dir`, completed with the current `record` section."""
-    from g2p import config
-
-    snap = Path(data_dir) / "config.yaml"
-    cfg = yaml.safe_load(snap.read_text()) if snap.exists() else config.load()
-    for group in ("record", "palette"):
-        if group not in cfg:
-            # Snapshots written before these groups existed: how to draw is not part of the run.
-            cfg[group] = config.load()[group]
-    check(cfg)
-    return cfg
+from g2p.record.settings import RecordError, load_config, run_path, sample_refinements
 
 
 def record(experiment: str, trial: int, refinement: int | None = None, data_dir: str | Path = "data",

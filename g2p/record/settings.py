@@ -180,3 +180,19 @@ def run_path(experiment: str, trial: int, refinement: int | None = None, root: P
 def summary_path(experiment: str, root: Path | None = None) -> Path:
     rel = paths.recording_summary(experiment)
     return Path(rel) if root is None else Path(root) / Path(rel).relative_to(paths.RECORDINGS)
+
+
+def load_config(data_dir: str | Path) -> dict:
+    """The pipeline's config snapshot in `data_dir`, completed with the current `record` section."""
+    import yaml
+
+    from g2p import config
+
+    snap = Path(data_dir) / "config.yaml"
+    cfg = yaml.safe_load(snap.read_text()) if snap.exists() else config.load()
+    for group in ("record", "palette"):
+        if group not in cfg:
+            # Snapshots written before these groups existed: how to draw is not part of the run.
+            cfg[group] = config.load()[group]
+    check(cfg)
+    return cfg
