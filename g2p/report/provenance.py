@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import re
+import time
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -149,8 +151,27 @@ def render(cfg: Mapping[str, Any], root: Path, exclude: tuple[str, ...] = ()) ->
         wall = f"{st.wall_s:.1f}" if st.jobs else "—"
         longest = f"{st.longest_s:.1f}" if st.jobs else "—"
         lines.append(f"| {st.rule} | {st.jobs} | {wall} | {longest} | {timed} | {steps} |")
-    lines += ["", f"Physics steps in total: {total_steps:,}.", "",
-              "| metrics file | config hash | seed | physics steps |", "| --- | --- | --- | --- |"]
+    lines += ["", f"Physics steps in total: {total_steps:,}.", ""]
+    lines += physics_floor(root, total_steps)
+    lines += ["| metrics file | config hash | seed | physics steps |", "| --- | --- | --- | --- |"]
     for a in arts:
         lines.append(f"| `{a['path']}` | `{a['config_hash']}` | {a['seed']} | {a['physics_steps']:,} |")
     return lines
+
+
+def physics_floor(root: Path, total_steps: int) -> list[str]:
+    """The run's physics floor: total physics steps x the us per step of `mujoco.rollout` on the
+    same model, measured by the `calibrate` job of the same run (data/calibration.json), divided by
+    this machine's cores; and the elapsed time since the run's config snapshot, against it."""
+    cal_path, snap_path = Path(root) / paths.CALIBRATION, Path(root) / paths.CONFIG_SNAPSHOT
+    if not cal_path.is_file():
+        return [f"Physics floor: not computed (`{paths.CALIBRATION}` is missing; rule `calibrate` writes it).", ""]
+    cal = json.loads(cal_path.read_text())
+    cores = os.cpu_count() or 1
+    floor = total_steps * float(cal["us_per_step"]) * 1e-6 / cores
+    elapsed = time.time() - snap_path.stat().st_mtime if snap_path.is_file() else float("nan")
+    return [f"Physics floor: {total_steps:,} steps × {float(cal['us_per_step']):.2f} µs per step "
+            f"(`mujoco.rollout`, one thread, measured in this run: `{paths.CALIBRATION}`) ÷ {cores} cores = "
+            f"**{floor:.0f} s**. Elapsed since the config snapshot (the run's first job) until this report: "
+            f"{elapsed:.0f} s, **{elapsed / floor:.2f} × the floor** (a resumed or partial run makes this "
+            f"ratio meaningless).", ""]

@@ -11,6 +11,7 @@ rule config_snapshot:
         g2p_paths.CONFIG_SNAPSHOT,
     log:
         "logs/config_snapshot/config_snapshot.log",
+    priority: 100  # first: its time stamp marks the run's start (the report's physics-floor ratio)
     params:
         config_hash=g2p_config.config_hash(CFG),
     run:
