@@ -176,7 +176,8 @@ def _pub_every_task(cfg: Mapping[str, Any], p: Mapping[str, Any]) -> str:
     sim = ref.get("simulation", {}).get("mean", {})
     sim_tasks = [e for e in p["experiments"] if e in sim.get("open", {}) and e in sim.get("closed", {})]
     if sim_tasks:
-        parts.append("published simulation (approx., rad): " + "; ".join(
+        approx = "approx., " if ref.get("simulation", {}).get("approximate") else ""
+        parts.append(f"published simulation ({approx}{ref['simulation'].get('units', 'rad')}): " + "; ".join(
             f"{e} OL {sim['open'][e]:g}, CL {sim['closed'][e]:g}" for e in sim_tasks))
     phys = ref.get("physical", {}).get("mean_sd", {})
     units = ref.get("physical", {}).get("units", "")
