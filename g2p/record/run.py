@@ -502,13 +502,13 @@ def _blueprint(tracks: Sequence[Track], plots: dict[str, list[str]], rc: Mapping
                               rrb.Grid(*views, grid_columns=2, name="within each run (timeline sim_time)"))
     else:
         right = rrb.Grid(*views, info, grid_columns=2)
-    return rrb.Blueprint(
-        rrb.Horizontal(scene, right, column_shares=[1, 1]),
-        rrb.BlueprintPanel(state="collapsed"),
-        rrb.SelectionPanel(state="collapsed"),
-        rrb.TimePanel(timeline=timeline, state="collapsed"),
-        auto_views=False,
-    )
+    return layout(rrb.Horizontal(scene, right, column_shares=[1, 1]), timeline)
+
+
+def layout(content: Any, timeline: str) -> rrb.Blueprint:
+    """Every recording's blueprint: its views, with the side and time panels collapsed."""
+    return rrb.Blueprint(content, rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
+                         rrb.TimePanel(timeline=timeline, state="collapsed"), auto_views=False)
 
 
 def _floor(rec: rr.RecordingStream, shapes: list[GeomShape], extent: np.ndarray, rc: Mapping[str, Any]) -> list[str]:

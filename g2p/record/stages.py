@@ -46,6 +46,7 @@ from g2p.record.run import (
     _shade,
     _tint,
     desired_rgba,
+    layout,
     log_bodies,
     log_geoms,
     log_tendons,
@@ -173,9 +174,7 @@ def record_babbling(cfg: Mapping[str, Any], babbling_path: str | Path, out: str 
                                plot_legend=legend),
             rrb.Spatial2DView(origin=f"/{COVERAGE}", name="coverage: hip (x) vs knee (y, down), rad; outline: task region"),
             rrb.TextDocumentView(origin=f"/{INFO}", name="babbling"), grid_columns=2)
-        rec.send_blueprint(rrb.Blueprint(rrb.Horizontal(scene, right, column_shares=[1, 1]),
-                                         rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
-                                         rrb.TimePanel(timeline=TIME, state="collapsed"), auto_views=False),
+        rec.send_blueprint(layout(rrb.Horizontal(scene, right, column_shares=[1, 1]), TIME),
                            make_active=True, make_default=True)
     return out
 
@@ -246,9 +245,7 @@ def record_training(cfg: Mapping[str, Any], map_paths: Sequence[str | Path], bab
             "| --- | --- | --- | --- | --- | --- |", *rows, "",
             "Rebuilt from: " + ", ".join(f"`{p}`" for p in [*maps, *babs])]), media_type=rr.MediaType.MARKDOWN),
             static=True)
-        bp = rrb.Blueprint(rrb.Vertical(rrb.Tabs(*tabs), rrb.TextDocumentView(origin=f"/{INFO}", name="maps"),
-                                        row_shares=[3, 1]),
-                           rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
-                           rrb.TimePanel(timeline=TIME, state="collapsed"), auto_views=False)
+        bp = layout(rrb.Vertical(rrb.Tabs(*tabs), rrb.TextDocumentView(origin=f"/{INFO}", name="maps"),
+                                 row_shares=[3, 1]), TIME)
         rec.send_blueprint(bp, make_active=True, make_default=True)
     return out

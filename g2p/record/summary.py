@@ -26,7 +26,7 @@ from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import read_table
 from g2p.record import settings
 from g2p.record.logs import LEARNER, Track
-from g2p.record.run import INFO, _tint, row_colours, rrd_stream
+from g2p.record.run import INFO, _tint, layout, row_colours, rrd_stream
 from g2p.record.settings import RecordError
 
 TRIAL_TIMELINE = "trial"
@@ -136,9 +136,7 @@ def record_summary(cfg: Mapping[str, Any], metrics_path: str | Path, experiment:
                  rrb.TimeSeriesView(origin=f"/{ERROR_ROOT}", contents=[f"+ /{p}" for p in member_paths],
                                     name=f"error (rad) per {axis}, every {who} (colours as on the left)",
                                     plot_legend=rrb.PlotLegend(visible=False))]
-        bp = rrb.Blueprint(rrb.Vertical(rrb.Horizontal(*views), rrb.TextDocumentView(origin=f"/{INFO}", name="summary"),
-                                        row_shares=[3, 2]),
-                           rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
-                           rrb.TimePanel(timeline=axis, state="collapsed"), auto_views=False)
+        bp = layout(rrb.Vertical(rrb.Horizontal(*views), rrb.TextDocumentView(origin=f"/{INFO}", name="summary"),
+                                 row_shares=[3, 2]), axis)
         rec.send_blueprint(bp, make_active=True, make_default=True)
     return out
