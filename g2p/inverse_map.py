@@ -76,28 +76,28 @@ class MapBank:
         return MapBank(**arrays, meta=dict(banks[0].meta))
 
     def predict(self, x: np.ndarray, which: np.ndarray | None = None) -> np.ndarray:
-        """Activations (unclipped) from kinematics rows.
+        """Activations (unclipped) from kinematics rows, computed in float64 (`_forward`).
 
         x: (K, N, 6) with one map per leading index, or (B, 6) with `which` (B,) naming the map
-        of each row. Returns (K, N, 3) or (B, 3).
+        of each row. Returns (K, N, 3) or (B, 3), row for row what the closed loop computes.
         """
-        x = np.asarray(x, dtype=self.W1.dtype)
-        if not np.all(np.isfinite(x)):
-            bad = tuple(int(i) for i in np.argwhere(~np.isfinite(x))[0])
-            raise ValueError(f"MapBank.predict: x holds a non-finite value at index {bad}; rows must be finite kinematics")
+        x = self._finite_rows(x, "predict")
         if which is None:
             if x.ndim != 3 or x.shape[0] != self.k or x.shape[2] != N_IN:
                 raise ValueError(f"x must have shape ({self.k}, N, {N_IN}), got {x.shape}")
-            xs = (x - self.x_mean[:, None]) / self.x_scale[:, None]
-            h = _sigmoid(xs @ self.W1 + self.b1[:, None])
-            return h @ self.W2 + self.b2[:, None]
+            K, N = x.shape[:2]
+            return self.rows_forward(np.repeat(np.arange(K), N))(x.reshape(K * N, N_IN)).reshape(K, N, N_OUT)
         which = np.asarray(which)
         if x.ndim != 2 or x.shape[1] != N_IN or which.shape != (x.shape[0],):
             raise ValueError(f"x must be (B, {N_IN}) with which (B,); got {x.shape}, {which.shape}")
-        self._check_which(which, "predict")
-        xs = (x - self.x_mean[which]) / self.x_scale[which]
-        h = _sigmoid(np.einsum("bi,bih->bh", xs, self.W1[which]) + self.b1[which])
-        return np.einsum("bh,bho->bo", h, self.W2[which]) + self.b2[which]
+        return self.rows_forward(which)(x)
+
+    def predict_one(self, i: int, x: np.ndarray) -> np.ndarray:
+        """Activations (N, 3), unclipped, of map `i` for kinematics rows x (N, 6): a whole open-loop run."""
+        x = self._finite_rows(x, "predict_one")
+        if x.ndim != 2 or x.shape[1] != N_IN:
+            raise ValueError(f"x must have shape (N, {N_IN}), got {x.shape}")
+        return self.rows_forward(np.full(x.shape[0], int(i)))(x)
 
     def rows_forward(self, which: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
         """A forward pass for batches of one row per map in `which` (B,): x (B, 6) -> (B, 3).
@@ -106,23 +106,27 @@ class MapBank:
         """
         which = np.asarray(which, dtype=int)
         self._check_which(which, "rows_forward")
-        W1, b1 = self.W1[which].astype(np.float64), self.b1[which].astype(np.float64)
-        W2, b2 = self.W2[which].astype(np.float64), self.b2[which].astype(np.float64)
-        mu, sc = self.x_mean[which].astype(np.float64), self.x_scale[which].astype(np.float64)
-
+        mu, sc, W1, b1, W2, b2 = self._float64(which)
         identity = bool(np.all(mu == 0.0) and np.all(sc == 1.0))  # the published, unstandardised case
 
         def forward(x: np.ndarray, live: np.ndarray | None = None) -> np.ndarray:
-            # einsum over per-row weights: numpy's batched matmul is slow for many 6x15 matrices.
             if live is None:
-                xs = x if identity else (x - mu) / sc
-                h = expit(np.einsum("bi,bih->bh", xs, W1) + b1)
-                return np.einsum("bh,bho->bo", h, W2) + b2
-            xs = x if identity else (x - mu[live]) / sc[live]
-            h = expit(np.einsum("bi,bih->bh", xs, W1[live]) + b1[live])
-            return np.einsum("bh,bho->bo", h, W2[live]) + b2[live]
+                return _forward(x, None if identity else mu, sc, W1, b1, W2, b2)
+            return _forward(x, None if identity else mu[live], sc[live], W1[live], b1[live], W2[live], b2[live])
 
         return forward
+
+    def _float64(self, idx: np.ndarray) -> tuple[np.ndarray, ...]:
+        """x_mean, x_scale, W1, b1, W2, b2 of the maps at `idx`, as float64 (the one precision of
+        the forward pass, whatever precision the maps were trained and stored in)."""
+        return tuple(getattr(self, a)[idx].astype(np.float64) for a in ("x_mean", "x_scale", "W1", "b1", "W2", "b2"))
+
+    def _finite_rows(self, x: np.ndarray, caller: str) -> np.ndarray:
+        x = np.asarray(x, dtype=np.float64)
+        if not np.all(np.isfinite(x)):
+            bad = tuple(int(i) for i in np.argwhere(~np.isfinite(x))[0])
+            raise ValueError(f"MapBank.{caller}: x holds a non-finite value at index {bad}; rows must be finite kinematics")
+        return x
 
     def _check_which(self, which: np.ndarray, caller: str) -> None:
         if which.size and (not np.issubdtype(which.dtype, np.integer) or which.min() < 0 or which.max() >= self.k):
@@ -217,14 +221,15 @@ def _digests(arrays: Mapping[str, np.ndarray], meta_json: str) -> dict[str, str]
     return out
 
 
-def _sigmoid(z: np.ndarray) -> np.ndarray:
-    # Split form avoids overflow warnings for large |z|.
-    out = np.empty_like(z)
-    pos = z >= 0
-    out[pos] = 1.0 / (1.0 + np.exp(-z[pos]))
-    ez = np.exp(z[~pos])
-    out[~pos] = ez / (1.0 + ez)
-    return out
+def _forward(x: np.ndarray, mu: np.ndarray | None, sc: np.ndarray, W1: np.ndarray, b1: np.ndarray, W2: np.ndarray,
+             b2: np.ndarray) -> np.ndarray:
+    """The maps' forward pass, the only one (open loop, closed loop, recordings), in float64: one
+    map per row (x (B, 6), W1 (B, 6, H), ...), standardised (skipped when `mu` is None), logistic
+    hidden layer, linear output. einsum over per-row weights: numpy's batched matmul is slow for
+    many 6x15 matrices."""
+    xs = x if mu is None else (x - mu) / sc
+    h = expit(np.einsum("bi,bih->bh", xs, W1) + b1)
+    return np.einsum("bh,bho->bo", h, W2) + b2
 
 
 def init_maps(k: int, rngs: Sequence[np.random.Generator], hidden: int, dtype: str = "float64") -> MapBank:

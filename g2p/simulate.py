@@ -133,9 +133,8 @@ def simulate(
     return res
 
 
-def _simulate_sorted(trials: Sequence[Trial], maps: MapBank, divergence_warnings: Sequence[str], check_every: int,
-                     progress: Callable[[int, int], None] | None) -> Result:
-    """`simulate` for trials ordered closed-loop first."""
+def _check_inputs(trials: Sequence[Trial], maps: MapBank) -> None:
+    """Refuse maps and plants the loop cannot run faithfully."""
     # A NaN activation is silently zeroed by MuJoCo (mjWARN_BADCTRL), so a map with non-finite
     # weights would return plausible numbers; refuse it up front.
     used = sorted({int(t.map_index) for t in trials})
@@ -145,11 +144,6 @@ def _simulate_sorted(trials: Sequence[Trial], maps: MapBank, divergence_warnings
     if bad_maps:
         raise ValueError(f"maps {bad_maps} hold non-finite weights or input scaling, or x_scale <= 0; every map "
                          "a trial uses must be finite with x_scale > 0")
-    warn_ids = [int(getattr(mujoco.mjtWarning, w)) for w in divergence_warnings]
-    B = len(trials)
-    lengths = np.array([t.reference.shape[0] for t in trials])
-    n_max = int(lengths.max())
-    models = [t.leg.model for t in trials]
     # The maps' outputs go to ctrl unclipped (logged activations are clipped after the loop, and
     # non-finite ones are flagged): MuJoCo clamps ctrl to ctrlrange, exactly as np.clip would.
     for t in {id(t.leg.model): t for t in trials}.values():
@@ -158,110 +152,155 @@ def _simulate_sorted(trials: Sequence[Trial], maps: MapBank, divergence_warnings
                 or m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CLAMPCTRL):
             raise ValueError(f"plant {t.leg.variant!r}: every actuator must clamp its ctrl to [0, 1] "
                              "(ctrllimited, ctrlrange 0 1, clampctrl enabled)")
-    datas = [mujoco.MjData(m) for m in models]
-    for m, d in zip(models, datas):
-        mujoco.mj_forward(m, d)
-    # Per step each trial costs three Python operations: set ctrl, mj_step, copy qpos. The
-    # numpy views of ctrl and qpos are taken once; angles and chassis come from qpos afterwards.
-    ctrl_views = [d.ctrl for d in datas]
-    qpos_views = [d.qpos for d in datas]
-    nq = [int(m.nq) for m in models]
-    step = mujoco.mj_step
-    # Padded (B, n_max, .) buffers; rows past a trial's length stay NaN and are cut off.
-    ref = np.full((B, n_max, 6), np.nan)
-    for b, t in enumerate(trials):
-        ref[b, : lengths[b]] = t.reference
-    qlog = np.full((B, n_max, max(nq)), np.nan)
-    acts = np.full((B, n_max, 3), np.nan)
-    cmd_v = np.full((B, n_max, 2), np.nan)
-    diverged: list[str | None] = [None] * B
-
-    is_open = np.array([t.controller == "open" for t in trials])
-    which = np.array([t.map_index for t in trials])
-    # Open loop: the whole run's activations up front, one batched forward per trial.
-    for b in np.flatnonzero(is_open):
-        r = ref[b, : lengths[b]]
-        acts[b, : lengths[b]] = maps.predict(r, np.full(len(r), which[b]))
-        cmd_v[b, : lengths[b]] = velocities_of(r)
-    closed = np.flatnonzero(~is_open)
-    if closed.size and len({trials[b].leg.dt for b in closed}) > 1:
+    closed = [t for t in trials if t.controller != "open"]
+    if len({t.leg.dt for t in closed}) > 1:
         raise ValueError("closed-loop trials in one batch must share the timestep")
-    # The law's dt is the closed-loop trials' own step (trial 0 may be an open loop on another plant).
-    cl_dt = float(trials[closed[0]].leg.dt) if closed.size else float(trials[0].leg.dt)
-    cl = ClosedLoopState.for_trials([trials[b] for b in closed], ref[closed], dt=cl_dt)
-    forward = maps.rows_forward(which[closed])
-    # Hinge angles of trial b are qlog[b, :, h0[b]:h0[b] + 2] (hinges are adjacent in every variant).
-    h0 = np.array([int(t.leg.hinge_qpos[0]) for t in trials])
-    hinge_cols = h0[closed][:, None] + np.arange(2)[None, :]
 
-    C = int(closed.size)
-    assert np.array_equal(closed, np.arange(C)), "closed-loop trials must come first"
-    # Hot path: all closed-loop trials alive, with one delay and one hinge layout.
-    uniform = C > 0 and len(set(cl.delay.tolist())) == 1 and len(set(h0[:C].tolist())) == 1
-    c_delay, c_hinge = (int(cl.delay[0]), int(h0[0])) if C else (0, 0)
-    c_len = int(lengths[:C].min()) if C else 0
-    rows_buf = np.empty((C, 6))
-    alive = np.ones(B, bool)
-    any_dead = False  # set once a trial diverges (the hot path then gives way to the masked one)
-    order = list(range(B))
-    next_end = int(lengths.min())  # the next step at which a trial's run ends
-    t_start = time.perf_counter()
-    t_physics = 0.0
-    for n in range(n_max):
-        if uniform and n < c_len and not any_dead:
-            rows, qd_in = cl.uniform_step(n, qlog[:C], c_hinge, c_delay, rows_buf)
-            acts[:C, n] = forward(rows)
-            cmd_v[:C, n] = qd_in
+
+class _Lockstep:
+    """The state of B trials (closed loops first) stepped together: padded (B, n_max, .) logs
+    whose rows past a trial's length stay NaN, one MjData per trial, and the closed-loop law.
+    A step is `control(n)`, `physics(n)`, `check(n)`; `result()` cuts the logs to each run."""
+
+    def __init__(self, trials: Sequence[Trial], maps: MapBank, divergence_warnings: Sequence[str], check_every: int):
+        self.trials, self.warnings, self.check_every = trials, list(divergence_warnings), int(check_every)
+        self.warn_ids = [int(getattr(mujoco.mjtWarning, w)) for w in divergence_warnings]
+        self.B = B = len(trials)
+        self.lengths = lengths = np.array([t.reference.shape[0] for t in trials])
+        self.n_max = n_max = int(lengths.max())
+        self.models = [t.leg.model for t in trials]
+        self.datas = [mujoco.MjData(m) for m in self.models]
+        for m, d in zip(self.models, self.datas):
+            mujoco.mj_forward(m, d)
+        # Per step each trial costs three Python operations: set ctrl, mj_step, copy qpos. The
+        # numpy views of ctrl and qpos are taken once; angles and chassis come from qpos afterwards.
+        self.ctrl_views = [d.ctrl for d in self.datas]
+        self.qpos_views = [d.qpos for d in self.datas]
+        self.nq = [int(m.nq) for m in self.models]
+        self.ref = np.full((B, n_max, 6), np.nan)
+        for b, t in enumerate(trials):
+            self.ref[b, : lengths[b]] = t.reference
+        self.qlog = np.full((B, n_max, max(self.nq)), np.nan)
+        self.acts = np.full((B, n_max, 3), np.nan)
+        self.cmd_v = np.full((B, n_max, 2), np.nan)
+        self.diverged: list[str | None] = [None] * B
+        self.alive = np.ones(B, bool)
+        self.any_dead = False  # set once a trial diverges (the hot path then gives way to the masked one)
+        self.order = list(range(B))  # trials still running
+        self.next_end = int(lengths.min())  # the next step at which a trial's run ends
+        self.t_physics = 0.0
+        # Hinge angles of trial b are qlog[b, :, h0[b]:h0[b] + 2] (hinges are adjacent in every variant).
+        self.h0 = np.array([int(t.leg.hinge_qpos[0]) for t in trials])
+        self._open_loop(maps)
+        self._closed_loop(maps)
+
+    def _open_loop(self, maps: MapBank) -> None:
+        """Open loop: the whole run's activations up front, one batched forward per trial."""
+        for b, t in enumerate(self.trials):
+            if t.controller == "open":
+                r = self.ref[b, : self.lengths[b]]
+                self.acts[b, : self.lengths[b]] = maps.predict_one(int(t.map_index), r)
+                self.cmd_v[b, : self.lengths[b]] = velocities_of(r)
+
+    def _closed_loop(self, maps: MapBank) -> None:
+        closed = np.array([b for b, t in enumerate(self.trials) if t.controller != "open"], dtype=int)
+        C = self.C = int(closed.size)
+        if not np.array_equal(closed, np.arange(C)):
+            raise ValueError("closed-loop trials must come first")
+        self.closed = closed
+        # The law's dt is the closed-loop trials' own step (trial 0 may be an open loop on another plant).
+        dt = float(self.trials[0].leg.dt)
+        self.cl = ClosedLoopState.for_trials(self.trials[:C], self.ref[:C], dt=dt)
+        self.forward = maps.rows_forward(np.array([t.map_index for t in self.trials[:C]], dtype=int))
+        self.hinge_cols = self.h0[:C][:, None] + np.arange(2)[None, :]
+        # Hot path: all closed-loop trials alive, with one delay and one hinge layout.
+        self.uniform = C > 0 and len(set(self.cl.delay.tolist())) == 1 and len(set(self.h0[:C].tolist())) == 1
+        self.c_delay, self.c_hinge = (int(self.cl.delay[0]), int(self.h0[0])) if C else (0, 0)
+        self.c_len = int(self.lengths[:C].min()) if C else 0
+        self.rows_buf = np.empty((C, 6))
+
+    def control(self, n: int) -> None:
+        """The closed-loop trials' activations of step n (the open loops' are set already)."""
+        C = self.C
+        if self.uniform and n < self.c_len and not self.any_dead:
+            rows, qd_in = self.cl.uniform_step(n, self.qlog[:C], self.c_hinge, self.c_delay, self.rows_buf)
+            self.acts[:C, n] = self.forward(rows)
+            self.cmd_v[:C, n] = qd_in
         elif C:
-            live = alive[closed] & (n < lengths[closed])
+            live = self.alive[:C] & (n < self.lengths[:C])
             if live.any():
-                rows, qd_in = closed_loop_rows(cl, n, qlog, closed, live, hinge_cols)
-                sel = closed[live]
-                acts[sel, n] = forward(rows, None if live.all() else live)
-                cmd_v[sel, n] = qd_in
-        a_n = acts[:, n]
+                rows, qd_in = closed_loop_rows(self.cl, n, self.qlog, self.closed, live, self.hinge_cols)
+                sel = self.closed[live]
+                self.acts[sel, n] = self.forward(rows, None if live.all() else live)
+                self.cmd_v[sel, n] = qd_in
+
+    def physics(self, n: int) -> None:
+        """One mj_step of every running trial with its activations of step n; logs qpos."""
+        a_n, q_n = self.acts[:, n], self.qlog[:, n]
+        models, datas, ctrl, qpos, nq, step = self.models, self.datas, self.ctrl_views, self.qpos_views, self.nq, mujoco.mj_step
         t0 = time.perf_counter()
-        q_n = qlog[:, n]
-        for b in order:
-            ctrl_views[b][:] = a_n[b]
+        for b in self.order:
+            ctrl[b][:] = a_n[b]
             step(models[b], datas[b])
-            q_n[b, : nq[b]] = qpos_views[b]
-        t_physics += time.perf_counter() - t0
-        # A trial is checked every check_every steps and at its own last step, so a run shorter
-        # than the batch's longest (or ending mid-window) cannot leave its tail unchecked.
-        window_end = (n + 1) % check_every == 0
-        for b in (order if window_end or n + 1 >= next_end else ()):
-            if not (window_end or n + 1 == lengths[b]):
-                continue
-            reason = None
-            # MuJoCo resets diverged data (time included), so the step count says when, not d.time.
-            start = (n // check_every) * check_every
-            span = f"in steps {start}..{n}"
-            if _warning_counts(datas[b], warn_ids):
-                active = [divergence_warnings[i] for i, w in enumerate(warn_ids) if datas[b].warning[w].number]
-                reason = f"MuJoCo warning {', '.join(active)} {span}"
-            elif not (np.all(np.isfinite(datas[b].qpos)) and np.all(np.isfinite(datas[b].qvel))):
-                reason = f"non-finite state {span}"
-            if reason:
-                alive[b] = False
-                any_dead = True
-                diverged[b] = reason
-                # Angles and chassis are read from qlog after the loop, so they turn NaN with it.
-                for arr in (qlog, acts, cmd_v):
-                    arr[b, start:] = np.nan
-        if n + 1 >= next_end or (any_dead and len(order) != int(alive[order].sum())):
-            order = [b for b in order if alive[b] and n + 1 < lengths[b]]
-            next_end = min((int(lengths[b]) for b in order), default=n_max)
+            q_n[b, : nq[b]] = qpos[b]
+        self.t_physics += time.perf_counter() - t0
+
+    def check(self, n: int) -> None:
+        """Divergence checks after step n: a trial is checked every check_every steps and at its
+        own last step, so a run shorter than the batch's longest (or ending mid-window) cannot
+        leave its tail unchecked; then drop the trials that ended or diverged from `order`."""
+        window_end = (n + 1) % self.check_every == 0
+        if window_end or n + 1 >= self.next_end:
+            for b in self.order:
+                if window_end or n + 1 == self.lengths[b]:
+                    self._check_one(b, n)
+        if n + 1 >= self.next_end or (self.any_dead and len(self.order) != int(self.alive[self.order].sum())):
+            self.order = [b for b in self.order if self.alive[b] and n + 1 < self.lengths[b]]
+            self.next_end = min((int(self.lengths[b]) for b in self.order), default=self.n_max)
+
+    def _check_one(self, b: int, n: int) -> None:
+        d = self.datas[b]
+        # MuJoCo resets diverged data (time included), so the step count says when, not d.time.
+        start = (n // self.check_every) * self.check_every
+        span = f"in steps {start}..{n}"
+        reason = None
+        if _warning_counts(d, self.warn_ids):
+            active = [self.warnings[i] for i, w in enumerate(self.warn_ids) if d.warning[w].number]
+            reason = f"MuJoCo warning {', '.join(active)} {span}"
+        elif not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+            reason = f"non-finite state {span}"
+        if reason:
+            self.alive[b] = False
+            self.any_dead = True
+            self.diverged[b] = reason
+            # Angles and chassis are read from qlog after the loop, so they turn NaN with it.
+            for arr in (self.qlog, self.acts, self.cmd_v):
+                arr[b, start:] = np.nan
+
+    def result(self, elapsed: float) -> Result:
+        L, h0, trials = self.lengths, self.h0, self.trials
+        cut = lambda arr: [arr[b, : L[b]] for b in range(self.B)]  # noqa: E731
+        actual = [self.qlog[b, : L[b], h0[b] : h0[b] + 2].copy() for b in range(self.B)]
+        chassis = [t.leg.chassis_from_qpos(self.qlog[b, : L[b], : self.nq[b]]) for b, t in enumerate(trials)]
+        # activations: the maps' raw outputs (`_flag_invalid` clips them)
+        return Result(cut(self.ref[..., [0, 3]]), actual, cut(self.acts), cut(self.cmd_v), chassis, self.diverged,
+                      labels=[t.label for t in trials], steps=int(L.sum()),
+                      timing={"physics": self.t_physics, "control": elapsed - self.t_physics})
+
+
+def _simulate_sorted(trials: Sequence[Trial], maps: MapBank, divergence_warnings: Sequence[str], check_every: int,
+                     progress: Callable[[int, int], None] | None) -> Result:
+    """`simulate` for trials ordered closed-loop first: set up, then control, physics and checks per step."""
+    _check_inputs(trials, maps)
+    t_start = time.perf_counter()
+    run = _Lockstep(trials, maps, divergence_warnings, check_every)
+    for n in range(run.n_max):
+        run.control(n)
+        run.physics(n)
+        run.check(n)
         if progress is not None and (n + 1) % 500 == 0:
-            progress(n + 1, n_max)
-    cut = lambda arr: [arr[b, : lengths[b]] for b in range(B)]  # noqa: E731
-    desired = cut(ref[..., [0, 3]])
-    actual = [qlog[b, : lengths[b], h0[b] : h0[b] + 2].copy() for b in range(B)]
-    chassis = [t.leg.chassis_from_qpos(qlog[b, : lengths[b], : nq[b]]) for b, t in enumerate(trials)]
-    acts, cmd_v = cut(acts), cut(cmd_v)  # acts: the maps' raw outputs (`_flag_invalid` clips them)
-    total = time.perf_counter() - t_start
-    return Result(desired, actual, acts, cmd_v, chassis, diverged, labels=[t.label for t in trials],
-                  steps=int(lengths.sum()), timing={"physics": t_physics, "control": total - t_physics})
+            progress(n + 1, run.n_max)
+    return run.result(time.perf_counter() - t_start)
 
 
 def _flag_invalid(res: Result, trials: Sequence[Trial], margin: float | None) -> None:

@@ -3,6 +3,9 @@
 A task is a function `(rng, dt, **params) -> q` with q of shape (N, 2) in rad (hip, knee).
 Register new ones with `@register("name")`; `load(name, rng=..., dt=..., **params)` builds one.
 The pipeline reads `experiment.<name>.task` and `task_params` from conf/ and calls `load`.
+`length(name, dt=..., rng=..., **params)` is a run's number of samples, the one place the
+pipeline asks it (sizing jobs, validating delays): from the task's own `length=` function when
+it registered one (no reference built), else by building the reference.
 """
 
 from __future__ import annotations
@@ -13,16 +16,23 @@ import numpy as np
 from scipy.signal import filtfilt
 
 TaskFn = Callable[..., np.ndarray]
+LengthFn = Callable[..., int]
 _REGISTRY: dict[str, TaskFn] = {}
+_LENGTHS: dict[str, LengthFn] = {}
 
 
-def register(name: str) -> Callable[[TaskFn], TaskFn]:
-    """Decorator: make a trajectory function available to `load` and the pipeline."""
+def register(name: str, length: LengthFn | None = None) -> Callable[[TaskFn], TaskFn]:
+    """Decorator: make a trajectory function available to `load` and the pipeline.
+
+    `length(dt=..., **params) -> int`, optional: the number of samples the task returns for these
+    parameters, computed without building it (a test checks it against the built reference)."""
 
     def wrap(fn: TaskFn) -> TaskFn:
         if name in _REGISTRY and _REGISTRY[name] is not fn:
             raise ValueError(f"task {name!r} is already registered")
         _REGISTRY[name] = fn
+        if length is not None:
+            _LENGTHS[name] = length
         return fn
 
     return wrap
@@ -42,6 +52,18 @@ def load(name: str, *, rng: np.random.Generator, dt: float, **params) -> np.ndar
     if not np.all(np.isfinite(q)):
         raise ValueError(f"task {name!r} returned non-finite angles")
     return q
+
+
+def length(name: str, *, dt: float, rng: np.random.Generator | None = None, **params) -> int:
+    """Samples of task `name`'s reference for `params`: its registered length function, or the
+    built reference's (then `rng` is the trial's generator, as for `load`)."""
+    if name not in _REGISTRY:
+        raise ValueError(f"unknown task {name!r}; registered tasks: {list(names())}")
+    if name in _LENGTHS:
+        return int(_LENGTHS[name](dt=dt, **params))
+    if rng is None:
+        raise ValueError(f"task {name!r} registered no length function: its length needs the trial's rng to build it")
+    return load(name, rng=rng, dt=dt, **params).shape[0]
 
 
 def samples_per_side(period: float, dt: float, n_features: int) -> int:
@@ -79,7 +101,13 @@ def cycle_from_features(
     return smooth[m : 2 * m - 1]  # n*L - 1 samples: one period of the smoothed, seamless cycle
 
 
-@register("cyclical")
+def _cyclical_length(*, dt: float, period: float, cycles: int, n_features: int, features: str | list[float],
+                     **_) -> int:
+    n = int(n_features) if isinstance(features, str) else len(features)
+    return (n * samples_per_side(float(period), dt, n) - 1) * int(cycles)
+
+
+@register("cyclical", length=_cyclical_length)
 def cyclical(
     *,
     rng: np.random.Generator,
@@ -107,7 +135,18 @@ def cyclical(
     return np.tile(cycle, (int(cycles), 1))
 
 
-@register("point_to_point")
+def _hold_steps(hold: float, dt: float) -> int:
+    n_hold = int(round(float(hold) / dt))
+    if n_hold < 1:
+        raise ValueError(f"hold {hold} s is shorter than one step; allowed: hold >= dt={dt} s")
+    return n_hold
+
+
+def _p2p_length(*, dt: float, n_targets: int, hold: float, **_) -> int:
+    return int(n_targets) * _hold_steps(hold, dt)
+
+
+@register("point_to_point", length=_p2p_length)
 def point_to_point(
     *,
     rng: np.random.Generator,
@@ -118,22 +157,30 @@ def point_to_point(
     knee_range: list[float],
 ) -> np.ndarray:
     """`n_targets` random postures, each held `hold` seconds as a step."""
-    n_hold = int(round(hold / dt))
-    if n_targets < 1 or n_hold < 1:
-        raise ValueError(f"need n_targets >= 1 and hold >= dt; got {n_targets}, {hold}")
+    n_hold = _hold_steps(hold, dt)
+    if n_targets < 1:
+        raise ValueError(f"need n_targets >= 1, got {n_targets}")
     hip = rng.uniform(hip_range[0], hip_range[1], n_targets)
     knee = rng.uniform(knee_range[0], knee_range[1], n_targets)
     return np.repeat(np.stack([hip, knee], axis=1), n_hold, axis=0)
 
 
-@register("posture")
+def _phase_steps(phases: list[dict], dt: float) -> list[int]:
+    steps = [int(round(float(ph["duration"]) / dt)) for ph in phases]
+    if not steps or min(steps) < 1:
+        short = min((float(ph["duration"]) for ph in phases), default=None)
+        raise ValueError(f"a phase of {short} s is shorter than one step; allowed: at least one phase, "
+                         f"durations >= dt={dt} s")
+    return steps
+
+
+def _posture_length(*, dt: float, phases: list[dict], **_) -> int:
+    return sum(_phase_steps(phases, dt))
+
+
+@register("posture", length=_posture_length)
 def posture(*, rng: np.random.Generator, dt: float, phases: list[dict]) -> np.ndarray:
     """Piecewise-constant postures: each phase holds `angles` (hip, knee) for `duration` s."""
     del rng  # deterministic task
-    parts = []
-    for phase in phases:
-        n = int(round(float(phase["duration"]) / dt))
-        if n < 1:
-            raise ValueError(f"posture phase duration must be >= dt, got {phase['duration']}")
-        parts.append(np.tile(np.asarray(phase["angles"], dtype=float), (n, 1)))
-    return np.vstack(parts)
+    steps = _phase_steps(phases, dt)
+    return np.vstack([np.tile(np.asarray(ph["angles"], dtype=float), (n, 1)) for ph, n in zip(phases, steps)])

@@ -1,8 +1,8 @@
 """Validation of the resolved config: the closed JSON schema, then what a schema cannot say.
 
 `validate(cfg)` raises `g2p.config.ConfigError` for the first bad value, naming the key the
-user wrote and what is allowed. It never builds a built-in task's reference (run lengths are
-computed arithmetically), so absurd values (a 1e-9 s timestep, a billion trials) answer at once.
+user wrote and what is allowed. It never builds a built-in task's reference (run lengths come
+from the tasks' length functions, g2p.tasks.length), so absurd values (a 1e-9 s timestep, a billion trials) answer at once.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from __future__ import annotations
 import functools
 import inspect
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from typing import Any
 
 import jsonschema
@@ -19,7 +19,7 @@ import yaml
 
 from g2p import tasks
 from g2p.config import SCHEMA, ConfigError
-from g2p.experiments.spec import closed_conditions, reference, task_params
+from g2p.experiments.spec import closed_conditions, task_params, trial_length
 
 
 def _finite_number(checker, x) -> bool:
@@ -100,32 +100,6 @@ def _check_params(task: str, keys, where: str, sweep: bool = False) -> None:
         raise ConfigError(f"config key {key}{value} is not a parameter of task {task!r}; allowed: {sorted(named)}")
 
 
-def _cyclical_length(p: dict, dt: float) -> int:
-    n = int(p["n_features"]) if isinstance(p["features"], str) else len(p["features"])
-    return (n * tasks.samples_per_side(float(p["period"]), dt, n) - 1) * int(p["cycles"])
-
-
-def _p2p_length(p: dict, dt: float) -> int:
-    n_hold = int(round(float(p["hold"]) / dt))
-    if n_hold < 1:
-        raise ValueError(f"hold {p['hold']} s is shorter than one step; allowed: hold >= dt={dt} s")
-    return int(p["n_targets"]) * n_hold
-
-
-def _posture_length(p: dict, dt: float) -> int:
-    steps = [int(round(float(ph["duration"]) / dt)) for ph in p["phases"]]
-    if min(steps) < 1:
-        raise ValueError(f"a phase of {min(float(ph['duration']) for ph in p['phases'])} s is shorter than one step; allowed: durations >= dt={dt} s")
-    return sum(steps)
-
-
-# Samples of a built-in task's reference from its parameters, without building it (a test
-# checks each against the built reference). Any other task is built (trial 0 and the last).
-LENGTHS: dict[Callable, Callable[[dict, float], int]] = {
-    tasks.cyclical: _cyclical_length, tasks.point_to_point: _p2p_length, tasks.posture: _posture_length,
-}
-
-
 def _where(cfg: dict, name: str, param: str | None, trial: int) -> str:
     """The key a user wrote for `param` of experiment `name` (its sweep, its task_params or the task)."""
     exp = cfg["experiment"][name]
@@ -150,11 +124,9 @@ def _blame(exc: Exception, params: Mapping) -> str | None:
 
 def run_length(cfg: dict, name: str, trial: int) -> int:
     """Samples of trial `trial` of experiment `name`; ConfigError names the key at fault."""
-    dt = float(cfg["plant"]["timestep"])
     params = task_params(cfg, name, trial)
-    fn = tasks._REGISTRY[cfg["experiment"][name]["task"]]
     try:
-        n = LENGTHS[fn](params, dt) if fn in LENGTHS else reference(cfg, name, trial)[0].shape[0]
+        n = trial_length(cfg, name, trial)
     except (ValueError, TypeError, KeyError, OverflowError) as exc:
         raise ConfigError(f"config key {_where(cfg, name, _blame(exc, params), trial)}: {exc}") from exc
     if n < 2:

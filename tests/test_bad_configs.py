@@ -200,7 +200,8 @@ def test_user_task_parameters_are_checked_against_its_signature(cfg):
                                           r"needs \['duration'\]"):
         g2p.validate._semantic_checks(cfg)
     exp["task_params"] = {"duration": 0.004}
-    with pytest.raises(ConfigError, match=r"config key experiment\.toy: need at least 2 samples to differentiate, got 1"):
+    with pytest.raises(ConfigError, match=r"config key experiment\.toy: trial 0 has 1 samples; allowed: task parameters giving a run of at least "
+                                          r"2 samples"):
         g2p.validate._semantic_checks(cfg)
 
 

@@ -36,12 +36,12 @@ from g2p.figures import (
     posture_under_weight,
     refinement_curves,
     sample_run,
-    standing_chassis_height,
 )
 from g2p.figures.common import LEARNER, errors, save
 from g2p.figures.population import learner_means, population_interval
 from g2p.pipeline import stage_params
 from g2p.plant.model import Leg
+from g2p.plant.standing import standing_chassis_height
 
 DT = 0.005
 
@@ -287,28 +287,48 @@ def test_standing_height_puts_the_straight_leg_on_the_floor(cfg):
     assert depth and min(depth) == pytest.approx(-push, abs=1e-7)
 
 
-def test_posture_traces_show_collapse(tmp_path, style):
-    r = raw("posture", [0], z_end=(-0.45, 0.02))
-    standing, drop = 0.025, 0.15
-    assert collapse_verdicts(r, 0, standing, drop) == {"open": "collapsed", "closed": "held"}
-    fig = posture_under_weight(r, 0, standing, drop, style, outs(tmp_path, "posture"), phases=[0.3, 0.7])
+def _posture_frames(cfg, **kw):
+    """A heavy-plant posture log whose chassis ends `z_end` per loop, and its metrics as
+    compute_metrics writes them (g2p.analysis.tables.metrics_from_frames)."""
+    from g2p.analysis.tables import metrics_from_frames
+
+    r = raw("posture", [0], **kw)
+    r = r.set_column(r.schema.get_field_index(S.PLANT), S.PLANT, pa.array(["heavy"] * r.num_rows))
+    exp = dict(cfg["experiment"]["posture"], collapse_drop=0.15)
+    return r, metrics_from_frames(r, dict(cfg, experiment={**cfg["experiment"], "posture": exp}), "posture")
+
+
+def test_posture_figure_shows_the_metrics_verdicts(tmp_path, cfg, style):
+    drop = 0.15
+    # the synthetic references end away from (0, 0): the metric's standing height is at the final desired angles
+    r, m = _posture_frames(cfg, z_end=(-0.45, 0.02))
+    final_des = [float(r[c][r.num_rows // 2 - 1].as_py()) for c in S.Q_DES]
+    standing = standing_chassis_height(cfg["plant"], "heavy", final_des)
+    expect = {"open": standing + 0.45 > drop, "closed": standing - 0.02 > drop}
+    verdicts = collapse_verdicts(m, 0, learner=0)
+    assert {c: v == "collapsed" for c, (v, _) in verdicts.items()} == expect
+    assert verdicts["open"][1] == pytest.approx(standing + 0.45, abs=1e-6)
+    fig = posture_under_weight(r, m, 0, drop, style, outs(tmp_path, "posture"), phases=[0.3, 0.7], learner=0)
     assert_images(outs(tmp_path, "posture"))
     hip, knee, chassis = fig.axes
     np.testing.assert_allclose(by_gid(chassis, "chassis open").get_ydata(), np.linspace(0.1, -0.45, 200))
-    np.testing.assert_allclose(line(chassis, "collapse threshold").get_ydata(), [standing - drop] * 2)
-    # One legend entry per loop: its error and its verdict; the first phase (0.3 s) shaded.
+    # the threshold drawn is the one the metric used: the standing height it measured below, minus the drop
+    np.testing.assert_allclose(line(chassis, "collapse threshold").get_ydata(), [standing - drop] * 2, atol=1e-6)
     texts = legend_texts(fig)
-    assert "closed loop, error 0.050 rad; held (final z 0.020 m)" in texts
+    word = {True: "collapsed", False: "held"}
+    assert f"closed loop, error 0.050 rad; {word[expect['closed']]} (final z 0.020 m)" in texts
     assert sum(t.startswith("open loop") for t in texts) == 1
     span = [p for p in hip.patches if p.get_gid() == "earlier phases"]
     assert len(span) == 1 and (span[0].get_x(), span[0].get_width()) == pytest.approx((0.0, 0.3))
     with pytest.raises(FigureError, match="collapse_drop=0"):
-        posture_under_weight(r, 0, standing, 0.0, style, outs(tmp_path, "x"))
+        posture_under_weight(r, m, 0, 0.0, style, outs(tmp_path, "x"))
+    with pytest.raises(FigureError, match=r"metrics hold 0 rows for \{'trial': 3"):
+        collapse_verdicts(m, 3)
 
 
-def test_posture_verdict_of_a_diverged_run(style):
-    r = raw("posture", [0], diverged_closed=True)
-    assert collapse_verdicts(r, 0, 0.025, 0.15)["closed"] == "diverged"
+def test_posture_verdict_of_a_diverged_run(cfg):
+    _, m = _posture_frames(cfg, diverged_closed=True)
+    assert collapse_verdicts(m, 0)["closed"][0] == "diverged"
 
 
 # --- refinement figures -----------------------------------------------------------------------

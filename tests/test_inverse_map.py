@@ -239,6 +239,30 @@ def test_predict_batched_equals_per_map_and_by_hand(cfg):
     np.testing.assert_array_equal(MapBank.concat([bank.select([1]), bank.select([0])]).W1, bank.W1[::-1])
 
 
+@pytest.mark.parametrize("dtype", ["float32", "float64"])
+def test_one_forward_pass_in_float64_for_open_and_closed_loop(cfg, dtype):
+    """predict (stacked and per row), predict_one (an open-loop run) and rows_forward (the closed
+    loop's per-step pass) are the same float64 computation, bit for bit, whatever the maps' dtype."""
+    mc = map_cfg(cfg, dtype=dtype, max_epochs=2, standardize=True)
+    bank = train(init_maps(2, gens(80, 81), H, dtype=dtype), [synthetic(200, 1), synthetic(200, 2)],
+                 gens(82, 83), mc).maps
+    assert bank.W1.dtype == np.dtype(dtype)
+    x = np.random.default_rng(9).normal(size=(2, 30, 6))
+    stacked = bank.predict(x)
+    assert stacked.dtype == np.float64
+    step = bank.rows_forward(np.array([0, 1]))
+    for k in range(2):
+        np.testing.assert_array_equal(bank.predict_one(k, x[k]), stacked[k])
+    for n in range(30):
+        np.testing.assert_array_equal(step(x[:, n]), stacked[:, n])
+        np.testing.assert_array_equal(step(x[1:, n], np.array([False, True])), stacked[1:, n])
+    # and it is the float64 network by hand, on the stored weights
+    xs = (x[1] - bank.x_mean[1].astype(float)) / bank.x_scale[1].astype(float)
+    _, p = forward(bank.W1[1].astype(float), bank.b1[1].astype(float), bank.W2[1].astype(float),
+                   bank.b2[1].astype(float), xs)
+    np.testing.assert_allclose(stacked[1], p, rtol=1e-12)
+
+
 @pytest.mark.parametrize("args, message", [
     ((np.zeros((3, 10, 6)),), r"x must have shape \(2, N, 6\), got \(3, 10, 6\)"),
     ((np.zeros((2, 10, 5)),), r"x must have shape \(2, N, 6\), got \(2, 10, 5\)"),

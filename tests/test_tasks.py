@@ -134,10 +134,13 @@ def test_cyclical_rejects_bad_parameters(cfg, change, message):
 
 
 def test_other_tasks_reject_bad_parameters(cfg):
-    with pytest.raises(ValueError, match=r"n_targets >= 1 and hold >= dt; got 0"):
+    with pytest.raises(ValueError, match=r"n_targets >= 1, got 0"):
         tasks.load("point_to_point", rng=np.random.default_rng(0), dt=DT,
                    **(task_params(cfg, "point_to_point") | {"n_targets": 0}))
-    with pytest.raises(ValueError, match=r"posture phase duration must be >= dt, got 0.001"):
+    with pytest.raises(ValueError, match=r"hold 0.0001 s is shorter than one step"):
+        tasks.load("point_to_point", rng=np.random.default_rng(0), dt=DT,
+                   **(task_params(cfg, "point_to_point") | {"hold": 0.0001}))
+    with pytest.raises(ValueError, match=r"a phase of 0.001 s is shorter than one step"):
         tasks.load("posture", rng=np.random.default_rng(0), dt=DT,
                    phases=[{"duration": 0.001, "angles": [0.0, 0.0]}])
 
@@ -175,3 +178,21 @@ def test_kinematics_rows_by_hand():
 def test_kinematics_rejects_bad_shapes(q, message):
     with pytest.raises(ValueError, match=message):
         kinematics(q, DT)
+
+
+def test_length_uses_a_registered_length_function_and_builds_otherwise():
+    built = []
+
+    def make(*, rng, dt, duration):
+        built.append(duration)
+        return np.zeros((int(round(duration / dt)), 2))
+
+    tasks.register("toy_length_given", length=lambda *, dt, duration: int(round(duration / dt)))(make)
+    tasks.register("toy_length_built")(make)
+    assert tasks.length("toy_length_given", dt=DT, duration=0.5) == 100 and built == []
+    with pytest.raises(ValueError, match=r"registered no length function: its length needs the trial's rng"):
+        tasks.length("toy_length_built", dt=DT, duration=0.5)
+    assert tasks.length("toy_length_built", dt=DT, rng=np.random.default_rng(0), duration=0.5) == 100
+    assert built == [0.5]
+    with pytest.raises(ValueError, match=r"unknown task 'nope'"):
+        tasks.length("nope", dt=DT)

@@ -96,6 +96,14 @@ def task_params(cfg: dict, name: str, trial: int) -> dict:
     return params
 
 
+def trial_length(cfg: dict, name: str, trial: int) -> int:
+    """Samples of trial `trial` of experiment `name` (g2p.tasks.length: built only for a task
+    that registered no length function)."""
+    dt = float(cfg["plant"]["timestep"])
+    return tasks.length(cfg["experiment"][name]["task"], dt=dt, rng=trial_rng(cfg, name, trial),
+                        **task_params(cfg, name, trial))
+
+
 def reference(cfg: dict, name: str, trial: int, draw: int = 0) -> tuple[np.ndarray, dict]:
     """Desired kinematics (N, 6) of a trial and the task parameters that made it.
 
@@ -159,24 +167,19 @@ def _chunks(n: int, size: int) -> list[range]:
     return [range(s, min(s + size, n)) for s in range(0, n, size)]
 
 
-_LENGTH_CACHE: dict[str, int] = {}
+_STEPS_CACHE: dict[str, list[int]] = {}
 
 
 def trial_steps(cfg: dict, name: str) -> list[int]:
     """Physics steps of each trial of an evaluation experiment (all its runs, one learner), for
-    sizing jobs. A task's length is taken from one draw per distinct set of task parameters (cached:
-    the workflow asks for shards often)."""
-    exp = cfg["experiment"][name]
-    dt = float(cfg["plant"]["timestep"])
-    per_trial = 1 + len(closed_conditions(cfg, name))
-    out = []
-    for t in range(int(exp["trials"])):
-        params = task_params(cfg, name, t)
-        key = json.dumps([exp["task"], params, dt], sort_keys=True, default=str)
-        if key not in _LENGTH_CACHE:
-            _LENGTH_CACHE[key] = tasks.load(exp["task"], rng=trial_rng(cfg, name, t), dt=dt, **params).shape[0]
-        out.append(per_trial * _LENGTH_CACHE[key])
-    return out
+    sizing jobs (cached per experiment config: the workflow asks for shards often)."""
+    key = json.dumps([cfg["experiment"][name], cfg.get("task"), cfg["plant"]["timestep"], cfg["seed"],
+                      cfg["controller"]], sort_keys=True, default=str)
+    if key not in _STEPS_CACHE:
+        per_trial = 1 + len(closed_conditions(cfg, name))
+        _STEPS_CACHE[key] = [per_trial * trial_length(cfg, name, t)
+                             for t in range(int(cfg["experiment"][name]["trials"]))]
+    return list(_STEPS_CACHE[key])
 
 
 def _trial_chunks(steps: list[int], max_trials: int, max_steps: int) -> list[range]:

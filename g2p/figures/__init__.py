@@ -8,7 +8,7 @@ g2p.figures.render.plot reads a rule's files and dispatches by figure name.
 from g2p.figures.common import FigureError, Row, Style, save
 from g2p.figures.evaluation import across_tasks, error_vs_delay, error_vs_period, pi_sensitivity, sample_run
 from g2p.figures.population import learners
-from g2p.figures.posture import collapse_verdicts, posture_under_weight, standing_chassis_height
+from g2p.figures.posture import collapse_verdicts, posture_under_weight
 from g2p.figures.refinement import babbling_duration, last_refinement_box, refinement_curves
 from g2p.figures.render import FIGURES, plot
 
@@ -30,5 +30,4 @@ __all__ = [
     "refinement_curves",
     "sample_run",
     "save",
-    "standing_chassis_height",
 ]

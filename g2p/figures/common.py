@@ -24,7 +24,7 @@ from g2p.artifacts import schema as S
 
 FORMATS = ("png", "pdf")
 # The learner column of the population of maps; a table without it holds one learner.
-LEARNER = getattr(S, "LEARNER", "learner")
+LEARNER = S.LEARNER
 UNITS = ("deg", "rad")
 
 

@@ -1,9 +1,9 @@
 """Holding a posture under a weight (experiment 4): angle traces and chassis height.
 
-Whether the leg collapses is read from the chassis height: the leg counts as collapsed when
-the chassis ends more than `collapse_drop` below the height it has with the leg at the
-final desired posture and its lowest point on the floor. That height comes from the model
-itself (forward kinematics of the heavy plant), so it follows any change to the geometry.
+Whether the leg collapsed is the metrics table's verdict (compute_metrics: `below_standing`,
+`collapsed`, `diverged`), not recomputed here; the figure draws the standing height that
+verdict was measured against (the final chassis z plus `below_standing`) and the threshold
+`collapse_drop` below it.
 """
 
 from __future__ import annotations
@@ -16,22 +16,27 @@ import pyarrow as pa
 from matplotlib.figure import Figure
 
 from g2p.artifacts import schema as S
-from g2p.figures.common import FigureError, Style, new_figure, outside_legend, save
+from g2p.figures.common import LEARNER, FigureError, Style, new_figure, outside_legend, save, select
 from g2p.figures.evaluation import CHASSIS_LABELS, _angle_panels, _one_run, _panel_size, _runs_of_trial
-from g2p.plant.standing import standing_chassis_height  # noqa: F401  (re-exported for figures)
 
 
-def collapse_verdicts(raw: pa.Table, trial: int, standing_z: float, collapse_drop: float) -> dict[str, str]:
-    """Per controller: 'collapsed', 'held' or 'diverged', from the final chassis height."""
-    rows = _runs_of_trial(raw, trial)
+def collapse_verdicts(metrics: pa.Table, trial: int, learner: int | None = None) -> dict[str, tuple[str, float]]:
+    """Per controller: ('collapsed' | 'held' | 'diverged', below_standing in m) from the metrics
+    rows of `trial` (and `learner`, when the table has learners)."""
+    keys = {S.TRIAL: int(trial)}
+    if learner is not None and LEARNER in metrics.column_names:
+        keys[LEARNER] = int(learner)
     out = {}
     for ctrl in ("open", "closed"):
-        run = _one_run(rows, ctrl)
-        z = run[S.CHASSIS[1]].to_numpy()
-        if bool(run[S.DIVERGED][0].as_py()) or not np.isfinite(z[-1]):
-            out[ctrl] = "diverged"
+        rows = select(metrics, **keys, controller=ctrl)
+        if rows.num_rows != 1:
+            raise FigureError(f"metrics hold {rows.num_rows} rows for {keys} controller={ctrl!r}; expected one")
+        r = rows.to_pylist()[0]
+        below = float(r[S.BELOW_STANDING]) if r[S.BELOW_STANDING] is not None else float("nan")
+        if r[S.DIVERGED] or not np.isfinite(below):
+            out[ctrl] = ("diverged", below)
         else:
-            out[ctrl] = "collapsed" if z[-1] < standing_z - collapse_drop else "held"
+            out[ctrl] = ("collapsed" if r[S.COLLAPSED] else "held", below)
     return out
 
 
@@ -46,21 +51,27 @@ def _shade_phases(axes, durations: Sequence[float], style: Style) -> None:
                    label=f"0-{end:g} s: the task's first posture, before the final one" if i == 0 else "_nolegend_")
 
 
-def posture_under_weight(raw: pa.Table, trial: int, standing_z: float, collapse_drop: float, style: Style,
-                         out: Sequence[str | Path], title: str = "", phases: Sequence[float] = ()) -> Figure:
+def posture_under_weight(raw: pa.Table, metrics: pa.Table, trial: int, collapse_drop: float, style: Style,
+                         out: Sequence[str | Path], title: str = "", phases: Sequence[float] = (),
+                         learner: int | None = None) -> Figure:
     """Desired vs open- vs closed-loop angles and the chassis height under the weight, with the
-    standing height and the collapse threshold (standing_z - collapse_drop) drawn in; the task's
-    phases before the last (durations `phases`, s) are shaded."""
+    metrics' verdict per loop, the standing height it was measured against and the collapse
+    threshold (`collapse_drop` below it) drawn in; the task's phases before the last (durations
+    `phases`, s) are shaded."""
     if not collapse_drop > 0:
         raise FigureError(f"collapse_drop={collapse_drop!r} m must be > 0")
     rows = _runs_of_trial(raw, trial)
     runs = {c: _one_run(rows, c) for c in ("open", "closed")}
-    verdict = collapse_verdicts(raw, trial, standing_z, collapse_drop)
+    verdict = collapse_verdicts(metrics, trial, learner)
+    final_z = {c: float(run[S.CHASSIS[1]].to_numpy()[-1]) for c, run in runs.items()}
+    standing = [final_z[c] + verdict[c][1] for c in runs if np.isfinite(final_z[c] + verdict[c][1])]
+    if not standing:
+        raise FigureError(f"posture trial {trial}: both runs diverged, no standing height to draw")
+    standing_z = standing[0]
     fig, axes = new_figure(style, _panel_size(style, 1), len(S.Q) + 1, 1, sharex=True)
     axes = axes[:, 0]
-    final_z = {c: run[S.CHASSIS[1]].to_numpy()[-1] for c, run in runs.items()}
     _angle_panels(axes[: len(S.Q)], runs, style,
-                  suffix={c: f"; {verdict[c]} (final z {final_z[c]:.3f} m)" for c in runs})
+                  suffix={c: f"; {verdict[c][0]} (final z {final_z[c]:.3f} m)" for c in runs})
     _shade_phases(axes, phases, style)
     ax = axes[-1]
     for ctrl, run in runs.items():

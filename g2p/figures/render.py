@@ -14,7 +14,6 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pyarrow as pa
 from matplotlib.figure import Figure
 
@@ -169,16 +168,11 @@ def plot_posture(cfg: Mapping[str, Any], inputs: Mapping[str, Paths], outputs: S
     name, exp = _experiment(cfg)
     trial = int(exp.get("sample_trial", 0))
     raw = _sample_learner(cfg, _read(inputs, "raw", trial))
-    run = select(raw, controller="open").sort_by(S.FRAME_INDEX)
-    if run.num_rows == 0:
-        raise FigureError(f"posture trial {trial} has no open-loop run in {[str(p) for p in _paths(inputs, 'raw')]}")
-    final = [float(run[c][-1].as_py()) for c in S.Q_DES]
-    if not np.all(np.isfinite(final)):
-        raise FigureError(f"final desired posture {final} is not finite")
-    standing = posture.standing_chassis_height(need(cfg, "plant", "params"), exp["plant"], final)
+    learner = int(need(cfg["figures"], "sample_learner", "figures")) if LEARNER in raw.column_names else None
     phases = [float(need(p, "duration", "task.phases[]")) for p in task_params(cfg, name, trial).get("phases", [])]
-    return posture.posture_under_weight(raw, trial, standing, float(need(exp, "collapse_drop", "experiment.posture")),
-                                        _style(cfg), outputs, _title(exp), phases=phases)
+    return posture.posture_under_weight(raw, _read(inputs, "metrics"), trial,
+                                        float(need(exp, "collapse_drop", "experiment.posture")),
+                                        _style(cfg), outputs, _title(exp), phases=phases, learner=learner)
 
 
 def _rows(cfg: Mapping[str, Any]) -> tuple[Mapping[str, Any], Style, list]:

@@ -133,8 +133,8 @@ def _figure_table():
         group = "Refinement" if kind == "babbling_duration" else "Evaluation"
         t[kind] = Figure(kind, label, group, [e], {"metrics": (lambda e=e: metrics_file(e))}, sections, e)
     e = FIG_SINGLE["posture"]
-    t["posture"] = Figure("posture", "posture under a weight", "Evaluation", [e], {"raw": lambda e=e: sample_shard(e)},
-                          ("plant", "task"), e)
+    t["posture"] = Figure("posture", "posture under a weight", "Evaluation", [e], {"raw": lambda e=e: sample_shard(e),
+                          "metrics": lambda e=e: metrics_file(e)}, ("task",), e)
     for e, spec in FIG["sample_runs"].items():
         t[f"sample_run_{e}"] = Figure("sample_run", f"sample run: {e}", "Evaluation", [e],
                                       {"raw": lambda e=e: sample_shard(e)}, ("plant", "task"), e,
