@@ -70,8 +70,13 @@ def recording_summary(experiment: str) -> str:
     return f"{RECORDINGS}/{experiment}/summary.rrd"
 
 
+def robustness_root(seed: int | str) -> str:
+    """The working directory of seed `seed`'s study in `snakemake robustness` (every path above, under it)."""
+    return f"{DATA}/robustness/seed_{seed}"
+
+
 def robustness_claims(seed: int | str) -> str:
-    return f"{DATA}/robustness/seed_{seed}/claims.parquet"
+    return f"{robustness_root(seed)}/claims.parquet"
 
 
 def under(root: str | Path, rel: str) -> Path:

@@ -10,7 +10,6 @@ unknown claim id) must fail with a message naming the problem.
 from __future__ import annotations
 
 import copy
-import json
 import math
 import re
 import subprocess
@@ -578,15 +577,16 @@ def test_robustness_aggregates_seeds(base_cfg, tmp_path):
         assert f"| {seed} | `{path}` | `{config_hash(snap)}` |" in text
 
 
-def test_nested_run_command_forwards_overrides_and_replaces_the_seed():
+def test_seed_modules_replace_the_seed_and_reuse_the_study_for_its_own_seed():
     ov = rb.seed_overrides(["preset=quick", "seed=7", "experiment.cyclical.trials=5"], 2020)
     assert ov == ["preset=quick", "experiment.cyclical.trials=5", "seed=2020"]
-    cmd = rb.nested_command(REPO / "Snakefile", "data/robustness/seed_2020", 2, ["data/metrics/cyclical.parquet"], ov)
-    assert cmd[cmd.index("--directory") + 1] == "data/robustness/seed_2020"
-    assert json.loads(cmd[cmd.index("--config") + 1].split("=", 1)[1]) == ov
+    conf = rb.module_config({"overrides": ["preset=quick", "seed=7"], "conf_dir": "/x"}, 2021)
+    assert conf == {"overrides": ["preset=quick", "seed=2021"], "conf_dir": "/x", rb.MEMBER_KEY: True}
     cfg = load(["preset=quick"])
+    assert rb.seed_root(cfg, cfg["seed"]) == "." and rb.seed_root(cfg, 2020) == "data/robustness/seed_2020"
+    assert rb.module_seeds(cfg, [cfg["seed"], 2020, 2021]) == [2020, 2021]
     targets = rb.seed_targets(cfg)
-    assert "data/stats/switched_maps.parquet" in targets
+    assert "data/stats/switched_maps.parquet" in targets and "data/config.yaml" in targets
     assert {f"data/metrics/{e}.parquet" for e in cfg["experiment"]} <= set(targets)
 
 
@@ -599,10 +599,27 @@ def _dry_run(workdir: Path, target: str) -> str:
 
 
 def test_robustness_target_is_apart_from_all(tmp_path):
+    """Each other seed's study is jobs of the same DAG (rules robustness_seed_<s>_*, no Snakemake
+    inside a job); the configured seed's claims read the study itself."""
     out = _dry_run(tmp_path, "robustness")
-    seeds = load(["preset=quick"])["report"]["robustness"]["seeds"]
-    assert re.search(rf"repeat_seed\s+{len(seeds)}\b", out), out[-2000:]
+    cfg = load(["preset=quick"])
+    seeds = cfg["report"]["robustness"]["seeds"]
+    others = [s for s in seeds if s != cfg["seed"]]
+    assert len(others) == len(seeds) - 1, "the default config's seed is one of the robustness seeds"
+    assert re.search(rf"seed_claims\s+{len(seeds)}\b", out), out[-2000:]
     assert re.search(r"summarize_robustness\s+1\b", out)
+    n_eval = int(re.search(r"\n\s*evaluate\s+(\d+)\b", out).group(1))
+    for s in others:
+        assert re.search(rf"robustness_seed_{s}_evaluate\s+{n_eval}\b", out)
+        assert re.search(rf"robustness_seed_{s}_statistics\s+1\b", out)
+        assert f"data/robustness/seed_{s}/data/metrics/cyclical.parquet" in out
+    assert f"robustness_seed_{cfg['seed']}_" not in out
     everything = _dry_run(tmp_path, "all")
     assert re.search(r"write_report\s+1\b", everything)
-    assert "repeat_seed" not in everything and "summarize_robustness" not in everything
+    assert "robustness_seed_" not in everything and "summarize_robustness" not in everything
+
+
+def test_report_settings_need_only_the_sections_the_robustness_rules_pass(base_cfg):
+    """summarize_robustness and seed_claims get the report and stats sections (rule params): enough."""
+    settings = load_settings({k: copy.deepcopy(base_cfg[k]) for k in ("report", "stats")})
+    assert list(settings.seeds) == list(base_cfg["report"]["robustness"]["seeds"])

@@ -33,8 +33,9 @@ FIGURE_DIR = Path(paths.FIGURES)
 # (scipy.stats.percentileofscore kind="mean").
 PERCENTILE_KIND = "mean"
 # Rules that are not stages of the study: the report itself and the robustness target (whose
-# nested runs are accounted for in reports/robustness.md).
-NOT_STAGES = ("write_report", "repeat_seed", "summarize_robustness")
+# other seeds' studies keep their own benchmarks under data/robustness/seed_<s>, accounted for in
+# reports/robustness.md).
+NOT_STAGES = ("write_report", "seed_claims", "summarize_robustness")
 
 
 @dataclass

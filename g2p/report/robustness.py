@@ -1,19 +1,18 @@
 """Beyond the paper: the study repeated over several root seeds, each claim restated across them.
 
-`snakemake robustness` runs, for each seed of report.robustness.seeds, the pipeline's metrics and
-statistics in a directory of its own (data/robustness/seed_<s>, a nested Snakemake run with the
-user's overrides plus `seed=<s>`, so babbling, maps and tasks all change), evaluates every claim
-there (`run_seed` -> claims.parquet, CLAIMS_SCHEMA), and then `write_robustness` restates each
-claim with its verdict per seed, the across-seed mean of its value with a Student-t interval,
-and the range.
+`snakemake robustness` runs, for each seed of report.robustness.seeds, the study's metrics and
+statistics with the user's overrides plus `seed=<s>` (babbling, maps and tasks all change). Each
+seed's study is this same workflow loaded as a Snakemake module (`module_config`, prefix
+`paths.robustness_root(s)`), so its jobs are jobs of the one DAG: scheduled, sharded and sent to
+a cluster executor like the study's own (no Snakemake run inside a job). The config's own seed
+is the study itself, not run twice. `write_seed_claims` evaluates every claim on one seed's
+study (-> claims.parquet, CLAIMS_SCHEMA), and `write_robustness` restates each claim with its
+verdict per seed, the across-seed mean of its value with a Student-t interval, and the range.
 """
 
 from __future__ import annotations
 
-import json
 import math
-import subprocess
-import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -26,40 +25,48 @@ from g2p import paths
 from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import git_revision, provenance, read_meta, read_table, write_table, write_text
 from g2p.config import config_hash
-from g2p.report.build import ClaimResult, evaluate_claims
+from g2p.report.build import ClaimResult, evaluate_claims, raw_inputs
 from g2p.report.checks import FAIL, HOLDS, NA, NOT_EVALUATED, NOT_HOLD, PARTLY, PASS, POINT, format_value
 from g2p.report.provenance import load_snapshot, stages
 from g2p.report.settings import load_settings
 
+MEMBER_KEY = "robustness_member"  # Snakemake config key a seed's module carries (it loads no seed modules itself)
+RULE_PREFIX = "robustness_seed_"  # a seed module's rules are named robustness_seed_<s>_<rule>
 
-def seed_dir(seed: int) -> Path:
-    return Path(paths.robustness_claims(int(seed))).parent
+
+def seed_root(cfg: Mapping[str, Any], seed: int) -> str:
+    """Where seed `seed`'s study lives: the study itself for the config's own seed, else its module's prefix."""
+    return "." if int(seed) == int(cfg["seed"]) else paths.robustness_root(int(seed))
+
+
+def module_seeds(cfg: Mapping[str, Any], seeds: Sequence[int]) -> list[int]:
+    """The seeds that need a study of their own (all but the config's own seed)."""
+    return [int(s) for s in seeds if int(s) != int(cfg["seed"])]
+
+
+def module_name(seed: int) -> str:
+    return f"{RULE_PREFIX}{int(seed)}"
+
+
+def module_config(config: Mapping[str, Any], seed: int) -> dict:
+    """The Snakemake config of seed `seed`'s module: the user's, with the root seed replaced."""
+    return {**config, "overrides": seed_overrides(config.get("overrides", []), seed), MEMBER_KEY: True}
 
 
 def seed_targets(cfg: Mapping[str, Any]) -> list[str]:
-    """What a seed's nested run makes: every experiment's metrics and the statistics table."""
+    """What the claims of one seed read (relative to its root): the config snapshot, every
+    experiment's metrics, the statistics table, and the raw logs some claims read."""
     out = [paths.CONFIG_SNAPSHOT] + [paths.metrics(e) for e in sorted(cfg["experiment"])]
     stats = cfg.get("stats") or {}
     if stats.get("experiment") in cfg["experiment"]:
         out.append(paths.stats(stats["experiment"]))
-    return out
+    return out + [p for p in raw_inputs(cfg) if p not in out]
 
 
 def seed_overrides(overrides: Sequence[str], seed: int) -> list[str]:
     """The user's overrides with the root seed replaced by `seed`."""
     keep = [str(o) for o in overrides if str(o).split("=", 1)[0].lstrip("+~") != "seed"]
     return keep + [f"seed={int(seed)}"]
-
-
-def nested_command(snakefile: str | Path, workdir: str | Path, cores: int, targets: Sequence[str],
-                   overrides: Sequence[str], conf_dir: str | Path | None = None) -> list[str]:
-    """The Snakemake command line of one seed's run (arguments, no shell)."""
-    cmd = [sys.executable, "-m", "snakemake", "-s", str(Path(snakefile).resolve()), "--directory", str(workdir),
-           "--cores", str(int(cores)), "--rerun-incomplete", *targets,
-           "--config", f"overrides={json.dumps(list(overrides))}"]
-    if conf_dir:
-        cmd.append(f"conf_dir={Path(conf_dir).resolve()}")
-    return cmd
 
 
 def claims_to_table(results: Sequence[ClaimResult], seed: int) -> pa.Table:
@@ -76,26 +83,6 @@ def claims_to_table(results: Sequence[ClaimResult], seed: int) -> pa.Table:
                      S.N_FAIL: statuses.count(FAIL), S.N_NA: statuses.count(NA), S.N_DIVERGED: r.n_diverged,
                      S.REASON: r.reason})
     return pa.Table.from_pylist(rows, schema=S.CLAIMS_SCHEMA)
-
-
-def run_seed(seed: int, *, snakefile: str | Path, overrides: Sequence[str], out: str | Path, cores: int = 1,
-             conf_dir: str | Path | None = None, targets: Sequence[str] | None = None) -> Path:
-    """Run the study's metrics for `seed` in the directory of `out`, then write its claims table."""
-    out = Path(out)
-    workdir = out.parent
-    workdir.mkdir(parents=True, exist_ok=True)
-    if targets is None:
-        from g2p.config import load
-
-        targets = seed_targets(load(seed_overrides(overrides, seed), conf_dir=conf_dir))
-    cmd = nested_command(snakefile, workdir, cores, targets, seed_overrides(overrides, seed), conf_dir)
-    print("running:", " ".join(cmd), flush=True)
-    res = subprocess.run(cmd, capture_output=True, text=True)
-    print(res.stdout[-20000:], res.stderr[-20000:], sep="\n", flush=True)
-    if res.returncode:
-        raise RuntimeError(f"the pipeline for seed {seed} failed (exit {res.returncode}) in {str(workdir)!r}; its "
-                           f"output is above and its job logs are under {str(workdir / 'logs')!r}")
-    return write_seed_claims(workdir, seed, out, overrides=overrides, targets=targets)
 
 
 def write_seed_claims(workdir: str | Path, seed: int, out: str | Path, *, overrides: Sequence[str] = (),
@@ -176,7 +163,8 @@ def render_robustness(agg: Sequence[Mapping[str, Any]], level: float, overrides:
     seeds = agg[0]["seeds"] if agg else []
     lines = ["# Robustness: every claim over several root seeds", "",
              f"The study's metrics and statistics were rerun for seeds {', '.join(map(str, seeds))} (babbling, maps "
-             f"and tasks all drawn anew; overrides {list(overrides) or 'none'}), each in `data/robustness/seed_<s>`, "
+             f"and tasks all drawn anew; overrides {list(overrides) or 'none'}), each in `data/robustness/seed_<s>` "
+             "(the configured seed's study is the main study itself), "
              "and every claim of `reports/report.md` evaluated there with the same thresholds. Across seeds a claim "
              "holds when it holds for every seed, does not hold when it fails for every seed, and holds partly "
              f"otherwise. The interval is a {level * 100:g} % Student-t interval of the mean of the claim's value "

@@ -245,6 +245,13 @@ def report_targets():
     return [g2p_paths.REPORT_MD]
 
 
+def seed_claim_inputs(seed):
+    """What seed `seed`'s claims read: its study's metrics, statistics and raw logs (the study
+    itself for the config's own seed, else its module's, under data/robustness/seed_<s>)."""
+    root = g2p_robustness.seed_root(CFG, seed)
+    return [str(g2p_paths.under(root, p)) if root != "." else p for p in g2p_robustness.seed_targets(CFG)]
+
+
 # ---- html.smk's helpers
 
 

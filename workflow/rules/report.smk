@@ -1,6 +1,6 @@
 # The reproduction report (g2p.report): every claim of the paper checked against this run's
 # metrics, side by side with the published numbers, with provenance; and, apart from `all`,
-# `snakemake robustness`: the study repeated per seed (conf/report/claims.yaml) in its own directory.
+# `snakemake robustness`: the study repeated per seed (conf/report/claims.yaml), each seed's jobs in this DAG.
 
 
 rule calibrate:
@@ -43,24 +43,24 @@ rule write_report:
         "../scripts/report.py"
 
 
-rule repeat_seed:
+rule seed_claims:
+    input:
+        lambda w: seed_claim_inputs(int(w.seed)),
     output:
         g2p_paths.robustness_claims("{seed}"),
     log:
-        "logs/repeat_seed/seed_{seed}.log",
+        "logs/seed_claims/seed_{seed}.log",
     params:
         cfg=lambda w: params_of("report", robustness_seed=int(w.seed), overrides=list(config.get("overrides", [])),
-                                conf_dir=str(Path(config["conf_dir"]).resolve()) if config.get("conf_dir") else None,
-                                targets=g2p_robustness.seed_targets(CFG)),
-        snakefile=workflow.main_snakefile,
+                                root=g2p_robustness.seed_root(CFG, int(w.seed)), targets=g2p_robustness.seed_targets(CFG)),
     wildcard_constraints:
         seed=r"\d+",
-    threads: lambda wildcards: workflow.cores  # resolved at run time (`--report` sets no cores)
+    threads: 1
     resources:
-        mem_mb=6000,
-        runtime=600,
+        mem_mb=2000,
+        runtime=10,
     script:
-        "../scripts/report_seed.py"
+        "../scripts/seed_claims.py"
 
 
 rule summarize_robustness:
@@ -71,7 +71,7 @@ rule summarize_robustness:
     log:
         "logs/summarize_robustness/robustness.log",
     params:
-        cfg=lambda w: params_of("report", overrides=list(config.get("overrides", []))),
+        cfg=lambda w: params_of("report", "stats", overrides=list(config.get("overrides", []))),
     threads: 1
     script:
         "../scripts/report_robustness.py"
@@ -80,3 +80,14 @@ rule summarize_robustness:
 rule robustness:
     input:
         g2p_paths.ROBUSTNESS_MD,
+
+
+# Each seed but the config's own is this workflow again, as a module with the user's overrides plus
+# seed=<s> under data/robustness/seed_<s>: its jobs join this DAG (rules robustness_seed_<s>_*).
+if not config.get(g2p_robustness.MEMBER_KEY):
+    for _seed in g2p_robustness.module_seeds(CFG, REPORT.seeds):
+        _module = g2p_robustness.module_name(_seed)
+        workflow.module(_module, snakefile=workflow.main_snakefile, config=g2p_robustness.module_config(config, _seed),
+                        prefix=g2p_robustness.seed_root(CFG, _seed))
+        workflow.userule(rules=("*",), from_module=_module, exclude_rules=("all",), name_modifier=f"{_module}_*",
+                         lineno=0)(lambda: None)
