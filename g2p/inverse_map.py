@@ -33,14 +33,16 @@ from g2p.artifacts.parquet import corrupt, temp_path
 N_IN = 6
 N_OUT = 3
 DIGEST_KEY = "g2p.sha256"  # safetensors metadata key of the array digests
-_ARRAYS = ("W1", "b1", "W2", "b2", "x_mean", "x_scale", "best_loss", "no_improvement", "n_iter")
+_ARRAYS = ("W1", "b1", "W2", "b2", "x_mean", "x_scale", "x_min", "x_max", "best_loss", "no_improvement", "n_iter")
 
 
 @dataclass
 class MapBank:
     """K inverse maps. Shapes: W1 (K, 6, H), b1 (K, H), W2 (K, H, 3), b2 (K, 3),
-    x_mean/x_scale (K, 6) input standardisation (0/1 when off); early-stopping state per map:
-    best_loss (K,), no_improvement (K,), n_iter (K,) epochs run so far."""
+    x_mean/x_scale (K, 6) input standardisation (0/1 when off); x_min/x_max (K, 6) the range of
+    the inputs of the map's last fit (NaN before any: what the map has seen, so a run can tell
+    when it asks the map to extrapolate); early-stopping state per map: best_loss (K,),
+    no_improvement (K,), n_iter (K,) epochs run so far."""
 
     W1: np.ndarray
     b1: np.ndarray
@@ -48,6 +50,8 @@ class MapBank:
     b2: np.ndarray
     x_mean: np.ndarray
     x_scale: np.ndarray
+    x_min: np.ndarray
+    x_max: np.ndarray
     best_loss: np.ndarray
     no_improvement: np.ndarray
     n_iter: np.ndarray
@@ -70,6 +74,12 @@ class MapBank:
         idx = np.asarray(idx, dtype=int)
         return replace(self, **{a: getattr(self, a)[idx].copy() for a in _ARRAYS}, meta=dict(self.meta))
 
+    def assign(self, idx: Sequence[int] | np.ndarray, other: MapBank) -> None:
+        """Put `other`'s maps (in order) at `idx` of this bank, in place."""
+        idx = np.asarray(idx, dtype=int)
+        for a in _ARRAYS:
+            getattr(self, a)[idx] = getattr(other, a)
+
     @staticmethod
     def concat(banks: Sequence[MapBank]) -> MapBank:
         arrays = {a: np.concatenate([getattr(b, a) for b in banks]) for a in _ARRAYS}
@@ -90,6 +100,7 @@ class MapBank:
         which = np.asarray(which)
         if x.ndim != 2 or x.shape[1] != N_IN or which.shape != (x.shape[0],):
             raise ValueError(f"x must be (B, {N_IN}) with which (B,); got {x.shape}, {which.shape}")
+        self._check_which(which, "predict")
         return self.rows_forward(which)(x)
 
     def predict_one(self, i: int, x: np.ndarray) -> np.ndarray:
@@ -97,6 +108,7 @@ class MapBank:
         x = self._finite_rows(x, "predict_one")
         if x.ndim != 2 or x.shape[1] != N_IN:
             raise ValueError(f"x must have shape (N, {N_IN}), got {x.shape}")
+        self._check_which(np.array([i]), "predict_one")
         return self.rows_forward(np.full(x.shape[0], int(i)))(x)
 
     def rows_forward(self, which: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
@@ -140,7 +152,7 @@ class MapBank:
         K = self.W1.shape[0] if self.W1.ndim == 3 else -1
         H = self.W1.shape[2] if self.W1.ndim == 3 else -1
         shapes = {"W1": (K, N_IN, H), "b1": (K, H), "W2": (K, H, N_OUT), "b2": (K, N_OUT), "x_mean": (K, N_IN),
-                  "x_scale": (K, N_IN), "best_loss": (K,), "no_improvement": (K,), "n_iter": (K,)}
+                  "x_scale": (K, N_IN), "x_min": (K, N_IN), "x_max": (K, N_IN), "best_loss": (K,), "no_improvement": (K,), "n_iter": (K,)}
         for a, shape in shapes.items():
             arr = getattr(self, a)
             if not isinstance(arr, np.ndarray) or arr.shape != shape:
@@ -158,6 +170,10 @@ class MapBank:
         if bad.size:
             m, i = (int(v) for v in bad[0])
             raise ValueError(f"{source}: array x_scale must be > 0 everywhere; map {m}, input {i} is {self.x_scale[m, i]}")
+        lo, hi = self.x_min, self.x_max
+        if np.any(np.isnan(lo) != np.isnan(hi)) or np.any(lo > hi) or np.any(np.isinf(lo) | np.isinf(hi)):
+            raise ValueError(f"{source}: array x_min and x_max must be finite with x_min <= x_max, or NaN together "
+                             "(a map not fitted yet)")
         if np.any(self.best_loss != self.best_loss) or np.any(self.no_improvement < 0) or np.any(self.n_iter < 0):
             raise ValueError(f"{source}: best_loss must not be NaN and no_improvement, n_iter must be >= 0")
         return self
@@ -248,6 +264,8 @@ def init_maps(k: int, rngs: Sequence[np.random.Generator], hidden: int, dtype: s
         **arr,
         x_mean=np.zeros((k, N_IN), dt),
         x_scale=np.ones((k, N_IN), dt),
+        x_min=np.full((k, N_IN), np.nan),
+        x_max=np.full((k, N_IN), np.nan),
         best_loss=np.full(k, np.inf),
         no_improvement=np.zeros(k, np.int64),
         n_iter=np.zeros(k, np.int64),
@@ -506,6 +524,8 @@ def train(
             if not out.trained[i]:  # fixed at the first fit so warm starts see the same inputs
                 out.x_mean[i] = x.mean(0)
                 out.x_scale[i] = np.where(x.std(0) > 0, x.std(0), 1.0)
+    for i, (x, _) in enumerate(datasets):  # what this fit shows the map
+        out.x_min[i], out.x_max[i] = x.min(0), x.max(0)
     data = _Data.of(out, datasets, hp.dtype)
     opt = _Adam.of(out, hp)
     stop = _Stopping.of(out)

@@ -24,7 +24,7 @@ import numpy as np
 
 from g2p.control import CONTROLLERS, ClosedLoopState, closed_loop_rows
 from g2p.inverse_map import MapBank
-from g2p.kinematics import velocities_of
+from g2p.kinematics import KINEMATICS_COLUMNS, velocities_of
 from g2p.plant import JOINTS, Leg
 
 
@@ -80,6 +80,8 @@ class Result:
 
     desired, actual, commanded_velocity: (N, 2) rad and rad/s; activations: (N, 3) applied
     (clipped to 0..1); chassis: (N, 3) m. `diverged[b]` is None or the reason.
+    outside_training: (N,) bool, the commanded velocity of a joint outside the range of that
+    velocity in the map's last fit (`MapBank.x_min/x_max`): the map extrapolates there.
     """
 
     desired: list[np.ndarray]
@@ -88,6 +90,7 @@ class Result:
     commanded_velocity: list[np.ndarray]
     chassis: list[np.ndarray]
     diverged: list[str | None]
+    outside_training: list[np.ndarray] = field(default_factory=list)
     labels: list[str] = field(default_factory=list)
     steps: int = 0
     timing: dict = field(default_factory=dict)  # seconds: physics (stepping loop), control (the rest)
@@ -126,8 +129,10 @@ def simulate(
     perm = sorted(range(len(trials)), key=lambda b: trials[b].controller != "closed")
     res = _simulate_sorted([trials[b] for b in perm], maps, divergence_warnings, check_every, progress)
     _flag_invalid(res, [trials[b] for b in perm], joint_range_margin)
+    res.outside_training = _outside_training(res, [trials[b] for b in perm], maps)
     inv = np.argsort(perm)
-    for f in ("desired", "actual", "activations", "commanded_velocity", "chassis", "diverged", "labels"):
+    for f in ("desired", "actual", "activations", "commanded_velocity", "chassis", "diverged", "outside_training",
+              "labels"):
         vals = getattr(res, f)
         setattr(res, f, [vals[i] for i in inv])
     return res
@@ -301,6 +306,20 @@ def _simulate_sorted(trials: Sequence[Trial], maps: MapBank, divergence_warnings
         if progress is not None and (n + 1) % 500 == 0:
             progress(n + 1, run.n_max)
     return run.result(time.perf_counter() - t_start)
+
+
+VELOCITY_INPUTS = [KINEMATICS_COLUMNS.index(c) for c in ("qd_hip", "qd_knee")]  # the map inputs a command sets
+
+
+def _outside_training(res: Result, trials: Sequence[Trial], maps: MapBank) -> list[np.ndarray]:
+    """Per run and step: a joint's commanded velocity outside that velocity's range in the
+    map's last fit (NaN steps of a diverged run are not counted)."""
+    out = []
+    for b, t in enumerate(trials):
+        lo, hi = maps.x_min[t.map_index, VELOCITY_INPUTS], maps.x_max[t.map_index, VELOCITY_INPUTS]
+        v = res.commanded_velocity[b]
+        out.append(np.any((v < lo) | (v > hi), axis=1))
+    return out
 
 
 def _flag_invalid(res: Result, trials: Sequence[Trial], margin: float | None) -> None:

@@ -97,7 +97,7 @@ def raw(experiment: str, trials: list[int], n: int = 200, offsets=(0.3, 0.05), z
                     "q_hip": act[:, 0], "q_knee": act[:, 1], "act_0": 0.1, "act_1": 0.2, "act_2": 0.3,
                     "qd_cmd_hip": 0.0, "qd_cmd_knee": 0.0, "chassis_x": np.linspace(0.0, 1.0 + trial, n),
                     "chassis_z": np.linspace(0.1, z1, n), S.DIVERGED: div,
-                    S.DIVERGENCE_REASON: "mjWARN_BADQACC" if div else ""}
+                    S.DIVERGENCE_REASON: "mjWARN_BADQACC" if div else "", S.QD_CMD_OUTSIDE: False}
             for c in S.RAW_SCHEMA.names:
                 v = vals[c]
                 cols[c].extend(v.tolist() if isinstance(v, np.ndarray) else [v] * n)
@@ -375,6 +375,31 @@ def test_refinement_curves_mean_sd_per_refinement(tmp_path, style):
     np.testing.assert_allclose(by_gid(ax, f"{rows[1].label} learner 0").get_ydata(), [2.0, 1.0, np.nan])
     with pytest.raises(FigureError, match=r"no runs of row \(controller='closed', map='main'\)"):
         refinement_curves(m, [Row("closed", "main", "x", "k")], style, outs(tmp_path, "x"))
+
+
+def test_refinement_curves_mark_runs_that_leave_the_maps_training_range(tmp_path, style):
+    m = refinement_metrics(diverge={(1, 3, 0)})
+    # row 1 (CL, CL map): learner 0 extrapolates at refinements 2 and 3 (3 diverged: not marked),
+    # learner 2 at refinement 1 only on 4 % of its steps (below the 5 % mark)
+    frac = [0.0] * m.num_rows
+    for i, r in enumerate(m.to_pylist()):
+        if (r[S.CONTROLLER], r[S.MAP], r[S.TRIAL]) == ("closed", "cl_map", 0) and r[S.REFINEMENT] >= 2:
+            frac[i] = 0.3
+        if (r[S.CONTROLLER], r[S.MAP], r[S.TRIAL], r[S.REFINEMENT]) == ("closed", "cl_map", 2, 1):
+            frac[i] = 0.04
+    m = m.set_column(m.schema.get_field_index(S.OUTSIDE_TRAINING), S.OUTSIDE_TRAINING, pa.array(frac))
+    rows = style.rows_of(ROWS4)
+    fig = refinement_curves(m, rows, style, outs(tmp_path, "refine"), mark_above=0.05)
+    ax = fig.axes[0]
+    marks = [ln for ln in ax.lines if (ln.get_gid() or "").endswith("extrapolating")]
+    assert [ln.get_gid() for ln in marks] == [f"{rows[1].label} learner 0 extrapolating"]
+    np.testing.assert_allclose(marks[0].get_xdata(), [2])
+    np.testing.assert_allclose(marks[0].get_ydata(), [1.0])
+    assert "1 run commanding velocities outside the map's training range on > 5% of steps" in legend_texts(fig)
+    clean = refinement_curves(refinement_metrics(), rows, style, outs(tmp_path, "clean"), mark_above=0.05)
+    assert not any("training range" in t for t in legend_texts(clean))
+    with pytest.raises(FigureError, match=r"figures.extrapolation_mark=1.5; allowed: a fraction in \[0, 1\]"):
+        refinement_curves(m, rows, style, outs(tmp_path, "x"), mark_above=1.5)
 
 
 def test_unknown_row_is_refused(style):

@@ -14,7 +14,7 @@ import pytest
 from g2p.analysis.tables import metrics_from_files
 from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import INTEGRITY_KEY, CorruptArtifactError, ParquetSink, read_meta, read_table, write_table
-from g2p.inverse_map import DIGEST_KEY, MapBank, _digests, init_maps
+from g2p.inverse_map import _ARRAYS, DIGEST_KEY, MapBank, _digests, init_maps
 from g2p.kinematics import kinematics
 from g2p.plant import Leg
 from g2p.plant.model import build_spec
@@ -68,7 +68,7 @@ def raw_table(trials, res) -> pa.Table:
             cols[f.name] = frame
         elif f.name == S.TIMESTAMP:
             cols[f.name] = (frame + 1) * DT
-        elif f.name == S.DIVERGED:
+        elif f.name in (S.DIVERGED, S.QD_CMD_OUTSIDE):
             cols[f.name] = np.zeros(len(run), bool)
         elif pa.types.is_string(f.type):
             cols[f.name] = np.broadcast_to(np.asarray(strings.get(f.name, ""), dtype=object), run.shape)
@@ -250,8 +250,7 @@ def write_unchecked(bank: MapBank, path, drop_digests: bool = False) -> None:
     """Write `bank` as `save` does (digests included) but without `save`'s validation."""
     from safetensors.numpy import save_file
 
-    arrays = {a: np.ascontiguousarray(getattr(bank, a)) for a in
-              ("W1", "b1", "W2", "b2", "x_mean", "x_scale", "best_loss", "no_improvement", "n_iter")}
+    arrays = {a: np.ascontiguousarray(getattr(bank, a)) for a in _ARRAYS}
     meta = {"g2p": "{}"} | ({} if drop_digests else {DIGEST_KEY: json.dumps(_digests(arrays, "{}"))})
     save_file(arrays, str(path), metadata=meta)
 
@@ -274,6 +273,7 @@ def test_zero_scale_and_misshapen_maps_are_refused(cfg, trained_maps, legs, tmp_
         "b1": lambda b: setattr(b, "b1", np.zeros((2, b.hidden))),
         "x_mean": lambda b: b.x_mean.__setitem__((0, 1), np.inf),
         "n_iter": lambda b: setattr(b, "n_iter", b.n_iter.astype(float)),
+        "x_min": lambda b: b.x_min.__setitem__((0, 1), b.x_max[0, 1] + 1.0),  # min above max
     }
     for name, breakit in cases.items():
         broken = trained_maps.select([0])

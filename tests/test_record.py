@@ -92,6 +92,7 @@ def write_raw(path: Path, runs: list[dict], diverged_notes: list | None = None) 
         for c in S.SIGNALS:
             r[c] = np.asarray(r[c], dtype=S.RAW_SCHEMA.field(c).type.to_pandas_dtype()).astype(float)
         r.setdefault(LEARNER, np.zeros(len(r[S.TRIAL]), np.int32))
+        r.setdefault(S.QD_CMD_OUTSIDE, np.zeros(len(r[S.TRIAL]), bool))
         if S.DIVERGENCE_REASON in schema.names:  # the reason is in the file's note (logs.py reads either)
             r.setdefault(S.DIVERGENCE_REASON, [""] * len(r[S.TRIAL]))
     table = pa.concat_tables([pa.Table.from_pydict(r, schema=schema) for r in runs])

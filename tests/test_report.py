@@ -155,7 +155,7 @@ def posture_raw(cfg: dict, open_sink: float = 0.4, closed_sink: float = 0.0, clo
         z = np.linspace(0.10, standing - sink, n)
         cols = {S.EXPERIMENT: "posture", S.TRIAL: 0, S.LEARNER: learner, S.CONTROLLER: ctrl, S.CONDITION: "",
                 S.CONDITION_VALUE: math.nan, S.MAP: "main", S.REFINEMENT: 0, S.PLANT: "heavy", S.DIVERGED: False,
-                S.DIVERGENCE_REASON: ""}
+                S.DIVERGENCE_REASON: "", S.QD_CMD_OUTSIDE: False}
         for i in range(n):
             for k, v in cols.items():
                 rows[k].append(v)

@@ -295,3 +295,27 @@ def test_run_error_by_hand():
     assert run_error(desired, actual) == pytest.approx(0.25, rel=1e-12)
     with pytest.raises(ValueError, match=r"equal \(N, J\) arrays; got \(4, 2\), \(3, 2\)"):
         run_error(desired, actual[:3])
+
+
+def test_commanded_velocity_outside_the_maps_training_range_is_flagged(cfg, legs, trained_maps, babbling_data):
+    """The map records the range of each input in its fit; a step whose commanded velocity leaves
+    that range on either joint is flagged (here: the range narrowed to a band around zero)."""
+    kin = babbling_data.kinematics
+    np.testing.assert_array_equal(trained_maps.x_min[0], kin.min(0))
+    np.testing.assert_array_equal(trained_maps.x_max[0], kin.max(0))
+    ref = reference(cfg, seed=4, n=400)
+    bank = trained_maps.select([0, 1])
+    lim = 0.5 * np.abs(ref[:, 1]).max()  # half the task's peak hip velocity
+    bank.x_min[1, 1], bank.x_max[1, 1] = -lim, lim
+    trials = [Trial(ref, legs["in_air"], ctrl, map_index=m) for ctrl in ("open", "closed") for m in (0, 1)]
+    res = simulate(trials, bank).check_finite()
+    vmin, vmax = trained_maps.x_min[0, [1, 4]], trained_maps.x_max[0, [1, 4]]
+    for b, tr in enumerate(trials):
+        v = res.commanded_velocity[b]
+        lo = np.where([True, False], [-lim, vmin[1]], vmin) if tr.map_index == 1 else vmin
+        hi = np.where([True, False], [lim, vmax[1]], vmax) if tr.map_index == 1 else vmax
+        np.testing.assert_array_equal(res.outside_training[b], np.any((v < lo) | (v > hi), axis=1))
+    assert not res.outside_training[0].any()  # the open loop plays the reference, inside the babbled range
+    open_narrow = res.outside_training[1]
+    assert 0.05 < open_narrow.mean() < 0.95  # the narrowed map sees the task's fast phases as new
+    np.testing.assert_array_equal(open_narrow, np.abs(ref[:, 1]) > lim)

@@ -19,6 +19,7 @@ def _frames(runs: list[tuple[np.ndarray, np.ndarray, str]]) -> pa.Table:
                      (S.CONDITION, ""), (S.CONDITION_VALUE, np.nan), (S.MAP, "main"), (S.REFINEMENT, 0),
                      (S.PLANT, "in_air"), (S.DIVERGED, bool(why)), (S.DIVERGENCE_REASON, why)):
             cols[k] += [v] * n
+        cols[S.QD_CMD_OUTSIDE] += [i % 4 == 0 for i in range(n)]  # every fourth frame
         cols[S.FRAME_INDEX] += list(range(n))
         cols[S.TIMESTAMP] += list((np.arange(n) + 1) * 0.005)
         for j, c in enumerate(S.Q_DES):
@@ -78,6 +79,7 @@ def test_experiment_metrics_period_hold_error_and_standing(quick_cfg):
     m = metrics_from_frames(t, c, "posture").to_pandas()
     # 200 frames in the 1 s window, 100 of them off by 0.3: RMSE 0.3 * sqrt(1/2) per joint
     assert m.hold_error[0] == pytest.approx(0.3 * np.sqrt(0.5), rel=1e-6)
+    assert m.outside_training[0] == pytest.approx(0.25)  # every fourth of the 400 frames
     assert m.below_standing[0] == pytest.approx(0.4, abs=1e-6)
     assert bool(m.collapsed[0])
     assert np.isnan(m.task_period[0])

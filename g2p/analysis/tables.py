@@ -19,7 +19,8 @@ from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import read_meta, read_table, write_text
 
 # The raw-log columns the metrics read (activations and commands are not needed).
-METRIC_INPUTS = list(S.RUN_KEYS) + [S.FRAME_INDEX, *S.Q_DES, *S.Q, *S.CHASSIS, S.DIVERGED, S.DIVERGENCE_REASON]
+METRIC_INPUTS = list(S.RUN_KEYS) + [S.FRAME_INDEX, *S.Q_DES, *S.Q, *S.CHASSIS, S.QD_CMD_OUTSIDE, S.DIVERGED,
+                                     S.DIVERGENCE_REASON]
 
 
 def run_boundaries(table: pa.Table) -> np.ndarray:
@@ -30,7 +31,8 @@ def run_boundaries(table: pa.Table) -> np.ndarray:
 
 
 def metrics_from_frames(table: pa.Table, cfg: dict | None = None, name: str | None = None) -> pa.Table:
-    """One row per run: RMSE per joint, their mean (the error), forward travel, chassis drop, and,
+    """One row per run: RMSE per joint, their mean (the error), forward travel, chassis drop, the
+    fraction of frames whose commanded velocity lay outside the map's training range, and,
     given the experiment's config, its task period, hold-phase error and depth below standing.
 
     A diverged run keeps NaN metrics and `diverged=True`, so it can be counted, never averaged.
@@ -58,6 +60,8 @@ def metrics_from_frames(table: pa.Table, cfg: dict | None = None, name: str | No
     cols[S.N_FRAMES] = n.astype(np.int32)
     cols[S.FORWARD_TRAVEL] = np.where(diverged, np.nan, cx[ends - 1] - cx[starts])
     cols[S.CHASSIS_DROP] = np.where(diverged, np.nan, cz[starts] - cz[ends - 1])
+    outside = table[S.QD_CMD_OUTSIDE].to_numpy(zero_copy_only=False).astype(np.float64)
+    cols[S.OUTSIDE_TRAINING] = np.add.reduceat(outside, starts) / n
     extra = _experiment_metrics(cfg, name, cols, qd, q, cz, starts, ends, diverged)
     cols.update(extra)
     cols[S.DIVERGED] = diverged

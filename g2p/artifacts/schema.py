@@ -18,6 +18,8 @@ Raw run logs (one row per simulated frame, `RUN_KEYS + FRAME_KEYS + SIGNALS`):
     act_0, act_1, act_2       activations applied (0..1)
     qd_cmd_hip, qd_cmd_knee   commanded velocities (closed loop: corrected; open: desired), rad/s
     chassis_x, chassis_z      chassis position, m (x: forward travel on the gantry)
+    qd_cmd_outside_training bool  a joint's commanded velocity lies outside that velocity's range in
+                        the data of the map's last fit (the map extrapolates at this frame)
     diverged     bool   the run diverged or was invalid; its signal values are NaN from that point
     divergence_reason str  why ("" for a valid run)
 Metrics (one row per run): RUN_KEYS + METRIC columns. Babbling: kinematics + activations.
@@ -46,6 +48,7 @@ Q = ("q_hip", "q_knee")
 ACT = ("act_0", "act_1", "act_2")
 QD_CMD = ("qd_cmd_hip", "qd_cmd_knee")
 CHASSIS = ("chassis_x", "chassis_z")
+QD_CMD_OUTSIDE = "qd_cmd_outside_training"
 
 RUN_KEYS = (EXPERIMENT, TRIAL, LEARNER, CONTROLLER, CONDITION, CONDITION_VALUE, MAP, REFINEMENT, PLANT)
 FRAME_KEYS = (FRAME_INDEX, TIMESTAMP)
@@ -61,8 +64,9 @@ TASK_PERIOD = "task_period"          # s, the task's cycle period (NaN for tasks
 HOLD_ERROR = "hold_error"            # rad, the error over the run's last experiment.<name>.hold_window s
 BELOW_STANDING = "below_standing"    # m, standing chassis height at the final desired angles - final chassis z
 COLLAPSED = "collapsed"              # below_standing > experiment.<name>.collapse_drop
+OUTSIDE_TRAINING = "outside_training"  # fraction of frames whose commanded velocity the map never saw in its fit
 METRICS = (RMSE_HIP, RMSE_KNEE, ERROR, N_FRAMES, FORWARD_TRAVEL, CHASSIS_DROP, TASK_PERIOD, HOLD_ERROR, BELOW_STANDING,
-           COLLAPSED, DIVERGED, DIVERGENCE_REASON)
+           COLLAPSED, OUTSIDE_TRAINING, DIVERGED, DIVERGENCE_REASON)
 
 KINEMATICS = ("q_hip", "qd_hip", "qdd_hip", "q_knee", "qd_knee", "qdd_knee")
 
@@ -84,7 +88,7 @@ RAW_SCHEMA = pa.schema(
     # Signals are stored as float32 (1e-7 rad resolution): raw logs of every run stay a
     # fraction of the size, and metrics are computed from these stored values only.
     + [pa.field(c, pa.float32()) for c in SIGNALS]
-    + [pa.field(DIVERGED, pa.bool_()), pa.field(DIVERGENCE_REASON, pa.string())]
+    + [pa.field(QD_CMD_OUTSIDE, pa.bool_()), pa.field(DIVERGED, pa.bool_()), pa.field(DIVERGENCE_REASON, pa.string())]
 )
 
 # How raw logs are encoded (Parquet's own encodings; nothing is dropped): float signals split
@@ -94,7 +98,7 @@ RAW_SCHEMA = pa.schema(
 RAW_WRITE_OPTIONS = {
     "compression": "zstd",
     "use_dictionary": [EXPERIMENT, TRIAL, LEARNER, CONTROLLER, CONDITION, CONDITION_VALUE, MAP, REFINEMENT, PLANT,
-                       DIVERGED, DIVERGENCE_REASON],
+                       QD_CMD_OUTSIDE, DIVERGED, DIVERGENCE_REASON],
     "column_encoding": {TIMESTAMP: "BYTE_STREAM_SPLIT", FRAME_INDEX: "DELTA_BINARY_PACKED",
                         **{c: "BYTE_STREAM_SPLIT" for c in SIGNALS}},
 }
@@ -104,7 +108,8 @@ METRICS_SCHEMA = pa.schema(
     + [pa.field(RMSE_HIP, pa.float64()), pa.field(RMSE_KNEE, pa.float64()), pa.field(ERROR, pa.float64()),
        pa.field(N_FRAMES, pa.int32()), pa.field(FORWARD_TRAVEL, pa.float64()), pa.field(CHASSIS_DROP, pa.float64()),
        pa.field(TASK_PERIOD, pa.float64()), pa.field(HOLD_ERROR, pa.float64()), pa.field(BELOW_STANDING, pa.float64()),
-       pa.field(COLLAPSED, pa.bool_()), pa.field(DIVERGED, pa.bool_()), pa.field(DIVERGENCE_REASON, pa.string())]
+       pa.field(COLLAPSED, pa.bool_()), pa.field(OUTSIDE_TRAINING, pa.float64()), pa.field(DIVERGED, pa.bool_()),
+       pa.field(DIVERGENCE_REASON, pa.string())]
 )
 
 BABBLING_SCHEMA = pa.schema(

@@ -199,9 +199,8 @@ def _refinement_rounds(cfg: dict, name: str, learners: list[Learner], bank: MapB
                 sub = init_maps(len(refit), [cfg_rng(cfg, "refine_reinit", number, k, r) for k in refit],
                                 mcfg["hidden"], mcfg["dtype"])
             out = train(sub, data, rngs, mcfg)
+            bank.assign(refit, out.maps)
             for k, idx in enumerate(refit):
-                for a in ("W1", "b1", "W2", "b2", "x_mean", "x_scale", "best_loss", "no_improvement", "n_iter"):
-                    getattr(bank, a)[idx] = getattr(out.maps, a)[k]
                 learner = learners[idx // 2]
                 _loss_rows(loss_rows, name, learner, MAPS[idx % 2], r, out.loss_curves[k], data[k][0].shape[0])
         timing["training"] += time.perf_counter() - t0

@@ -65,28 +65,48 @@ def _curve(ax, runs: pa.Table, label: str, color: str, style: Style, band: bool 
     return refs, mean, sd
 
 
-def _learner_lines(ax, runs: pa.Table, row: Row, style: Style) -> None:
-    """One thin line per learner (a refinement experiment's trial is its own learner)."""
+def _learner_lines(ax, runs: pa.Table, row: Row, style: Style, mark_above: float | None = None) -> int:
+    """One thin line per learner (a refinement experiment's trial is its own learner), and an x on
+    each run whose commanded velocity left its map's training range on more than `mark_above` of
+    its steps (metric outside_training); returns how many runs were marked."""
+    marked = 0
     for t in unique(runs, S.TRIAL):
         one = select(runs, trial=int(t)).sort_by(S.REFINEMENT)
+        refs = one[S.REFINEMENT].to_numpy()
         err = one[S.ERROR].to_numpy(zero_copy_only=False).astype(float)
-        ax.plot(one[S.REFINEMENT].to_numpy(), err, "-", color=row.color, alpha=style.thin_alpha,
+        ax.plot(refs, err, "-", color=row.color, alpha=style.thin_alpha,
                 lw=style.line_width * 0.5, label="_nolegend_", gid=f"{row.label} learner {t}")
+        if mark_above is not None:
+            out = one[S.OUTSIDE_TRAINING].to_numpy(zero_copy_only=False).astype(float) > mark_above
+            out &= np.isfinite(err)
+            if out.any():
+                marked += int(out.sum())
+                ax.plot(refs[out], err[out], "x", color=row.color, ms=style.marker_size * 1.2,
+                        mew=style.line_width, label="_nolegend_", gid=f"{row.label} learner {t} extrapolating")
+    return marked
 
 
 def refinement_curves(metrics: pa.Table, rows: Sequence[Row], style: Style, out: Sequence[str | Path],
-                      title: str = "") -> Figure:
+                      title: str = "", mark_above: float | None = None) -> Figure:
     """Paper fig. 9 (and experiments 6, 7): mean ± sd error per refinement, one line and band
     per (controller, map) row, and each learner's own error as a thin line beside it (a diverged
-    run leaves a gap in its learner's line)."""
+    run leaves a gap in its learner's line); with `mark_above`, an x on each run whose commanded
+    velocity left its map's training range on more than that fraction of its steps."""
     if not rows:
         raise FigureError("refinement_curves needs at least one (controller, map) row")
+    if mark_above is not None and not 0.0 <= mark_above <= 1.0:
+        raise FigureError(f"config key figures.extrapolation_mark={mark_above!r}; allowed: a fraction in [0, 1]")
     fig, axes = new_figure(style, style.size("refinement_curves"))
     ax = axes[0, 0]
+    marked = 0
     for row in rows:
         runs = _row_runs(metrics, row)
-        _learner_lines(ax, runs, row, style)
+        marked += _learner_lines(ax, runs, row, style, mark_above)
         _curve(ax, runs, row.label, row.color, style)
+    if marked:
+        ax.plot([], [], "x", color="0.3", ms=style.marker_size * 1.2, mew=style.line_width, gid="extrapolation key",
+                label=f"{marked} run{'s' if marked > 1 else ''} commanding velocities outside the map's training "
+                      f"range on > {mark_above:.0%} of steps")
     ax.set_xlabel(REFINEMENT_LABEL)
     ax.set_ylabel(ERROR_LABEL)
     ax.set_ylim(bottom=0)

@@ -184,7 +184,8 @@ def _rows(cfg: Mapping[str, Any]) -> tuple[Mapping[str, Any], Style, list]:
 def plot_refinement_curves(cfg: Mapping[str, Any], inputs: Mapping[str, Paths],
                            outputs: Sequence[str | Path]) -> Figure:
     exp, style, rows = _rows(cfg)
-    return refinement.refinement_curves(_read(inputs, "metrics"), rows, style, outputs, _title(exp))
+    return refinement.refinement_curves(_read(inputs, "metrics"), rows, style, outputs, _title(exp),
+                                        mark_above=float(need(cfg["figures"], "extrapolation_mark", "figures")))
 
 
 def plot_babbling_duration(cfg: Mapping[str, Any], inputs: Mapping[str, Paths],
