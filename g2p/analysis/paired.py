@@ -110,10 +110,10 @@ class Paired:
         return len(self.dropped)
 
     def dropped_text(self) -> str:
-        units = set(zip(self.learners.tolist(), self.trials.tolist())) | {(lr, t) for lr, t, _ in self.dropped}
+        units = set(zip(self.learners.tolist(), self.trials.tolist())) | {(m, t) for m, t, _ in self.dropped}
         crossed = len(units) > len({t for _, t in units})  # some task ran under several learners
-        return "; ".join((f"learner {lr}, trial {t}" if crossed else f"trial {t}") + f": {why}"
-                         for lr, t, why in self.dropped)
+        return "; ".join((f"learner {m}, trial {t}" if crossed else f"trial {t}") + f": {why}"
+                         for m, t, why in self.dropped)
 
 
 def pair(a: Values, b: Values, names: tuple[str, str] = ("A", "B"),

@@ -105,7 +105,7 @@ def per_map(v: Values) -> Spread:
     """Each learner's mean over its finished runs (a learner with none is left out)."""
     f = v.finite()
     lu = np.unique(f.learners)
-    return Spread(lu, np.asarray([f.values[f.learners == lr].mean() for lr in lu], dtype=float))
+    return Spread(lu, np.asarray([f.values[f.learners == m].mean() for m in lu], dtype=float))
 
 
 def percentile_of(value: float, means: np.ndarray, central: float, kind: str) -> tuple[float, Interval, bool]:

@@ -368,8 +368,8 @@ def _curves(table, row: Sequence[str], **match: Any) -> tuple[list[tuple[int, in
     by_unit: dict[tuple[int, int], np.ndarray] = {}
     for r in refs.tolist():
         v = values(rows, S.ERROR, refinement=r)
-        for lr, t, e, d in zip(v.learners.tolist(), v.trials.tolist(), v.values, v.diverged):
-            by_unit.setdefault((lr, t), np.full(refs.size, np.nan))[ri[r]] = math.nan if d else e
+        for m, t, e, d in zip(v.learners.tolist(), v.trials.tolist(), v.values, v.diverged):
+            by_unit.setdefault((m, t), np.full(refs.size, np.nan))[ri[r]] = math.nan if d else e
     units = sorted(by_unit)
     out = np.asarray([by_unit[u] for u in units], dtype=float).reshape(len(units), refs.size)
     return units, refs, out
