@@ -86,6 +86,9 @@ def run_refinement(cfg: dict, name: str, trials: Sequence[int], out_runs: str | 
         raise ValueError(f"experiment.{name}.rows must include the loop each map trains on: {TRAINS_ON}")
     dt = float(cfg["plant"]["timestep"])
     bab, mcfg = cfg["babbling"], cfg["map"]
+    # Each map's growing data pool is kept in the trainer's precision: the trainer reads it in that
+    # precision anyway (same values), and a float32 pool is half the memory of the default study.
+    pool = np.dtype(mcfg["dtype"])
     learners = [Learner(t, float(d)) for t in trials for d in exp["babbling_durations"]]
     prog = Progress(f"refine {name} trials {trials[0]}..{trials[-1]} ({len(learners)} learners x {R} refinements)")
     # training: the refits; initial_training: each learner's first map, reported apart.
@@ -107,7 +110,7 @@ def run_refinement(cfg: dict, name: str, trials: Sequence[int], out_runs: str | 
         for learner, qi, ai in zip(group, q, acts):
             kin = kinematics(qi, dt)[bab["drop_samples"]:]
             for m in MAPS:
-                learner.x[m], learner.y[m] = [kin], [ai[bab["drop_samples"]:]]
+                learner.x[m], learner.y[m] = [kin.astype(pool)], [ai[bab["drop_samples"]:].astype(pool)]
     timing["babbling"] = time.perf_counter() - t0
 
     # Initial maps: one per learner, copied into ol_map and cl_map (same weights and state).
@@ -188,8 +191,8 @@ def _refinement_rounds(cfg: dict, name: str, learners: list[Learner], bank: MapB
                 if result.diverged[j]:
                     continue
                 xk, yk = refinement_data(result.actual[j], result.activations[j], dt, drop_fraction)
-                learner.x[m].append(xk)
-                learner.y[m].append(yk)
+                learner.x[m].append(xk.astype(np.dtype(mcfg["dtype"])))
+                learner.y[m].append(yk.astype(np.dtype(mcfg["dtype"])))
                 refit.append(2 * i + MAPS.index(m))
                 data.append(learner.dataset(m))
                 rngs.append(shuffles[(i, m)])
