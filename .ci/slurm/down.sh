@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
-# Stop what up.sh started, by PID: slurmd, slurmctld, then munged (if up.sh started it).
+# Stop what up.sh started, by PID: slurmd, slurmctld, then (accounting mode) slurmdbd and MariaDB,
+# then munged (if up.sh started it). Each is stopped only if its PID file names a live process.
 # /etc/slurm/slurm.conf stays, so a later Slurm command fails fast instead of querying DNS.
 set -uo pipefail
 state=${G2P_SLURM_STATE:-/var/tmp/g2p-slurm}
-for f in "$state/slurmd.pid" "$state/slurmctld.pid" /run/munge/g2p-munged.pid; do
+for f in "$state/slurmd.pid" "$state/slurmctld.pid" "$state/slurmdbd.pid" "$state/mariadb/mariadb.pid" \
+         /run/munge/g2p-munged.pid; do
     [ -s "$f" ] || continue
     pid=$(cat "$f")
     kill "$pid" 2>/dev/null || continue

@@ -3,8 +3,9 @@ __definitions__:
   - import os
 # Run the pipeline on a SLURM cluster (pip install -e '.[cluster]'):
 #   snakemake --workflow-profile profiles/slurm all
-# Tested with Slurm 22.05 and snakemake-executor-plugin-slurm 2.8.0, with and without an
-# accounting database (README, "On a cluster"). Nothing here is specific to one cluster.
+# Tested with Slurm 22.05 and snakemake-executor-plugin-slurm 2.8.0 on the one-node test cluster
+# (.ci/slurm/up.sh), without and with an accounting database (G2P_SLURM_ACCOUNTING=1: slurmdbd,
+# MariaDB); README, "On a cluster". Nothing here is specific to one cluster.
 executor: slurm
 jobs: 200
 # The most CPUs one submission asks for: a group job below (its short jobs run two at a time)
@@ -14,7 +15,8 @@ latency-wait: 60
 rerun-incomplete: true
 retries: 1
 # Job status: `squeue` works on clusters with and without accounting (slurmdbd); the plugin's
-# default `sacct` hangs where accounting is disabled and misses `scancel`led jobs where it is not.
+# default `sacct` hangs where accounting is disabled, and where it is not it reports a `scancel`led
+# job as `CANCELLED by <uid>`, which the plugin does not take for a failure: the workflow waits.
 # Finished jobs must stay in `squeue` for the cluster's MinJobAge (default 300 s), longer than the
 # plugin's longest wait between checks (180 s, reached only while no job finishes); the plugin
 # switches to `sacct` by itself where MinJobAge is under 3 x the initial wait below.
@@ -23,9 +25,11 @@ slurm-status-command: squeue
 # 10 s per check while none finishes): the study's jobs are many and short.
 seconds-between-status-checks: 5
 slurm-init-seconds-before-status-checks: 5
-# Partition and account: the cluster's defaults, unless the user's sbatch environment
-# (SBATCH_PARTITION, SBATCH_ACCOUNT) names them; the plugin would otherwise pass the default
-# partition explicitly and guess an account from past jobs.
+# Partition and account: the cluster's defaults (with accounting, the user's default account),
+# unless the user's sbatch environment (SBATCH_PARTITION, SBATCH_ACCOUNT) names them; the plugin
+# would otherwise pass the default partition explicitly. Its guess of an account from past jobs
+# fails on every cluster in 2.8.0 (`sacct: invalid option -- '1'`; harmless). An account given
+# is checked with `sacctmgr`: the run stops unless it is one of the user's accounts.
 default-resources:
   mem_mb: 2000
   runtime: 30
