@@ -67,7 +67,12 @@ class Learner:
         return [self.trial, int(round(self.duration * 1000)), *extra]
 
     def dataset(self, m: str) -> tuple[np.ndarray, np.ndarray]:
-        return np.concatenate(self.x[m]), np.concatenate(self.y[m])
+        """Map m's whole pool as one (x, y) pair; the pool keeps that one array (its blocks are
+        merged in place), so a refit holds the pool once, not the blocks and a copy of them."""
+        for pool in (self.x, self.y):
+            if len(pool[m]) > 1:
+                pool[m] = [np.concatenate(pool[m])]
+        return self.x[m][0], self.y[m][0]
 
 
 def run_refinement(cfg: dict, name: str, trials: Sequence[int], out_runs: str | Path, out_loss: str | Path) -> dict:
