@@ -89,3 +89,25 @@ def test_experiment_metrics_period_hold_error_and_standing(quick_cfg):
     periods = np.linspace(sweep["start"], sweep["stop"], cfg["experiment"]["cycle_period"]["trials"])
     np.testing.assert_allclose(cp.task_period, periods[:2])
     assert cp.below_standing.isna().all() and not cp.collapsed.any()
+
+
+def test_metrics_from_files_read_row_groups_and_carry_runs_across_them(tmp_path):
+    """A file is read a row group at a time; a run split between groups (here every run is) is
+    carried over whole, so the metrics equal those of the whole table, row for row."""
+    from g2p.analysis.tables import metrics_from_files
+    from g2p.artifacts.parquet import ParquetSink
+
+    rng = np.random.default_rng(3)
+    runs = [(rng.normal(size=(n, 2)), rng.normal(size=(n, 2)), "") for n in (7, 30, 3, 12)]
+    table = _frames(runs)
+    path = tmp_path / "runs.parquet"
+    with ParquetSink(path, S.RAW_SCHEMA, {"g2p.seed": "1"}, **S.RAW_WRITE_OPTIONS) as sink:
+        for s in range(0, table.num_rows, 5):  # row groups of 5 frames: runs cross group boundaries
+            sink.write(table.slice(s, 5))
+        sink.close()
+    import pyarrow.parquet as pq
+
+    assert pq.ParquetFile(path).num_row_groups == 11
+    got = metrics_from_files([path])
+    assert got.to_pandas().equals(metrics_from_frames(table).to_pandas())  # NaN keys compare equal here
+    assert got[S.N_FRAMES].to_pylist() == [7, 30, 3, 12]

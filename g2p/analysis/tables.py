@@ -16,7 +16,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 from g2p.artifacts import schema as S
-from g2p.artifacts.parquet import read_meta, read_table, write_text
+from g2p.artifacts.parquet import read_meta, read_row_groups, read_table, write_text
 
 # The raw-log columns the metrics read (activations and commands are not needed).
 METRIC_INPUTS = list(S.RUN_KEYS) + [S.FRAME_INDEX, *S.Q_DES, *S.Q, *S.CHASSIS, S.QD_CMD_OUTSIDE, S.DIVERGED,
@@ -108,8 +108,22 @@ def _experiment_metrics(cfg: dict | None, name: str | None, cols: dict, qd: np.n
 
 def metrics_from_files(paths: Sequence[str | Path], cfg: dict | None = None, name: str | None = None) -> pa.Table:
     """Metrics of every run in the given raw-log files, in file order (`cfg`, `name`: the
-    experiment's config, for the metrics that need it)."""
-    return pa.concat_tables([metrics_from_frames(read_table(p, columns=METRIC_INPUTS), cfg, name) for p in paths])
+    experiment's config, for the metrics that need it). Files are read a row group at a time, a
+    run that spans two groups carried over whole, so memory is bounded by a row group and a run."""
+    parts = []
+    for p in paths:
+        carry = None
+        for group in read_row_groups(p, METRIC_INPUTS):
+            frames = group if carry is None else pa.concat_tables([carry, group])
+            last = int(run_boundaries(frames)[-2]) if frames.num_rows else 0  # start of the last run
+            if last > 0:
+                parts.append(metrics_from_frames(frames.slice(0, last), cfg, name))
+            carry = frames.slice(last)
+        if carry is not None and carry.num_rows:
+            parts.append(metrics_from_frames(carry, cfg, name))
+    if not parts:
+        return S.METRICS_SCHEMA.empty_table()
+    return pa.concat_tables(parts)
 
 
 def summarize(metrics: pa.Table, by: Sequence[str] = (S.EXPERIMENT, S.CONTROLLER, S.CONDITION, S.MAP, S.REFINEMENT)) -> pa.Table:

@@ -14,7 +14,7 @@ import json
 import os
 import platform
 import subprocess
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -212,6 +212,25 @@ def read_table(path: str | Path, columns: list[str] | None = None, filters=None)
     if filters is not None:
         table = table.filter(pq.filters_to_expression(filters))
     return table.select(want)
+
+
+def read_row_groups(path: str | Path, columns: list[str]) -> Iterator[pa.Table]:
+    """`columns` of the file at `path`, verified as `read_table` verifies it, one row group at a
+    time (memory bounded by the largest row group, whatever the file's size)."""
+    pf, _, rows = _open_verified(path)
+    unknown = [c for c in columns if c not in pf.schema_arrow.names]
+    if unknown:
+        raise ValueError(f"{path} has no columns {unknown}; it has {pf.schema_arrow.names}")
+    seen = 0
+    for i in range(pf.num_row_groups):
+        try:
+            group = pf.read_row_group(i, columns=list(columns))
+        except _READ_ERRORS as exc:
+            raise corrupt(path, f"its data fails verification in row group {i} ({exc})") from exc
+        seen += group.num_rows
+        yield group
+    if seen != rows:
+        raise corrupt(path, f"{seen} rows read, its integrity record says {rows}")
 
 
 def read_meta(path: str | Path) -> dict[str, str]:
