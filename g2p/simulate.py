@@ -213,7 +213,7 @@ class _Lockstep:
         if not np.array_equal(closed, np.arange(C)):
             raise ValueError("closed-loop trials must come first")
         self.closed = closed
-        # The law's dt is the closed-loop trials' own step (trial 0 may be an open loop on another plant).
+        # The law's dt is the closed-loop trials' own step (they come first and share it: _check_inputs).
         dt = float(self.trials[0].leg.dt)
         self.cl = ClosedLoopState.for_trials(self.trials[:C], self.ref[:C], dt=dt)
         self.forward = maps.rows_forward(np.array([t.map_index for t in self.trials[:C]], dtype=int))

@@ -66,8 +66,7 @@ def frames_table(runs: Sequence[RunSpec], result: Result, dt: float, map_names: 
             cols[c] = stacked[:, i]
     ch = np.concatenate(result.chassis).astype(np.float32)
     cols[S.CHASSIS[0]], cols[S.CHASSIS[1]] = ch[:, 0], ch[:, 2]
-    cols[S.QD_CMD_OUTSIDE] = np.concatenate(result.outside_training) if result.outside_training else \
-        np.zeros(int(lengths.sum()), bool)
+    cols[S.QD_CMD_OUTSIDE] = np.concatenate(result.outside_training)
     cols[S.DIVERGED] = rep([d is not None for d in result.diverged], bool)
     cols[S.DIVERGENCE_REASON] = rep_str([d or "" for d in result.diverged])
     return pa.Table.from_pydict(cols, schema=S.RAW_SCHEMA)
@@ -78,7 +77,8 @@ def subset(result: Result, idx: Sequence[int]) -> Result:
     pick = lambda vals: [vals[i] for i in idx]  # noqa: E731
     return Result(pick(result.desired), pick(result.actual), pick(result.activations),
                   pick(result.commanded_velocity), pick(result.chassis), pick(result.diverged),
-                  pick(result.outside_training) if result.outside_training else [], labels=pick(result.labels), steps=int(sum(len(result.actual[i]) for i in idx)))
+                  pick(result.outside_training), labels=pick(result.labels),
+                  steps=int(sum(len(result.actual[i]) for i in idx)))
 
 
 def write_frames(sink: ParquetSink, runs: Sequence[RunSpec], result: Result, dt: float, map_names: Sequence[str],

@@ -56,6 +56,9 @@ def refinement_data(actual: np.ndarray, activations: np.ndarray, dt: float, drop
 class Learner:
     trial: int
     duration: float
+    # Each map's growing data pool is kept in the trainer's precision (`map.dtype`): the trainer
+    # reads it in that precision anyway (same values), and a float32 pool is half the memory.
+    dtype: np.dtype = np.dtype(np.float64)
     x: dict = field(default_factory=dict)  # map name -> list of input blocks
     y: dict = field(default_factory=dict)
 
@@ -65,6 +68,11 @@ class Learner:
 
     def key(self, *extra: int) -> list[int]:
         return [self.trial, int(round(self.duration * 1000)), *extra]
+
+    def add(self, m: str, x: np.ndarray, y: np.ndarray) -> None:
+        """Append a block of samples to map m's pool (no copy when already in the pool's dtype)."""
+        self.x.setdefault(m, []).append(np.asarray(x, self.dtype))
+        self.y.setdefault(m, []).append(np.asarray(y, self.dtype))
 
     def dataset(self, m: str) -> tuple[np.ndarray, np.ndarray]:
         """Map m's whole pool as one (x, y) pair; the pool keeps that one array (its blocks are
@@ -91,10 +99,7 @@ def run_refinement(cfg: dict, name: str, trials: Sequence[int], out_runs: str | 
         raise ValueError(f"experiment.{name}.rows must include the loop each map trains on: {TRAINS_ON}")
     dt = float(cfg["plant"]["timestep"])
     bab, mcfg = cfg["babbling"], cfg["map"]
-    # Each map's growing data pool is kept in the trainer's precision: the trainer reads it in that
-    # precision anyway (same values), and a float32 pool is half the memory of the default study.
-    pool = np.dtype(mcfg["dtype"])
-    learners = [Learner(t, float(d)) for t in trials for d in exp["babbling_durations"]]
+    learners = [Learner(t, float(d), np.dtype(mcfg["dtype"])) for t in trials for d in exp["babbling_durations"]]
     prog = Progress(f"refine {name} trials {trials[0]}..{trials[-1]} ({len(learners)} learners x {R} refinements)")
     # training: the refits; initial_training: each learner's first map, reported apart.
     timing = dict.fromkeys(("babbling", "initial_training", "physics", "control", "training", "io"), 0.0)
@@ -113,9 +118,11 @@ def run_refinement(cfg: dict, name: str, trials: Sequence[int], out_runs: str | 
         if not np.all(np.isfinite(q)):
             raise FloatingPointError(f"babbling diverged for experiment {name}, duration {dur} s")
         for learner, qi, ai in zip(group, q, acts):
-            kin = kinematics(qi, dt)[bab["drop_samples"]:]
+            # one copy in the pool's dtype, shared by both maps' pools (merging never writes into a block)
+            kin = np.asarray(kinematics(qi, dt)[bab["drop_samples"]:], learner.dtype)
+            act = np.asarray(ai[bab["drop_samples"]:], learner.dtype)
             for m in MAPS:
-                learner.x[m], learner.y[m] = [kin.astype(pool)], [ai[bab["drop_samples"]:].astype(pool)]
+                learner.add(m, kin, act)
     timing["babbling"] = time.perf_counter() - t0
 
     # Initial maps: one per learner, copied into ol_map and cl_map (same weights and state).
@@ -196,8 +203,7 @@ def _refinement_rounds(cfg: dict, name: str, learners: list[Learner], bank: MapB
                 if result.diverged[j]:
                     continue
                 xk, yk = refinement_data(result.actual[j], result.activations[j], dt, drop_fraction)
-                learner.x[m].append(xk.astype(np.dtype(mcfg["dtype"])))
-                learner.y[m].append(yk.astype(np.dtype(mcfg["dtype"])))
+                learner.add(m, xk, yk)
                 refit.append(2 * i + MAPS.index(m))
                 data.append(learner.dataset(m))
                 rngs.append(shuffles[(i, m)])
