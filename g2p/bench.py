@@ -27,11 +27,12 @@ from mujoco import rollout
 
 from g2p import config, tasks
 from g2p.babbling import babble
-from g2p.inverse_map import N_IN, N_OUT, init_maps, train
+from g2p.inverse_map import N_IN, N_OUT, init_maps
 from g2p.kinematics import kinematics
 from g2p.plant import Leg
 from g2p.simulate import Trial, simulate
 from g2p.streams import cfg_rng
+from g2p.training import train
 
 
 def _best(fn, repeats: int) -> float:

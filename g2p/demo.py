@@ -8,13 +8,14 @@ import numpy as np
 
 from g2p import config, tasks
 from g2p.babbling import babble
-from g2p.inverse_map import init_maps, train
+from g2p.inverse_map import init_maps
 from g2p.kinematics import kinematics
 from g2p.metrics import rmse_per_joint
 from g2p.plant import Leg
 from g2p.progress import Progress
 from g2p.simulate import Trial, simulate
 from g2p.streams import cfg_rng
+from g2p.training import train
 
 
 def run_demo(overrides: list[str] | None = None) -> list[dict]:

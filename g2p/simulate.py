@@ -2,7 +2,8 @@
 
 Each trial has its own reference kinematics, map (an index into a `MapBank`), controller
 (open or closed loop), PI gains, sensory delay and plant variant. Open-loop trials play
-`map(desired kinematics)` computed for the whole run; closed-loop trials evaluate the PI law
+`map(desired kinematics)` computed for the whole run, each in one `mujoco.rollout` call (the
+same mj_step sequence, without a Python call per step); closed-loop trials evaluate the PI law
 of equations 2-6 (see `g2p.control`) every step on the angles sensed `delay + 1` steps ago.
 
 A trial whose state turns non-finite or that raises one of the configured MuJoCo warnings
@@ -21,6 +22,7 @@ from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
+from mujoco import rollout as mj_rollout
 
 from g2p.control import CONTROLLERS, ClosedLoopState, closed_loop_rows
 from g2p.inverse_map import MapBank
@@ -191,12 +193,14 @@ class _Lockstep:
         self.diverged: list[str | None] = [None] * B
         self.alive = np.ones(B, bool)
         self.any_dead = False  # set once a trial diverges (the hot path then gives way to the masked one)
-        self.order = list(range(B))  # trials still running
-        self.next_end = int(lengths.min())  # the next step at which a trial's run ends
         self.t_physics = 0.0
         # Hinge angles of trial b are qlog[b, :, h0[b]:h0[b] + 2] (hinges are adjacent in every variant).
         self.h0 = np.array([int(t.leg.hinge_qpos[0]) for t in trials])
         self._open_loop(maps)
+        stepped = [b for b, t in enumerate(trials) if t.controller != "open" or not self._rollout(b)]
+        self.order = stepped  # trials still stepped one mj_step at a time
+        self.next_end = min((int(lengths[b]) for b in stepped), default=n_max)  # the next step a stepped run ends
+        self.n_loop = max((int(lengths[b]) for b in stepped), default=0)  # steps the loop runs
         self._closed_loop(maps)
 
     def _open_loop(self, maps: MapBank) -> None:
@@ -206,6 +210,46 @@ class _Lockstep:
                 r = self.ref[b, : self.lengths[b]]
                 self.acts[b, : self.lengths[b]] = maps.predict_one(int(t.map_index), r)
                 self.cmd_v[b, : self.lengths[b]] = velocities_of(r)
+
+    def _rollout(self, b: int) -> bool:
+        """Play open-loop trial b's whole run with `mujoco.rollout` (the same mj_step calls as the
+        loop, from the same state). rollout stops at the first MuJoCo warning of any kind and
+        repeats that state to the end: a divergence warning (or a non-finite state) is reported as
+        `check` would report it, in the check window of its step; after any other warning the run
+        is not taken (False) and the trial is stepped by the loop instead, which keeps going."""
+        m, d, L = self.models[b], self.datas[b], int(self.lengths[b])
+        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        s0 = np.empty((1, mujoco.mj_stateSize(m, spec)))
+        mujoco.mj_getState(m, d, s0[0], spec)
+        t0 = time.perf_counter()
+        state, _ = mj_rollout.rollout(m, d, s0, np.ascontiguousarray(self.acts[b, None, :L]))
+        self.t_physics += time.perf_counter() - t0
+        state = state[0]
+        q0 = mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_TIME)
+        warned = [w for w in range(mujoco.mjtWarning.mjNWARNING) if d.warning[w].number]
+        if any(w not in self.warn_ids for w in warned):  # the loop runs this trial afresh
+            self.datas[b] = d = mujoco.MjData(m)
+            mujoco.mj_forward(m, d)
+            self.ctrl_views[b], self.qpos_views[b] = d.ctrl, d.qpos
+            return False
+        self.qlog[b, :L, : self.nq[b]] = state[:, q0 : q0 + self.nq[b]]
+        nonfinite = np.flatnonzero(~np.all(np.isfinite(state), axis=1))
+        if warned or nonfinite.size:
+            # The step it happened at: a warning freezes the state (time included) from that step on.
+            frozen = np.flatnonzero(np.any(state[1:] != state[:-1], axis=1))
+            at = int(frozen[-1]) + 1 if warned and frozen.size else 0 if warned else int(nonfinite[0])
+            n = min((at // self.check_every + 1) * self.check_every, L) - 1  # where `check` would see it
+            start = (n // self.check_every) * self.check_every
+            span = f"in steps {start}..{n}"
+            if warned:
+                active = [self.warnings[i] for i, w in enumerate(self.warn_ids) if d.warning[w].number]
+                reason = f"MuJoCo warning {', '.join(active)} {span}"
+            else:
+                reason = f"non-finite state {span}"
+            self.alive[b], self.any_dead, self.diverged[b] = False, True, reason
+            for arr in (self.qlog, self.acts, self.cmd_v):
+                arr[b, start:] = np.nan
+        return True
 
     def _closed_loop(self, maps: MapBank) -> None:
         closed = np.array([b for b, t in enumerate(self.trials) if t.controller != "open"], dtype=int)
@@ -299,12 +343,12 @@ def _simulate_sorted(trials: Sequence[Trial], maps: MapBank, divergence_warnings
     _check_inputs(trials, maps)
     t_start = time.perf_counter()
     run = _Lockstep(trials, maps, divergence_warnings, check_every)
-    for n in range(run.n_max):
+    for n in range(run.n_loop):
         run.control(n)
         run.physics(n)
         run.check(n)
         if progress is not None and (n + 1) % 500 == 0:
-            progress(n + 1, run.n_max)
+            progress(n + 1, run.n_loop)
     return run.result(time.perf_counter() - t_start)
 
 

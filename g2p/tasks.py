@@ -13,7 +13,6 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-from scipy.signal import filtfilt
 
 TaskFn = Callable[..., np.ndarray]
 LengthFn = Callable[..., int]
@@ -96,6 +95,8 @@ def cycle_from_features(
     # Three copies end to end, the first two without their last sample (it repeats the next
     # copy's first), so no sample is skipped where cycles join.
     tiled = np.vstack([cycle[:-1], cycle[:-1], cycle])
+    from scipy.signal import filtfilt  # here, not at import: scipy.signal takes a second to import
+
     smooth = filtfilt(np.ones(L) / L, [1.0], tiled, axis=0)
     m = cycle.shape[0]
     return smooth[m : 2 * m - 1]  # n*L - 1 samples: one period of the smoothed, seamless cycle

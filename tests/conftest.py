@@ -13,8 +13,9 @@ import pytest
 
 import g2p.config
 from g2p.babbling import BabblingData, babble
-from g2p.inverse_map import MapBank, init_maps, train
+from g2p.inverse_map import MapBank, init_maps
 from g2p.plant import Leg, variant_names
+from g2p.training import train
 
 # Short babbling and few epochs: enough for a map whose outputs depend on its inputs, which is
 # all the simulator and controller tests need; the published settings are tested in test_config.

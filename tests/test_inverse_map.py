@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from g2p.inverse_map import MapBank, init_maps, train
+from g2p.inverse_map import MapBank, init_maps
+from g2p.training import train
 
 H = 15
 

@@ -14,12 +14,13 @@ from g2p.babbling import babbling_activations, play_open_loop
 from g2p.experiments import refine as R
 from g2p.experiments.evaluate import to_trials
 from g2p.experiments.spec import CLOSED, OPEN, RunSpec, reference
-from g2p.inverse_map import init_maps, train
+from g2p.inverse_map import init_maps
 from g2p.kinematics import kinematics
 from g2p.metrics import run_error
 from g2p.plant import Leg
 from g2p.simulate import Trial, simulate
 from g2p.streams import cfg_rng
+from g2p.training import train
 
 
 def test_refinement_data_drops_the_first_fifth_and_pairs_actual_kinematics():

@@ -3,6 +3,7 @@ bad input, and divergence reported per trial."""
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -108,6 +109,48 @@ def test_open_loop_through_simulate_equals_mujoco_rollout(cfg, legs, trained_map
     np.testing.assert_array_equal(res.actual[0], play_open_loop(legs[variant], acts[None])[0])
     np.testing.assert_array_equal(res.commanded_velocity[0], ref[:, [1, 4]])
     np.testing.assert_array_equal(res.desired[0], ref[:, [0, 3]])
+
+
+def step_by_hand(leg: Leg, acts: np.ndarray) -> np.ndarray:
+    """Hinge angles (N, 2) of one fresh MjData stepped with mj_step, one control row per step
+    (MuJoCo keeps going after it resets diverged data)."""
+    d = mujoco.MjData(leg.model)
+    mujoco.mj_forward(leg.model, d)
+    q = np.empty((len(acts), 2))
+    for n, a in enumerate(acts):
+        d.ctrl[:] = a
+        mujoco.mj_step(leg.model, d)
+        q[n] = d.qpos[leg.hinge_qpos]
+    return q
+
+
+@pytest.mark.parametrize("variant", ["in_air", "gantry"])
+def test_open_loop_rollout_equals_stepping_mj_step_one_call_at_a_time(cfg, legs, trained_maps, variant):
+    # Open-loop runs go through one mujoco.rollout call each; it must be the same mj_step sequence
+    # as stepping the trial's own MjData, bit for bit, beside closed-loop trials in the same batch.
+    ref = reference(cfg, seed=4, n=700)
+    trials = [Trial(ref, legs[variant], "closed", map_index=0, **GAINS), Trial(ref, legs[variant], "open", map_index=0)]
+    res = simulate(trials, trained_maps).check_finite()
+    acts = trained_maps.predict(ref, np.zeros(len(ref), int))
+    np.testing.assert_array_equal(res.actual[1], step_by_hand(legs[variant], acts))
+
+
+def test_open_loop_run_with_another_warning_is_stepped_as_before(cfg, in_tmp_dir):
+    # rollout freezes a run at the first MuJoCo warning of any kind; a warning that is not a
+    # divergence (here BADQACC, left out of divergence_warnings) must not freeze it: the run is
+    # stepped like any other, MuJoCo resetting the data and going on.
+    spec = build_spec("in_air", cfg["plant"])
+    for act in spec.actuators:
+        act.gainprm[2] = 1e12
+    unstable = Leg(spec.compile(), "in_air_unstable")
+    maps = switch_on_map()
+    ref = kinematics(np.column_stack([np.where(np.arange(600) < 300, -0.5, 0.5), np.full(600, -0.5)]), DT)
+    res = simulate([Trial(ref, unstable, "open")], maps, divergence_warnings=["mjWARN_BADQPOS"], check_every=200)
+    acts = maps.predict(ref, np.zeros(len(ref), int))
+    by_hand = step_by_hand(unstable, acts)
+    assert res.diverged == [None]
+    np.testing.assert_array_equal(res.actual[0], by_hand)
+    assert np.ptp(by_hand[300:], axis=0).max() > 0  # it kept moving after the reset (not a frozen tail)
 
 
 # --- the PI law -----------------------------------------------------------------------------

@@ -12,10 +12,11 @@ from g2p.artifacts.parquet import provenance, read_table, write_table
 from g2p.babbling import BabblingData, babble
 from g2p.config import config_hash
 from g2p.experiments.spec import plant_cfg
-from g2p.inverse_map import init_maps, train
+from g2p.inverse_map import init_maps
 from g2p.plant import Leg
 from g2p.progress import Progress
 from g2p.streams import cfg_rng
+from g2p.training import train
 
 
 def babbling_table(data: BabblingData, dt: float, drop: int) -> pa.Table:

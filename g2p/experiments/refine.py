@@ -27,12 +27,13 @@ from g2p.babbling import babbling_activations, play_open_loop
 from g2p.config import config_hash
 from g2p.experiments.evaluate import run_label, write_frames
 from g2p.experiments.spec import CLOSED, OPEN, RunSpec, reference
-from g2p.inverse_map import MapBank, init_maps, train
+from g2p.inverse_map import MapBank, init_maps
 from g2p.kinematics import kinematics
 from g2p.plant import Leg
 from g2p.progress import Progress
 from g2p.simulate import Trial, simulate
 from g2p.streams import cfg_rng
+from g2p.training import train
 
 MAPS = ("ol_map", "cl_map")
 # Which run refits which map: each map learns only from its own loop.

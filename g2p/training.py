@@ -1,0 +1,299 @@
+"""Training K inverse maps as one batched torch computation, each map with its own data,
+shuffling generator and early-stopping state.
+
+Training follows scikit-learn's MLPRegressor (`solver="adam"`) step for step: squared-error loss
+with L2, Adam with bias correction, per-epoch shuffling, stopping after `n_iter_no_change` epochs
+without a `tol` improvement (initialisation: `g2p.inverse_map.init_maps`). A warm start keeps the
+weights and the early-stopping state (best loss and no-improvement count, as `warm_start=True`
+does in scikit-learn) and starts a fresh Adam. A minibatch step of all K maps is one fixed
+sequence of batched kernels on preallocated buffers (samples as columns, each bias as the weight
+of a constant-1 input); with one torch thread a map's result is bit for bit the same whichever
+maps train beside it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+
+from g2p.inverse_map import N_IN, N_OUT, MapBank
+
+
+@dataclass
+class TrainResult:
+    maps: MapBank
+    loss_curves: list[np.ndarray]  # per map, the epoch losses of this fit
+    epochs: np.ndarray  # (K,) epochs run in this fit
+    iterations: int  # batched minibatch steps executed
+
+
+def _check_data(datasets: Sequence[tuple[np.ndarray, np.ndarray]]) -> None:
+    for i, (x, y) in enumerate(datasets):
+        if x.ndim != 2 or x.shape[1] != N_IN:
+            raise ValueError(f"dataset {i}: inputs must be (N, {N_IN}), got {x.shape}")
+        if y.ndim != 2 or y.shape[1] != N_OUT or y.shape[0] != x.shape[0]:
+            raise ValueError(f"dataset {i}: targets must be ({x.shape[0]}, {N_OUT}), got {y.shape}")
+        if x.shape[0] < 1:
+            raise ValueError(f"dataset {i} is empty")
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+            raise ValueError(f"dataset {i} holds non-finite values")
+
+
+@dataclass(frozen=True)
+class _Hyper:
+    """The `map` config group as the trainer reads it."""
+
+    batch_size: int
+    alpha: float
+    tol: float
+    lr: float
+    beta1: float
+    beta2: float
+    eps: float
+    max_epochs: int
+    patience: int
+    dtype: torch.dtype
+
+    @classmethod
+    def of(cls, cfg: Mapping[str, Any]) -> _Hyper:
+        return cls(int(cfg["batch_size"]), float(cfg["alpha"]), float(cfg["tol"]), float(cfg["learning_rate"]),
+                   float(cfg["beta1"]), float(cfg["beta2"]), float(cfg["epsilon"]), int(cfg["max_epochs"]),
+                   int(cfg["n_iter_no_change"]), getattr(torch, str(cfg["dtype"])))
+
+
+# A sample is a column: its N_IN inputs, a 1 (the bias input), its N_OUT targets. A map's weights
+# are a row W1 | b1 | W2 | b2, i.e. layer 1 as (N_IN + 1, H) with the bias last, layer 2 (H + 1, N_OUT).
+ROWS = N_IN + 1 + N_OUT
+
+
+def _n_weights(H: int) -> int:
+    return (N_IN + 1) * H + (H + 1) * N_OUT
+
+
+class _Buffers:
+    """Work tensors of one epoch for `ka` maps and minibatch slots of `b` samples, reused by every
+    step, so a step is a fixed sequence of batched kernels with no allocation of (ka, H, b) arrays."""
+
+    def __init__(self, ka: int, b: int, H: int, dtype: torch.dtype):
+        self.z, self.d = torch.empty(ka, H, b, dtype=dtype), torch.empty(ka, H, b, dtype=dtype)
+        self.hb = torch.ones(ka, H + 1, b, dtype=dtype)  # hidden units | 1 (the bias input of layer 2)
+        self.h = self.hb[:, :H]
+        self.r, self.r2 = torch.empty(ka, N_OUT, b, dtype=dtype), torch.empty(ka, N_OUT, b, dtype=dtype)
+        self.g1 = torch.empty(ka, N_IN + 1, H, dtype=dtype)
+        self.g2 = torch.empty(ka, H + 1, N_OUT, dtype=dtype)
+        self.g, self.wa = torch.empty(ka, _n_weights(H), dtype=dtype), torch.empty(ka, _n_weights(H), dtype=dtype)
+
+
+def _step(P, m, v, x, y, mask, c, decay, eps: float, buf: _Buffers, acc_sq, acc_l2) -> None:
+    """One Adam step of every map on its own minibatch; P, m, v (ka, D) and the sums are updated in place.
+
+    x (ka, N_IN + 1, b), y (ka, N_OUT, b): the minibatch, samples as columns; mask (ka, 1, b) marks
+    real samples (None: all are); c (5, ka, 1) per map: 1 / batch size, 1 if the map steps in this
+    slot, Adam's (1 - beta1) and (1 - beta2), -lr_t (the last four 0 where the map does not step).
+    """
+    ka, H = P.shape[0], buf.h.shape[1]
+    W1 = P[:, : (N_IN + 1) * H].view(ka, N_IN + 1, H)
+    W2 = P[:, (N_IN + 1) * H :].view(ka, H + 1, N_OUT)
+    torch.sigmoid(torch.bmm(W1.transpose(1, 2), x, out=buf.z), out=buf.h)
+    r = torch.bmm(W2.transpose(1, 2), buf.hb, out=buf.r).sub_(y)
+    if mask is not None:
+        r.mul_(mask)
+    acc_sq.add_(torch.mul(r, r, out=buf.r2).sum((1, 2)))
+    # Backprop as scikit-learn: output delta = prediction - target, through the logistic layer;
+    # the bias rows of the gradients come out of the same matmuls as the weights (their input is 1).
+    d = torch.bmm(W2[:, :H], r, out=buf.d).mul_(buf.h)
+    d.addcmul_(d, buf.h, value=-1.0)  # delta * h * (1 - h)
+    torch.bmm(x, d.transpose(1, 2), out=buf.g1)
+    torch.bmm(buf.hb, r.transpose(1, 2), out=buf.g2)
+    g = torch.cat((buf.g1.view(ka, -1), buf.g2.view(ka, -1)), 1, out=buf.g)
+    wa = torch.mul(P, decay, out=buf.wa)  # alpha * weights, 0 on biases
+    acc_l2.addcmul_(torch.linalg.vecdot(P, wa).unsqueeze(1), c[1])
+    g.add_(wa).mul_(c[0])
+    # Adam with bias correction (scikit-learn's form).
+    m.lerp_(g, c[2])
+    v.lerp_(g.mul_(g), c[3])
+    P.addcmul_(torch.div(m, torch.sqrt(v, out=g).add_(eps), out=g), c[4])
+
+
+@dataclass
+class _Data:
+    """Every map's samples as columns of one tensor (N_IN + N_OUT, sum n), map after map."""
+
+    xy: torch.Tensor
+    n: np.ndarray  # (K,) samples per map
+    offset: np.ndarray  # (K,) first column of each map
+
+    @classmethod
+    def of(cls, maps: MapBank, datasets: Sequence[tuple[np.ndarray, np.ndarray]], dtype: torch.dtype) -> _Data:
+        n = np.array([x.shape[0] for x, _ in datasets])
+        offset = np.concatenate([[0], np.cumsum(n)[:-1]])
+        xy = torch.empty(N_IN + N_OUT, int(n.sum()), dtype=dtype)
+        for i, (x, y) in enumerate(datasets):
+            cols = xy[:, offset[i] : offset[i] + n[i]]
+            cols[:N_IN] = torch.from_numpy(((x - maps.x_mean[i]) / maps.x_scale[i]).T)
+            cols[N_IN:] = torch.from_numpy(y.T)
+        return cls(xy, n, offset)
+
+    def shuffled(self, act: np.ndarray, rngs: Sequence[np.random.Generator], nb: int, b: int) -> torch.Tensor:
+        """This epoch's samples of the maps `act`, each permuted by its generator, as (ROWS, ka, nb, b):
+        map i's minibatch j is slot j, its columns past n_i repeat its first sample (masked out)."""
+        order = np.empty((act.size, nb * b), np.int32 if self.xy.shape[1] < 2**31 else np.int64)
+        for a, i in enumerate(act):
+            order[a, : self.n[i]] = rngs[i].permutation(self.n[i]) + self.offset[i]
+            order[a, self.n[i] :] = self.offset[i]
+        idx = torch.from_numpy(order).view(-1)
+        out = torch.empty(ROWS, idx.numel(), dtype=self.xy.dtype)
+        out[N_IN] = 1.0
+        for row, dest in zip(range(N_IN + N_OUT), [*range(N_IN), *range(N_IN + 1, ROWS)]):
+            torch.index_select(self.xy[row], 0, idx, out=out[dest])  # one row at a time: no copy of xy
+        return out.view(ROWS, act.size, nb, b)
+
+
+def _slot_coefficients(n: np.ndarray, t0: np.ndarray, nb: int, hp: _Hyper) -> tuple[np.ndarray, torch.Tensor]:
+    """Per slot and map: samples in it (nb, ka), and `_step`'s coefficients (nb, 5, ka, 1).
+
+    scikit-learn's minibatches of min(batch_size, n) samples all lie in slots of batch_size;
+    a map with fewer batches than the slowest does not step in the trailing slots."""
+    size = np.clip(n[None, :] - hp.batch_size * np.arange(nb)[:, None], 0, hp.batch_size)
+    steps = size > 0
+    t = t0 + np.cumsum(steps, 0)  # each map's Adam step count after each slot
+    lr_t = hp.lr * np.sqrt(1 - hp.beta2**t) / (1 - hp.beta1**t)
+    coef = np.stack([1 / np.maximum(size, 1), steps, steps * (1 - hp.beta1), steps * (1 - hp.beta2), -lr_t * steps], 1)
+    return size, torch.as_tensor(coef[..., None], dtype=hp.dtype)
+
+
+@dataclass
+class _Adam:
+    """The weights of K maps as rows (K, D) and Adam's moments and step counts (K,)."""
+
+    P: torch.Tensor
+    m: torch.Tensor
+    v: torch.Tensor
+    t: np.ndarray
+    hidden: int
+    decay: torch.Tensor  # (D,) alpha on weights, 0 on biases (scikit-learn penalises only weights)
+
+    @classmethod
+    def of(cls, maps: MapBank, hp: _Hyper) -> _Adam:
+        """Rows W1 | b1 | W2 | b2: each layer's bias is its last input row. A fresh optimiser each fit."""
+        k, H = maps.k, maps.hidden
+        P = torch.as_tensor(np.hstack([maps.W1.reshape(k, -1), maps.b1, maps.W2.reshape(k, -1), maps.b2]),
+                            dtype=hp.dtype).clone()
+        decay = torch.full((P.shape[1],), hp.alpha, dtype=hp.dtype)
+        decay[N_IN * H : (N_IN + 1) * H] = 0.0
+        decay[-N_OUT:] = 0.0
+        return cls(P, torch.zeros_like(P), torch.zeros_like(P), np.zeros(k, np.int64), H, decay)
+
+    def unpack(self, maps: MapBank) -> None:
+        k, H = maps.k, maps.hidden
+        Pn = self.P.numpy().astype(maps.W1.dtype)
+        cut = (N_IN + 1) * H
+        maps.W1 = Pn[:, : N_IN * H].reshape(k, N_IN, H).copy()
+        maps.b1 = Pn[:, N_IN * H : cut].copy()
+        maps.W2 = Pn[:, cut : cut + H * N_OUT].reshape(k, H, N_OUT).copy()
+        maps.b2 = Pn[:, cut + H * N_OUT :].copy()
+
+
+def _epoch(opt: _Adam, act: np.ndarray, data: _Data, rngs, hp: _Hyper) -> tuple[np.ndarray, int]:
+    """One epoch of the maps `act` (their rows of `opt` updated in place). Returns their epoch
+    losses as scikit-learn computes them and the number of batched steps run."""
+    ka, b, n = act.size, hp.batch_size, data.n[act]
+    nb = int(-(-n.max() // b))
+    size, coef = _slot_coefficients(n, opt.t[act], nb, hp)
+    opt.t[act] += -(-n // b)
+    xy = data.shuffled(act, rngs, nb, b)
+    # Only maps still training take part: a stopped map costs nothing from here on.
+    P, m, v = opt.P, opt.m, opt.v
+    Pa, ma, va = (P, m, v) if ka == P.shape[0] else (P[act], m[act], v[act])
+    buf = _Buffers(ka, b, opt.hidden, hp.dtype)
+    decay = opt.decay
+    acc_sq, acc_l2 = torch.zeros(ka, dtype=hp.dtype), torch.zeros(ka, 1, dtype=hp.dtype)
+    cols = torch.arange(b)
+    for j in range(nb):
+        s = xy[:, :, j].transpose(0, 1)  # (ka, ROWS, b)
+        mask = None if size[j].min() == b else (cols < torch.from_numpy(size[j])[:, None, None]).to(hp.dtype)
+        _step(Pa, ma, va, s[:, : N_IN + 1], s[:, N_IN + 1 :], mask, coef[j], decay, hp.eps, buf, acc_sq, acc_l2)
+    if ka < P.shape[0]:
+        P[act], m[act], v[act] = Pa, ma, va
+    # scikit-learn's epoch loss: sum over batches of (batch loss * batch size) / n, with batch
+    # loss = mean squared error / 2 + 0.5 * alpha * ||W||^2 / batch size.
+    loss = (acc_sq.numpy().astype(float) / (2 * N_OUT) + 0.5 * acc_l2[:, 0].numpy().astype(float)) / n
+    return loss, nb
+
+
+@dataclass
+class _Stopping:
+    """scikit-learn's early stopping per map: best loss, epochs without a `tol` improvement."""
+
+    best: np.ndarray
+    no_improvement: np.ndarray
+    n_iter: np.ndarray
+    active: np.ndarray
+    curves: list[list[float]]
+
+    @classmethod
+    def of(cls, maps: MapBank) -> _Stopping:
+        return cls(maps.best_loss.astype(float).copy(), maps.no_improvement.copy(), maps.n_iter.copy(),
+                   np.ones(maps.k, bool), [[] for _ in range(maps.k)])
+
+    def record(self, act: np.ndarray, losses: np.ndarray, tol: float, patience: int) -> None:
+        for i, L in zip(act, losses.tolist()):
+            self.curves[i].append(L)
+            self.n_iter[i] += 1
+            self.no_improvement[i] = self.no_improvement[i] + 1 if L > self.best[i] - tol else 0
+            self.best[i] = min(self.best[i], L)
+            if self.no_improvement[i] > patience or not np.isfinite(L):
+                self.active[i] = False
+
+
+def train(
+    maps: MapBank,
+    datasets: Sequence[tuple[np.ndarray, np.ndarray]],
+    rngs: Sequence[np.random.Generator],
+    cfg: Mapping[str, Any],
+    progress: Callable[[int, int], None] | None = None,
+) -> TrainResult:
+    """Fit every map of `maps` on its own (X, Y) as one batched computation.
+
+    Untrained maps (n_iter == 0) start from their initial weights; trained ones warm-start.
+    `rngs[k]` shuffles map k's data each epoch. `cfg` is the `map` config group.
+    Returns the updated bank (a copy) and per-map loss curves. With one torch thread, map k's
+    result does not depend on which other maps train beside it (bit for bit).
+    """
+    k = maps.k
+    if len(datasets) != k or len(rngs) != k:
+        raise ValueError(f"{k} maps need {k} datasets and {k} generators; got {len(datasets)}, {len(rngs)}")
+    _check_data(datasets)
+    hp = _Hyper.of(cfg)
+    out = maps.select(np.arange(k))
+    if cfg.get("standardize", False):
+        for i, (x, _) in enumerate(datasets):
+            if not out.trained[i]:  # fixed at the first fit so warm starts see the same inputs
+                out.x_mean[i] = x.mean(0)
+                out.x_scale[i] = np.where(x.std(0) > 0, x.std(0), 1.0)
+    for i, (x, _) in enumerate(datasets):  # what this fit shows the map
+        out.x_min[i], out.x_max[i] = x.min(0), x.max(0)
+    data = _Data.of(out, datasets, hp.dtype)
+    opt = _Adam.of(out, hp)
+    stop = _Stopping.of(out)
+    iterations = 0
+    for epoch in range(hp.max_epochs):
+        act = np.flatnonzero(stop.active)
+        if act.size == 0:
+            break
+        losses, steps = _epoch(opt, act, data, rngs, hp)
+        stop.record(act, losses, hp.tol, hp.patience)
+        iterations += steps
+        if progress is not None:
+            progress(epoch + 1, hp.max_epochs)
+    opt.unpack(out)
+    out.best_loss, out.no_improvement, out.n_iter = stop.best, stop.no_improvement, stop.n_iter
+    bad = [i for i, c in enumerate(stop.curves) if c and not np.isfinite(c[-1])]
+    if bad:
+        raise FloatingPointError(f"map training diverged (non-finite loss) for maps {bad}")
+    epochs = np.array([len(c) for c in stop.curves], np.int64)
+    return TrainResult(out, [np.asarray(c) for c in stop.curves], epochs, iterations)
