@@ -29,6 +29,7 @@ pipeline:
   refine_shard_size: 25  # learners' trials per refine job (all refit as one batched computation)
   torch_threads: 1       # intra-op threads per job (Snakemake runs jobs side by side)
   check_every: 200       # steps between divergence checks in the simulator
+  lockstep_group: 64     # closed-loop trials stepped in lockstep at most (a group runs its whole run, then the next)
 # The population of learners the evaluation experiments run: learner m babbles with seed key
 # seed_key + m (its own babbling, map initialisation and shuffling streams) and trains its own
 # map; every learner runs the same tasks, so results speak about the learner, not one draw.

@@ -61,7 +61,7 @@ def _lockstep(cfg: dict, bc: dict, leg: Leg, maps, rng, out: dict) -> None:
     res = {}
 
     def lockstep():
-        res["r"] = simulate(trials, maps)
+        res["r"] = simulate(trials, maps, group_size=int(cfg["pipeline"]["lockstep_group"]))
 
     t_lock = _best(lockstep, int(bc["repeats"]))
     out["lockstep_us_per_trial_step"] = t_lock / res["r"].steps * 1e6

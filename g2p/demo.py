@@ -41,6 +41,7 @@ def run_demo(overrides: list[str] | None = None) -> list[dict]:
         trials.append(Trial(ref, task_leg, "open", label=f"task {i} open"))
         trials.append(Trial(ref, task_leg, "closed", P=c["P"], I=c["I"], delay=c["delay"], label=f"task {i} closed"))
     result = simulate(trials, res.maps, divergence_warnings=cfg["plant"]["divergence_warnings"],
+                      group_size=int(cfg["pipeline"]["lockstep_group"]),
                       progress=Progress("demo: simulate", min_interval=1.0)).check_finite()
     rows = []
     for i in range(int(d["tasks"])):

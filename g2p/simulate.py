@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 from mujoco import rollout as mj_rollout
+from mujoco.batch import Batch
 
 from g2p.control import CONTROLLERS, ClosedLoopState, closed_loop_rows
 from g2p.inverse_map import MapBank
@@ -104,10 +105,6 @@ class Result:
         return self
 
 
-def _warning_counts(data: mujoco.MjData, warn_ids: Sequence[int]) -> int:
-    return int(sum(data.warning[w].number for w in warn_ids))
-
-
 def simulate(
     trials: Sequence[Trial],
     maps: MapBank,
@@ -116,20 +113,49 @@ def simulate(
     check_every: int = 200,
     progress: Callable[[int, int], None] | None = None,
     joint_range_margin: float | None = None,
+    group_size: int = 64,
 ) -> Result:
-    """Simulate all trials in lockstep from the rest state. Returns a `Result` (see above).
+    """Simulate all trials from the rest state. Returns a `Result` (see above).
 
+    The closed loops are stepped in lockstep groups of at most `group_size` trials that share one
+    model and delay (`pipeline.lockstep_group`), a group through its whole run before the next:
+    each group's per-step law is a few whole-array operations and one `Batch.step`, and its
+    state stays in the cache between steps.
+    Trials are independent, so the grouping changes no number (tested).
     joint_range_margin: rad a hinge angle may exceed its joint range before the run is invalid
     (`plant.joint_range_margin`); None skips that check."""
     if len(trials) == 0:
         raise ValueError("no trials to simulate")
     if joint_range_margin is not None and not (np.isfinite(joint_range_margin) and joint_range_margin >= 0):
         raise ValueError(f"joint_range_margin must be a finite number of rad >= 0, got {joint_range_margin!r}")
+    if not (isinstance(group_size, (int, np.integer)) and group_size >= 1):
+        raise ValueError(f"group_size must be an integer number of trials >= 1, got {group_size!r}")
     for tr in trials:
         tr.validate(maps.k)
-    # Internally the closed-loop trials come first, so the per-step law works on slices.
-    perm = sorted(range(len(trials)), key=lambda b: trials[b].controller != "closed")
-    res = _simulate_sorted([trials[b] for b in perm], maps, divergence_warnings, check_every, progress)
+    _check_inputs(trials, maps)
+    # Internally the closed-loop trials come first (the per-step law works on slices), grouped.
+    models = list(dict.fromkeys(id(t.leg.model) for t in trials))  # in order of first use
+
+    def key(b: int) -> tuple[bool, int, int]:
+        t = trials[b]
+        return (True, 0, 0) if t.controller == "open" else (False, models.index(id(t.leg.model)), int(t.delay))
+
+
+    perm = sorted(range(len(trials)), key=key)
+    groups: list[list[int]] = []
+    for b in perm:
+        if groups and key(groups[-1][0]) == key(b) and (len(groups[-1]) < group_size or key(b)[0]):
+            groups[-1].append(b)  # the open loops (key[0] True) need no lockstep: one group
+        else:
+            groups.append([b])
+    total = sum(max(trials[b].reference.shape[0] for b in g) for g in groups if not key(g[0])[0])
+    parts, done = [], 0
+    for g in groups:
+        shown = None if progress is None else (lambda n, _, done=done: progress(done + n, total))
+        parts.append(_simulate_sorted([trials[b] for b in g], maps, divergence_warnings, check_every, shown))
+        done += parts[-1].timing.pop("loop_steps")
+    perm = [b for g in groups for b in g]
+    res = _merge(parts)
     _flag_invalid(res, [trials[b] for b in perm], joint_range_margin)
     res.outside_training = _outside_training(res, [trials[b] for b in perm], maps)
     inv = np.argsort(perm)
@@ -138,6 +164,14 @@ def simulate(
         vals = getattr(res, f)
         setattr(res, f, [vals[i] for i in inv])
     return res
+
+
+def _merge(parts: Sequence[Result]) -> Result:
+    """One Result of several, runs in order."""
+    cat = lambda f: [v for r in parts for v in getattr(r, f)]  # noqa: E731
+    return Result(cat("desired"), cat("actual"), cat("activations"), cat("commanded_velocity"), cat("chassis"),
+                  cat("diverged"), labels=cat("labels"), steps=sum(r.steps for r in parts),
+                  timing={k: sum(r.timing[k] for r in parts) for k in ("physics", "control")})
 
 
 def _check_inputs(trials: Sequence[Trial], maps: MapBank) -> None:
@@ -165,8 +199,10 @@ def _check_inputs(trials: Sequence[Trial], maps: MapBank) -> None:
 
 
 class _Lockstep:
-    """The state of B trials (closed loops first) stepped together: padded (B, n_max, .) logs
-    whose rows past a trial's length stay NaN, one MjData per trial, and the closed-loop law.
+    """The state of B trials (closed loops first, all on one model) stepped together: padded
+    (B, n_max, .) logs whose rows past a trial's length stay NaN, the closed loops as one
+    `mujoco.batch.Batch` (one C call steps them all, bit for bit a loop of mj_step over one
+    MjData each) with the closed-loop law, the open loops one MjData each.
     A step is `control(n)`, `physics(n)`, `check(n)`; `result()` cuts the logs to each run."""
 
     def __init__(self, trials: Sequence[Trial], maps: MapBank, divergence_warnings: Sequence[str], check_every: int):
@@ -176,13 +212,20 @@ class _Lockstep:
         self.lengths = lengths = np.array([t.reference.shape[0] for t in trials])
         self.n_max = n_max = int(lengths.max())
         self.models = [t.leg.model for t in trials]
-        self.datas = [mujoco.MjData(m) for m in self.models]
-        for m, d in zip(self.models, self.datas):
+        self.C = C = sum(t.controller != "open" for t in trials)
+        if C and any(m is not self.models[0] for m in self.models[:C]):
+            raise ValueError("the closed-loop trials of one lockstep group must share one model")
+        self.batch = Batch(self.models[0], C, nthread=1) if C else None
+        if C:
+            self.batch.reset()  # the default state and mj_forward, as a new MjData
+            self.b_ctrl, self.b_qpos, self.b_qvel = (self.batch.bind(f) for f in ("ctrl", "qpos", "qvel"))
+        self.datas = [None if b < C else mujoco.MjData(m) for b, m in enumerate(self.models)]
+        for m, d in zip(self.models[C:], self.datas[C:]):
             mujoco.mj_forward(m, d)
-        # Per step each trial costs three Python operations: set ctrl, mj_step, copy qpos. The
-        # numpy views of ctrl and qpos are taken once; angles and chassis come from qpos afterwards.
-        self.ctrl_views = [d.ctrl for d in self.datas]
-        self.qpos_views = [d.qpos for d in self.datas]
+        # An open loop the loop steps (see `_rollout`) costs three Python operations per step: set
+        # ctrl, mj_step, copy qpos; the numpy views of ctrl and qpos are taken once.
+        self.ctrl_views = [None if d is None else d.ctrl for d in self.datas]
+        self.qpos_views = [None if d is None else d.qpos for d in self.datas]
         self.nq = [int(m.nq) for m in self.models]
         self.ref = np.full((B, n_max, 6), np.nan)
         for b, t in enumerate(trials):
@@ -198,7 +241,8 @@ class _Lockstep:
         self.h0 = np.array([int(t.leg.hinge_qpos[0]) for t in trials])
         self._open_loop(maps)
         stepped = [b for b, t in enumerate(trials) if t.controller != "open" or not self._rollout(b)]
-        self.order = stepped  # trials still stepped one mj_step at a time
+        self.order = stepped  # trials still stepped (closed loops in the batch, then open loops one by one)
+        self._order_changed()  # batch_ids: the closed loops still stepped (None: all of them)
         self.next_end = min((int(lengths[b]) for b in stepped), default=n_max)  # the next step a stepped run ends
         self.n_loop = max((int(lengths[b]) for b in stepped), default=0)  # steps the loop runs
         self._closed_loop(maps)
@@ -253,7 +297,7 @@ class _Lockstep:
 
     def _closed_loop(self, maps: MapBank) -> None:
         closed = np.array([b for b, t in enumerate(self.trials) if t.controller != "open"], dtype=int)
-        C = self.C = int(closed.size)
+        C = self.C
         if not np.array_equal(closed, np.arange(C)):
             raise ValueError("closed-loop trials must come first")
         self.closed = closed
@@ -286,9 +330,20 @@ class _Lockstep:
     def physics(self, n: int) -> None:
         """One mj_step of every running trial with its activations of step n; logs qpos."""
         a_n, q_n = self.acts[:, n], self.qlog[:, n]
-        models, datas, ctrl, qpos, nq, step = self.models, self.datas, self.ctrl_views, self.qpos_views, self.nq, mujoco.mj_step
         t0 = time.perf_counter()
-        for b in self.order:
+        C, ids = self.C, self.batch_ids
+        if C and (ids is None or ids.size):
+            nq = self.nq[0]
+            if ids is None:
+                self.b_ctrl[:] = a_n[:C]
+                self.batch.step()
+                q_n[:C, :nq] = self.b_qpos
+            else:
+                self.b_ctrl[ids] = a_n[ids]
+                self.batch.step(ids)
+                q_n[ids, :nq] = self.b_qpos[ids]
+        models, datas, ctrl, qpos, nq, step = self.models, self.datas, self.ctrl_views, self.qpos_views, self.nq, mujoco.mj_step
+        for b in self.order[self.n_order_batch:]:
             ctrl[b][:] = a_n[b]
             step(models[b], datas[b])
             q_n[b, : nq[b]] = qpos[b]
@@ -306,17 +361,28 @@ class _Lockstep:
         if n + 1 >= self.next_end or (self.any_dead and len(self.order) != int(self.alive[self.order].sum())):
             self.order = [b for b in self.order if self.alive[b] and n + 1 < self.lengths[b]]
             self.next_end = min((int(self.lengths[b]) for b in self.order), default=self.n_max)
+            self._order_changed()
+
+    def _order_changed(self) -> None:
+        """The closed loops of `order` (its head) as the batch's ids; None while they are all of them."""
+        self.n_order_batch = sum(b < self.C for b in self.order)
+        self.batch_ids = None if self.n_order_batch == self.C else np.array(self.order[: self.n_order_batch], dtype=np.int64)
 
     def _check_one(self, b: int, n: int) -> None:
-        d = self.datas[b]
+        if b < self.C:  # in the batch: its warning counters (lastinfo, number) and state rows
+            counts = [int(self.batch.warning[b, w, 1]) for w in self.warn_ids]
+            qpos, qvel = self.b_qpos[b], self.b_qvel[b]
+        else:
+            d = self.datas[b]
+            counts, qpos, qvel = [d.warning[w].number for w in self.warn_ids], d.qpos, d.qvel
         # MuJoCo resets diverged data (time included), so the step count says when, not d.time.
         start = (n // self.check_every) * self.check_every
         span = f"in steps {start}..{n}"
         reason = None
-        if _warning_counts(d, self.warn_ids):
-            active = [self.warnings[i] for i, w in enumerate(self.warn_ids) if d.warning[w].number]
+        if any(counts):
+            active = [self.warnings[i] for i, c in enumerate(counts) if c]
             reason = f"MuJoCo warning {', '.join(active)} {span}"
-        elif not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+        elif not (np.all(np.isfinite(qpos)) and np.all(np.isfinite(qvel))):
             reason = f"non-finite state {span}"
         if reason:
             self.alive[b] = False
@@ -340,7 +406,6 @@ class _Lockstep:
 def _simulate_sorted(trials: Sequence[Trial], maps: MapBank, divergence_warnings: Sequence[str], check_every: int,
                      progress: Callable[[int, int], None] | None) -> Result:
     """`simulate` for trials ordered closed-loop first: set up, then control, physics and checks per step."""
-    _check_inputs(trials, maps)
     t_start = time.perf_counter()
     run = _Lockstep(trials, maps, divergence_warnings, check_every)
     for n in range(run.n_loop):
@@ -349,7 +414,9 @@ def _simulate_sorted(trials: Sequence[Trial], maps: MapBank, divergence_warnings
         run.check(n)
         if progress is not None and (n + 1) % 500 == 0:
             progress(n + 1, run.n_loop)
-    return run.result(time.perf_counter() - t_start)
+    res = run.result(time.perf_counter() - t_start)
+    res.timing["loop_steps"] = run.n_loop
+    return res
 
 
 VELOCITY_INPUTS = [KINEMATICS_COLUMNS.index(c) for c in ("qd_hip", "qd_knee")]  # the map inputs a command sets

@@ -85,6 +85,7 @@ BAD = [
     ("+experiment.walking.trials=3", "walking"),
     # pipeline, babbling, map, plant, population
     ("pipeline.check_every=0", "pipeline.check_every"),
+    ("pipeline.lockstep_group=0", "pipeline.lockstep_group"),
     ("pipeline.shard_size=0", "pipeline.shard_size"),
     ("babbling.duration=4", "babbling.duration"),
     ("babbling.plant=moon", "babbling.plant"),

@@ -240,6 +240,22 @@ def test_simulation_is_deterministic_and_trials_are_independent(cfg, legs, train
     assert np.ptp(gantry_x) > 0 and np.all(together.chassis[0] == together.chassis[0][0])
 
 
+def test_lockstep_groups_change_no_number(cfg, legs, trained_maps):
+    # Closed loops run in lockstep groups (same delay, at most group_size); however a batch is cut
+    # into groups, every run is what it is alone: here groups of 1, 2 and all, lengths differing.
+    trials = [Trial(reference(cfg, seed=10 + k, n=500 + 60 * k), legs["in_air"], "closed", map_index=k % 2,
+                    **GAINS, delay=2, label=f"c{k}") for k in range(5)] + mixed_batch(cfg, legs)
+    whole = simulate(trials, trained_maps, group_size=64).check_finite()
+    for g in (1, 2):
+        cut = simulate(trials, trained_maps, group_size=g)
+        for i in range(len(trials)):
+            assert_same_logs(whole, i, cut, i)
+    assert_same_logs(whole, 3, simulate([trials[3]], trained_maps), 0)
+    assert whole.labels == [t.label for t in trials]
+    with pytest.raises(ValueError, match=r"group_size must be an integer number of trials >= 1, got 0"):
+        simulate(trials, trained_maps, group_size=0)
+
+
 def test_closed_loop_uses_its_own_timestep_in_a_mixed_batch(cfg, legs, trained_maps):
     spec = build_spec("in_air", cfg["plant"])
     spec.option.timestep = 2 * DT

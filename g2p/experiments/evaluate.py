@@ -104,7 +104,7 @@ def run_evaluate(cfg: dict, name: str, shard_learners: Sequence[int], trials: Se
     prog = Progress(f"evaluate {name} learners {list(shard_learners)} trials {trials[0]}..{trials[-1]} ({len(runs)} runs)")
     result = simulate(to_trials(cfg, runs, [slot[r.learner] for r in runs], plant), maps,
                       divergence_warnings=cfg["plant"]["divergence_warnings"],
-                      check_every=cfg["pipeline"]["check_every"], progress=prog)
+                      check_every=cfg["pipeline"]["check_every"], group_size=int(cfg["pipeline"]["lockstep_group"]), progress=prog)
     for i, why in enumerate(result.diverged):
         if why is not None:
             prog.note(f"DIVERGED {result.labels[i]}: {why}")

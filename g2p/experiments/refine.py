@@ -182,7 +182,7 @@ def _refinement_rounds(cfg: dict, name: str, learners: list[Learner], bank: MapB
                 trials_.append(Trial(ref, legs, c, map_index=2 * i + MAPS.index(m), P=spec.P, I=spec.I,
                                      delay=spec.delay, label=f"{run_label(spec, m)}/refinement {r}"))
         result = simulate(trials_, bank, divergence_warnings=cfg["plant"]["divergence_warnings"],
-                          check_every=cfg["pipeline"]["check_every"])
+                          check_every=cfg["pipeline"]["check_every"], group_size=int(cfg["pipeline"]["lockstep_group"]))
         timing["physics"] += result.timing["physics"]
         timing["control"] += result.timing["control"]
         steps += result.steps

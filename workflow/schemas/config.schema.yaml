@@ -98,7 +98,7 @@ properties:
   pipeline:
     type: object
     additionalProperties: false
-    required: [shard_size, refine_shard_size, shard_learners, max_shard_steps, torch_threads, check_every]
+    required: [shard_size, refine_shard_size, shard_learners, max_shard_steps, torch_threads, check_every, lockstep_group]
     properties:
       shard_size: {$ref: "#/$defs/count", description: "trials per evaluate job"}
       refine_shard_size: {$ref: "#/$defs/count", description: "trials per refine job"}
@@ -106,6 +106,7 @@ properties:
       max_shard_steps: {$ref: "#/$defs/count", description: "physics steps per evaluate job at most (bounds its memory)"}
       torch_threads: {$ref: "#/$defs/count", description: "torch intra-op threads per job"}
       check_every: {$ref: "#/$defs/count", description: "steps between divergence checks"}
+      lockstep_group: {$ref: "#/$defs/count", description: "closed-loop trials stepped in lockstep at most"}
   plant:
     type: object
     additionalProperties: false
