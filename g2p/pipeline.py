@@ -30,8 +30,12 @@ def stage_params(cfg: Mapping[str, Any], keys: Iterable[str], extra: Mapping[str
     """JSON of the named top-level sections; `experiment=NAME` selects one experiment."""
     out: dict[str, Any] = {k: cfg[k] for k in keys}
     if "experiment" in extra:
+        from g2p.experiments.spec import borrowed_conditions
+
         name = extra["experiment"]
-        out["experiment"] = {name: cfg["experiment"][name]}
+        # and the experiments whose runs it copies (they decide which ones: spec.borrowed_conditions)
+        sources = sorted({src for src, _ in borrowed_conditions(cfg, name).values()})
+        out["experiment"] = {name: cfg["experiment"][name], **{s: cfg["experiment"][s] for s in sources}}
         out["experiment_name"] = name
         if "task" in out:  # only this experiment's task, so editing another task reruns nothing here
             task = cfg["experiment"][name]["task"]

@@ -180,11 +180,13 @@ def test_parameter_change_reruns_only_dependents(run_dir):
     out = res.stdout + res.stderr
     assert "evaluate" in out and "compute_metrics" in out
     assert "babble" not in out and "train_map" not in out and "refine" not in out
-    # the evaluate jobs that rerun are those of the changed experiment only
+    # the evaluate jobs that rerun are those of the changed experiment and of the experiments that
+    # copied runs from it (delay, pi_sensitivity: those runs are no longer cyclical's, so they
+    # simulate them now), none of the others
     res = smk(run_dir["dir"], "all", "-n", overrides=QUICK + ["+experiment.cyclical.task_params.period=3.0"])
     jobs = [line for line in (res.stdout + res.stderr).splitlines() if line.strip().startswith("wildcards:")]
-    evaluated = {w for w in jobs if "shard=" in w}
-    assert evaluated and all("experiment=cyclical" in w for w in evaluated)
+    evaluated = {w.split("experiment=")[1].split(",")[0] for w in jobs if "shard=" in w}
+    assert evaluated == {"cyclical", "delay", "pi_sensitivity"}
 
 
 def test_new_task_is_scheduled(tmp_path):

@@ -11,9 +11,18 @@ import numpy as np
 import pyarrow as pa
 
 from g2p.artifacts import schema as S
-from g2p.artifacts.parquet import ParquetSink, provenance
+from g2p.artifacts.parquet import ParquetSink, provenance, read_table
 from g2p.config import config_hash
-from g2p.experiments.spec import RunSpec, experiment_runs, link_inertia, plant_cfg
+from g2p.control import CLOSED
+from g2p.experiments.spec import (
+    RunSpec,
+    borrowed_conditions,
+    closed_conditions,
+    computed,
+    experiment_runs,
+    link_inertia,
+    plant_cfg,
+)
 from g2p.inverse_map import MapBank
 from g2p.plant import Leg
 from g2p.progress import Progress
@@ -91,28 +100,74 @@ def write_frames(sink: ParquetSink, runs: Sequence[RunSpec], result: Result, dt:
                                 refinement=refs[list(idx)]))
 
 
+def copied_frames(cfg: dict, name: str, learners: Sequence[int], trials: Sequence[int],
+                  sources: dict[str, Sequence[str | Path]]) -> list[pa.Table]:
+    """The frames of the runs of experiment `name` (these learners and trials) that another
+    experiment computes (`spec.borrowed_conditions`), read from that experiment's raw shards
+    `sources[experiment]` and labelled as this experiment's runs (experiment, condition, value)."""
+    out = []
+    for (ctrl, cond), (src, src_cond) in sorted(borrowed_conditions(cfg, name).items()):
+        if src not in sources:
+            raise ValueError(f"experiment {name}: its {ctrl} loop runs ({cond or 'default'}) are experiment {src}'s; "
+                             f"give {src}'s raw shards")
+        value = next(v for c, v, *_ in closed_conditions(cfg, name) if c == cond) if ctrl == CLOSED else np.nan
+        filters = [(S.TRIAL, "in", [int(t) for t in trials]), (S.LEARNER, "in", [int(m) for m in learners]),
+                   (S.CONTROLLER, "=", ctrl), (S.CONDITION, "=", src_cond)]
+        for path in sources[src]:
+            t = read_table(path, filters=filters)
+            if t.num_rows:
+                for col, v, typ in ((S.EXPERIMENT, name, pa.string()), (S.CONDITION, cond, pa.string()),
+                                    (S.CONDITION_VALUE, float(value), pa.float64())):
+                    t = t.set_column(t.schema.get_field_index(col), S.RAW_SCHEMA.field(col),
+                                     pa.repeat(pa.scalar(v, typ), t.num_rows))
+                out.append(t)
+    keys = (S.TRIAL, S.LEARNER, S.CONTROLLER, S.CONDITION)
+    want = {(r.trial, r.learner, r.controller, r.condition) for r in experiment_runs(cfg, name, trials, learner_ids=learners)
+            if (r.controller, r.condition) in borrowed_conditions(cfg, name)}
+    found = {k for t in out for k in zip(*(t[c].to_pylist() for c in keys))}
+    if found != want:
+        missing = sorted(want - found)[:3]
+        raise ValueError(f"experiment {name}: {len(want)} runs are copied from other experiments' raw shards "
+                         f"{sorted(sources)}, {len(want - found)} are not there (e.g. trial, learner, controller, "
+                         f"condition {missing}); rerun their evaluate jobs")
+    return out
+
+
 def run_evaluate(cfg: dict, name: str, shard_learners: Sequence[int], trials: Sequence[int],
-                 map_paths: Sequence[str | Path], out: str | Path) -> Path:
+                 map_paths: Sequence[str | Path], out: str | Path,
+                 sources: dict[str, Sequence[str | Path]] | None = None) -> Path:
     """Simulate `trials` of experiment `name` under each learner of the shard (all runs in one
-    lockstep batch); `map_paths[i]` is learner `shard_learners[i]`'s map."""
+    lockstep batch); `map_paths[i]` is learner `shard_learners[i]`'s map. The runs another
+    experiment computes are copied from its raw shards `sources` (`copied_frames`), not simulated."""
     if len(map_paths) != len(shard_learners):
         raise ValueError(f"{len(map_paths)} map files for {len(shard_learners)} learners {list(shard_learners)}")
-    runs = list(experiment_runs(cfg, name, trials, learner_ids=shard_learners))
+    runs = computed(cfg, name, experiment_runs(cfg, name, trials, learner_ids=shard_learners))
+    copies = copied_frames(cfg, name, shard_learners, trials, sources or {})
     maps = MapBank.concat([MapBank.load(p) for p in map_paths])
     slot = {int(m): i for i, m in enumerate(shard_learners)}
     plant = plant_cfg(cfg, link_inertia(cfg, name))
     prog = Progress(f"evaluate {name} learners {list(shard_learners)} trials {trials[0]}..{trials[-1]} ({len(runs)} runs)")
     result = simulate(to_trials(cfg, runs, [slot[r.learner] for r in runs], plant), maps,
                       divergence_warnings=cfg["plant"]["divergence_warnings"],
-                      check_every=cfg["pipeline"]["check_every"], group_size=int(cfg["pipeline"]["lockstep_group"]), progress=prog)
-    for i, why in enumerate(result.diverged):
-        if why is not None:
-            prog.note(f"DIVERGED {result.labels[i]}: {why}")
-    prog.note(f"{result.steps} physics steps")
+                      check_every=cfg["pipeline"]["check_every"], group_size=int(cfg["pipeline"]["lockstep_group"]),
+                      progress=prog) if runs else None
+    diverged = [] if result is None else [[result.labels[i], w] for i, w in enumerate(result.diverged) if w]
+    for label, why in diverged:
+        prog.note(f"DIVERGED {label}: {why}")
+    steps = 0 if result is None else result.steps
+    prog.note(f"{steps} physics steps" + (f"; {sum(t.num_rows for t in copies)} frames of {len(copies)} run groups "
+                                          f"copied from {sorted(sources or {})}" if copies else ""))
     # In a pipeline job `cfg` holds exactly the sections the job depends on (its rule's params).
     meta = provenance(config_hash(cfg), cfg["seed"], {"experiment": name, "trials": list(trials), "learners": list(shard_learners),
-                                    "maps": [str(p) for p in map_paths]})
+                                    "maps": [str(p) for p in map_paths],
+                                    "copied_from": {k: [str(p) for p in v] for k, v in sorted((sources or {}).items())}})
+    for t in copies:  # the copied runs' divergences, labelled as this experiment's
+        for tr, m, c, cond, why in set(zip(*(t.filter(t[S.DIVERGED])[col].to_pylist() for col in
+                                              (S.TRIAL, S.LEARNER, S.CONTROLLER, S.CONDITION, S.DIVERGENCE_REASON)))):
+            diverged.append(["/".join(p for p in (name, f"trial {tr}", f"learner {m}", c, cond) if p), why])
     with ParquetSink(out, S.RAW_SCHEMA, meta, **S.RAW_WRITE_OPTIONS) as sink:
-        write_frames(sink, runs, result, float(cfg["plant"]["timestep"]), ["main"] * len(runs))
-        return sink.close({"g2p.physics_steps": str(result.steps),
-                           "g2p.diverged": json.dumps([[result.labels[i], w] for i, w in enumerate(result.diverged) if w])})
+        if result is not None:
+            write_frames(sink, runs, result, float(cfg["plant"]["timestep"]), ["main"] * len(runs))
+        for t in copies:
+            sink.write(t)
+        return sink.close({"g2p.physics_steps": str(steps), "g2p.diverged": json.dumps(diverged)})

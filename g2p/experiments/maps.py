@@ -16,7 +16,6 @@ from g2p.inverse_map import init_maps
 from g2p.plant import Leg
 from g2p.progress import Progress
 from g2p.streams import cfg_rng
-from g2p.training import train
 
 
 def babbling_table(data: BabblingData, dt: float, drop: int) -> pa.Table:
@@ -51,6 +50,8 @@ def run_babble(cfg: dict, duration: float, seed_key: int, inertia: str, out: str
 
 def run_train_map(cfg: dict, babbling_path: str | Path, seed_key: int, out: str | Path) -> Path:
     """Train one map on a babbling file; writes the map (safetensors) and its loss curve."""
+    from g2p.training import train  # torch: imported by the stage that trains (a babble job never needs it)
+
     x, y = read_babbling(babbling_path)
     prog = Progress(f"train_map {Path(out).name}")
     maps = init_maps(1, [cfg_rng(cfg, "main_init", seed_key)], cfg["map"]["hidden"], cfg["map"]["dtype"])

@@ -155,6 +155,68 @@ def experiment_runs(cfg: dict, name: str, trials: Iterable[int], learner_ids: It
             yield from (replace(r, learner=int(m)) for r in base)
 
 
+def _condition_keys(cfg: dict, name: str) -> dict[tuple, tuple[str, str, float]]:
+    """What determines each of experiment `name`'s runs of a trial and learner beyond the task and
+    plant: (controller, condition, condition value) by (controller, gains, delay) (open: none)."""
+    out = {(OPEN,): (OPEN, "", np.nan)}
+    for cond, value, P, I, delay in closed_conditions(cfg, name):
+        out.setdefault((CLOSED, tuple(P.tolist()), tuple(I.tolist()), int(delay)), (CLOSED, cond, value))
+    return out
+
+
+def _task_identity(cfg: dict, name: str) -> str | None:
+    """What determines experiment `name`'s references, plant and maps, trial by trial (None for a
+    refinement study or a trial sweep, whose runs no other experiment repeats)."""
+    exp = cfg["experiment"][name]
+    if exp["kind"] != "evaluation" or exp.get("trial_sweep"):
+        return None
+    return json.dumps([task_source(cfg, name), exp["task"], task_params(cfg, name, 0), exp["plant"],
+                       link_inertia(cfg, name)], sort_keys=True, default=str)
+
+
+def borrowed_conditions(cfg: dict, name: str) -> dict[tuple[str, str], tuple[str, str]]:
+    """The runs of experiment `name` that another experiment computes: (controller, condition) ->
+    (source experiment, its condition), for every trial and learner.
+
+    Two evaluation runs are one computation when their task source, task, task parameters, plant,
+    link inertia, trial and learner are equal and so are their controller and (closed loop) gains
+    and delay: e.g. experiment 8's open loop and zero delay, and experiment 11's open loop and unit
+    gain, are experiment 2's two runs. Each is computed by the lowest-numbered experiment that has
+    it for at least as many trials (which then computes it itself); the others copy its frames."""
+    ident = _task_identity(cfg, name)
+    if ident is None:
+        return {}
+    trials = int(cfg["experiment"][name]["trials"])
+    number = int(cfg["experiment"][name]["number"])
+    others = sorted((int(e["number"]), o) for o, e in cfg["experiment"].items()
+                    if o != name and int(e["number"]) < number and int(e["trials"]) >= trials
+                    and _task_identity(cfg, o) == ident)
+    out = {}
+    mine = _condition_keys(cfg, name)
+    for _, o in others:
+        theirs = _condition_keys(cfg, o)
+        for key, (ctrl, cond, _) in mine.items():
+            if key in theirs and (ctrl, cond) not in out:
+                out[(ctrl, cond)] = (o, theirs[key][1])
+    return out
+
+
+def computed(cfg: dict, name: str, runs: Iterable[RunSpec]) -> list[RunSpec]:
+    """The runs experiment `name` simulates itself (the others it copies: `borrowed_conditions`)."""
+    borrowed = borrowed_conditions(cfg, name)
+    return [r for r in runs if (r.controller, r.condition) not in borrowed]
+
+
+def source_shards(cfg: dict, name: str, shard: int) -> dict[str, list[int]]:
+    """For evaluate shard `shard` of experiment `name`: the shards of each source experiment that
+    hold the runs it copies (same learners and trials)."""
+    sh = shards(cfg, name)[int(shard)]
+    out: dict[str, set[int]] = {}
+    for src, _ in borrowed_conditions(cfg, name).values():
+        out.setdefault(src, set()).update(shard_of(cfg, src, t, m) for t in sh.trials for m in sh.learners)
+    return {src: sorted(v) for src, v in sorted(out.items())}
+
+
 @dataclass(frozen=True)
 class Shard:
     """One job's share of an experiment: these learners on these trials."""
@@ -171,12 +233,12 @@ _STEPS_CACHE: dict[str, list[int]] = {}
 
 
 def trial_steps(cfg: dict, name: str) -> list[int]:
-    """Physics steps of each trial of an evaluation experiment (all its runs, one learner), for
-    sizing jobs (cached per experiment config: the workflow asks for shards often)."""
-    key = json.dumps([cfg["experiment"][name], cfg.get("task"), cfg["plant"]["timestep"], cfg["seed"],
+    """Physics steps of each trial of an evaluation experiment (the runs it computes itself, one
+    learner), for sizing jobs (cached per config: the workflow asks for shards often)."""
+    key = json.dumps([name, cfg["experiment"], cfg.get("task"), cfg["plant"]["timestep"], cfg["seed"],
                       cfg["controller"]], sort_keys=True, default=str)
     if key not in _STEPS_CACHE:
-        per_trial = 1 + len(closed_conditions(cfg, name))
+        per_trial = max(1, 1 + len(closed_conditions(cfg, name)) - len(borrowed_conditions(cfg, name)))
         _STEPS_CACHE[key] = [per_trial * trial_length(cfg, name, t)
                              for t in range(int(cfg["experiment"][name]["trials"]))]
     return list(_STEPS_CACHE[key])

@@ -37,6 +37,12 @@ def shard_files(wildcards):
     return [g2p_paths.run_shard(wildcards.experiment, i) for i in range(n_shards(wildcards.experiment))]
 
 
+def shard_sources(wildcards):
+    """The raw shards of other experiments holding the runs an evaluate shard copies (spec.borrowed_conditions)."""
+    srcs = g2p_spec.source_shards(CFG, wildcards.experiment, int(wildcards.shard))
+    return {src: [g2p_paths.run_shard(src, i) for i in idx] for src, idx in srcs.items()}
+
+
 def shard_maps(wildcards):
     """The main maps of the learners an evaluate shard runs (on its experiment's link inertia)."""
     shard = g2p_spec.shards(CFG, wildcards.experiment)[int(wildcards.shard)]

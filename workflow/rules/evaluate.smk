@@ -4,6 +4,7 @@
 rule evaluate:
     input:
         maps=shard_maps,
+        sources=lambda w: [p for ps in shard_sources(w).values() for p in ps],
     output:
         g2p_paths.run_shard("{experiment}", "{shard}"),
     benchmark:
@@ -12,6 +13,9 @@ rule evaluate:
         "logs/evaluate/{experiment}_shard_{shard}.log",
     params:
         cfg=lambda w: params_of("seed", "plant", "controller", "task", "pipeline", "main_map", experiment=w.experiment),
+        # experiment -> how many of input.sources are its shards (the paths come from input, which a
+        # module's prefix rewrites; params it would not)
+        sources=lambda w: {src: len(ps) for src, ps in shard_sources(w).items()},
     wildcard_constraints:
         experiment="|".join(EVALUATION) or "none",
         shard=r"\d+",
