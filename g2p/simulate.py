@@ -1,4 +1,5 @@
-"""Run B trials in lockstep: one MjData per trial, one batched map forward per step.
+"""Run B trials: closed loops in lockstep (a mujoco.batch.Batch per group, one batched map forward
+per step), open loops one mujoco.rollout call each.
 
 Each trial has its own reference kinematics, map (an index into a `MapBank`), controller
 (open or closed loop), PI gains, sensory delay and plant variant. Open-loop trials play
@@ -139,7 +140,6 @@ def simulate(
     def key(b: int) -> tuple[bool, int, int]:
         t = trials[b]
         return (True, 0, 0) if t.controller == "open" else (False, models.index(id(t.leg.model)), int(t.delay))
-
 
     perm = sorted(range(len(trials)), key=key)
     groups: list[list[int]] = []
