@@ -283,16 +283,7 @@ class _Lockstep:
             frozen = np.flatnonzero(np.any(state[1:] != state[:-1], axis=1))
             at = int(frozen[-1]) + 1 if warned and frozen.size else 0 if warned else int(nonfinite[0])
             n = min((at // self.check_every + 1) * self.check_every, L) - 1  # where `check` would see it
-            start = (n // self.check_every) * self.check_every
-            span = f"in steps {start}..{n}"
-            if warned:
-                active = [self.warnings[i] for i, w in enumerate(self.warn_ids) if d.warning[w].number]
-                reason = f"MuJoCo warning {', '.join(active)} {span}"
-            else:
-                reason = f"non-finite state {span}"
-            self.alive[b], self.any_dead, self.diverged[b] = False, True, reason
-            for arr in (self.qlog, self.acts, self.cmd_v):
-                arr[b, start:] = np.nan
+            self._diverge(b, n, [d.warning[w].number for w in self.warn_ids])
         return True
 
     def _closed_loop(self, maps: MapBank) -> None:
@@ -333,15 +324,15 @@ class _Lockstep:
         t0 = time.perf_counter()
         C, ids = self.C, self.batch_ids
         if C and (ids is None or ids.size):
-            nq = self.nq[0]
+            nqc = self.nq[0]  # the closed loops' model
             if ids is None:
                 self.b_ctrl[:] = a_n[:C]
                 self.batch.step()
-                q_n[:C, :nq] = self.b_qpos
+                q_n[:C, :nqc] = self.b_qpos
             else:
                 self.b_ctrl[ids] = a_n[ids]
                 self.batch.step(ids)
-                q_n[ids, :nq] = self.b_qpos[ids]
+                q_n[ids, :nqc] = self.b_qpos[ids]
         models, datas, ctrl, qpos, nq, step = self.models, self.datas, self.ctrl_views, self.qpos_views, self.nq, mujoco.mj_step
         for b in self.order[self.n_order_batch:]:
             ctrl[b][:] = a_n[b]
@@ -375,22 +366,23 @@ class _Lockstep:
         else:
             d = self.datas[b]
             counts, qpos, qvel = [d.warning[w].number for w in self.warn_ids], d.qpos, d.qvel
-        # MuJoCo resets diverged data (time included), so the step count says when, not d.time.
+        if any(counts) or not (np.all(np.isfinite(qpos)) and np.all(np.isfinite(qvel))):
+            self._diverge(b, n, counts)
+
+    def _diverge(self, b: int, n: int, counts: Sequence[int]) -> None:
+        """Flag trial b as diverged when the check after step n saw it (`counts`: its number of each
+        of `warn_ids`; none raised means a non-finite state), NaN-filling its logs from the start of
+        that check window. MuJoCo resets diverged data (time included), so the step count says
+        when, not d.time."""
         start = (n // self.check_every) * self.check_every
         span = f"in steps {start}..{n}"
-        reason = None
-        if any(counts):
-            active = [self.warnings[i] for i, c in enumerate(counts) if c]
-            reason = f"MuJoCo warning {', '.join(active)} {span}"
-        elif not (np.all(np.isfinite(qpos)) and np.all(np.isfinite(qvel))):
-            reason = f"non-finite state {span}"
-        if reason:
-            self.alive[b] = False
-            self.any_dead = True
-            self.diverged[b] = reason
-            # Angles and chassis are read from qlog after the loop, so they turn NaN with it.
-            for arr in (self.qlog, self.acts, self.cmd_v):
-                arr[b, start:] = np.nan
+        active = [self.warnings[i] for i, c in enumerate(counts) if c]
+        self.alive[b] = False
+        self.any_dead = True
+        self.diverged[b] = f"MuJoCo warning {', '.join(active)} {span}" if active else f"non-finite state {span}"
+        # Angles and chassis are read from qlog after the loop, so they turn NaN with it.
+        for arr in (self.qlog, self.acts, self.cmd_v):
+            arr[b, start:] = np.nan
 
     def result(self, elapsed: float) -> Result:
         L, h0, trials = self.lengths, self.h0, self.trials

@@ -13,11 +13,9 @@ import pyarrow as pa
 from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import ParquetSink, provenance, read_table
 from g2p.config import config_hash
-from g2p.control import CLOSED
 from g2p.experiments.spec import (
     RunSpec,
     borrowed_conditions,
-    closed_conditions,
     computed,
     experiment_runs,
     link_inertia,
@@ -100,30 +98,31 @@ def write_frames(sink: ParquetSink, runs: Sequence[RunSpec], result: Result, dt:
                                 refinement=refs[list(idx)]))
 
 
-def copied_frames(cfg: dict, name: str, learners: Sequence[int], trials: Sequence[int],
-                  sources: dict[str, Sequence[str | Path]]) -> list[pa.Table]:
-    """The frames of the runs of experiment `name` (these learners and trials) that another
-    experiment computes (`spec.borrowed_conditions`), read from that experiment's raw shards
-    `sources[experiment]` and labelled as this experiment's runs (experiment, condition, value)."""
+def copied_frames(cfg: dict, name: str, runs: Sequence[RunSpec], sources: dict[str, Sequence[str | Path]]) -> list[pa.Table]:
+    """The frames of those of experiment `name`'s `runs` that another experiment computes
+    (`spec.borrowed_conditions`), read from that experiment's raw shards `sources[experiment]` and
+    labelled as this experiment's runs (experiment, condition, condition value)."""
+    borrowed = borrowed_conditions(cfg, name)
     out = []
-    for (ctrl, cond), (src, src_cond) in sorted(borrowed_conditions(cfg, name).items()):
+    for (ctrl, cond), (src, src_cond) in sorted(borrowed.items()):
+        group = [r for r in runs if (r.controller, r.condition) == (ctrl, cond)]
+        if not group:
+            continue
         if src not in sources:
             raise ValueError(f"experiment {name}: its {ctrl} loop runs ({cond or 'default'}) are experiment {src}'s; "
                              f"give {src}'s raw shards")
-        value = next(v for c, v, *_ in closed_conditions(cfg, name) if c == cond) if ctrl == CLOSED else np.nan
-        filters = [(S.TRIAL, "in", [int(t) for t in trials]), (S.LEARNER, "in", [int(m) for m in learners]),
+        filters = [(S.TRIAL, "in", sorted({r.trial for r in group})), (S.LEARNER, "in", sorted({r.learner for r in group})),
                    (S.CONTROLLER, "=", ctrl), (S.CONDITION, "=", src_cond)]
         for path in sources[src]:
             t = read_table(path, filters=filters)
             if t.num_rows:
                 for col, v, typ in ((S.EXPERIMENT, name, pa.string()), (S.CONDITION, cond, pa.string()),
-                                    (S.CONDITION_VALUE, float(value), pa.float64())):
+                                    (S.CONDITION_VALUE, float(group[0].condition_value), pa.float64())):
                     t = t.set_column(t.schema.get_field_index(col), S.RAW_SCHEMA.field(col),
                                      pa.repeat(pa.scalar(v, typ), t.num_rows))
                 out.append(t)
     keys = (S.TRIAL, S.LEARNER, S.CONTROLLER, S.CONDITION)
-    want = {(r.trial, r.learner, r.controller, r.condition) for r in experiment_runs(cfg, name, trials, learner_ids=learners)
-            if (r.controller, r.condition) in borrowed_conditions(cfg, name)}
+    want = {(r.trial, r.learner, r.controller, r.condition) for r in runs if (r.controller, r.condition) in borrowed}
     found = {k for t in out for k in zip(*(t[c].to_pylist() for c in keys))}
     if found != want:
         missing = sorted(want - found)[:3]
@@ -141,8 +140,9 @@ def run_evaluate(cfg: dict, name: str, shard_learners: Sequence[int], trials: Se
     experiment computes are copied from its raw shards `sources` (`copied_frames`), not simulated."""
     if len(map_paths) != len(shard_learners):
         raise ValueError(f"{len(map_paths)} map files for {len(shard_learners)} learners {list(shard_learners)}")
-    runs = computed(cfg, name, experiment_runs(cfg, name, trials, learner_ids=shard_learners))
-    copies = copied_frames(cfg, name, shard_learners, trials, sources or {})
+    every = list(experiment_runs(cfg, name, trials, learner_ids=shard_learners))
+    runs = computed(cfg, name, every)
+    copies = copied_frames(cfg, name, every, sources or {})
     maps = MapBank.concat([MapBank.load(p) for p in map_paths])
     slot = {int(m): i for i, m in enumerate(shard_learners)}
     plant = plant_cfg(cfg, link_inertia(cfg, name))
@@ -161,10 +161,11 @@ def run_evaluate(cfg: dict, name: str, shard_learners: Sequence[int], trials: Se
     meta = provenance(config_hash(cfg), cfg["seed"], {"experiment": name, "trials": list(trials), "learners": list(shard_learners),
                                     "maps": [str(p) for p in map_paths],
                                     "copied_from": {k: [str(p) for p in v] for k, v in sorted((sources or {}).items())}})
+    by_key = {(r.trial, r.learner, r.controller, r.condition): r for r in every}
     for t in copies:  # the copied runs' divergences, labelled as this experiment's
-        for tr, m, c, cond, why in set(zip(*(t.filter(t[S.DIVERGED])[col].to_pylist() for col in
-                                              (S.TRIAL, S.LEARNER, S.CONTROLLER, S.CONDITION, S.DIVERGENCE_REASON)))):
-            diverged.append(["/".join(p for p in (name, f"trial {tr}", f"learner {m}", c, cond) if p), why])
+        for *key, why in set(zip(*(t.filter(t[S.DIVERGED])[col].to_pylist() for col in
+                                   (S.TRIAL, S.LEARNER, S.CONTROLLER, S.CONDITION, S.DIVERGENCE_REASON)))):
+            diverged.append([run_label(by_key[tuple(key)]), why])
     with ParquetSink(out, S.RAW_SCHEMA, meta, **S.RAW_WRITE_OPTIONS) as sink:
         if result is not None:
             write_frames(sink, runs, result, float(cfg["plant"]["timestep"]), ["main"] * len(runs))
