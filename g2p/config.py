@@ -8,6 +8,7 @@ naming the key and what is allowed, before any simulation starts.
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 import re
@@ -58,9 +59,33 @@ def _discover(group: str, conf_dir: Path) -> list[str]:
     return sorted(p.stem for p in (conf_dir / group).glob("*.yaml"))
 
 
+# Compositions of this process, by overrides and conf/'s files (path, mtime, size): Hydra takes
+# seconds per composition, and a Snakemake invocation loads the config once per seed module.
+_COMPOSED: dict[tuple, DictConfig] = {}
+_SEED = re.compile(r"seed=(-?(?:0|[1-9][0-9]*))")
+
+
+def _conf_signature(conf_dir: Path) -> tuple:
+    return tuple((str(p), p.stat().st_mtime_ns, p.stat().st_size) for p in sorted(Path(conf_dir).rglob("*.yaml")))
+
+
 def compose_config(overrides: Iterable[str] = (), conf_dir: Path = CONF_DIR) -> DictConfig:
-    """Compose conf/ with every experiment and task mounted, then the preset, then overrides."""
+    """Compose conf/ with every experiment and task mounted, then the preset, then overrides.
+
+    A last override `seed=<integer>` (how each robustness seed's module differs from the study)
+    is applied to the composition of the others, which is composed once per process."""
     overrides = _override_list(overrides)
+    seed = _SEED.fullmatch(overrides[-1]) if overrides else None
+    key = (tuple(overrides[:-1] if seed else overrides), str(Path(conf_dir).resolve()), _conf_signature(conf_dir))
+    if key not in _COMPOSED:
+        _COMPOSED[key] = _compose(list(key[0]), conf_dir)
+    cfg = copy.deepcopy(_COMPOSED[key])
+    if seed:  # as Hydra applies a value override: onto the composed config, before interpolation
+        OmegaConf.update(cfg, "seed", int(seed.group(1)))
+    return cfg
+
+
+def _compose(overrides: list[str], conf_dir: Path) -> DictConfig:
     presets = [o.split("=", 1)[1] for o in overrides if o.split("=", 1)[0].lstrip("+") == "preset"]
     rest = [o for o in overrides if o.split("=", 1)[0].lstrip("+") != "preset"]
     known = _discover("preset", conf_dir)

@@ -7,11 +7,13 @@ params rerun-trigger reruns exactly the jobs whose parameters changed.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
+import os
 import sys
 import time
 import traceback
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +47,38 @@ def stage_params(cfg: Mapping[str, Any], keys: Iterable[str], extra: Mapping[str
     return json.dumps(out, sort_keys=True)
 
 
+def torch_threads(n: int) -> None:
+    """torch's intra-op threads in this process, without importing torch in a job that never
+    trains (its import costs seconds): set now if torch is loaded, else in OMP_NUM_THREADS, which
+    torch reads when it is imported."""
+    if "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(n)
+    else:
+        os.environ["OMP_NUM_THREADS"] = str(n)
+
+
+class JobConfig(dict):
+    """A figure job's config sections (the `config` param of rule plot_figure).
+
+    Snakemake compares params by `repr`, which is the full dict's, so any change of a section
+    reruns the figure; the HTML report's job-parameters panel prints params with `str`, which
+    names the sections and a hash instead of dumping escaped JSON.
+    """
+
+    @classmethod
+    def of(cls, cfg: Mapping[str, Any], sections: Sequence[str], experiment: str = "") -> JobConfig:
+        return cls(json.loads(stage_params(cfg, sections, {"experiment": experiment} if experiment else {})))
+
+    def __str__(self) -> str:
+        digest = hashlib.sha256(json.dumps(self, sort_keys=True).encode()).hexdigest()[:12]
+        name = self.get("experiment_name")
+        keys = [f"experiment {name}" if k == "experiment" and name else k for k in self
+                if k not in ("experiment_name", "task_modules")]
+        return f"sections {', '.join(keys)} (sha256 {digest})"
+
+    __format__ = lambda self, spec: format(str(self), spec)  # noqa: E731  (f-strings use __format__)
+
+
 @contextlib.contextmanager
 def job(smk) -> Iterator[dict]:
     """Run a Snakemake script body with stdout/stderr in its log and its config parsed.
@@ -64,9 +98,7 @@ def job(smk) -> Iterator[dict]:
 
         import_task_modules(cfg)
     if "pipeline" in cfg:
-        import torch
-
-        torch.set_num_threads(int(cfg["pipeline"].get("torch_threads", 1)))
+        torch_threads(int(cfg["pipeline"].get("torch_threads", 1)))
     try:
         print(f"[{smk.rule}] start {time.strftime('%Y-%m-%d %H:%M:%S')}", flush=True)
         yield cfg

@@ -97,7 +97,9 @@ class Result:
     outside_training: list[np.ndarray] = field(default_factory=list)
     labels: list[str] = field(default_factory=list)
     steps: int = 0
-    timing: dict = field(default_factory=dict)  # seconds: physics (stepping loop), control (the rest)
+    # seconds: physics (all MuJoCo stepping), control (the rest); rollout and rollout_steps: the
+    # open loops played by `mujoco.rollout` alone (this machine's rollout speed, measured in the run)
+    timing: dict = field(default_factory=dict)
 
     def check_finite(self) -> Result:
         bad = [(i, why) for i, why in enumerate(self.diverged) if why is not None]
@@ -171,7 +173,7 @@ def _merge(parts: Sequence[Result]) -> Result:
     cat = lambda f: [v for r in parts for v in getattr(r, f)]  # noqa: E731
     return Result(cat("desired"), cat("actual"), cat("activations"), cat("commanded_velocity"), cat("chassis"),
                   cat("diverged"), labels=cat("labels"), steps=sum(r.steps for r in parts),
-                  timing={k: sum(r.timing[k] for r in parts) for k in ("physics", "control")})
+                  timing={k: sum(r.timing[k] for r in parts) for k in ("physics", "control", "rollout", "rollout_steps")})
 
 
 def _check_inputs(trials: Sequence[Trial], maps: MapBank) -> None:
@@ -237,6 +239,7 @@ class _Lockstep:
         self.alive = np.ones(B, bool)
         self.any_dead = False  # set once a trial diverges (the hot path then gives way to the masked one)
         self.t_physics = 0.0
+        self.t_rollout, self.rollout_steps = 0.0, 0  # the open loops that `_rollout` played to the end
         # Hinge angles of trial b are qlog[b, :, h0[b]:h0[b] + 2] (hinges are adjacent in every variant).
         self.h0 = np.array([int(t.leg.hinge_qpos[0]) for t in trials])
         self._open_loop(maps)
@@ -267,7 +270,8 @@ class _Lockstep:
         mujoco.mj_getState(m, d, s0[0], spec)
         t0 = time.perf_counter()
         state, _ = mj_rollout.rollout(m, d, s0, np.ascontiguousarray(self.acts[b, None, :L]))
-        self.t_physics += time.perf_counter() - t0
+        took = time.perf_counter() - t0
+        self.t_physics += took
         state = state[0]
         q0 = mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_TIME)
         warned = [w for w in range(mujoco.mjtWarning.mjNWARNING) if d.warning[w].number]
@@ -284,6 +288,9 @@ class _Lockstep:
             at = int(frozen[-1]) + 1 if warned and frozen.size else 0 if warned else int(nonfinite[0])
             n = min((at // self.check_every + 1) * self.check_every, L) - 1  # where `check` would see it
             self._diverge(b, n, [d.warning[w].number for w in self.warn_ids])
+        else:  # a whole run of L steps: a measurement of the rollout's speed
+            self.t_rollout += took
+            self.rollout_steps += L
         return True
 
     def _closed_loop(self, maps: MapBank) -> None:
@@ -392,7 +399,8 @@ class _Lockstep:
         # activations: the maps' raw outputs (`_flag_invalid` clips them)
         return Result(cut(self.ref[..., [0, 3]]), actual, cut(self.acts), cut(self.cmd_v), chassis, self.diverged,
                       labels=[t.label for t in trials], steps=int(L.sum()),
-                      timing={"physics": self.t_physics, "control": elapsed - self.t_physics})
+                      timing={"physics": self.t_physics, "control": elapsed - self.t_physics,
+                              "rollout": self.t_rollout, "rollout_steps": self.rollout_steps})
 
 
 def _simulate_sorted(trials: Sequence[Trial], maps: MapBank, divergence_warnings: Sequence[str], check_every: int,

@@ -141,7 +141,7 @@ class _Data:
     def shuffled(self, act: np.ndarray, rngs: Sequence[np.random.Generator], nb: int, b: int) -> torch.Tensor:
         """This epoch's samples of the maps `act`, each permuted by its generator, as (ROWS, ka, nb, b):
         map i's minibatch j is slot j, its columns past n_i repeat its first sample (masked out)."""
-        order = np.empty((act.size, nb * b), np.int32 if self.xy.shape[1] < 2**31 else np.int64)
+        order = np.empty((act.size, nb * b), np.int64)  # torch's index type: no conversion per row
         for a, i in enumerate(act):
             order[a, : self.n[i]] = rngs[i].permutation(self.n[i]) + self.offset[i]
             order[a, self.n[i] :] = self.offset[i]

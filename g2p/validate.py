@@ -217,7 +217,7 @@ def _section_checks(cfg: dict) -> None:
 
         load_settings(cfg)
     if "stats" in cfg:
-        from g2p.analysis.stats import load_settings as stats_settings
+        from g2p.analysis.stats_settings import load_settings as stats_settings
 
         _one_of(stats_settings(cfg).experiment, cfg["experiment"], "stats.experiment", "a configured experiment")
     if "record" in cfg:

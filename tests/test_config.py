@@ -150,3 +150,25 @@ def test_unknown_preset_and_unknown_keys_are_refused():
         g2p.config.load(["preset=quick", "colour=3"])
     with pytest.raises(ConfigError, match=r"conf_dir '/nonexistent/conf' has no config\.yaml"):
         g2p.config.load([], conf_dir="/nonexistent/conf")
+
+
+@pytest.mark.parametrize("overrides", [["seed=7"], ["preset=quick", "seed=-3"], ["preset=quick", "map.hidden=8", "seed=0"],
+                                       ["seed=5", "preset=quick"], ["seed=007"]])
+def test_a_seed_applied_to_a_cached_composition_equals_hydras(overrides):
+    # A last `seed=<int>` is applied to the others' composition (composed once per process);
+    # it must be exactly what Hydra composes, interpolations of ${seed} included.
+    fast = g2p.config.to_dict(g2p.config.compose_config(overrides))
+    assert fast == g2p.config.to_dict(g2p.config._compose(list(overrides), g2p.config.CONF_DIR))
+    if overrides[-1] == "seed=-3":
+        assert fast["seed"] == -3 and fast["stats"]["bootstrap_seed"] == -3 and fast["report"]["bootstrap"]["seed"] == -3
+
+
+def test_a_changed_conf_file_is_composed_again(tmp_path):
+    import shutil
+
+    conf = tmp_path / "conf"
+    shutil.copytree(g2p.config.CONF_DIR, conf)
+    assert g2p.config.load(["seed=3"], conf_dir=conf)["map"]["hidden"] == 15
+    mlp = conf / "map" / "mlp.yaml"
+    mlp.write_text(mlp.read_text().replace("hidden: 15", "hidden: 9"))
+    assert g2p.config.load(["seed=3"], conf_dir=conf)["map"]["hidden"] == 9

@@ -589,7 +589,7 @@ def test_colours_come_from_the_palette(tmp_path, cfg, style):
 
 def test_job_config_is_compared_in_full_but_shown_short(cfg):
     """Snakemake compares params by repr (the whole sections) and the report prints them with str."""
-    from g2p.figures.render import JobConfig
+    from g2p.pipeline import JobConfig
 
     jc = JobConfig.of(cfg, ("figures", "palette"), "delay")
     assert repr(jc) == repr(json.loads(stage_params(cfg, ("figures", "palette"), {"experiment": "delay"})))

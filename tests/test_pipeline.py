@@ -213,3 +213,24 @@ def test_new_task_is_scheduled(tmp_path):
     # without the registered function the same config fails at load, naming the task
     res = smk(tmp_path / "work", "data/metrics/toy.parquet", "-n", extra_config=[f"conf_dir={conf}"], env=env)
     assert res.returncode != 0 and "toy_sine" in res.stdout + res.stderr
+
+
+@pytest.mark.parametrize("torch_first", [False, True])
+def test_a_job_sets_torch_threads_without_importing_torch(torch_first):
+    # A job that never trains must not pay torch's import (seconds per job); one that does gets
+    # the configured intra-op threads whether torch was imported before the job or after.
+    code = f"""
+import sys, types
+{"import torch" if torch_first else ""}
+from g2p.pipeline import job
+smk = types.SimpleNamespace(log=[], params=types.SimpleNamespace(cfg='{{"pipeline": {{"torch_threads": 1}}}}'), rule="x")
+with job(smk) as cfg:
+    loaded = "torch" in sys.modules
+import torch
+print(loaded, torch.get_num_threads())
+"""
+    env = {k: v for k, v in os.environ.items() if k != "OMP_NUM_THREADS"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert out.returncode == 0, out.stderr
+    # torch's own default is one thread per core (2 here): 1 is the config's
+    assert out.stdout.split() == [str(torch_first), "1"]

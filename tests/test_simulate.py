@@ -133,6 +133,9 @@ def test_open_loop_rollout_equals_stepping_mj_step_one_call_at_a_time(cfg, legs,
     res = simulate(trials, trained_maps).check_finite()
     acts = trained_maps.predict(ref, np.zeros(len(ref), int))
     np.testing.assert_array_equal(res.actual[1], step_by_hand(legs[variant], acts))
+    # The run's own rollout speed (the report's floor) is measured on the open loop alone.
+    assert res.timing["rollout_steps"] == len(ref) and 0 < res.timing["rollout"] <= res.timing["physics"]
+    assert simulate(trials[:1], trained_maps).timing["rollout_steps"] == 0
 
 
 def test_open_loop_run_with_another_warning_is_stepped_as_before(cfg, in_tmp_dir):
@@ -150,6 +153,7 @@ def test_open_loop_run_with_another_warning_is_stepped_as_before(cfg, in_tmp_dir
     by_hand = step_by_hand(unstable, acts)
     assert res.diverged == [None]
     np.testing.assert_array_equal(res.actual[0], by_hand)
+    assert res.timing["rollout_steps"] == 0  # not played by rollout: no measurement of its speed
     assert np.ptp(by_hand[300:], axis=0).max() > 0  # it kept moving after the reset (not a frozen tail)
 
 
@@ -340,6 +344,7 @@ def test_divergence_is_reported_per_trial_as_nan(cfg, legs, in_tmp_dir):
         assert np.all(np.isfinite(late[:400])) and np.all(np.isnan(late[400:])), name
         assert np.all(np.isnan(getattr(res, name)[2])), name
     assert np.isnan(run_error(res.desired[1], res.actual[1]))
+    assert res.timing["rollout_steps"] == len(ref)  # the healthy open loop only: a frozen run is no measurement
     assert_same_logs(res, 0, simulate(trials[:1], maps), 0)
     with pytest.raises(SimulationDiverged, match=r"2 trial\(s\) diverged: late: MuJoCo warning .*; short: MuJoCo") as info:
         res.check_finite()

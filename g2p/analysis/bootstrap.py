@@ -20,7 +20,6 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 
 import numpy as np
-from scipy import stats as sps
 
 METHOD = "percentile"
 # A bootstrap over fewer units has no spread to speak of.
@@ -80,6 +79,8 @@ def one_level(samples: Sequence[np.ndarray], stat: Stat, n_boot: int, level: flo
         return None
     if paired and len({s.size for s in samples}) != 1:
         raise ValueError(f"paired samples must have equal lengths, got {[s.size for s in samples]}")
+    from scipy import stats as sps  # lazily: the workflow's parse imports this module
+
     res = sps.bootstrap(samples, stat, n_resamples=int(n_boot), confidence_level=float(level), method=METHOD,
                         paired=paired and len(samples) > 1, vectorized=True, axis=-1, rng=rng)
     lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
@@ -95,6 +96,8 @@ def one_level_rows(n: int, stat_rows: Callable[[np.ndarray], np.ndarray], n_boot
     """
     if n < MIN_BOOT:
         return None
+    from scipy import stats as sps
+
     res = sps.bootstrap((np.arange(n),), lambda i, axis=-1: stat_rows(np.atleast_2d(i)), n_resamples=int(n_boot),
                         confidence_level=float(level), method=METHOD, vectorized=True, axis=-1, rng=rng)
     lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)

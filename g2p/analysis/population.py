@@ -16,7 +16,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import pyarrow as pa
-from scipy import stats as sps
 
 from g2p.analysis.bootstrap import Interval, Stat, crossed_bootstrap, crossed_point, nanmean, one_level
 from g2p.analysis.paired import Values, values
@@ -118,6 +117,8 @@ def percentile_of(value: float, means: np.ndarray, central: float, kind: str) ->
         return math.nan, (math.nan, math.nan), False
     tail = (1.0 - central) / 2.0
     lo, hi = (float(q) for q in np.quantile(means, [tail, 1.0 - tail]))
+    from scipy import stats as sps  # lazily: the workflow's parse imports this module
+
     return float(sps.percentileofscore(means, value, kind=kind)), (lo, hi), lo <= value <= hi
 
 

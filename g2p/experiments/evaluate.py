@@ -11,7 +11,7 @@ import numpy as np
 import pyarrow as pa
 
 from g2p.artifacts import schema as S
-from g2p.artifacts.parquet import ParquetSink, provenance, read_table
+from g2p.artifacts.parquet import ParquetSink, provenance, read_table, rollout_meta
 from g2p.config import config_hash
 from g2p.experiments.spec import (
     RunSpec,
@@ -171,4 +171,6 @@ def run_evaluate(cfg: dict, name: str, shard_learners: Sequence[int], trials: Se
             write_frames(sink, runs, result, float(cfg["plant"]["timestep"]), ["main"] * len(runs))
         for t in copies:
             sink.write(t)
-        return sink.close({"g2p.physics_steps": str(steps), "g2p.diverged": json.dumps(diverged)})
+        rolled = (0.0, 0) if result is None else (result.timing["rollout"], result.timing["rollout_steps"])
+        return sink.close({"g2p.physics_steps": str(steps), "g2p.diverged": json.dumps(diverged),
+                           **rollout_meta(*rolled)})

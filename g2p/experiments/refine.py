@@ -22,7 +22,7 @@ import numpy as np
 import pyarrow as pa
 
 from g2p.artifacts import schema as S
-from g2p.artifacts.parquet import ParquetSink, provenance, write_table
+from g2p.artifacts.parquet import ParquetSink, provenance, rollout_meta, write_table
 from g2p.babbling import babbling_activations, play_open_loop
 from g2p.config import config_hash
 from g2p.experiments.evaluate import run_label, write_frames
@@ -104,6 +104,7 @@ def run_refinement(cfg: dict, name: str, trials: Sequence[int], out_runs: str | 
     prog = Progress(f"refine {name} trials {trials[0]}..{trials[-1]} ({len(learners)} learners x {R} refinements)")
     # training: the refits; initial_training: each learner's first map, reported apart.
     timing = dict.fromkeys(("babbling", "initial_training", "physics", "control", "training", "io"), 0.0)
+    rollout = {"seconds": 0.0, "steps": 0}  # the open loops mujoco.rollout played (`rollout_meta`)
 
     # Babbling, batched per duration through mujoco.rollout.
     t0 = time.perf_counter()
@@ -147,12 +148,14 @@ def run_refinement(cfg: dict, name: str, trials: Sequence[int], out_runs: str | 
     base_meta = provenance(config_hash(cfg), cfg["seed"], {"experiment": name, "trials": list(trials)})
     sink = ParquetSink(out_runs, S.RAW_SCHEMA, base_meta, **S.RAW_WRITE_OPTIONS)
     try:
-        steps = _refinement_rounds(cfg, name, learners, bank, shuffles, rows, legs, sink, loss_rows, timing, prog)
+        steps = _refinement_rounds(cfg, name, learners, bank, shuffles, rows, legs, sink, loss_rows, timing, rollout,
+                                   prog)
     except BaseException:
         sink.abort()
         raise
     t0 = time.perf_counter()
-    extra = {"g2p.physics_steps": str(steps + babble_steps), "g2p.timing": json.dumps(timing)}
+    extra = {"g2p.physics_steps": str(steps + babble_steps), "g2p.timing": json.dumps(timing),
+             **rollout_meta(rollout["seconds"], rollout["steps"])}
     sink.close(extra)
     write_table(pa.Table.from_pylist(loss_rows, schema=S.LOSS_SCHEMA), out_loss, {**base_meta, **extra})
     timing["io"] += time.perf_counter() - t0
@@ -161,7 +164,8 @@ def run_refinement(cfg: dict, name: str, trials: Sequence[int], out_runs: str | 
 
 
 def _refinement_rounds(cfg: dict, name: str, learners: list[Learner], bank: MapBank, shuffles: dict, rows: list,
-                       legs: Leg, sink: ParquetSink, loss_rows: list, timing: dict, prog: Progress) -> int:
+                       legs: Leg, sink: ParquetSink, loss_rows: list, timing: dict, rollout: dict,
+                       prog: Progress) -> int:
     """Run refinements 1..R: every learner's rows in one lockstep batch, then one batched refit."""
     exp = cfg["experiment"][name]
     number, R = int(exp["number"]), int(exp["refinements"])
@@ -185,6 +189,8 @@ def _refinement_rounds(cfg: dict, name: str, learners: list[Learner], bank: MapB
                           check_every=cfg["pipeline"]["check_every"], group_size=int(cfg["pipeline"]["lockstep_group"]))
         timing["physics"] += result.timing["physics"]
         timing["control"] += result.timing["control"]
+        rollout["seconds"] += result.timing["rollout"]
+        rollout["steps"] += result.timing["rollout_steps"]
         steps += result.steps
         for j, why in enumerate(result.diverged):
             if why:

@@ -8,8 +8,6 @@ one-experiment figure, experiment_name); `inputs` maps input names ("metrics", "
 
 from __future__ import annotations
 
-import hashlib
-import json
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -22,31 +20,8 @@ from g2p.artifacts.parquet import read_table
 from g2p.experiments.spec import task_params
 from g2p.figures import evaluation, population, posture, refinement
 from g2p.figures.common import LEARNER, FigureError, Style, need, select, unique
-from g2p.pipeline import stage_params
 
 Paths = str | Path | Sequence[str | Path]
-
-
-class JobConfig(dict):
-    """A figure job's config sections (the `config` param of rule plot_figure).
-
-    Snakemake compares params by `repr`, which is the full dict's, so any change of a section
-    reruns the figure; the HTML report's job-parameters panel prints params with `str`, which
-    names the sections and a hash instead of dumping escaped JSON.
-    """
-
-    @classmethod
-    def of(cls, cfg: Mapping[str, Any], sections: Sequence[str], experiment: str = "") -> JobConfig:
-        return cls(json.loads(stage_params(cfg, sections, {"experiment": experiment} if experiment else {})))
-
-    def __str__(self) -> str:
-        digest = hashlib.sha256(json.dumps(self, sort_keys=True).encode()).hexdigest()[:12]
-        name = self.get("experiment_name")
-        keys = [f"experiment {name}" if k == "experiment" and name else k for k in self
-                if k not in ("experiment_name", "task_modules")]
-        return f"sections {', '.join(keys)} (sha256 {digest})"
-
-    __format__ = lambda self, spec: format(str(self), spec)  # noqa: E731  (f-strings use __format__)
 
 
 def _paths(inputs: Mapping[str, Paths], key: str) -> list[Path]:

@@ -7,10 +7,18 @@ and `record_training` the main maps' training; each returns the `.rrd` path. `g2
 them, and the pipeline's record rules write the default set from conf/record/default.yaml.
 """
 
-from g2p.record.run import record_run
-from g2p.record.settings import RecordError, run_path, sample_set, summary_path
-from g2p.record.stages import record_babbling, record_training
-from g2p.record.summary import record_summary
+import importlib
 
-__all__ = ["RecordError", "record_babbling", "record_run", "record_summary", "record_training", "run_path",
-           "sample_set", "summary_path"]
+# Imported on first use (PEP 562): the workflow's parse reads only g2p.record.settings, and the
+# recorders pull in rerun.
+_WHERE = {"record_run": "run", "RecordError": "settings", "run_path": "settings", "sample_set": "settings",
+          "summary_path": "settings", "record_babbling": "stages", "record_training": "stages",
+          "record_summary": "summary"}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name: str):
+    if name in _WHERE:
+        return getattr(importlib.import_module(f"g2p.record.{_WHERE[name]}"), name)
+    raise AttributeError(f"module 'g2p.record' has no attribute {name!r}")

@@ -22,7 +22,7 @@ from typing import Any
 import yaml
 
 from g2p import paths
-from g2p.artifacts.parquet import git_revision, package_versions, read_meta
+from g2p.artifacts.parquet import git_revision, package_versions, read_meta, rollout_total
 from g2p.config import config_hash
 
 DONE = re.compile(r"^\[(?P<rule>[A-Za-z0-9_]+)\] done in (?P<s>[0-9.]+) s\s*$", re.MULTILINE)
@@ -152,26 +152,40 @@ def render(cfg: Mapping[str, Any], root: Path, exclude: tuple[str, ...] = ()) ->
         longest = f"{st.longest_s:.1f}" if st.jobs else "—"
         lines.append(f"| {st.rule} | {st.jobs} | {wall} | {longest} | {timed} | {steps} |")
     lines += ["", f"Physics steps in total: {total_steps:,}.", ""]
-    lines += physics_floor(root, total_steps)
+    lines += physics_floor(root, total_steps, cfg)
     lines += ["| metrics file | config hash | seed | physics steps |", "| --- | --- | --- | --- |"]
     for a in arts:
         lines.append(f"| `{a['path']}` | `{a['config_hash']}` | {a['seed']} | {a['physics_steps']:,} |")
     return lines
 
 
-def physics_floor(root: Path, total_steps: int) -> list[str]:
+def physics_floor(root: Path, total_steps: int, cfg: Mapping[str, Any] | None = None) -> list[str]:
     """The run's physics floor: total physics steps x the us per step of `mujoco.rollout` on the
-    same model, measured by the `calibrate` job of the same run (data/calibration.json), divided by
-    this machine's cores; and the elapsed time since the run's config snapshot, against it."""
+    same model, divided by this machine's cores; and the elapsed time since the run's config
+    snapshot, against it. Two prices per step, both measured in this run: the `calibrate` job's
+    (data/calibration.json: best of a few rollouts, taken early, alone or beside one job), and the
+    rollouts inside the evaluate and refine jobs themselves (every open loop is one
+    `mujoco.rollout` call; their seconds and steps are in the metrics' metadata), which see the
+    machine as the study's own jobs found it, over the whole run."""
     cal_path, snap_path = Path(root) / paths.CALIBRATION, Path(root) / paths.CONFIG_SNAPSHOT
     if not cal_path.is_file():
         return [f"Physics floor: not computed (`{paths.CALIBRATION}` is missing; rule `calibrate` writes it).", ""]
     cal = json.loads(cal_path.read_text())
     cores = os.cpu_count() or 1
-    floor = total_steps * float(cal["us_per_step"]) * 1e-6 / cores
     elapsed = time.time() - snap_path.stat().st_mtime if snap_path.is_file() else float("nan")
-    return [f"Physics floor: {total_steps:,} steps × {float(cal['us_per_step']):.2f} µs per step "
-            f"(`mujoco.rollout`, one thread, measured in this run: `{paths.CALIBRATION}`) ÷ {cores} cores = "
-            f"**{floor:.0f} s**. Elapsed since the config snapshot (the run's first job) until this report: "
-            f"{elapsed:.0f} s, **{elapsed / floor:.2f} × the floor** (a resumed or partial run makes this "
-            f"ratio meaningless).", ""]
+    us_cal = float(cal["us_per_step"])
+    floor = total_steps * us_cal * 1e-6 / cores
+    lines = [f"Physics floor: {total_steps:,} steps × {us_cal:.2f} µs per step "
+             f"(`mujoco.rollout`, one thread, the calibration job of this run: `{paths.CALIBRATION}`) ÷ {cores} cores = "
+             f"**{floor:.0f} s**. Elapsed since the config snapshot (the run's first job) until this report: "
+             f"{elapsed:.0f} s, **{elapsed / floor:.2f} × the floor** (a resumed or partial run makes this "
+             f"ratio meaningless)."]
+    metrics = [paths.under(root, paths.metrics(n)) for n in sorted((cfg or {}).get("experiment", {}))]
+    seconds, steps = rollout_total(read_meta(p) for p in metrics if p.is_file())
+    if steps:
+        us_run = seconds / steps * 1e6
+        floor_run = total_steps * us_run * 1e-6 / cores
+        lines[0] += (f" Priced at the rollouts inside the study's own jobs ({steps:,} open-loop steps in "
+                     f"{seconds:.1f} s: {us_run:.2f} µs per step, {us_run / us_cal:.2f} × the calibration's), "
+                     f"the floor is **{floor_run:.0f} s** and the run **{elapsed / floor_run:.2f} ×** it.")
+    return [*lines, ""]

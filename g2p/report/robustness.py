@@ -19,7 +19,6 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
-from scipy import stats as sps
 
 from g2p import paths
 from g2p.artifacts import schema as S
@@ -134,6 +133,8 @@ def aggregate(tables: Sequence[pa.Table], level: float) -> list[dict[str, Any]]:
         mean = float(fin.mean()) if fin.size else math.nan
         ci = None
         if fin.size >= 2:
+            from scipy import stats as sps  # lazily: the workflow's parse imports this module
+
             half = float(sps.t.ppf(0.5 + level / 2.0, fin.size - 1) * fin.std(ddof=1) / math.sqrt(fin.size))
             ci = (mean - half, mean + half)
         first = mine[seeds[0]]

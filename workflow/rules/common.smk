@@ -9,7 +9,7 @@ sys.path.insert(0, str(Path(workflow.basedir)))
 from g2p import config as g2p_config
 from g2p import paths as g2p_paths
 from g2p.experiments import spec as g2p_spec
-from g2p.figures.render import JobConfig
+from g2p.pipeline import JobConfig
 from g2p.pipeline import snapshot_config, stage_params
 from g2p.record import settings as g2p_record
 from g2p.report import build as g2p_report
