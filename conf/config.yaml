@@ -25,7 +25,8 @@ seed: 2019               # root of every generator: tasks, babbling, map init an
 pipeline:
   shard_size: 25         # trials per evaluate job; each job runs its trials in lockstep
   shard_learners: 5      # learners per evaluate job (a job runs its learners x trials in lockstep)
-  max_shard_steps: 3000000  # physics steps per evaluate job at most (memory ~ 350 bytes per step)
+  max_shard_steps: 3000000  # physics steps per evaluate job at most (memory ~ 350 bytes per step); also the longest run
+  max_jobs: 20000        # jobs the study may make at most (a bigger study: raise it, e.g. on a cluster)
   refine_shard_size: 25  # learners' trials per refine job (all refit as one batched computation)
   torch_threads: 1       # intra-op threads per job (Snakemake runs jobs side by side)
   check_every: 200       # steps between divergence checks in the simulator

@@ -1,4 +1,4 @@
-"""The `g2p` command: demo, bench, record, view, and pipeline stages by hand."""
+"""The `g2p` command: demo, bench, record and view (the pipeline itself runs with `snakemake`)."""
 
 from __future__ import annotations
 
@@ -30,11 +30,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--data", default="data")
 
     args = parser.parse_args(argv)
+    from g2p.artifacts.parquet import CorruptArtifactError
     from g2p.config import ConfigError
 
     try:
         return _run(args)
-    except ConfigError as exc:  # a bad value: say which, without a traceback
+    except (ConfigError, CorruptArtifactError) as exc:  # a bad value or a damaged file: say which, no traceback
         print(f"g2p {args.command}: {exc}", file=sys.stderr)
         return 2
 

@@ -40,6 +40,23 @@ def _override_list(overrides: Any) -> list[str]:
     return out
 
 
+# The keys of Snakemake's own config (`--config KEY=VALUE`) the workflow reads; every parameter
+# is a Hydra override in `overrides`. MEMBER_KEY marks a seed's module (g2p.report.robustness).
+MEMBER_KEY = "robustness_member"
+SNAKEMAKE_KEYS = ("overrides", "conf_dir", MEMBER_KEY)
+
+
+def check_snakemake_config(config: Mapping[str, Any]) -> None:
+    """Refuse a Snakemake config key the workflow does not read (a typo or a parameter given as
+    `--config seed=7` would otherwise be ignored without a word)."""
+    unknown = sorted(str(k) for k in config if k not in SNAKEMAKE_KEYS)
+    if unknown:
+        hint = "; ".join(f"{k}={config[k]!r}" for k in unknown)
+        raise ConfigError(f"snakemake --config key(s) {hint} are not read by this workflow; allowed keys: "
+                          f"{list(SNAKEMAKE_KEYS[:2])}. Parameters are Hydra overrides, e.g. "
+                          f"--config overrides='[\"seed=7\", \"preset=quick\"]'")
+
+
 def _unknown_key(exc: Exception) -> ConfigError | None:
     """Hydra's error for an override of a key that is not in the composed config, restated."""
     m = re.search(r"full_key: (\S+)", str(exc.__cause__)) if "To append to your config" in str(exc) else None
@@ -131,7 +148,11 @@ def import_task_modules(cfg: dict) -> None:
     """Import the modules named in `task_modules` (they register tasks with g2p.tasks.register)."""
     import importlib
 
-    for mod in cfg.get("task_modules") or []:
+    mods = cfg.get("task_modules") or []
+    if not isinstance(mods, list) or not all(isinstance(m, str) for m in mods):
+        raise ConfigError(f"config key task_modules: {mods!r} is not a list of module names; allowed: a list such as "
+                          f"task_modules=[my_tasks]")
+    for mod in mods:
         try:
             importlib.import_module(mod)
         except ImportError as exc:

@@ -2,7 +2,10 @@
 
 `validate(cfg)` raises `g2p.config.ConfigError` for the first bad value, naming the key the
 user wrote and what is allowed. It never builds a built-in task's reference (run lengths come
-from the tasks' length functions, g2p.tasks.length), so absurd values (a 1e-9 s timestep, a billion trials) answer at once.
+from the tasks' length functions, g2p.tasks.length) and counts jobs from the sizes alone, so
+absurd values (a 1e-9 s timestep, a billion trials, a million learners) are refused at once: a
+run longer than one job may hold (`pipeline.max_shard_steps`) or a study of more than
+`pipeline.max_jobs` jobs.
 """
 
 from __future__ import annotations
@@ -31,6 +34,18 @@ Validator = jsonschema.validators.extend(
     jsonschema.Draft202012Validator,
     type_checker=jsonschema.Draft202012Validator.TYPE_CHECKER.redefine("number", _finite_number),
 )
+
+
+def _finite_everywhere(node: Any, path: tuple = ()) -> None:
+    """No NaN or infinity anywhere in the config (YAML and Hydra read .nan, 1e400)."""
+    if isinstance(node, float) and not math.isfinite(node):
+        raise ConfigError(f"config key {_key(path)}: {node} is not allowed; allowed: a finite number")
+    if isinstance(node, Mapping):
+        for k, v in node.items():
+            _finite_everywhere(v, (*path, k))
+    elif isinstance(node, (list, tuple)):
+        for i, v in enumerate(node):
+            _finite_everywhere(v, (*path, i))
 
 
 @functools.cache
@@ -73,6 +88,7 @@ def validate(cfg: dict) -> None:
     """Raise ConfigError for the first bad value, naming its key and what is allowed."""
     # The first error in the schema's section order (sources such as babbling before main_map,
     # which interpolates them), narrowed to its most specific part.
+    _finite_everywhere(cfg)
     first = next(Validator(schema()).iter_errors(cfg), None)
     if first is not None:
         raise _schema_error(jsonschema.exceptions.best_match([first]))
@@ -148,9 +164,53 @@ def _babbling_steps(duration: float, cfg: dict, where: str) -> None:
     if round(duration / dt) <= drop + 2:
         raise ConfigError(f"config key {where}: {duration} s is too short to keep any sample after dropping "
                           f"babbling.drop_samples={drop} at dt={dt} (allowed: more than {(drop + 2) * dt:g} s)")
+    _run_steps(round(duration / dt), cfg, where, f"{duration:g} s of babbling at dt={dt:g}")
+
+
+def _run_steps(n: int, cfg: dict, where: str, what: str) -> None:
+    """One run (a babbling or a trial) must fit one job: at most pipeline.max_shard_steps steps."""
+    cap = int(cfg["pipeline"]["max_shard_steps"])
+    if n > cap:
+        raise ConfigError(f"config key {where}: {what} is {n:,} physics steps, more than one job holds "
+                          f"(pipeline.max_shard_steps={cap:,}, which bounds a job's memory); allowed: a run of at "
+                          f"most {cap:,} steps, or a bigger pipeline.max_shard_steps")
+
+
+def _job_count(cfg: dict) -> None:
+    """The study's jobs, counted from the sizes alone (a lower bound: long trials split further),
+    before anything enumerates trials or learners: a billion trials answers here, at once."""
+    pipe, learners = cfg["pipeline"], int(cfg["main_map"]["learners"])
+    cap, total = int(pipe["max_jobs"]), 0
+    ceil = lambda a, b: -(-int(a) // int(b))  # noqa: E731
+    groups = ceil(learners, pipe["shard_learners"])
+    for name, exp in sorted(cfg["experiment"].items()):
+        if exp["kind"] == "refinement":
+            n = ceil(exp["trials"], pipe["refine_shard_size"])
+        else:
+            n = groups * ceil(exp["trials"], pipe["shard_size"])
+        total += n
+        if total > cap:
+            key, value = (("main_map.learners", f"{learners:,} learners") if groups > cap else
+                          (f"experiment.{name}.trials", f"{exp['trials']:,} trials") if n > cap else
+                          ("pipeline.max_jobs", f"{cap:,}"))
+            raise ConfigError(f"config key {key}: {value} make the study at least {total:,} jobs (experiment {name} "
+                              f"alone {n:,}, with main_map.learners={learners:,}), more than pipeline.max_jobs={cap:,}; "
+                              f"allowed: fewer trials or learners, bigger shards (pipeline.shard_size, shard_learners, "
+                              f"refine_shard_size), or a bigger pipeline.max_jobs")
 
 
 def _semantic_checks(cfg: dict) -> None:
+    _job_count(cfg)
+    mm = cfg["main_map"]
+    top = int(schema()["$defs"]["seed_word"]["maximum"])  # seed keys are SeedSequence words
+    if int(mm["seed_key"]) + int(mm["learners"]) - 1 > top:
+        raise ConfigError(f"config key main_map.seed_key: {mm['seed_key']} + main_map.learners={mm['learners']} "
+                          f"reaches past {top} (learner m's seed key is seed_key + m); allowed: "
+                          f"0..{top - int(mm['learners']) + 1}")
+    fig = cfg.get("figures") or {}
+    if "sample_learner" in fig and int(fig["sample_learner"]) >= int(mm["learners"]):
+        raise ConfigError(f"config key figures.sample_learner: {fig['sample_learner']} is not a learner of "
+                          f"main_map.learners={mm['learners']}; allowed: 0..{int(mm['learners']) - 1}")
     variants = list(cfg["plant"]["variants"])
     registered = tasks.names()
     for where, plant in (("babbling.plant", cfg["babbling"]["plant"]), ("demo.plant", cfg.get("demo", {}).get("plant")),
@@ -181,6 +241,8 @@ def _check_experiment(cfg: dict, name: str, exp: dict, variants, registered) -> 
     if exp["sample_trial"] >= exp["trials"]:
         raise ConfigError(f"config key {where}.sample_trial: {exp['sample_trial']} must be below "
                           f"{where}.trials={exp['trials']} (allowed: 0..{exp['trials'] - 1})")
+    for i, d in enumerate(exp.get("babbling_durations") or []):
+        _babbling_steps(float(d), cfg, f"{where}.babbling_durations.{i}")
     _check_params(exp["task"], exp["task_params"] or {}, f"{where}.task_params")
     sweep = exp["trial_sweep"]
     if sweep:
@@ -193,17 +255,21 @@ def _check_experiment(cfg: dict, name: str, exp: dict, variants, registered) -> 
     sw = exp["closed_sweep"]
     swept = f"{where}.closed_sweep.values" if sw else None
     try:
-        conds = closed_conditions(cfg, name)
-        gains = np.concatenate([np.concatenate([P, I]) for _, _, P, I, _ in conds])
+        with np.errstate(over="ignore", invalid="ignore"):
+            conds = closed_conditions(cfg, name)
+            gains = np.concatenate([np.concatenate([P, I]) for _, _, P, I, _ in conds])
     except OverflowError:
         gains = np.array([np.inf])
     if not np.all(np.isfinite(gains)):
-        raise ConfigError(f"config key {swept}: {sw['values']} scales the gains by 2**value beyond the floating-point "
-                          f"range; allowed: exponents whose scaled gains P, I stay finite")
+        c = cfg["controller"]
+        raise ConfigError(f"config key {swept}: {sw['values']} scales the gains controller.P={c['P']}, "
+                          f"controller.I={c['I']} by 2**value beyond the floating-point range; allowed: exponents "
+                          f"and gains whose scaled gains stay finite")
     delay = max(d for *_, d in conds)
     # Run lengths are monotone along a linear sweep: its two ends bound every trial.
     for trial in sorted({0, exp["trials"] - 1}):
         n = run_length(cfg, name, trial)
+        _run_steps(n, cfg, where, f"trial {trial}'s run (task {exp['task']}, {task_params(cfg, name, trial)})")
         if delay >= n - 1:
             key = swept if sw and sw["param"] == "delay" else "controller.delay"
             raise ConfigError(f"config key {key}: delay {delay} steps is beyond the run of {n} steps of {where} "

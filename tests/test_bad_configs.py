@@ -128,6 +128,25 @@ BAD = [
     ("report.order=[closed_beats_open]", "report.order"),
     ("stats.alpha=2", "stats.alpha"),
     ("stats.experiment=nothing", "stats.experiment"),
+    ("figures.sample_learner=99", "figures.sample_learner"),   # quick: 2 learners
+    # gains, amplitudes, seeds: the physically or numerically allowed ranges
+    ("controller.P=[-1,1]", "controller.P.0"),
+    ("controller.I=[2,-6]", "controller.I.1"),
+    ("controller.P=[1e308,1e308]", "experiment.pi_sensitivity.closed_sweep.values"),
+    ("task.cyclical.hip_amplitude=-1", "task.cyclical.hip_amplitude"),
+    ("task.cyclical.knee_amplitude=1e300", "task.cyclical.knee_amplitude"),
+    ("seed=4294967296", "seed"),
+    ("main_map.seed_key=4294967295", "main_map.seed_key"),    # learner 1 would be 2**32
+    ("experiment.delay.closed_sweep.values=[1e400]", "experiment.delay.closed_sweep.values.0"),
+    ("experiment.babbling_duration.babbling_durations=[1.0,60.0]", "experiment.babbling_duration.babbling_durations.0"),
+    ("task_modules=nosuch", "task_modules"),
+    # sizes no job can hold, refused from the sizes alone (see test_absurd_sizes_are_refused_at_once)
+    ("experiment.cyclical.trials=1000000000", "experiment.cyclical.trials"),
+    ("main_map.learners=1000000", "main_map.learners"),
+    ("babbling.duration=1e12", "babbling.duration"),
+    ("map.hidden=100000000000", "map.hidden"),
+    ("task.cyclical.cycles=100000", "experiment.babbling_duration"),  # the first experiment of that task
+    ("pipeline.max_jobs=0", "pipeline.max_jobs"),
 ]
 REFUSED = [(o, k) for o, k in BAD if k is not None]
 
@@ -159,13 +178,19 @@ def test_malformed_overrides_are_refused_as_a_whole():
         g2p.config.load(["preset=quick", 3])
 
 
-def test_absurd_sizes_are_validated_without_building_them(in_tmp_dir):
-    """A 1 ns step or a billion trials would need terabytes of references; lengths are computed
-    arithmetically, so these valid (if impractical) configs are simply accepted."""
-    cfg = g2p.config.load(["preset=quick", "plant.timestep=1e-9"])
+def test_absurd_sizes_are_refused_at_once(cfg, in_tmp_dir):
+    """A 1 ns step or a billion trials would need terabytes of references and a billion jobs;
+    run lengths and job counts are arithmetic, so these are refused from the sizes alone."""
+    with pytest.raises(ConfigError, match=r"config key babbling.duration: 60 s of babbling at dt=1e-09 is "
+                                          r"60,000,000,000 physics steps, more than one job holds"):
+        g2p.config.load(["preset=quick", "plant.timestep=1e-9"])
+    with pytest.raises(ConfigError, match=r"config key experiment.cycle_period.trials: 1,000,000,000 trials make the "
+                                          r"study at least [0-9,]+ jobs .* more than pipeline.max_jobs=20,000"):
+        g2p.config.load(["preset=quick", "experiment.cycle_period.trials=1000000000",
+                         "experiment.cyclical.trials=1000000000"])
+    # the lengths themselves, without building a reference
+    cfg["plant"]["timestep"] = 1e-9
     assert g2p.validate.run_length(cfg, "cyclical", 0) == (10 * 250_000_000 - 1) * 10
-    g2p.config.load(["preset=quick", "experiment.cycle_period.trials=1000000000",
-                     "experiment.cyclical.trials=1000000000"])
 
 
 @pytest.mark.parametrize("name, trials", [("cyclical", [0, 2]), ("cycle_period", [0, 1, 3]), ("point_to_point", [0, 1]),
@@ -218,6 +243,20 @@ def _smk(workdir: Path, *args: str, overrides) -> subprocess.CompletedProcess:
 
 def _no_frames(text: str) -> None:
     assert "Traceback" not in text and 'File "' not in text, text
+
+
+def test_snakemake_refuses_a_config_key_it_does_not_read(tmp_path):
+    # `--config seed=7` (a parameter outside `overrides`) and a misspelt `override` would be
+    # ignored by Snakemake; the workflow refuses them, naming each, before any job.
+    cmd = [sys.executable, "-m", "snakemake", "-s", str(REPO / "Snakefile"), "--directory", str(tmp_path), "--cores", "1",
+           "-n", "all", "--config", "seed=7", 'override=["seed=7"]', 'overrides=["preset=quick"]']
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    assert res.returncode != 0
+    err = res.stdout + res.stderr
+    assert "snakemake --config key(s) override=['seed=7']; seed=7 are not read by this workflow" in err, err
+    assert "allowed keys: ['overrides', 'conf_dir']" in err
+    _no_frames(err)
+    assert not (tmp_path / "data").exists()
 
 
 SNAKEMAKE_BAD = [

@@ -438,6 +438,17 @@ def test_cli_records_from_a_data_folder(quick_cfg, tmp_path, capsys, monkeypatch
     args.experiment, args.trial = "cyclical", 0
     assert record_command(args) == 2
     assert "no raw logs for experiment 'cyclical'" in capsys.readouterr().err
+    # A damaged log: one line naming the file, no traceback, exit status 2 (through `g2p record`).
+    from g2p.cli import main as cli_main
+
+    shard = data / "runs" / "posture" / "shard_000.parquet"
+    raw = bytearray(shard.read_bytes())
+    raw[len(raw) // 2] ^= 0xFF
+    shard.write_bytes(bytes(raw))
+    assert cli_main(["record", "posture", "--data", str(data)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"g2p record: {shard}") and "delete it and run snakemake again" in err, err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
 
 
 def test_view_without_a_display_serves_the_web_viewer_on_localhost(quick_cfg, monkeypatch, tmp_path):

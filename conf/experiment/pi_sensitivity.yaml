@@ -4,8 +4,9 @@ kind: evaluation
 plant: in_air
 trials: 50
 task: cyclical
-# Experiments 2, 5, 8 and 11 draw the same tasks (the published study reset its generator to one
-# seed before each), so they are paired with each other as well as across learners.
+# Experiments 2, 5, 8, 11 and 12 (cyclical_exact_inertia) draw the same tasks (the published study
+# reset its generator to one seed before each), so they are paired with each other as well as
+# across learners.
 task_stream: cyclical_50
 task_params: {}
 trial_sweep: null

@@ -98,7 +98,7 @@ class CorruptArtifactError(ValueError):
 def corrupt(path: str | Path, what: str) -> CorruptArtifactError:
     return CorruptArtifactError(
         f"{path}: {what}. The file is damaged (or was not written by this version of g2p): delete it and "
-        f"run snakemake again, or rerun the rule that writes it with `snakemake -R <rule>`")
+        f"run snakemake again, which rewrites it and everything computed from it")
 
 
 def _integrity(schema: pa.Schema, meta: Mapping[str, str], rows: int) -> str:

@@ -23,13 +23,13 @@ import pyarrow as pa
 from g2p import paths
 from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import git_revision, provenance, read_meta, read_table, write_table, write_text
-from g2p.config import config_hash
+from g2p.config import MEMBER_KEY, config_hash
 from g2p.report.build import ClaimResult, evaluate_claims, raw_inputs
 from g2p.report.checks import FAIL, HOLDS, NA, NOT_EVALUATED, NOT_HOLD, PARTLY, PASS, POINT, format_value
 from g2p.report.provenance import load_snapshot, stages
 from g2p.report.settings import load_settings
 
-MEMBER_KEY = "robustness_member"  # Snakemake config key a seed's module carries (it loads no seed modules itself)
+# MEMBER_KEY (g2p.config): the Snakemake config key a seed's module carries (it loads no seed modules itself)
 RULE_PREFIX = "robustness_seed_"  # a seed module's rules are named robustness_seed_<s>_<rule>
 
 

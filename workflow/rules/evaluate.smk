@@ -58,5 +58,8 @@ rule summary_table:
     params:
         cfg=lambda w: params_of("experiment", "report", "seed"),
     threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=10,
     script:
         "../scripts/summary_table.py"

@@ -22,5 +22,8 @@ rule plot_figure:
     wildcard_constraints:
         figure="|".join(FIGURES),
     threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
     script:
         "../scripts/plot_figure.py"

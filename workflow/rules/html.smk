@@ -12,5 +12,8 @@ rule report_front_page:
     params:
         palette=CFG["palette"],
     threads: 1
+    resources:
+        mem_mb=500,
+        runtime=10,
     run:
         g2p_html.write_front_page(input[0], output[0], params.palette)

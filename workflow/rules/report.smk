@@ -73,6 +73,9 @@ rule summarize_robustness:
     params:
         cfg=lambda w: params_of("report", "stats", overrides=list(config.get("overrides", []))),
     threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=10,
     script:
         "../scripts/report_robustness.py"
 

@@ -24,6 +24,11 @@ $defs:
   rgba: {type: array, items: {type: integer, minimum: 0, maximum: 255}, minItems: 4, maxItems: 4}
   size: {type: array, items: {$ref: "#/$defs/positive"}, minItems: 2, maxItems: 2, description: "width, height in inches"}
   joint_pair: {type: array, items: {type: number}, minItems: 2, maxItems: 2, description: "(hip, knee)"}
+  gain_pair: {type: array, items: {$ref: "#/$defs/nonnegative"}, minItems: 2, maxItems: 2,
+              description: "(hip, knee), >= 0 (a negative gain would be positive feedback)"}
+  amplitude: {type: number, minimum: 0, maximum: 3.141592653589793, description: "rad, 0..pi (at most a half turn)"}
+  # Seeds and seed keys are numpy SeedSequence words: 0 .. 2**32 - 1.
+  seed_word: {type: integer, minimum: 0, maximum: 4294967295}
   range: {type: array, items: {type: number}, minItems: 2, maxItems: 2, description: "[low, high]"}
   row: {type: array, prefixItems: [{enum: [open, closed]}, {enum: [ol_map, cl_map]}], minItems: 2, maxItems: 2,
         description: "(controller, map)"}
@@ -70,8 +75,8 @@ $defs:
         oneOf:
           - {enum: [random, ones]}
           - {type: array, minItems: 3, items: {$ref: "#/$defs/fraction"}}
-      hip_amplitude: {type: number}
-      knee_amplitude: {type: number}
+      hip_amplitude: {$ref: "#/$defs/amplitude"}
+      knee_amplitude: {$ref: "#/$defs/amplitude"}
   point_to_point_params:
     type: object
     properties:
@@ -93,17 +98,19 @@ $defs:
             duration: {$ref: "#/$defs/positive", description: "s"}
             angles: {$ref: "#/$defs/joint_pair"}
 properties:
-  seed: {type: integer, minimum: 0, description: "root seed of every generator"}
+  seed: {$ref: "#/$defs/seed_word", description: "root seed of every generator"}
   task_modules: {$ref: "#/$defs/names", description: "modules imported first; they register tasks"}
   pipeline:
     type: object
     additionalProperties: false
-    required: [shard_size, refine_shard_size, shard_learners, max_shard_steps, torch_threads, check_every, lockstep_group]
+    required: [shard_size, refine_shard_size, shard_learners, max_shard_steps, max_jobs, torch_threads, check_every,
+               lockstep_group]
     properties:
       shard_size: {$ref: "#/$defs/count", description: "trials per evaluate job"}
       refine_shard_size: {$ref: "#/$defs/count", description: "trials per refine job"}
       shard_learners: {$ref: "#/$defs/count", description: "learners per evaluate job"}
-      max_shard_steps: {$ref: "#/$defs/count", description: "physics steps per evaluate job at most (bounds its memory)"}
+      max_shard_steps: {$ref: "#/$defs/count", description: "physics steps per evaluate job at most (bounds its memory), and per run"}
+      max_jobs: {$ref: "#/$defs/count", description: "jobs the study may make at most"}
       torch_threads: {$ref: "#/$defs/count", description: "torch intra-op threads per job"}
       check_every: {$ref: "#/$defs/count", description: "steps between divergence checks"}
       lockstep_group: {$ref: "#/$defs/count", description: "closed-loop trials stepped in lockstep at most"}
@@ -156,14 +163,14 @@ properties:
     properties:
       babbling_duration: {$ref: "#/$defs/positive", description: "s of babbling of the evaluation maps"}
       learners: {$ref: "#/$defs/count", description: "learners (own babbling and map) per evaluation"}
-      seed_key: {$ref: "#/$defs/index", description: "first babbling/map seed key"}
+      seed_key: {$ref: "#/$defs/seed_word", description: "first babbling/map seed key (with the learners: below 2**32)"}
   map:
     type: object
     additionalProperties: false
     required: [hidden, activation, learning_rate, batch_size, alpha, max_epochs, tol, n_iter_no_change, beta1, beta2,
                epsilon, standardize, dtype]
     properties:
-      hidden: {$ref: "#/$defs/count"}
+      hidden: {type: integer, minimum: 1, maximum: 4096, description: "hidden units (at most 4096: a batched fit's buffers grow with it)"}
       activation: {enum: [logistic]}
       learning_rate: {$ref: "#/$defs/positive"}
       batch_size: {$ref: "#/$defs/count"}
@@ -181,8 +188,8 @@ properties:
     additionalProperties: false
     required: [P, I, delay]
     properties:
-      P: {$ref: "#/$defs/joint_pair", description: "proportional gains (hip, knee)"}
-      I: {$ref: "#/$defs/joint_pair", description: "integral gains (hip, knee)"}
+      P: {$ref: "#/$defs/gain_pair", description: "proportional gains (hip, knee)"}
+      I: {$ref: "#/$defs/gain_pair", description: "integral gains (hip, knee)"}
       delay: {$ref: "#/$defs/index", description: "sensory delay, physics steps"}
   refinement:
     type: object
@@ -263,7 +270,7 @@ properties:
       tasks: {$ref: "#/$defs/count", description: "random tasks run open- and closed-loop"}
       task: {$ref: "#/$defs/name", description: "a registered task"}
       plant: {$ref: "#/$defs/name", description: "a plant variant"}
-      seed_key: {$ref: "#/$defs/index", description: "babbling/map seed key under the root seed"}
+      seed_key: {$ref: "#/$defs/seed_word", description: "babbling/map seed key under the root seed"}
   bench:
     type: object
     additionalProperties: false
@@ -345,7 +352,7 @@ properties:
       alpha: {$ref: "#/$defs/level"}
       ci_level: {$ref: "#/$defs/level"}
       n_boot: {$ref: "#/$defs/count"}
-      bootstrap_seed: {$ref: "#/$defs/index"}
+      bootstrap_seed: {$ref: "#/$defs/seed_word"}
       tests: {$ref: "#/$defs/names"}
       wilcoxon:
         type: object
@@ -559,7 +566,7 @@ properties:
       bootstrap:
         type: object
         additionalProperties: false
-        properties: {n_boot: {$ref: "#/$defs/count"}, ci_level: {$ref: "#/$defs/level"}, seed: {$ref: "#/$defs/index"}}
+        properties: {n_boot: {$ref: "#/$defs/count"}, ci_level: {$ref: "#/$defs/level"}, seed: {$ref: "#/$defs/seed_word"}}
       order: {$ref: "#/$defs/names"}
       claims: {type: object, minProperties: 1, additionalProperties: {$ref: "#/$defs/claim"}}
       published_simulation:
@@ -578,4 +585,4 @@ properties:
       robustness:
         type: object
         additionalProperties: false
-        properties: {seeds: {type: array, minItems: 1, items: {$ref: "#/$defs/index"}}, ci_level: {$ref: "#/$defs/level"}}
+        properties: {seeds: {type: array, minItems: 1, items: {$ref: "#/$defs/seed_word"}}, ci_level: {$ref: "#/$defs/level"}}
