@@ -10,6 +10,7 @@ import contextlib
 import hashlib
 import json
 import os
+import re
 import sys
 import time
 import traceback
@@ -45,6 +46,17 @@ def stage_params(cfg: Mapping[str, Any], keys: Iterable[str], extra: Mapping[str
     out["task_modules"] = list(cfg.get("task_modules") or [])
     out.update({k: v for k, v in extra.items() if k != "experiment"})
     return json.dumps(out, sort_keys=True)
+
+
+# The machine's mujoco.rollout speed as a job found it: seconds and steps of the open loops it
+# played with `mujoco.rollout` alone, one line in the job's log (wall times stay out of artifacts,
+# which are the same bytes for the same config). The report's floor prices the run's steps at it
+# (g2p.report.provenance.physics_floor).
+ROLLOUT_LINE = re.compile(r"^\[rollout\] (?P<s>[0-9.e+-]+) s for (?P<n>[0-9]+) steps$", re.MULTILINE)
+
+
+def log_rollout(seconds: float, steps: int) -> None:
+    print(f"[rollout] {float(seconds)!r} s for {int(steps)} steps", flush=True)
 
 
 def torch_threads(n: int) -> None:

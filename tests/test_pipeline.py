@@ -118,18 +118,17 @@ def test_raw_logs_schema_and_provenance(run_dir):
         versions = json.loads(meta["g2p.versions"])
         assert versions["mujoco"] != "not installed" and "torch" in versions
         assert int(meta["g2p.physics_steps"]) > 0
-    # Each simulating job's own mujoco.rollout speed (the report's floor): the open loops it played,
-    # at most its physics; a metrics file carries the sum over its shards.
+    # Each simulating job's own mujoco.rollout speed (the report's floor) is in its log, at most its
+    # physics; no wall time is in an artifact (the same config gives the same bytes).
+    from g2p.pipeline import ROLLOUT_LINE
+
+    for rule in ("evaluate", "refine"):
+        for log in sorted((run_dir["dir"] / "logs" / rule).glob("*.log")):
+            found = ROLLOUT_LINE.findall(log.read_text())
+            if log.stem.startswith(("cyclical_", "switched_maps_")):  # open loops of their own
+                assert len(found) == 1 and int(found[0][1]) > 0 and float(found[0][0]) > 0, log
     for p in shards:
-        meta = read_meta(p)
-        rolled, secs = int(meta["g2p.rollout_steps"]), float(meta["g2p.rollout_seconds"])
-        assert 0 <= rolled <= int(meta["g2p.physics_steps"]) and (secs > 0) == (rolled > 0), p
-        if p.parent.name == "cyclical":  # its open loops are its own, played by rollout
-            assert rolled > 0, p
-    for exp in ("cyclical", "switched_maps"):
-        metas = [read_meta(p) for p in shards if p.parent.name == exp]
-        m = read_meta(run_dir["dir"] / "data" / "metrics" / f"{exp}.parquet")
-        assert int(m["g2p.rollout_steps"]) == sum(int(x["g2p.rollout_steps"]) for x in metas) > 0
+        assert not [k for k in read_meta(p) if "rollout" in k], p
     t = pq.read_table(shards[0])
     for key in S.RUN_KEYS + S.FRAME_KEYS:
         assert t[key].null_count == 0

@@ -9,6 +9,7 @@ unknown claim id) must fail with a message naming the problem.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import math
 import re
@@ -626,28 +627,32 @@ def test_report_settings_need_only_the_sections_the_robustness_rules_pass(base_c
 
 
 def test_physics_floor_is_priced_at_the_calibration_and_at_the_runs_own_rollouts(tmp_path):
-    # 1,000,000 steps at the calibration's 10 us, and at the study jobs' own rollouts: two metrics
-    # files, 1.5 s for 60,000 steps and 1.0 s for 40,000, i.e. 25 us per step summed over both.
+    # 1,000,000 steps at the calibration's 10 us, and at the study jobs' own rollouts: two job logs,
+    # 1.5 s for 60,000 steps and 1.0 s for 40,000, i.e. 25 us per step summed over both.
     import os
 
-    from g2p.artifacts.parquet import rollout_meta
+    from g2p.pipeline import log_rollout
     from g2p.report.provenance import physics_floor
 
     (tmp_path / paths.CALIBRATION).parent.mkdir(parents=True, exist_ok=True)
     (tmp_path / paths.CALIBRATION).write_text('{"us_per_step": 10.0}')
     (tmp_path / paths.CONFIG_SNAPSHOT).write_text("seed: 1\n")
-    cfg = {"experiment": {"cyclical": {}, "delay": {}, "gantry": {}}}  # gantry: no metrics file
-    for name, (sec, n) in {"cyclical": (1.5, 60_000), "delay": (1.0, 40_000)}.items():
-        p = tmp_path / paths.metrics(name)
-        p.parent.mkdir(parents=True, exist_ok=True)
-        write_table(S.METRICS_SCHEMA.empty_table(), p, {**provenance("h", 1), **rollout_meta(sec, n)})
+    for rule, (sec, n) in {"evaluate": (1.5, 60_000), "refine": (1.0, 40_000)}.items():
+        log = tmp_path / "logs" / rule / "x_shard_000.log"
+        log.parent.mkdir(parents=True, exist_ok=True)
+        with open(log, "w") as fh, contextlib.redirect_stdout(fh):
+            print(f"[{rule}] start", flush=True)
+            log_rollout(sec, n)
+            print(f"[{rule}] done in 3.00 s", flush=True)
     cores = os.cpu_count() or 1
-    text = " ".join(physics_floor(tmp_path, 1_000_000, cfg))
+    text = " ".join(physics_floor(tmp_path, 1_000_000))
     assert "1,000,000 steps × 10.00 µs per step" in text and f"**{10 / cores:.0f} s**" in text
     assert "100,000 open-loop steps in 2.5 s: 25.00 µs per step, 2.50 × the calibration's" in text
     assert f"the floor is **{25 / cores:.0f} s**" in text
-    # without the runs' own measurement (older artifacts), only the calibration's price
-    text = " ".join(physics_floor(tmp_path, 1_000_000, {"experiment": {"gantry": {}}}))
+    # without the jobs' own measurement (older logs), only the calibration's price
+    for log in (tmp_path / "logs").rglob("*.log"):
+        log.write_text("[evaluate] done in 3.00 s\n")
+    text = " ".join(physics_floor(tmp_path, 1_000_000))
     assert "10.00 µs per step" in text and "open-loop steps" not in text
     (tmp_path / paths.CALIBRATION).unlink()
-    assert "not computed" in physics_floor(tmp_path, 1_000_000, cfg)[0]
+    assert "not computed" in physics_floor(tmp_path, 1_000_000)[0]

@@ -16,7 +16,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 from g2p.artifacts import schema as S
-from g2p.artifacts.parquet import read_meta, read_row_groups, read_table, rollout_meta, rollout_total, write_text
+from g2p.artifacts.parquet import read_meta, read_row_groups, read_table, write_text
 
 # The raw-log columns the metrics read (activations and commands are not needed).
 METRIC_INPUTS = list(S.RUN_KEYS) + [S.FRAME_INDEX, *S.Q_DES, *S.Q, *S.CHASSIS, S.QD_CMD_OUTSIDE, S.DIVERGED,
@@ -145,7 +145,6 @@ def write_metrics(raw_paths: Sequence[str | Path], out: str | Path, cfg: dict | 
     steps = sum(int(m.get("g2p.physics_steps", 0)) for m in metas)
     meta = {"g2p.config_hash": metas[0].get("g2p.config_hash", ""), "g2p.seed": metas[0].get("g2p.seed", ""),
             "g2p.versions": metas[0].get("g2p.versions", "{}"), "g2p.physics_steps": str(steps),
-            **rollout_meta(*rollout_total(metas)),
             "g2p.sources": json.dumps([str(p) for p in raw_paths])}
     n_div = int(pc.sum(metrics[S.DIVERGED]).as_py() or 0)
     print(f"{metrics.num_rows} runs, {n_div} diverged, {steps} physics steps")

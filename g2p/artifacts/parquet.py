@@ -14,7 +14,7 @@ import json
 import os
 import platform
 import subprocess
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Iterator, Mapping
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -56,22 +56,6 @@ def provenance(config_hash: str, seed: int, extra: Mapping[str, Any] | None = No
     for k, v in (extra or {}).items():
         meta[f"g2p.{k}"] = v if isinstance(v, str) else json.dumps(v, sort_keys=True, default=str)
     return meta
-
-
-# This machine's mujoco.rollout speed as the run found it: seconds and steps of the open loops a
-# job played with `mujoco.rollout` alone (raw shards; metrics files sum their shards'). The
-# report's physics floor prices the run's steps at it (g2p.report.provenance.physics_floor).
-ROLLOUT_SECONDS, ROLLOUT_STEPS = "g2p.rollout_seconds", "g2p.rollout_steps"
-
-
-def rollout_meta(seconds: float, steps: int) -> dict[str, str]:
-    return {ROLLOUT_SECONDS: repr(float(seconds)), ROLLOUT_STEPS: str(int(steps))}
-
-
-def rollout_total(metas: Iterable[Mapping[str, str]]) -> tuple[float, int]:
-    """Summed rollout seconds and steps of several artifacts' metadata (0 where absent)."""
-    metas = list(metas)
-    return (sum(float(m.get(ROLLOUT_SECONDS, 0.0)) for m in metas), sum(int(m.get(ROLLOUT_STEPS, 0)) for m in metas))
 
 
 def temp_path(path: Path) -> Path:

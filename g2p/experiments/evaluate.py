@@ -11,7 +11,7 @@ import numpy as np
 import pyarrow as pa
 
 from g2p.artifacts import schema as S
-from g2p.artifacts.parquet import ParquetSink, provenance, read_table, rollout_meta
+from g2p.artifacts.parquet import ParquetSink, provenance, read_table
 from g2p.config import config_hash
 from g2p.experiments.spec import (
     RunSpec,
@@ -22,6 +22,7 @@ from g2p.experiments.spec import (
     plant_cfg,
 )
 from g2p.inverse_map import MapBank
+from g2p.pipeline import log_rollout
 from g2p.plant import Leg
 from g2p.progress import Progress
 from g2p.simulate import Result, Trial, simulate
@@ -171,6 +172,6 @@ def run_evaluate(cfg: dict, name: str, shard_learners: Sequence[int], trials: Se
             write_frames(sink, runs, result, float(cfg["plant"]["timestep"]), ["main"] * len(runs))
         for t in copies:
             sink.write(t)
-        rolled = (0.0, 0) if result is None else (result.timing["rollout"], result.timing["rollout_steps"])
-        return sink.close({"g2p.physics_steps": str(steps), "g2p.diverged": json.dumps(diverged),
-                           **rollout_meta(*rolled)})
+        if result is not None:  # the machine's rollout speed in this job, for the report's floor (not in the artifact)
+            log_rollout(result.timing["rollout"], result.timing["rollout_steps"])
+        return sink.close({"g2p.physics_steps": str(steps), "g2p.diverged": json.dumps(diverged)})

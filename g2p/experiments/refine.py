@@ -22,13 +22,14 @@ import numpy as np
 import pyarrow as pa
 
 from g2p.artifacts import schema as S
-from g2p.artifacts.parquet import ParquetSink, provenance, rollout_meta, write_table
+from g2p.artifacts.parquet import ParquetSink, provenance, write_table
 from g2p.babbling import babbling_activations, play_open_loop
 from g2p.config import config_hash
 from g2p.experiments.evaluate import run_label, write_frames
 from g2p.experiments.spec import CLOSED, OPEN, RunSpec, reference
 from g2p.inverse_map import MapBank, init_maps
 from g2p.kinematics import kinematics
+from g2p.pipeline import log_rollout
 from g2p.plant import Leg
 from g2p.progress import Progress
 from g2p.simulate import Trial, simulate
@@ -104,7 +105,7 @@ def run_refinement(cfg: dict, name: str, trials: Sequence[int], out_runs: str | 
     prog = Progress(f"refine {name} trials {trials[0]}..{trials[-1]} ({len(learners)} learners x {R} refinements)")
     # training: the refits; initial_training: each learner's first map, reported apart.
     timing = dict.fromkeys(("babbling", "initial_training", "physics", "control", "training", "io"), 0.0)
-    rollout = {"seconds": 0.0, "steps": 0}  # the open loops mujoco.rollout played (`rollout_meta`)
+    rollout = {"seconds": 0.0, "steps": 0}  # the open loops mujoco.rollout played (g2p.pipeline.log_rollout)
 
     # Babbling, batched per duration through mujoco.rollout.
     t0 = time.perf_counter()
@@ -154,8 +155,8 @@ def run_refinement(cfg: dict, name: str, trials: Sequence[int], out_runs: str | 
         sink.abort()
         raise
     t0 = time.perf_counter()
-    extra = {"g2p.physics_steps": str(steps + babble_steps), "g2p.timing": json.dumps(timing),
-             **rollout_meta(rollout["seconds"], rollout["steps"])}
+    extra = {"g2p.physics_steps": str(steps + babble_steps), "g2p.timing": json.dumps(timing)}
+    log_rollout(rollout["seconds"], rollout["steps"])
     sink.close(extra)
     write_table(pa.Table.from_pylist(loss_rows, schema=S.LOSS_SCHEMA), out_loss, {**base_meta, **extra})
     timing["io"] += time.perf_counter() - t0

@@ -22,7 +22,7 @@ from typing import Any
 import yaml
 
 from g2p import paths
-from g2p.artifacts.parquet import git_revision, package_versions, read_meta, rollout_total
+from g2p.artifacts.parquet import git_revision, package_versions, read_meta
 from g2p.config import config_hash
 
 DONE = re.compile(r"^\[(?P<rule>[A-Za-z0-9_]+)\] done in (?P<s>[0-9.]+) s\s*$", re.MULTILINE)
@@ -152,21 +152,34 @@ def render(cfg: Mapping[str, Any], root: Path, exclude: tuple[str, ...] = ()) ->
         longest = f"{st.longest_s:.1f}" if st.jobs else "—"
         lines.append(f"| {st.rule} | {st.jobs} | {wall} | {longest} | {timed} | {steps} |")
     lines += ["", f"Physics steps in total: {total_steps:,}.", ""]
-    lines += physics_floor(root, total_steps, cfg)
+    lines += physics_floor(root, total_steps)
     lines += ["| metrics file | config hash | seed | physics steps |", "| --- | --- | --- | --- |"]
     for a in arts:
         lines.append(f"| `{a['path']}` | `{a['config_hash']}` | {a['seed']} | {a['physics_steps']:,} |")
     return lines
 
 
-def physics_floor(root: Path, total_steps: int, cfg: Mapping[str, Any] | None = None) -> list[str]:
+def rollout_seconds(root: Path) -> tuple[float, int]:
+    """Seconds and steps of the open loops the run's jobs played with `mujoco.rollout`, summed over
+    every job log that states them (`g2p.pipeline.log_rollout`)."""
+    from g2p.pipeline import ROLLOUT_LINE
+
+    seconds, steps = 0.0, 0
+    logs = Path(root) / "logs"
+    for f in sorted(logs.glob("*/*.log")) if logs.is_dir() else []:
+        for m in ROLLOUT_LINE.finditer(f.read_text(errors="replace")):
+            seconds, steps = seconds + float(m["s"]), steps + int(m["n"])
+    return seconds, steps
+
+
+def physics_floor(root: Path, total_steps: int) -> list[str]:
     """The run's physics floor: total physics steps x the us per step of `mujoco.rollout` on the
     same model, divided by this machine's cores; and the elapsed time since the run's config
     snapshot, against it. Two prices per step, both measured in this run: the `calibrate` job's
     (data/calibration.json: best of a few rollouts, taken early, alone or beside one job), and the
     rollouts inside the evaluate and refine jobs themselves (every open loop is one
-    `mujoco.rollout` call; their seconds and steps are in the metrics' metadata), which see the
-    machine as the study's own jobs found it, over the whole run."""
+    `mujoco.rollout` call; each job's log states their seconds and steps), which see the machine
+    as the study's own jobs found it, over the whole run."""
     cal_path, snap_path = Path(root) / paths.CALIBRATION, Path(root) / paths.CONFIG_SNAPSHOT
     if not cal_path.is_file():
         return [f"Physics floor: not computed (`{paths.CALIBRATION}` is missing; rule `calibrate` writes it).", ""]
@@ -180,8 +193,7 @@ def physics_floor(root: Path, total_steps: int, cfg: Mapping[str, Any] | None = 
              f"**{floor:.0f} s**. Elapsed since the config snapshot (the run's first job) until this report: "
              f"{elapsed:.0f} s, **{elapsed / floor:.2f} × the floor** (a resumed or partial run makes this "
              f"ratio meaningless)."]
-    metrics = [paths.under(root, paths.metrics(n)) for n in sorted((cfg or {}).get("experiment", {}))]
-    seconds, steps = rollout_total(read_meta(p) for p in metrics if p.is_file())
+    seconds, steps = rollout_seconds(root)
     if steps:
         us_run = seconds / steps * 1e6
         floor_run = total_steps * us_run * 1e-6 / cores
