@@ -25,19 +25,9 @@ from g2p.config import SCHEMA, ConfigError
 from g2p.experiments.spec import closed_conditions, task_params, trial_length
 
 
-def _finite_number(checker, x) -> bool:
-    return jsonschema.Draft202012Validator.TYPE_CHECKER.is_type(x, "number") and math.isfinite(x)
-
-
-# JSON schema's `number` takes NaN and infinities (YAML reads .nan, 1e400); g2p's does not.
-Validator = jsonschema.validators.extend(
-    jsonschema.Draft202012Validator,
-    type_checker=jsonschema.Draft202012Validator.TYPE_CHECKER.redefine("number", _finite_number),
-)
-
-
 def _finite_everywhere(node: Any, path: tuple = ()) -> None:
-    """No NaN or infinity anywhere in the config (YAML and Hydra read .nan, 1e400)."""
+    """No NaN or infinity anywhere in the config (YAML and Hydra read .nan, 1e400; JSON schema's
+    `number` takes them), checked before the schema so that a sweep's `oneOf` names the value."""
     if isinstance(node, float) and not math.isfinite(node):
         raise ConfigError(f"config key {_key(path)}: {node} is not allowed; allowed: a finite number")
     if isinstance(node, Mapping):
@@ -64,8 +54,6 @@ def _schema_error(e: jsonschema.ValidationError) -> ConfigError:
         extra = sorted(set(e.instance) - set(allowed))
         return ConfigError(f"config key {_key([*e.absolute_path, extra[0]])} is not a known key; allowed keys of "
                            f"{where}: {allowed}")
-    if e.validator == "type" and isinstance(e.instance, float) and not math.isfinite(e.instance):
-        return ConfigError(f"config key {where}: {e.instance} is not allowed; allowed: a finite number")
     desc = e.schema.get("description")
     return ConfigError(f"config key {where}: {e.message} (schema: {e.validator} {e.validator_value!r})"
                        + (f"; {where} is {desc}" if desc else ""))
@@ -89,7 +77,7 @@ def validate(cfg: dict) -> None:
     # The first error in the schema's section order (sources such as babbling before main_map,
     # which interpolates them), narrowed to its most specific part.
     _finite_everywhere(cfg)
-    first = next(Validator(schema()).iter_errors(cfg), None)
+    first = next(jsonschema.Draft202012Validator(schema()).iter_errors(cfg), None)
     if first is not None:
         raise _schema_error(jsonschema.exceptions.best_match([first]))
     _semantic_checks(cfg)

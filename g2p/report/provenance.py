@@ -24,6 +24,7 @@ import yaml
 from g2p import paths
 from g2p.artifacts.parquet import git_revision, package_versions, read_meta
 from g2p.config import config_hash
+from g2p.pipeline import ROLLOUT_LINE
 
 DONE = re.compile(r"^\[(?P<rule>[A-Za-z0-9_]+)\] done in (?P<s>[0-9.]+) s\s*$", re.MULTILINE)
 # The rule that runs each experiment kind (workflow/rules/evaluate.smk, refine.smk).
@@ -162,8 +163,6 @@ def render(cfg: Mapping[str, Any], root: Path, exclude: tuple[str, ...] = ()) ->
 def rollout_seconds(root: Path) -> tuple[float, int]:
     """Seconds and steps of the open loops the run's jobs played with `mujoco.rollout`, summed over
     every job log that states them (`g2p.pipeline.log_rollout`)."""
-    from g2p.pipeline import ROLLOUT_LINE
-
     seconds, steps = 0.0, 0
     logs = Path(root) / "logs"
     for f in sorted(logs.glob("*/*.log")) if logs.is_dir() else []:
