@@ -66,7 +66,9 @@ class _Hyper:
 
 
 # A sample is a column: its N_IN inputs, a 1 (the bias input), its N_OUT targets. A map's weights
-# are a row W1 | b1 | W2 | b2, i.e. layer 1 as (N_IN + 1, H) with the bias last, layer 2 (H + 1, N_OUT).
+# are a row W1 | b1 | (W2 | b2) transposed, i.e. layer 1 as (N_IN + 1, H) with the bias last, layer 2 as
+# (N_OUT, H + 1) with the bias last: each layer's weight gradient is then the fast one of the two
+# products that give it (a small output of a long sum over the minibatch, 4-8x faster than the other).
 ROWS = N_IN + 1 + N_OUT
 
 
@@ -74,49 +76,56 @@ def _n_weights(H: int) -> int:
     return (N_IN + 1) * H + (H + 1) * N_OUT
 
 
-class _Buffers:
-    """Work tensors of one epoch for `ka` maps and minibatch slots of `b` samples, reused by every
-    step, so a step is a fixed sequence of batched kernels with no allocation of (ka, H, b) arrays."""
+class _Batch:
+    """The `k` maps that step in a minibatch slot: views of their weights, Adam moments and loss
+    sums (rows of the epoch's tensors) and the work tensors of a step, made once per epoch and
+    batch size, so a step is a fixed sequence of batched kernels with no allocation."""
 
-    def __init__(self, ka: int, b: int, H: int, dtype: torch.dtype):
+    def __init__(self, P, m, v, acc_sq, acc_l2, b: int, H: int, dtype: torch.dtype):
+        ka = P.shape[0]
+        self.P, self.m, self.v, self.acc_sq, self.acc_l2 = P, m, v, acc_sq, acc_l2
+        self.W1t = P[:, : (N_IN + 1) * H].view(ka, N_IN + 1, H).transpose(1, 2)  # (ka, H, N_IN + 1)
+        self.W2 = P[:, (N_IN + 1) * H :].view(ka, N_OUT, H + 1)  # layer 2 transposed: output units as rows
+        self.W2ht = self.W2[:, :, :H].transpose(1, 2)  # (ka, H, N_OUT): the weights the delta goes back through
         self.z, self.d = torch.empty(ka, H, b, dtype=dtype), torch.empty(ka, H, b, dtype=dtype)
         self.hb = torch.ones(ka, H + 1, b, dtype=dtype)  # hidden units | 1 (the bias input of layer 2)
         self.h = self.hb[:, :H]
+        self.hbt = self.hb.transpose(1, 2)
+        self.dt = self.d.transpose(1, 2)
         self.r, self.r2 = torch.empty(ka, N_OUT, b, dtype=dtype), torch.empty(ka, N_OUT, b, dtype=dtype)
         self.g1 = torch.empty(ka, N_IN + 1, H, dtype=dtype)
-        self.g2 = torch.empty(ka, H + 1, N_OUT, dtype=dtype)
+        self.g2 = torch.empty(ka, N_OUT, H + 1, dtype=dtype)
+        self.g1f, self.g2f = self.g1.view(ka, -1), self.g2.view(ka, -1)
         self.g, self.wa = torch.empty(ka, _n_weights(H), dtype=dtype), torch.empty(ka, _n_weights(H), dtype=dtype)
 
 
-def _step(P, m, v, x, y, mask, c, decay, eps: float, buf: _Buffers, acc_sq, acc_l2) -> None:
-    """One Adam step of every map on its own minibatch; P, m, v (ka, D) and the sums are updated in place.
+def _step(B: _Batch, x, y, mask, c, decay, eps: float) -> None:
+    """One Adam step of every map of `B` on its own minibatch; its weights, moments and sums are
+    updated in place.
 
     x (ka, N_IN + 1, b), y (ka, N_OUT, b): the minibatch, samples as columns; mask (ka, 1, b) marks
     real samples (None: all are); c (5, ka, 1) per map: 1 / batch size, 1 if the map steps in this
-    slot, Adam's (1 - beta1) and (1 - beta2), -lr_t (the last four 0 where the map does not step).
+    slot, Adam's (1 - beta1) and (1 - beta2), -lr_t.
     """
-    ka, H = P.shape[0], buf.h.shape[1]
-    W1 = P[:, : (N_IN + 1) * H].view(ka, N_IN + 1, H)
-    W2 = P[:, (N_IN + 1) * H :].view(ka, H + 1, N_OUT)
-    torch.sigmoid(torch.bmm(W1.transpose(1, 2), x, out=buf.z), out=buf.h)
-    r = torch.bmm(W2.transpose(1, 2), buf.hb, out=buf.r).sub_(y)
+    torch.sigmoid(torch.bmm(B.W1t, x, out=B.z), out=B.h)
+    r = torch.bmm(B.W2, B.hb, out=B.r).sub_(y)
     if mask is not None:
         r.mul_(mask)
-    acc_sq.add_(torch.mul(r, r, out=buf.r2).sum((1, 2)))
+    B.acc_sq.add_(torch.mul(r, r, out=B.r2).sum((1, 2)))
     # Backprop as scikit-learn: output delta = prediction - target, through the logistic layer;
     # the bias rows of the gradients come out of the same matmuls as the weights (their input is 1).
-    d = torch.bmm(W2[:, :H], r, out=buf.d).mul_(buf.h)
-    d.addcmul_(d, buf.h, value=-1.0)  # delta * h * (1 - h)
-    torch.bmm(x, d.transpose(1, 2), out=buf.g1)
-    torch.bmm(buf.hb, r.transpose(1, 2), out=buf.g2)
-    g = torch.cat((buf.g1.view(ka, -1), buf.g2.view(ka, -1)), 1, out=buf.g)
-    wa = torch.mul(P, decay, out=buf.wa)  # alpha * weights, 0 on biases
-    acc_l2.addcmul_(torch.linalg.vecdot(P, wa).unsqueeze(1), c[1])
+    d = torch.bmm(B.W2ht, r, out=B.d).mul_(B.h)
+    d.addcmul_(d, B.h, value=-1.0)  # delta * h * (1 - h)
+    torch.bmm(x, B.dt, out=B.g1)
+    torch.bmm(r, B.hbt, out=B.g2)
+    g = torch.cat((B.g1f, B.g2f), 1, out=B.g)
+    wa = torch.mul(B.P, decay, out=B.wa)  # alpha * weights, 0 on biases
+    B.acc_l2.addcmul_(torch.linalg.vecdot(B.P, wa).unsqueeze(1), c[1])
     g.add_(wa).mul_(c[0])
     # Adam with bias correction (scikit-learn's form).
-    m.lerp_(g, c[2])
-    v.lerp_(g.mul_(g), c[3])
-    P.addcmul_(torch.div(m, torch.sqrt(v, out=g).add_(eps), out=g), c[4])
+    B.m.lerp_(g, c[2])
+    B.v.lerp_(g.mul_(g), c[3])
+    B.P.addcmul_(torch.div(B.m, torch.sqrt(B.v, out=g).add_(eps), out=g), c[4])
 
 
 @dataclass
@@ -126,6 +135,7 @@ class _Data:
     xy: torch.Tensor
     n: np.ndarray  # (K,) samples per map
     offset: np.ndarray  # (K,) first column of each map
+    epoch_buffer: torch.Tensor | None = None  # (K, ROWS, slots x b): `shuffled`'s output, reused
 
     @classmethod
     def of(cls, maps: MapBank, datasets: Sequence[tuple[np.ndarray, np.ndarray]], dtype: torch.dtype) -> _Data:
@@ -139,18 +149,22 @@ class _Data:
         return cls(xy, n, offset)
 
     def shuffled(self, act: np.ndarray, rngs: Sequence[np.random.Generator], nb: int, b: int) -> torch.Tensor:
-        """This epoch's samples of the maps `act`, each permuted by its generator, as (ROWS, ka, nb, b):
+        """This epoch's samples of the maps `act`, each permuted by its generator, as (ka, ROWS, nb, b):
         map i's minibatch j is slot j, its columns past n_i repeat its first sample (masked out)."""
-        order = np.empty((act.size, nb * b), np.int64)  # torch's index type: no conversion per row
+        if self.epoch_buffer is None:  # one buffer for every epoch: fresh pages each epoch cost more than the gather
+            self.epoch_buffer = torch.empty(self.n.size, ROWS, int(-(-self.n.max() // b)) * b, dtype=self.xy.dtype)
+            self.epoch_buffer[:, N_IN] = 1.0
+        out = self.epoch_buffer[: act.size, :, : nb * b]
+        order = np.zeros(nb * b, np.int64)  # torch's index type: no conversion
+        idx = torch.from_numpy(order)
         for a, i in enumerate(act):
-            order[a, : self.n[i]] = rngs[i].permutation(self.n[i]) + self.offset[i]
-            order[a, self.n[i] :] = self.offset[i]
-        idx = torch.from_numpy(order).view(-1)
-        out = torch.empty(ROWS, idx.numel(), dtype=self.xy.dtype)
-        out[N_IN] = 1.0
-        for row, dest in zip(range(N_IN + N_OUT), [*range(N_IN), *range(N_IN + 1, ROWS)]):
-            torch.index_select(self.xy[row], 0, idx, out=out[dest])  # one row at a time: no copy of xy
-        return out.view(ROWS, act.size, nb, b)
+            order[: self.n[i]] = rngs[i].permutation(self.n[i])
+            order[self.n[i] :] = 0
+            # One map's row at a time: its few hundred kB stay in cache while the gather reads them.
+            cols = self.xy[:, self.offset[i] : self.offset[i] + self.n[i]]
+            for row, dest in zip(range(N_IN + N_OUT), [*range(N_IN), *range(N_IN + 1, ROWS)]):
+                torch.index_select(cols[row], 0, idx, out=out[a, dest])
+        return out.view(act.size, ROWS, nb, b)
 
 
 def _slot_coefficients(n: np.ndarray, t0: np.ndarray, nb: int, hp: _Hyper) -> tuple[np.ndarray, torch.Tensor]:
@@ -179,13 +193,14 @@ class _Adam:
 
     @classmethod
     def of(cls, maps: MapBank, hp: _Hyper) -> _Adam:
-        """Rows W1 | b1 | W2 | b2: each layer's bias is its last input row. A fresh optimiser each fit."""
+        """Rows W1 | b1 | (W2 | b2) transposed (see ROWS). A fresh optimiser each fit."""
         k, H = maps.k, maps.hidden
-        P = torch.as_tensor(np.hstack([maps.W1.reshape(k, -1), maps.b1, maps.W2.reshape(k, -1), maps.b2]),
+        layer2 = np.concatenate([maps.W2.transpose(0, 2, 1), maps.b2[:, :, None]], 2)  # (k, N_OUT, H + 1)
+        P = torch.as_tensor(np.hstack([maps.W1.reshape(k, -1), maps.b1, layer2.reshape(k, -1)]),
                             dtype=hp.dtype).clone()
         decay = torch.full((P.shape[1],), hp.alpha, dtype=hp.dtype)
         decay[N_IN * H : (N_IN + 1) * H] = 0.0
-        decay[-N_OUT:] = 0.0
+        decay[(N_IN + 1) * H :].view(N_OUT, H + 1)[:, H] = 0.0  # layer 2's biases: the last column
         return cls(P, torch.zeros_like(P), torch.zeros_like(P), np.zeros(k, np.int64), H, decay)
 
     def unpack(self, maps: MapBank) -> None:
@@ -194,34 +209,44 @@ class _Adam:
         cut = (N_IN + 1) * H
         maps.W1 = Pn[:, : N_IN * H].reshape(k, N_IN, H).copy()
         maps.b1 = Pn[:, N_IN * H : cut].copy()
-        maps.W2 = Pn[:, cut : cut + H * N_OUT].reshape(k, H, N_OUT).copy()
-        maps.b2 = Pn[:, cut + H * N_OUT :].copy()
+        layer2 = Pn[:, cut:].reshape(k, N_OUT, H + 1)
+        maps.W2 = layer2[:, :, :H].transpose(0, 2, 1).copy()
+        maps.b2 = layer2[:, :, H].copy()
 
 
 def _epoch(opt: _Adam, act: np.ndarray, data: _Data, rngs, hp: _Hyper) -> tuple[np.ndarray, int]:
     """One epoch of the maps `act` (their rows of `opt` updated in place). Returns their epoch
     losses as scikit-learn computes them and the number of batched steps run."""
-    ka, b, n = act.size, hp.batch_size, data.n[act]
+    # Most samples first: the maps that step in slot j are then the first k_j (a map with fewer
+    # minibatches than the slowest sits out its trailing slots and costs nothing there).
+    order = np.argsort(-data.n[act], kind="stable")
+    act_s = act[order]
+    ka, b, n = act.size, hp.batch_size, data.n[act_s]
     nb = int(-(-n.max() // b))
-    size, coef = _slot_coefficients(n, opt.t[act], nb, hp)
-    opt.t[act] += -(-n // b)
-    xy = data.shuffled(act, rngs, nb, b)
+    size, coef = _slot_coefficients(n, opt.t[act_s], nb, hp)
+    opt.t[act_s] += -(-n // b)
+    xy = data.shuffled(act_s, rngs, nb, b)
     # Only maps still training take part: a stopped map costs nothing from here on.
     P, m, v = opt.P, opt.m, opt.v
-    Pa, ma, va = (P, m, v) if ka == P.shape[0] else (P[act], m[act], v[act])
-    buf = _Buffers(ka, b, opt.hidden, hp.dtype)
-    decay = opt.decay
+    whole = ka == P.shape[0] and np.array_equal(act_s, np.arange(ka))
+    Pa, ma, va = (P, m, v) if whole else (P[act_s], m[act_s], v[act_s])
     acc_sq, acc_l2 = torch.zeros(ka, dtype=hp.dtype), torch.zeros(ka, 1, dtype=hp.dtype)
+    stepping = (size > 0).sum(1)  # k_j
+    batches = {k: _Batch(Pa[:k], ma[:k], va[:k], acc_sq[:k], acc_l2[:k], b, opt.hidden, hp.dtype)
+               for k in np.unique(stepping).tolist()}
     cols = torch.arange(b)
     for j in range(nb):
-        s = xy[:, :, j].transpose(0, 1)  # (ka, ROWS, b)
-        mask = None if size[j].min() == b else (cols < torch.from_numpy(size[j])[:, None, None]).to(hp.dtype)
-        _step(Pa, ma, va, s[:, : N_IN + 1], s[:, N_IN + 1 :], mask, coef[j], decay, hp.eps, buf, acc_sq, acc_l2)
-    if ka < P.shape[0]:
-        P[act], m[act], v[act] = Pa, ma, va
+        k = int(stepping[j])
+        s = xy[:k, :, j]  # (k, ROWS, b)
+        mask = None if size[j, :k].min() == b else (cols < torch.from_numpy(size[j, :k])[:, None, None]).to(hp.dtype)
+        _step(batches[k], s[:, : N_IN + 1], s[:, N_IN + 1 :], mask, coef[j, :, :k], opt.decay, hp.eps)
+    if not whole:
+        P[act_s], m[act_s], v[act_s] = Pa, ma, va
     # scikit-learn's epoch loss: sum over batches of (batch loss * batch size) / n, with batch
     # loss = mean squared error / 2 + 0.5 * alpha * ||W||^2 / batch size.
-    loss = (acc_sq.numpy().astype(float) / (2 * N_OUT) + 0.5 * acc_l2[:, 0].numpy().astype(float)) / n
+    loss_s = (acc_sq.numpy().astype(float) / (2 * N_OUT) + 0.5 * acc_l2[:, 0].numpy().astype(float)) / n
+    loss = np.empty_like(loss_s)
+    loss[order] = loss_s
     return loss, nb
 
 

@@ -127,8 +127,10 @@ def test_raw_logs_schema_and_provenance(run_dir):
             found = ROLLOUT_LINE.findall(log.read_text())
             if log.stem.startswith(("cyclical_", "switched_maps_")):  # open loops of their own
                 assert len(found) == 1 and int(found[0][1]) > 0 and float(found[0][0]) > 0, log
-    for p in shards:
-        assert not [k for k in read_meta(p) if "rollout" in k], p
+    written = sorted((run_dir["dir"] / "data").rglob("*.parquet"))
+    assert any("training" in p.parts for p in written), "the refinement loss tables are among them"
+    for p in written:
+        assert not [k for k in read_meta(p) if "rollout" in k or "timing" in k], p
     t = pq.read_table(shards[0])
     for key in S.RUN_KEYS + S.FRAME_KEYS:
         assert t[key].null_count == 0

@@ -12,7 +12,6 @@ batched training computation.
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -155,7 +154,7 @@ def run_refinement(cfg: dict, name: str, trials: Sequence[int], out_runs: str | 
         sink.abort()
         raise
     t0 = time.perf_counter()
-    extra = {"g2p.physics_steps": str(steps + babble_steps), "g2p.timing": json.dumps(timing)}
+    extra = {"g2p.physics_steps": str(steps + babble_steps)}  # wall times go to the log (below), not the bytes
     log_rollout(rollout["seconds"], rollout["steps"])
     sink.close(extra)
     write_table(pa.Table.from_pylist(loss_rows, schema=S.LOSS_SCHEMA), out_loss, {**base_meta, **extra})
