@@ -7,8 +7,13 @@ without a `tol` improvement (initialisation: `g2p.inverse_map.init_maps`). A war
 weights and the early-stopping state (best loss and no-improvement count, as `warm_start=True`
 does in scikit-learn) and starts a fresh Adam. A minibatch step of all K maps is one fixed
 sequence of batched kernels on preallocated buffers (samples as columns, each bias as the weight
-of a constant-1 input); with one torch thread a map's result is bit for bit the same whichever
-maps train beside it.
+of a constant-1 input); a map whose epoch has fewer minibatches than the longest sits out the
+trailing steps (maps are ordered by their sample counts, so the maps that step are a prefix). With
+one torch thread a map's result is bit for bit the same whichever maps train beside it.
+
+Measured alternatives (2 cores, K = 50, 85k samples each): `torch.compile` of the step is no faster
+than this eager sequence (1.98 vs 1.73-1.96 ms per step, after 22 s of compilation); samples laid
+out slot-major ((K, slot, row, b)) read faster but gather slower, 6 % slower overall.
 """
 
 from __future__ import annotations
