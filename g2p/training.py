@@ -11,9 +11,14 @@ of a constant-1 input); a map whose epoch has fewer minibatches than the longest
 trailing steps (maps are ordered by their sample counts, so the maps that step are a prefix). With
 one torch thread a map's result is bit for bit the same whichever maps train beside it.
 
-Measured alternatives (2 cores, K = 50, 85k samples each): `torch.compile` of the step is no faster
-than this eager sequence (1.98 vs 1.73-1.96 ms per step, after 22 s of compilation); samples laid
-out slot-major ((K, slot, row, b)) read faster but gather slower, 6 % slower overall.
+The trainer computes bit for bit what it computed before its speed-ups (maps, loss curves and
+epochs, fresh and warm-started, float32 and float64). Measured alternatives (2 cores): storing
+layer 2 transposed makes its weight gradient the fast 3 x 16 product (43 vs 340 us at K = 30) and
+the whole fit another 1.2x faster, but it changes the rounding, and over a study's trainings and
+refits that moved two verdicts (claims 7 and 11, whose margins are within that noise); not used.
+`torch.compile` of the step is no faster than this eager sequence (K = 50: 1.98 vs 1.73-1.96 ms per
+step, after 22 s of compilation); samples laid out slot-major ((K, slot, row, b)) gather slower,
+6 % slower overall.
 """
 
 from __future__ import annotations
@@ -71,9 +76,7 @@ class _Hyper:
 
 
 # A sample is a column: its N_IN inputs, a 1 (the bias input), its N_OUT targets. A map's weights
-# are a row W1 | b1 | (W2 | b2) transposed, i.e. layer 1 as (N_IN + 1, H) with the bias last, layer 2 as
-# (N_OUT, H + 1) with the bias last: each layer's weight gradient is then the fast one of the two
-# products that give it (a small output of a long sum over the minibatch, 4-8x faster than the other).
+# are a row W1 | b1 | W2 | b2, i.e. layer 1 as (N_IN + 1, H) with the bias last, layer 2 (H + 1, N_OUT).
 ROWS = N_IN + 1 + N_OUT
 
 
@@ -90,16 +93,16 @@ class _Batch:
         ka = P.shape[0]
         self.P, self.m, self.v, self.acc_sq, self.acc_l2 = P, m, v, acc_sq, acc_l2
         self.W1t = P[:, : (N_IN + 1) * H].view(ka, N_IN + 1, H).transpose(1, 2)  # (ka, H, N_IN + 1)
-        self.W2 = P[:, (N_IN + 1) * H :].view(ka, N_OUT, H + 1)  # layer 2 transposed: output units as rows
-        self.W2ht = self.W2[:, :, :H].transpose(1, 2)  # (ka, H, N_OUT): the weights the delta goes back through
+        W2 = P[:, (N_IN + 1) * H :].view(ka, H + 1, N_OUT)
+        self.W2t = W2.transpose(1, 2)  # (ka, N_OUT, H + 1)
+        self.W2h = W2[:, :H]  # (ka, H, N_OUT): the weights the delta goes back through
         self.z, self.d = torch.empty(ka, H, b, dtype=dtype), torch.empty(ka, H, b, dtype=dtype)
         self.hb = torch.ones(ka, H + 1, b, dtype=dtype)  # hidden units | 1 (the bias input of layer 2)
         self.h = self.hb[:, :H]
-        self.hbt = self.hb.transpose(1, 2)
         self.dt = self.d.transpose(1, 2)
         self.r, self.r2 = torch.empty(ka, N_OUT, b, dtype=dtype), torch.empty(ka, N_OUT, b, dtype=dtype)
         self.g1 = torch.empty(ka, N_IN + 1, H, dtype=dtype)
-        self.g2 = torch.empty(ka, N_OUT, H + 1, dtype=dtype)
+        self.g2 = torch.empty(ka, H + 1, N_OUT, dtype=dtype)
         self.g1f, self.g2f = self.g1.view(ka, -1), self.g2.view(ka, -1)
         self.g, self.wa = torch.empty(ka, _n_weights(H), dtype=dtype), torch.empty(ka, _n_weights(H), dtype=dtype)
 
@@ -113,16 +116,16 @@ def _step(B: _Batch, x, y, mask, c, decay, eps: float) -> None:
     slot, Adam's (1 - beta1) and (1 - beta2), -lr_t.
     """
     torch.sigmoid(torch.bmm(B.W1t, x, out=B.z), out=B.h)
-    r = torch.bmm(B.W2, B.hb, out=B.r).sub_(y)
+    r = torch.bmm(B.W2t, B.hb, out=B.r).sub_(y)
     if mask is not None:
         r.mul_(mask)
     B.acc_sq.add_(torch.mul(r, r, out=B.r2).sum((1, 2)))
     # Backprop as scikit-learn: output delta = prediction - target, through the logistic layer;
     # the bias rows of the gradients come out of the same matmuls as the weights (their input is 1).
-    d = torch.bmm(B.W2ht, r, out=B.d).mul_(B.h)
+    d = torch.bmm(B.W2h, r, out=B.d).mul_(B.h)
     d.addcmul_(d, B.h, value=-1.0)  # delta * h * (1 - h)
     torch.bmm(x, B.dt, out=B.g1)
-    torch.bmm(r, B.hbt, out=B.g2)
+    torch.bmm(B.hb, r.transpose(1, 2), out=B.g2)
     g = torch.cat((B.g1f, B.g2f), 1, out=B.g)
     wa = torch.mul(B.P, decay, out=B.wa)  # alpha * weights, 0 on biases
     B.acc_l2.addcmul_(torch.linalg.vecdot(B.P, wa).unsqueeze(1), c[1])
@@ -198,14 +201,13 @@ class _Adam:
 
     @classmethod
     def of(cls, maps: MapBank, hp: _Hyper) -> _Adam:
-        """Rows W1 | b1 | (W2 | b2) transposed (see ROWS). A fresh optimiser each fit."""
+        """Rows W1 | b1 | W2 | b2: each layer's bias is its last input row. A fresh optimiser each fit."""
         k, H = maps.k, maps.hidden
-        layer2 = np.concatenate([maps.W2.transpose(0, 2, 1), maps.b2[:, :, None]], 2)  # (k, N_OUT, H + 1)
-        P = torch.as_tensor(np.hstack([maps.W1.reshape(k, -1), maps.b1, layer2.reshape(k, -1)]),
+        P = torch.as_tensor(np.hstack([maps.W1.reshape(k, -1), maps.b1, maps.W2.reshape(k, -1), maps.b2]),
                             dtype=hp.dtype).clone()
         decay = torch.full((P.shape[1],), hp.alpha, dtype=hp.dtype)
         decay[N_IN * H : (N_IN + 1) * H] = 0.0
-        decay[(N_IN + 1) * H :].view(N_OUT, H + 1)[:, H] = 0.0  # layer 2's biases: the last column
+        decay[-N_OUT:] = 0.0
         return cls(P, torch.zeros_like(P), torch.zeros_like(P), np.zeros(k, np.int64), H, decay)
 
     def unpack(self, maps: MapBank) -> None:
@@ -214,9 +216,8 @@ class _Adam:
         cut = (N_IN + 1) * H
         maps.W1 = Pn[:, : N_IN * H].reshape(k, N_IN, H).copy()
         maps.b1 = Pn[:, N_IN * H : cut].copy()
-        layer2 = Pn[:, cut:].reshape(k, N_OUT, H + 1)
-        maps.W2 = layer2[:, :, :H].transpose(0, 2, 1).copy()
-        maps.b2 = layer2[:, :, H].copy()
+        maps.W2 = Pn[:, cut : cut + H * N_OUT].reshape(k, H, N_OUT).copy()
+        maps.b2 = Pn[:, cut + H * N_OUT :].copy()
 
 
 def _epoch(opt: _Adam, act: np.ndarray, data: _Data, rngs, hp: _Hyper) -> tuple[np.ndarray, int]:
