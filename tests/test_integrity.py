@@ -169,6 +169,31 @@ def test_filtered_reads_do_not_trust_footer_statistics(run_file, tmp_path):
     np.testing.assert_array_equal(got[S.Q[0]].to_numpy(), table[S.Q[0]].to_numpy()[900:])
 
 
+def test_a_filtered_read_verifies_the_row_groups_it_drops(run_file, tmp_path):
+    """A filtered read goes one row group at a time (memory: one group and the rows kept), and a
+    damaged row group it keeps no row of still refuses the file."""
+    table = run_file[1]
+    path = tmp_path / "shard_004.parquet"
+    with ParquetSink(path, S.RAW_SCHEMA, {"g2p.seed": "1"}) as sink:
+        sink.write(table.slice(0, 900))
+        sink.write(table.slice(900))  # trial 3 is the second row group
+        sink.close()
+    first = [(S.TRIAL, "in", sorted(set(table[S.TRIAL].to_numpy()[:900].tolist())))]
+    got = read_table(path, columns=[S.TRIAL, S.Q[0]], filters=first)
+    assert got.num_rows == 900
+    np.testing.assert_array_equal(got[S.Q[0]].to_numpy(), table[S.Q[0]].to_numpy()[:900])
+    none = read_table(path, columns=[S.Q[0]], filters=[(S.TRIAL, "=", -1)])
+    assert none.num_rows == 0 and none.schema.names == [S.Q[0]]
+    chunk = pq.ParquetFile(path).metadata.row_group(1).column(pq.ParquetFile(path).schema_arrow.get_field_index(S.Q[0]))
+    data = bytearray(path.read_bytes())
+    start = chunk.dictionary_page_offset if chunk.has_dictionary_page else chunk.data_page_offset
+    at = start + chunk.total_compressed_size // 2  # inside the chunk's pages
+    data[at] ^= 0xFF
+    path.write_bytes(bytes(data))
+    with pytest.raises(CorruptArtifactError, match=str(path)):
+        read_table(path, columns=[S.TRIAL, S.Q[0]], filters=first)
+
+
 def same_table(a: pa.Table, b: pa.Table) -> bool:
     """Equal schemas and values, NaN equal to NaN (metrics a task does not define are NaN)."""
     if not a.schema.equals(b.schema):

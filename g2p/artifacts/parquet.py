@@ -194,7 +194,8 @@ def _filter_columns(filters: Any) -> list[str] | None:
 
 def read_table(path: str | Path, columns: list[str] | None = None, filters=None) -> pa.Table:
     """`columns` of the file at `path`, verified (see the module docstring); `filters` as
-    `pyarrow.parquet.read_table` takes them, applied to the rows read (every row group is read)."""
+    `pyarrow.parquet.read_table` takes them, applied to the rows read (every row group is read,
+    one at a time: a filtered read holds one row group and the rows kept, not the whole file)."""
     pf, _, rows = _open_verified(path)
     names = pf.schema_arrow.names
     want = list(columns) if columns is not None else names
@@ -203,15 +204,19 @@ def read_table(path: str | Path, columns: list[str] | None = None, filters=None)
     unknown = [c for c in need if c not in names]
     if unknown:
         raise ValueError(f"{path} has no columns {unknown}; it has {names}")
-    try:
-        table = pf.read(columns=need)
-    except _READ_ERRORS as exc:
-        raise corrupt(path, f"its data fails verification ({exc})") from exc
-    if table.num_rows != rows:
-        raise corrupt(path, f"{table.num_rows} rows read, its integrity record says {rows}")
-    if filters is not None:
-        table = table.filter(pq.filters_to_expression(filters))
-    return table.select(want)
+    if filters is None:
+        try:
+            table = pf.read(columns=need)
+        except _READ_ERRORS as exc:
+            raise corrupt(path, f"its data fails verification ({exc})") from exc
+        if table.num_rows != rows:
+            raise corrupt(path, f"{table.num_rows} rows read, its integrity record says {rows}")
+        return table.select(want)
+    keep = pq.filters_to_expression(filters)
+    parts = [group.filter(keep).select(want) for group in read_row_groups(path, need)]
+    if not parts:
+        return pa.schema([pf.schema_arrow.field(c) for c in want]).empty_table()
+    return pa.concat_tables(parts)
 
 
 def read_row_groups(path: str | Path, columns: list[str]) -> Iterator[pa.Table]:
