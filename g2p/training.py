@@ -112,8 +112,8 @@ def _step(B: _Batch, x, y, mask, c, decay, eps: float) -> None:
     updated in place.
 
     x (ka, N_IN + 1, b), y (ka, N_OUT, b): the minibatch, samples as columns; mask (ka, 1, b) marks
-    real samples (None: all are); c (5, ka, 1) per map: 1 / batch size, 1 if the map steps in this
-    slot, Adam's (1 - beta1) and (1 - beta2), -lr_t.
+    real samples (None: all are); c (4, ka, 1) per map: 1 / batch size, Adam's (1 - beta1) and
+    (1 - beta2), -lr_t (every map of `B` steps in this slot).
     """
     torch.sigmoid(torch.bmm(B.W1t, x, out=B.z), out=B.h)
     r = torch.bmm(B.W2t, B.hb, out=B.r).sub_(y)
@@ -128,12 +128,12 @@ def _step(B: _Batch, x, y, mask, c, decay, eps: float) -> None:
     torch.bmm(B.hb, r.transpose(1, 2), out=B.g2)
     g = torch.cat((B.g1f, B.g2f), 1, out=B.g)
     wa = torch.mul(B.P, decay, out=B.wa)  # alpha * weights, 0 on biases
-    B.acc_l2.addcmul_(torch.linalg.vecdot(B.P, wa).unsqueeze(1), c[1])
+    B.acc_l2.add_(torch.linalg.vecdot(B.P, wa).unsqueeze(1))
     g.add_(wa).mul_(c[0])
     # Adam with bias correction (scikit-learn's form).
-    B.m.lerp_(g, c[2])
-    B.v.lerp_(g.mul_(g), c[3])
-    B.P.addcmul_(torch.div(B.m, torch.sqrt(B.v, out=g).add_(eps), out=g), c[4])
+    B.m.lerp_(g, c[1])
+    B.v.lerp_(g.mul_(g), c[2])
+    B.P.addcmul_(torch.div(B.m, torch.sqrt(B.v, out=g).add_(eps), out=g), c[3])
 
 
 @dataclass
@@ -176,15 +176,17 @@ class _Data:
 
 
 def _slot_coefficients(n: np.ndarray, t0: np.ndarray, nb: int, hp: _Hyper) -> tuple[np.ndarray, torch.Tensor]:
-    """Per slot and map: samples in it (nb, ka), and `_step`'s coefficients (nb, 5, ka, 1).
+    """Per slot and map: samples in it (nb, ka), and `_step`'s coefficients (nb, 4, ka, 1).
 
     scikit-learn's minibatches of min(batch_size, n) samples all lie in slots of batch_size;
-    a map with fewer batches than the slowest does not step in the trailing slots."""
+    a map with fewer batches than the slowest does not step in the trailing slots (size 0 there:
+    `_epoch` leaves it out of those steps, so its coefficients there are never read)."""
     size = np.clip(n[None, :] - hp.batch_size * np.arange(nb)[:, None], 0, hp.batch_size)
     steps = size > 0
     t = t0 + np.cumsum(steps, 0)  # each map's Adam step count after each slot
     lr_t = hp.lr * np.sqrt(1 - hp.beta2**t) / (1 - hp.beta1**t)
-    coef = np.stack([1 / np.maximum(size, 1), steps, steps * (1 - hp.beta1), steps * (1 - hp.beta2), -lr_t * steps], 1)
+    ones = np.ones_like(lr_t)
+    coef = np.stack([1 / np.maximum(size, 1), ones * (1 - hp.beta1), ones * (1 - hp.beta2), -lr_t], 1)
     return size, torch.as_tensor(coef[..., None], dtype=hp.dtype)
 
 

@@ -213,7 +213,7 @@ def read_table(path: str | Path, columns: list[str] | None = None, filters=None)
             raise corrupt(path, f"{table.num_rows} rows read, its integrity record says {rows}")
         return table.select(want)
     keep = pq.filters_to_expression(filters)
-    parts = [group.filter(keep).select(want) for group in read_row_groups(path, need)]
+    parts = [group.filter(keep).select(want) for group in _row_groups(pf, path, rows, need)]
     if not parts:
         return pa.schema([pf.schema_arrow.field(c) for c in want]).empty_table()
     return pa.concat_tables(parts)
@@ -226,6 +226,12 @@ def read_row_groups(path: str | Path, columns: list[str]) -> Iterator[pa.Table]:
     unknown = [c for c in columns if c not in pf.schema_arrow.names]
     if unknown:
         raise ValueError(f"{path} has no columns {unknown}; it has {pf.schema_arrow.names}")
+    yield from _row_groups(pf, path, rows, columns)
+
+
+def _row_groups(pf: pq.ParquetFile, path: str | Path, rows: int, columns: list[str]) -> Iterator[pa.Table]:
+    """The row groups of an opened, footer-verified file, each read (page checksums verified) in
+    turn; the row count is checked against the integrity record at the end."""
     seen = 0
     for i in range(pf.num_row_groups):
         try:
