@@ -23,29 +23,29 @@ CONTROLLERS = (OPEN, CLOSED)  # the two controllers every run is one of
 
 @dataclass
 class ClosedLoopState:
-    """Stacked quantities for C closed-loop trials (padded to the longest run)."""
+    """C closed-loop trials that share one sensory delay (a lockstep group), stacked and padded
+    to the longest run: a row past a run's end is NaN, and so is everything computed from it."""
 
     refs: np.ndarray  # (C, N, 6) desired rows
     P: np.ndarray  # (C, 2)
     I: np.ndarray  # (C, 2)
-    delay: np.ndarray  # (C,)
+    delay: int  # steps
     integral: np.ndarray  # (C, 2) running sum of e (not yet times dt)
     dt: float
 
-    def uniform_step(self, n: int, q_closed: np.ndarray, hinge: int, delay: int,
-                     rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The law at step n for all C trials at once when they share one delay and hinge layout.
+    def step(self, n: int, q: np.ndarray, hinge: int, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The law at step n for all C trials at once (the simulator's hot path).
 
-        q_closed: (C, N, nq) positions of these trials; rows: (C, 6) buffer the map inputs are
-        written into. Same arithmetic as `pi_row`, on slices instead of index lists (this is
-        the simulator's hot path). Returns (rows, qd_in (C, 2)).
+        q: (C, N, nq) positions of these trials so far (row k is the state after step k), the
+        hinges at columns hinge, hinge + 1; rows: (C, 6) buffer the map inputs are written into.
+        Same arithmetic as `pi_row`, on whole-array slices. Returns (rows, qd_in (C, 2)).
         """
         ref_n = self.refs[:, n]
-        if n < delay + 1:
+        if n < self.delay + 1:
             rows[:] = ref_n
             return rows, ref_n[:, 1::3]
         q_d, qd_d = ref_n[:, 0::3], ref_n[:, 1::3]
-        e = q_d - q_closed[:, n - 1 - delay, hinge : hinge + 2]
+        e = q_d - q[:, n - 1 - self.delay, hinge : hinge + 2]
         self.integral += e
         qd_in = qd_d + self.P * e + self.I * (self.dt * self.integral)
         rows[:, 0::3] = q_d
@@ -55,11 +55,14 @@ class ClosedLoopState:
 
     @classmethod
     def for_trials(cls, trials: Sequence, refs: np.ndarray, dt: float) -> ClosedLoopState:
+        delays = sorted({int(t.delay) for t in trials})
+        if len(delays) > 1:
+            raise ValueError(f"the closed-loop trials of one lockstep group must share one delay, got {delays}")
         return cls(
             refs=refs,
             P=np.array([t.P for t in trials], float).reshape(-1, 2),
             I=np.array([t.I for t in trials], float).reshape(-1, 2),
-            delay=np.array([t.delay for t in trials], int),
+            delay=delays[0] if delays else 0,
             integral=np.zeros((len(trials), 2)),
             dt=dt,
         )
@@ -84,12 +87,6 @@ def pi_row(ref_n: np.ndarray, ref_prev: np.ndarray, q_sensed: np.ndarray, integr
                         ("P", P), ("I", I)):
         if not np.all(np.isfinite(value)):
             raise ValueError(f"pi_row: {name} must be finite, got {value!r}")
-    return _pi_law(ref_n, ref_prev, q_sensed, integral, P, I, dt)
-
-
-def _pi_law(ref_n, ref_prev, q_sensed, integral, P, I, dt):
-    """pi_row's arithmetic without its checks: the simulator feeds it its own logged state, which
-    may turn non-finite between divergence checks (that run is then flagged, not refused here)."""
     q_d = ref_n[..., [0, 3]]
     qd_d = ref_n[..., [1, 4]]
     e = q_d - q_sensed
@@ -98,27 +95,3 @@ def _pi_law(ref_n, ref_prev, q_sensed, integral, P, I, dt):
     qdd_in = (qd_d - ref_prev[..., [1, 4]]) / dt
     row = np.stack([q_d[..., 0], qd_in[..., 0], qdd_in[..., 0], q_d[..., 1], qd_in[..., 1], qdd_in[..., 1]], axis=-1)
     return row, qd_in, integral
-
-
-def closed_loop_rows(state: ClosedLoopState, n: int, qlog: np.ndarray, trial_ids: np.ndarray,
-                     live: np.ndarray, hinge_cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Map inputs (L, 6) and commanded velocities (L, 2) at step n for the live trials.
-
-    qlog: (B, N, nq) joint positions of all trials so far (row k is the state after step k);
-    trial_ids: (C,) the rows of `qlog` that are these closed-loop trials; live: (C,) mask;
-    hinge_cols: (C, 2) the qpos columns of (hip, knee) of each closed-loop trial.
-    Updates the integral of the live trials past their delay.
-    """
-    idx = np.flatnonzero(live)
-    ref_n = state.refs[idx, n]
-    rows = ref_n.copy()
-    qd = ref_n[:, [1, 4]].copy()
-    fb = n >= state.delay[idx] + 1  # trials whose delayed measurement exists
-    if fb.any():
-        c = idx[fb]
-        rows_q = qlog[trial_ids[c], n - 1 - state.delay[c]]  # (F, nq)
-        sensed = np.take_along_axis(rows_q, hinge_cols[c], axis=1)
-        r, v, integ = _pi_law(ref_n[fb], state.refs[c, n - 1], sensed, state.integral[c],
-                             state.P[c], state.I[c], state.dt)
-        rows[fb], qd[fb], state.integral[c] = r, v, integ
-    return rows, qd

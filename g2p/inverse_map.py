@@ -102,8 +102,9 @@ class MapBank:
         self._check_which(np.array([i]), "predict_one")
         return self.rows_forward(np.full(x.shape[0], int(i)))(x)
 
-    def rows_forward(self, which: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
-        """A forward pass for batches of one row per map in `which` (B,): x (B, 6) -> (B, 3).
+    def rows_forward(self, which: np.ndarray) -> Callable[..., np.ndarray]:
+        """A forward pass for batches of one row per map in `which` (B,): x (B, 6) -> (B, 3),
+        written into `out` (B, 3) when given (the control loop's log row) instead of a new array.
 
         The weights are gathered once, so the control loop pays only two batched matmuls per step.
         """
@@ -111,11 +112,10 @@ class MapBank:
         self._check_which(which, "rows_forward")
         mu, sc, W1, b1, W2, b2 = self._float64(which)
         identity = bool(np.all(mu == 0.0) and np.all(sc == 1.0))  # the published, unstandardised case
+        hidden = np.empty(b1.shape)  # reused by every call
 
-        def forward(x: np.ndarray, live: np.ndarray | None = None) -> np.ndarray:
-            if live is None:
-                return _forward(x, None if identity else mu, sc, W1, b1, W2, b2)
-            return _forward(x, None if identity else mu[live], sc[live], W1[live], b1[live], W2[live], b2[live])
+        def forward(x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+            return _forward(x, None if identity else mu, sc, W1, b1, W2, b2, hidden, out)
 
         return forward
 
@@ -229,14 +229,19 @@ def _digests(arrays: Mapping[str, np.ndarray], meta_json: str) -> dict[str, str]
 
 
 def _forward(x: np.ndarray, mu: np.ndarray | None, sc: np.ndarray, W1: np.ndarray, b1: np.ndarray, W2: np.ndarray,
-             b2: np.ndarray) -> np.ndarray:
+             b2: np.ndarray, hidden: np.ndarray | None = None, out: np.ndarray | None = None) -> np.ndarray:
     """The maps' forward pass, the only one (open loop, closed loop, recordings), in float64: one
     map per row (x (B, 6), W1 (B, 6, H), ...), standardised (skipped when `mu` is None), logistic
-    hidden layer, linear output. einsum over per-row weights: numpy's batched matmul is slow for
+    hidden layer, linear output; the hidden layer and output go to the buffers `hidden` (B, H)
+    and `out` (B, 3) when given. einsum over per-row weights: numpy's batched matmul is slow for
     many 6x15 matrices."""
     xs = x if mu is None else (x - mu) / sc
-    h = expit(np.einsum("bi,bih->bh", xs, W1) + b1)
-    return np.einsum("bh,bho->bo", h, W2) + b2
+    h = np.einsum("bi,bih->bh", xs, W1, out=hidden)
+    h += b1
+    expit(h, out=h)
+    o = np.einsum("bh,bho->bo", h, W2, out=out)
+    o += b2
+    return o
 
 
 def init_maps(k: int, rngs: Sequence[np.random.Generator], hidden: int, dtype: str = "float64") -> MapBank:

@@ -26,7 +26,7 @@ import numpy as np
 from mujoco import rollout as mj_rollout
 from mujoco.batch import Batch
 
-from g2p.control import CONTROLLERS, ClosedLoopState, closed_loop_rows
+from g2p.control import CONTROLLERS, ClosedLoopState
 from g2p.inverse_map import MapBank
 from g2p.kinematics import KINEMATICS_COLUMNS, velocities_of
 from g2p.plant import JOINTS, Leg
@@ -294,36 +294,30 @@ class _Lockstep:
         return True
 
     def _closed_loop(self, maps: MapBank) -> None:
-        closed = np.array([b for b, t in enumerate(self.trials) if t.controller != "open"], dtype=int)
         C = self.C
-        if not np.array_equal(closed, np.arange(C)):
+        if any(t.controller == "open" for t in self.trials[:C]):
             raise ValueError("closed-loop trials must come first")
-        self.closed = closed
         # The law's dt is the closed-loop trials' own step (they come first and share it: _check_inputs).
-        dt = float(self.trials[0].leg.dt)
-        self.cl = ClosedLoopState.for_trials(self.trials[:C], self.ref[:C], dt=dt)
+        self.cl = ClosedLoopState.for_trials(self.trials[:C], self.ref[:C], dt=float(self.trials[0].leg.dt))
         self.forward = maps.rows_forward(np.array([t.map_index for t in self.trials[:C]], dtype=int))
-        self.hinge_cols = self.h0[:C][:, None] + np.arange(2)[None, :]
-        # Hot path: all closed-loop trials alive, with one delay and one hinge layout.
-        self.uniform = C > 0 and len(set(self.cl.delay.tolist())) == 1 and len(set(self.h0[:C].tolist())) == 1
-        self.c_delay, self.c_hinge = (int(self.cl.delay[0]), int(self.h0[0])) if C else (0, 0)
-        self.c_len = int(self.lengths[:C].min()) if C else 0
+        self.hinge = int(self.h0[0]) if C else 0  # one model: one hinge layout
         self.rows_buf = np.empty((C, 6))
 
     def control(self, n: int) -> None:
-        """The closed-loop trials' activations of step n (the open loops' are set already)."""
+        """The closed-loop trials' activations of step n (the open loops' are set already).
+
+        The law runs on every closed-loop row, those of ended and diverged runs too (whole-array
+        operations cost the same): an ended run's reference past its end is NaN, so its rows,
+        activations and commands there are NaN, which `result` cuts off; a diverged run's stay
+        NaN from its divergence on (set again here). `physics` steps the running trials only."""
         C = self.C
-        if self.uniform and n < self.c_len and not self.any_dead:
-            rows, qd_in = self.cl.uniform_step(n, self.qlog[:C], self.c_hinge, self.c_delay, self.rows_buf)
-            self.acts[:C, n] = self.forward(rows)
+        if C:
+            rows, qd_in = self.cl.step(n, self.qlog[:C], self.hinge, self.rows_buf)
+            self.forward(rows, out=self.acts[:C, n])
             self.cmd_v[:C, n] = qd_in
-        elif C:
-            live = self.alive[:C] & (n < self.lengths[:C])
-            if live.any():
-                rows, qd_in = closed_loop_rows(self.cl, n, self.qlog, self.closed, live, self.hinge_cols)
-                sel = self.closed[live]
-                self.acts[sel, n] = self.forward(rows, None if live.all() else live)
-                self.cmd_v[sel, n] = qd_in
+            if self.any_dead:
+                dead = np.flatnonzero(~self.alive[:C])
+                self.acts[dead, n] = self.cmd_v[dead, n] = np.nan
 
     def physics(self, n: int) -> None:
         """One mj_step of every running trial with its activations of step n; logs qpos."""

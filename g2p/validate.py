@@ -168,9 +168,14 @@ def _job_count(cfg: dict) -> None:
     """The study's jobs, counted from the sizes alone (a lower bound: long trials split further),
     before anything enumerates trials or learners: a billion trials answers here, at once."""
     pipe, learners = cfg["pipeline"], int(cfg["main_map"]["learners"])
-    cap, total = int(pipe["max_jobs"]), 0
+    cap = int(pipe["max_jobs"])
     ceil = lambda a, b: -(-int(a) // int(b))  # noqa: E731
     groups = ceil(learners, pipe["shard_learners"])
+    total = ceil(learners, pipe["maps_per_job"])  # train_map jobs (a rule each: spec.map_jobs), per link inertia
+    if total > cap:
+        raise ConfigError(f"config key main_map.learners: {learners:,} learners make {total:,} train_map jobs "
+                          f"(pipeline.maps_per_job={pipe['maps_per_job']}), more than pipeline.max_jobs={cap:,}; "
+                          "allowed: fewer learners, a bigger pipeline.maps_per_job, or a bigger pipeline.max_jobs")
     for name, exp in sorted(cfg["experiment"].items()):
         if exp["kind"] == "refinement":
             n = ceil(exp["trials"], pipe["refine_shard_size"])

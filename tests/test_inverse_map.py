@@ -254,9 +254,11 @@ def test_one_forward_pass_in_float64_for_open_and_closed_loop(cfg, dtype):
     step = bank.rows_forward(np.array([0, 1]))
     for k in range(2):
         np.testing.assert_array_equal(bank.predict_one(k, x[k]), stacked[k])
+    log = np.full((2, 30, 3), np.nan)  # the closed loop writes each step into its log's row
     for n in range(30):
         np.testing.assert_array_equal(step(x[:, n]), stacked[:, n])
-        np.testing.assert_array_equal(step(x[1:, n], np.array([False, True])), stacked[1:, n])
+        assert np.shares_memory(step(x[:, n], out=log[:, n]), log)
+    np.testing.assert_array_equal(log, stacked)
     # and it is the float64 network by hand, on the stored weights
     xs = (x[1] - bank.x_mean[1].astype(float)) / bank.x_scale[1].astype(float)
     _, p = forward(bank.W1[1].astype(float), bank.b1[1].astype(float), bank.W2[1].astype(float),
@@ -312,3 +314,24 @@ def test_load_rejects_a_file_without_the_arrays(tmp_path):
 def test_train_rejects_bad_input(cfg, datasets, rng_count, message):
     with pytest.raises(ValueError, match=message):
         train(init_maps(1, gens(0), H), datasets, gens(*range(rng_count)), map_cfg(cfg, max_epochs=1))
+
+
+def test_a_train_map_job_fits_its_learners_together_as_each_alone(cfg, tmp_path):
+    """The train_map stage fits pipeline.maps_per_job learners' maps in one batched training; each
+    map file (arrays, loss curve, epochs) is bit for bit the one its learner's job would write alone."""
+    from g2p.experiments.maps import run_babble, run_train_maps
+    from g2p.inverse_map import MapBank
+
+    cfg["map"] = map_cfg(cfg, max_epochs=6)
+    keys = [3, 4, 5]
+    babbling = [run_babble(cfg, 4.0 + k, k, "published", tmp_path / f"b{k}.parquet") for k in keys]  # sizes differ
+    together = run_train_maps(cfg, babbling, keys, [tmp_path / f"together{k}.safetensors" for k in keys])
+    for k, path in zip(keys, together):
+        alone = MapBank.load(run_train_maps(cfg, [babbling[keys.index(k)]], [k], [tmp_path / f"alone{k}.safetensors"])[0])
+        mine = MapBank.load(path)
+        for a in ("W1", "b1", "W2", "b2", "x_min", "x_max", "best_loss", "no_improvement", "n_iter"):
+            np.testing.assert_array_equal(getattr(mine, a), getattr(alone, a), err_msg=a)
+        assert mine.meta == alone.meta and mine.meta["seed_key"] == k and len(mine.meta["loss_curve"]) == mine.n_iter[0]
+    assert not np.array_equal(MapBank.load(together[0]).W1, MapBank.load(together[1]).W1)  # each its own streams
+    with pytest.raises(ValueError, match=r"train_maps: 3 babbling files, 2 seed keys and 3 outputs"):
+        run_train_maps(cfg, babbling, keys[:2], together)

@@ -352,6 +352,34 @@ def test_divergence_is_reported_per_trial_as_nan(cfg, legs, in_tmp_dir):
     assert simulate(trials[:1], maps).check_finite().diverged == [None]
 
 
+def test_a_run_diverging_in_a_lockstep_group_stays_nan_and_leaves_the_others_alone(cfg, in_tmp_dir):
+    # Closed loops in one lockstep group (one plant, one delay): one blows up mid-run, the others
+    # (one of them longer) keep going. The law keeps running on every row of the group, so the
+    # diverged run's activations and commands must stay NaN after its divergence was seen, also
+    # while its delayed angles (a delay longer than the check window) are still the finite ones.
+    spec = build_spec("in_air", cfg["plant"])
+    for act in spec.actuators:
+        act.gainprm[2] = 1e12
+    unstable = Leg(spec.compile(), "in_air_unstable")
+    maps = switch_on_map()
+    hip = lambda n, switch: np.where(np.arange(n) < switch, -0.5, 0.5)  # noqa: E731
+    trials = [Trial(kinematics(np.column_stack([hip(900, 450), np.full(900, -0.5)]), DT), unstable, "closed",
+                    **GAINS, delay=250, label="blows"),
+              Trial(kinematics(np.column_stack([hip(900, 900), np.full(900, -0.4)]), DT), unstable, "closed",
+                    **GAINS, delay=250, label="calm"),
+              Trial(kinematics(np.column_stack([hip(1300, 1300), np.full(1300, -0.3)]), DT), unstable, "closed",
+                    **GAINS, delay=250, label="calm-longer")]
+    res = simulate(trials, maps, divergence_warnings=cfg["plant"]["divergence_warnings"], check_every=200)
+    assert res.diverged == ["MuJoCo warning mjWARN_BADQACC in steps 400..599", None, None]
+    for name in ("actual", "activations", "commanded_velocity", "chassis"):
+        blown = getattr(res, name)[0]
+        assert np.all(np.isfinite(blown[:400])) and np.all(np.isnan(blown[400:])), name
+    for i in (1, 2):
+        assert_same_logs(res, i, simulate([trials[i]], maps), 0)
+        assert res.actual[i].shape == (trials[i].reference.shape[0], 2)
+    assert np.ptp(res.actual[1][:, 1]) > 0.01  # the calm runs move (to their knee target), so the equality compares runs
+
+
 def test_run_error_by_hand():
     desired = np.array([[0.0, 0.0], [1.0, -1.0], [2.0, 0.5], [0.0, 0.0]])
     actual = desired + np.array([[0.3, 0.0], [-0.3, 0.4], [0.3, 0.0], [-0.3, 0.0]])

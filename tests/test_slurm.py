@@ -164,7 +164,7 @@ def test_profile_groups_are_rules_of_the_workflow(tmp_path, cluster):
     dry = subprocess.run(_command(tmp_path, "--dry-run", "all", slurm=True), capture_output=True, text=True,
                          timeout=RUN_TIMEOUT)
     assert dry.returncode == 0, (dry.stdout + dry.stderr)[-3000:]
-    for group in set(profile["groups"].values()):
+    for group in set(profile["groups"].values()) | {"learn"}:  # learn: set by the babble and train_map rules
         assert f"Group job {group} " in dry.stdout, f"no job of group {group} in the dry run of all"
 
 

@@ -1,7 +1,8 @@
-"""Stages that make inverse maps: babble (per duration and seed) and train_map."""
+"""Stages that make inverse maps: babble (per duration and seed) and train_map (a few learners' maps fitted together)."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -48,15 +49,26 @@ def run_babble(cfg: dict, duration: float, seed_key: int, inertia: str, out: str
     return write_table(babbling_table(data, leg.dt, b["drop_samples"]), out, meta)
 
 
-def run_train_map(cfg: dict, babbling_path: str | Path, seed_key: int, out: str | Path) -> Path:
-    """Train one map on a babbling file; writes the map (safetensors) and its loss curve."""
+def run_train_maps(cfg: dict, babbling_paths: Sequence[str | Path], seed_keys: Sequence[int],
+                   outs: Sequence[str | Path]) -> list[Path]:
+    """Train one map per babbling file (learner seed key `seed_keys[i]`, written to `outs[i]`
+    with its loss curve) as one batched fit: each map from its own streams main_init and
+    main_shuffle, bit for bit what it is fitted alone (`g2p.training.train`)."""
     from g2p.training import train  # torch: imported by the stage that trains (a babble job never needs it)
 
-    x, y = read_babbling(babbling_path)
-    prog = Progress(f"train_map {Path(out).name}")
-    maps = init_maps(1, [cfg_rng(cfg, "main_init", seed_key)], cfg["map"]["hidden"], cfg["map"]["dtype"])
-    res = train(maps, [(x, y)], [cfg_rng(cfg, "main_shuffle", seed_key)], cfg["map"], progress=prog)
-    prog.note(f"{res.epochs[0]} epochs, final loss {res.loss_curves[0][-1]:.6f}")
-    res.maps.meta = {"config_hash": config_hash(cfg), "seed": cfg["seed"], "seed_key": seed_key,
-                     "samples": int(x.shape[0]), "loss_curve": res.loss_curves[0].tolist()}
-    return res.maps.save(out)
+    if not len(babbling_paths) == len(seed_keys) == len(outs) >= 1:
+        raise ValueError(f"train_maps: {len(babbling_paths)} babbling files, {len(seed_keys)} seed keys and "
+                         f"{len(outs)} outputs; give one of each per map, at least one")
+    data = [read_babbling(p) for p in babbling_paths]
+    prog = Progress(f"train_map {', '.join(Path(o).name for o in outs)}")
+    maps = init_maps(len(outs), [cfg_rng(cfg, "main_init", k) for k in seed_keys], cfg["map"]["hidden"],
+                     cfg["map"]["dtype"])
+    res = train(maps, data, [cfg_rng(cfg, "main_shuffle", k) for k in seed_keys], cfg["map"], progress=prog)
+    written = []
+    for i, (k, out, (x, _)) in enumerate(zip(seed_keys, outs, data)):
+        prog.note(f"{Path(out).name}: {res.epochs[i]} epochs, final loss {res.loss_curves[i][-1]:.6f}")
+        one = res.maps.select([i])
+        one.meta = {"config_hash": config_hash(cfg), "seed": cfg["seed"], "seed_key": int(k),
+                    "samples": int(x.shape[0]), "loss_curve": res.loss_curves[i].tolist()}
+        written.append(one.save(out))
+    return written

@@ -76,6 +76,12 @@ def learners(cfg: dict) -> range:
     return range(int(cfg["main_map"]["learners"]))
 
 
+def map_jobs(cfg: dict) -> list[list[int]]:
+    """The learners whose main maps one train_map job fits together: pipeline.maps_per_job at a
+    time, in learner order (one batched training; each map bit for bit what it is alone)."""
+    return [list(r) for r in _chunks(len(learners(cfg)), int(cfg["pipeline"]["maps_per_job"]))]
+
+
 def main_seed_key(cfg: dict, learner: int) -> int:
     return int(cfg["main_map"]["seed_key"]) + int(learner)
 

@@ -43,12 +43,12 @@ set-resources:
     runtime: 180
   plot_figure:
     runtime: 5
-# Short jobs share a submission instead of each waiting a scheduler cycle: a learner's babbling
-# and map training run as one job; metrics, statistics, tables, figures, recordings and the
-# report of the whole study run as few jobs (up to `group-components` independent parts each).
+# Short jobs share a submission instead of each waiting a scheduler cycle: a group of learners'
+# babbling and map training run as one job (group `learn`, set by those rules themselves: a rule
+# per group of learners, workflow/rules/maps.smk); metrics, statistics, tables, figures,
+# recordings and the report of the whole study run as few jobs (up to `group-components`
+# independent parts each).
 groups:
-  babble: learn
-  train_map: learn
   compute_metrics: post
   statistics: post
   summary_table: post

@@ -1,43 +1,60 @@
-# Babbling and map training: one job per learner (babbling duration, seed key, link inertia).
+# Babbling and map training of the main learners: per group of learners (`spec.map_jobs`,
+# pipeline.maps_per_job of them) and link inertia, one babble job (each learner's own babbling)
+# and one train_map job (their maps fitted as one batched computation, bit for bit each fitted
+# alone). A rule per group, since a file's path names its learner, not its group. On a cluster
+# the two run as one submission (group LEARN_GROUP; a local run ignores groups).
+LEARN_GROUP = "learn"
 
+for _g, _group in enumerate(g2p_spec.map_jobs(CFG)):
+    _keys = [g2p_spec.main_seed_key(CFG, m) for m in _group]
+    _duration = float(CFG["main_map"]["babbling_duration"])
+    _seeds = f"{_duration:g}s_{{inertia}}_seed{_keys[0]}" + (f"-{_keys[-1]}" if len(_keys) > 1 else "")
 
-rule babble:
-    output:
-        g2p_paths.babbling("{duration}", "{seed}", "{inertia}"),
-    benchmark:
-        "benchmarks/babble/babble_{duration}s_{inertia}_seed{seed}.tsv"
-    log:
-        "logs/babble/babble_{duration}s_{inertia}_seed{seed}.log",
-    params:
-        cfg=lambda w: params_of("seed", "plant", "babbling"),
-    wildcard_constraints:
-        inertia="|".join(LINK_INERTIA),
-        seed=r"\d+",
-    threads: 1
-    resources:
-        mem_mb=1000,
-        runtime=10,
-    script:
-        "../scripts/babble.py"
+    rule:
+        name:
+            f"babble_{_g}"
+        output:
+            [g2p_paths.babbling(_duration, k, "{inertia}") for k in _keys],
+        benchmark:
+            f"benchmarks/babble/babble_{_seeds}.tsv"
+        log:
+            f"logs/babble/babble_{_seeds}.log",
+        params:
+            cfg=lambda w: params_of("seed", "plant", "babbling"),
+            duration=_duration,
+            seed_keys=_keys,
+        wildcard_constraints:
+            inertia="|".join(LINK_INERTIA),
+        group:
+            LEARN_GROUP
+        threads: 1
+        resources:
+            mem_mb=1000,
+            runtime=10,
+        script:
+            "../scripts/babble.py"
 
-
-rule train_map:
-    input:
-        babbling=g2p_paths.babbling("{duration}", "{seed}", "{inertia}"),
-    output:
-        g2p_paths.inverse_map("{duration}", "{seed}", "{inertia}"),
-    benchmark:
-        "benchmarks/train_map/map_{duration}s_{inertia}_seed{seed}.tsv"
-    log:
-        "logs/train_map/map_{duration}s_{inertia}_seed{seed}.log",
-    params:
-        cfg=lambda w: params_of("seed", "map"),
-    wildcard_constraints:
-        inertia="|".join(LINK_INERTIA),
-        seed=r"\d+",
-    threads: 1
-    resources:
-        mem_mb=2000,
-        runtime=30,
-    script:
-        "../scripts/train_map.py"
+    rule:
+        name:
+            f"train_map_{_g}"
+        input:
+            babbling=[g2p_paths.babbling(_duration, k, "{inertia}") for k in _keys],
+        output:
+            [g2p_paths.inverse_map(_duration, k, "{inertia}") for k in _keys],
+        benchmark:
+            f"benchmarks/train_map/map_{_seeds}.tsv"
+        log:
+            f"logs/train_map/map_{_seeds}.log",
+        params:
+            cfg=lambda w: params_of("seed", "map"),
+            seed_keys=_keys,
+        wildcard_constraints:
+            inertia="|".join(LINK_INERTIA),
+        group:
+            LEARN_GROUP
+        threads: 1
+        resources:
+            mem_mb=2000,
+            runtime=30,
+        script:
+            "../scripts/train_map.py"

@@ -103,12 +103,13 @@ properties:
   pipeline:
     type: object
     additionalProperties: false
-    required: [shard_size, refine_shard_size, shard_learners, max_shard_steps, max_jobs, torch_threads, check_every,
-               lockstep_group]
+    required: [shard_size, refine_shard_size, shard_learners, maps_per_job, max_shard_steps, max_jobs, torch_threads,
+               check_every, lockstep_group]
     properties:
       shard_size: {$ref: "#/$defs/count", description: "trials per evaluate job"}
       refine_shard_size: {$ref: "#/$defs/count", description: "trials per refine job"}
       shard_learners: {$ref: "#/$defs/count", description: "learners per evaluate job"}
+      maps_per_job: {$ref: "#/$defs/count", description: "learners whose main maps one train_map job fits together"}
       max_shard_steps: {$ref: "#/$defs/count", description: "physics steps per evaluate job at most (bounds its memory), and per run"}
       max_jobs: {$ref: "#/$defs/count", description: "jobs the study may make at most"}
       torch_threads: {$ref: "#/$defs/count", description: "torch intra-op threads per job"}
