@@ -23,7 +23,8 @@ from g2p.artifacts.parquet import corrupt, temp_path
 
 N_IN = 6
 N_OUT = 3
-DIGEST_KEY = "g2p.sha256"  # safetensors metadata key of the array digests
+META_KEY = "g2p"  # the one safetensors metadata entry: JSON {"meta": ..., DIGEST_KEY: ...}
+DIGEST_KEY = "g2p.sha256"  # the array digests' key in it
 _ARRAYS = ("W1", "b1", "W2", "b2", "x_mean", "x_scale", "x_min", "x_max", "best_loss", "no_improvement", "n_iter")
 
 
@@ -171,14 +172,17 @@ class MapBank:
 
     def save(self, path: str | Path) -> Path:
         """Write safetensors with the config and training state as JSON metadata, and a SHA-256
-        of every array and of that metadata (checked by `load`)."""
+        of every array and of that metadata (checked by `load`). Both go in one metadata entry
+        (`META_KEY`): safetensors writes its metadata map in no fixed order, so one entry is what
+        makes the same bank the same bytes."""
         path = Path(path)
         self.validate(f"map bank to be saved as {path}")
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = temp_path(path)
         arrays = {a: np.ascontiguousarray(getattr(self, a)) for a in _ARRAYS}
         meta = json.dumps(self.meta, sort_keys=True)
-        save_file(arrays, str(tmp), metadata={"g2p": meta, DIGEST_KEY: json.dumps(_digests(arrays, meta), sort_keys=True)})
+        entry = {"meta": self.meta, DIGEST_KEY: _digests(arrays, meta)}
+        save_file(arrays, str(tmp), metadata={META_KEY: json.dumps(entry, sort_keys=True)})
         tmp.replace(path)
         return path
 
@@ -194,9 +198,14 @@ class MapBank:
             arrays = load_file(str(path))
             with safe_open(str(path), framework="numpy") as f:
                 header = f.metadata() or {}
-            meta_json = header.get("g2p", "{}")
-            meta = json.loads(meta_json)
-            stored = json.loads(header[DIGEST_KEY]) if DIGEST_KEY in header else None
+            entry = json.loads(header.get(META_KEY, "{}"))
+            if DIGEST_KEY in header or not (isinstance(entry, dict) and set(entry) == {"meta", DIGEST_KEY}):
+                # written before the one entry: the metadata and the digests as two entries
+                meta_json, stored = header.get(META_KEY, "{}"), json.loads(header.get(DIGEST_KEY, "null"))
+                meta = json.loads(meta_json)
+            else:
+                meta, stored = entry["meta"], entry[DIGEST_KEY]
+                meta_json = json.dumps(meta, sort_keys=True)
         except Exception as exc:  # safetensors raises its own error types for a damaged header
             raise corrupt(path, f"it cannot be read as safetensors ({type(exc).__name__}: {exc})") from exc
         missing = [a for a in _ARRAYS if a not in arrays]

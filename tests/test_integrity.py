@@ -14,7 +14,7 @@ import pytest
 from g2p.analysis.tables import metrics_from_files
 from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import INTEGRITY_KEY, CorruptArtifactError, ParquetSink, read_meta, read_table, write_table
-from g2p.inverse_map import _ARRAYS, DIGEST_KEY, MapBank, _digests, init_maps
+from g2p.inverse_map import _ARRAYS, DIGEST_KEY, META_KEY, MapBank, _digests, init_maps
 from g2p.kinematics import kinematics
 from g2p.plant import Leg
 from g2p.plant.model import build_spec
@@ -250,7 +250,8 @@ def test_a_corrupted_map_is_refused_naming_file_and_array(trained_maps, tmp_path
     path = trained_maps.save(tmp_path / "map_5s_seed0.safetensors")
     clean = path.read_bytes()
     start, header = safetensors_offsets(path)
-    assert header["W1"]["dtype"] == "F64" and DIGEST_KEY in header["__metadata__"]
+    assert header["W1"]["dtype"] == "F64" and set(header["__metadata__"]) == {META_KEY}
+    assert DIGEST_KEY in json.loads(header["__metadata__"][META_KEY])
     w1 = start + header["W1"]["data_offsets"][0]
     for k in range(10):  # a bit of the exponent of 10 weights (issue 10 item 2)
         flip(path, w1 + 8 * (3 * k) + 6, b"\x10")
@@ -271,13 +272,29 @@ def test_a_corrupted_map_is_refused_naming_file_and_array(trained_maps, tmp_path
     np.testing.assert_array_equal(back.W1, trained_maps.W1)
 
 
-def write_unchecked(bank: MapBank, path, drop_digests: bool = False) -> None:
-    """Write `bank` as `save` does (digests included) but without `save`'s validation."""
+def test_the_same_map_bank_is_the_same_bytes_and_older_files_still_load(trained_maps, tmp_path):
+    # safetensors writes its metadata map in no fixed order (a new hash seed per map): with two
+    # entries, saving one bank again gave other bytes about every second time.
+    first = trained_maps.save(tmp_path / "first.safetensors").read_bytes()
+    for k in range(20):
+        assert trained_maps.save(tmp_path / f"again{k}.safetensors").read_bytes() == first, k
+    # a file of the earlier layout (metadata and digests as two entries) loads as before
+    old = tmp_path / "two_entries.safetensors"
+    write_unchecked(trained_maps, old, meta=trained_maps.meta)
+    back = MapBank.load(old)
+    assert back.meta == trained_maps.meta
+    for a in _ARRAYS:
+        np.testing.assert_array_equal(getattr(back, a), getattr(trained_maps, a), err_msg=a)
+
+
+def write_unchecked(bank: MapBank, path, drop_digests: bool = False, meta: dict | None = None) -> None:
+    """Write `bank` in the earlier two-entry layout (metadata, digests), without `save`'s validation."""
     from safetensors.numpy import save_file
 
     arrays = {a: np.ascontiguousarray(getattr(bank, a)) for a in _ARRAYS}
-    meta = {"g2p": "{}"} | ({} if drop_digests else {DIGEST_KEY: json.dumps(_digests(arrays, "{}"))})
-    save_file(arrays, str(path), metadata=meta)
+    text = json.dumps(meta or {}, sort_keys=True)
+    entries = {META_KEY: text} | ({} if drop_digests else {DIGEST_KEY: json.dumps(_digests(arrays, text))})
+    save_file(arrays, str(path), metadata=entries)
 
 
 def test_zero_scale_and_misshapen_maps_are_refused(cfg, trained_maps, legs, tmp_path):
