@@ -28,7 +28,7 @@ pipeline:
   max_shard_steps: 3000000  # physics steps per evaluate job at most (memory ~ 350 bytes per step); also the longest run
   max_jobs: 20000        # jobs the study may make at most (a bigger study: raise it, e.g. on a cluster)
   refine_shard_size: 25  # learners' trials per refine job (all refit as one batched computation)
-  maps_per_job: 5        # learners whose main maps one train_map job fits together (one batched training)
+  maps_per_job: 5        # learners whose main maps one train_map job fits together (one batched training); no number depends on it
   torch_threads: 1       # intra-op threads per job (Snakemake runs jobs side by side)
   check_every: 200       # steps between divergence checks in the simulator
   lockstep_group: 64     # closed-loop trials stepped in lockstep at most (a group runs its whole run, then the next)

@@ -237,7 +237,7 @@ class _Lockstep:
         self.cmd_v = np.full((B, n_max, 2), np.nan)
         self.diverged: list[str | None] = [None] * B
         self.alive = np.ones(B, bool)
-        self.any_dead = False  # set once a trial diverges (the hot path then gives way to the masked one)
+        self.any_dead = False  # set once a trial diverges (`control` then re-masks the diverged runs each step)
         self.t_physics = 0.0
         self.t_rollout, self.rollout_steps = 0.0, 0  # the open loops that `_rollout` played to the end
         # Hinge angles of trial b are qlog[b, :, h0[b]:h0[b] + 2] (hinges are adjacent in every variant).

@@ -171,9 +171,9 @@ def _job_count(cfg: dict) -> None:
     cap = int(pipe["max_jobs"])
     ceil = lambda a, b: -(-int(a) // int(b))  # noqa: E731
     groups = ceil(learners, pipe["shard_learners"])
-    total = ceil(learners, pipe["maps_per_job"])  # train_map jobs (a rule each: spec.map_jobs), per link inertia
+    total = 2 * ceil(learners, pipe["maps_per_job"])  # a babble and a train_map job per group (spec.map_jobs) and inertia
     if total > cap:
-        raise ConfigError(f"config key main_map.learners: {learners:,} learners make {total:,} train_map jobs "
+        raise ConfigError(f"config key main_map.learners: {learners:,} learners make at least {total:,} babble and train_map jobs "
                           f"(pipeline.maps_per_job={pipe['maps_per_job']}), more than pipeline.max_jobs={cap:,}; "
                           "allowed: fewer learners, a bigger pipeline.maps_per_job, or a bigger pipeline.max_jobs")
     for name, exp in sorted(cfg["experiment"].items()):
@@ -189,7 +189,7 @@ def _job_count(cfg: dict) -> None:
             raise ConfigError(f"config key {key}: {value} make the study at least {total:,} jobs (experiment {name} "
                               f"alone {n:,}, with main_map.learners={learners:,}), more than pipeline.max_jobs={cap:,}; "
                               f"allowed: fewer trials or learners, bigger shards (pipeline.shard_size, shard_learners, "
-                              f"refine_shard_size), or a bigger pipeline.max_jobs")
+                              f"refine_shard_size, maps_per_job), or a bigger pipeline.max_jobs")
 
 
 def _semantic_checks(cfg: dict) -> None:

@@ -102,6 +102,8 @@ BAD = [
     ("main_map.learners=0", "main_map.learners"),
     ("main_map.seed_key=-1", "main_map.seed_key"),
     ("pipeline.shard_learners=0", "pipeline.shard_learners"),
+    ("pipeline.maps_per_job=0", "pipeline.maps_per_job"),
+    ("pipeline.maps_per_job=1.5", "pipeline.maps_per_job"),
     ("seed=-1", "seed"),
     ("task_modules=[no_such_module]", "task_modules"),
     # demo and bench sections
@@ -188,6 +190,11 @@ def test_absurd_sizes_are_refused_at_once(cfg, in_tmp_dir):
                                           r"study at least [0-9,]+ jobs .* more than pipeline.max_jobs=20,000"):
         g2p.config.load(["preset=quick", "experiment.cycle_period.trials=1000000000",
                          "experiment.cyclical.trials=1000000000"])
+    # a rule per group of learners (their babbling, their maps): counted before the DAG defines them
+    with pytest.raises(ConfigError, match=r"config key main_map.learners: 20,000 learners make at least 40,000 babble "
+                                          r"and train_map jobs \(pipeline.maps_per_job=1\), more than pipeline.max_jobs"):
+        g2p.config.load(["preset=quick", "main_map.learners=20000", "pipeline.maps_per_job=1",
+                         "pipeline.shard_learners=100"])
     # the lengths themselves, without building a reference
     cfg["plant"]["timestep"] = 1e-9
     assert g2p.validate.run_length(cfg, "cyclical", 0) == (10 * 250_000_000 - 1) * 10

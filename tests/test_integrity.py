@@ -267,6 +267,15 @@ def test_a_corrupted_map_is_refused_naming_file_and_array(trained_maps, tmp_path
     path.write_bytes(clean[:at] + bytes([clean[at] ^ 1]) + clean[at + 1:])
     with pytest.raises(CorruptArtifactError, match=refused(path)):
         MapBank.load(path)
+    # An edit of the metadata that still parses (a seed key 3 -> 4) is caught by its digest.
+    tagged = trained_maps.select([0, 1])
+    tagged.meta = {"seed_key": 3}
+    raw = tagged.save(tmp_path / "tagged.safetensors").read_bytes()
+    assert raw.count(b'seed_key\\": 3') == 1
+    path.write_bytes(raw.replace(b'seed_key\\": 3', b'seed_key\\": 4'))
+    with pytest.raises(CorruptArtifactError, match=refused(path)) as info:
+        MapBank.load(path)
+    assert "its g2p metadata differs from its stored SHA-256" in str(info.value)
     path.write_bytes(clean)
     back = MapBank.load(path)
     np.testing.assert_array_equal(back.W1, trained_maps.W1)

@@ -332,6 +332,7 @@ def test_a_train_map_job_fits_its_learners_together_as_each_alone(cfg, tmp_path)
         for a in ("W1", "b1", "W2", "b2", "x_min", "x_max", "best_loss", "no_improvement", "n_iter"):
             np.testing.assert_array_equal(getattr(mine, a), getattr(alone, a), err_msg=a)
         assert mine.meta == alone.meta and mine.meta["seed_key"] == k and len(mine.meta["loss_curve"]) == mine.n_iter[0]
+        assert path.read_bytes() == (tmp_path / f"alone{k}.safetensors").read_bytes()  # every array, the metadata
     assert not np.array_equal(MapBank.load(together[0]).W1, MapBank.load(together[1]).W1)  # each its own streams
     with pytest.raises(ValueError, match=r"train_maps: 3 babbling files, 2 seed keys and 3 outputs"):
         run_train_maps(cfg, babbling, keys[:2], together)

@@ -179,11 +179,11 @@ def test_one_learner_is_the_first_learner_of_many(run_dir, tmp_path):
         assert one[col].tolist() == first[col].tolist()
     m0 = sorted((tmp_path / "data" / "maps").rglob("*.safetensors"))
     assert [p.name for p in m0] == ["map_60s_seed0.safetensors"]
-    # The same map: every array and the metadata (safetensors may order its JSON header differently).
-    a, b = MapBank.load(m0[0]), MapBank.load(run_dir["dir"] / m0[0].relative_to(tmp_path))
-    for name in ("W1", "b1", "W2", "b2", "x_mean", "x_scale", "best_loss", "no_improvement", "n_iter"):
-        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
-    assert a.meta == b.meta
+    # The same map, byte for byte, though the full run fitted it in one batch with another learner's
+    # (pipeline.maps_per_job) and this run alone.
+    other = run_dir["dir"] / m0[0].relative_to(tmp_path)
+    assert m0[0].read_bytes() == other.read_bytes()
+    assert MapBank.load(m0[0]).n_iter[0] > 0
 
 
 def test_parameter_change_reruns_only_dependents(run_dir):
