@@ -237,7 +237,8 @@ class _Lockstep:
         self.cmd_v = np.full((B, n_max, 2), np.nan)
         self.diverged: list[str | None] = [None] * B
         self.alive = np.ones(B, bool)
-        self.any_dead = False  # set once a trial diverges (`control` then re-masks the diverged runs each step)
+        self.any_dead = False  # set once a trial diverges
+        self.dead_closed = np.zeros(0, int)  # the diverged closed loops, which `control` re-masks each step
         self.t_physics = 0.0
         self.t_rollout, self.rollout_steps = 0.0, 0  # the open loops that `_rollout` played to the end
         # Hinge angles of trial b are qlog[b, :, h0[b]:h0[b] + 2] (hinges are adjacent in every variant).
@@ -315,9 +316,8 @@ class _Lockstep:
             rows, qd_in = self.cl.step(n, self.qlog[:C], self.hinge, self.rows_buf)
             self.forward(rows, out=self.acts[:C, n])
             self.cmd_v[:C, n] = qd_in
-            if self.any_dead:
-                dead = np.flatnonzero(~self.alive[:C])
-                self.acts[dead, n] = self.cmd_v[dead, n] = np.nan
+            if self.dead_closed.size:
+                self.acts[self.dead_closed, n] = self.cmd_v[self.dead_closed, n] = np.nan
 
     def physics(self, n: int) -> None:
         """One mj_step of every running trial with its activations of step n; logs qpos."""
@@ -380,6 +380,7 @@ class _Lockstep:
         active = [self.warnings[i] for i, c in enumerate(counts) if c]
         self.alive[b] = False
         self.any_dead = True
+        self.dead_closed = np.flatnonzero(~self.alive[: self.C])
         self.diverged[b] = f"MuJoCo warning {', '.join(active)} {span}" if active else f"non-finite state {span}"
         # Angles and chassis are read from qlog after the loop, so they turn NaN with it.
         for arr in (self.qlog, self.acts, self.cmd_v):

@@ -142,12 +142,9 @@ def test_open_loop_run_with_another_warning_is_stepped_as_before(cfg, in_tmp_dir
     # rollout freezes a run at the first MuJoCo warning of any kind; a warning that is not a
     # divergence (here BADQACC, left out of divergence_warnings) must not freeze it: the run is
     # stepped like any other, MuJoCo resetting the data and going on.
-    spec = build_spec("in_air", cfg["plant"])
-    for act in spec.actuators:
-        act.gainprm[2] = 1e12
-    unstable = Leg(spec.compile(), "in_air_unstable")
+    unstable = unstable_leg(cfg)
     maps = switch_on_map()
-    ref = kinematics(np.column_stack([np.where(np.arange(600) < 300, -0.5, 0.5), np.full(600, -0.5)]), DT)
+    ref = switching_reference(600, 300)
     res = simulate([Trial(ref, unstable, "open")], maps, divergence_warnings=["mjWARN_BADQPOS"], check_every=200)
     acts = maps.predict(ref, np.zeros(len(ref), int))
     by_hand = step_by_hand(unstable, acts)
@@ -321,16 +318,26 @@ def switch_on_map() -> MapBank:
     return bank
 
 
-def test_divergence_is_reported_per_trial_as_nan(cfg, legs, in_tmp_dir):
-    # Active force 1e12 N instead of 6000: harmless at zero activation, explosive otherwise.
+def unstable_leg(cfg: dict) -> Leg:
+    """The in-air leg with an active force of 1e12 N instead of 6000: harmless at zero
+    activation, explosive otherwise (with `switch_on_map`, a run blows up on cue)."""
     spec = build_spec("in_air", cfg["plant"])
     for act in spec.actuators:
         act.gainprm[2] = 1e12
-    unstable = Leg(spec.compile(), "in_air_unstable")
+    return Leg(spec.compile(), "in_air_unstable")
+
+
+def switching_reference(n: int, switch: int, knee: float = -0.5) -> np.ndarray:
+    """Kinematics of n steps: the hip at -0.5 rad, +0.5 from step `switch` on (`switch_on_map`'s
+    cue), the knee held at `knee`."""
+    return kinematics(np.column_stack([np.where(np.arange(n) < switch, -0.5, 0.5), np.full(n, knee)]), DT)
+
+
+def test_divergence_is_reported_per_trial_as_nan(cfg, legs, in_tmp_dir):
+    unstable = unstable_leg(cfg)
     maps = switch_on_map()
-    q = np.column_stack([np.where(np.arange(900) < 450, -0.5, 0.5), np.full(900, -0.5)])
-    ref = kinematics(q, DT)
-    early = kinematics(np.column_stack([np.where(np.arange(150) < 100, -0.5, 0.5), np.full(150, -0.5)]), DT)
+    ref = switching_reference(900, 450)
+    early = switching_reference(150, 100)
     trials = [Trial(ref, legs["in_air"], "open", label="healthy"),
               Trial(ref, unstable, "open", label="late"),
               Trial(early, unstable, "closed", **GAINS, label="short")]
@@ -357,18 +364,12 @@ def test_a_run_diverging_in_a_lockstep_group_stays_nan_and_leaves_the_others_alo
     # (one of them longer) keep going. The law keeps running on every row of the group, so the
     # diverged run's activations and commands must stay NaN after its divergence was seen, also
     # while its delayed angles (a delay longer than the check window) are still the finite ones.
-    spec = build_spec("in_air", cfg["plant"])
-    for act in spec.actuators:
-        act.gainprm[2] = 1e12
-    unstable = Leg(spec.compile(), "in_air_unstable")
+    unstable = unstable_leg(cfg)
     maps = switch_on_map()
-    hip = lambda n, switch: np.where(np.arange(n) < switch, -0.5, 0.5)  # noqa: E731
-    trials = [Trial(kinematics(np.column_stack([hip(900, 450), np.full(900, -0.5)]), DT), unstable, "closed",
-                    **GAINS, delay=250, label="blows"),
-              Trial(kinematics(np.column_stack([hip(900, 900), np.full(900, -0.4)]), DT), unstable, "closed",
-                    **GAINS, delay=250, label="calm"),
-              Trial(kinematics(np.column_stack([hip(1300, 1300), np.full(1300, -0.3)]), DT), unstable, "closed",
-                    **GAINS, delay=250, label="calm-longer")]
+    trials = [Trial(switching_reference(900, 450), unstable, "closed", **GAINS, delay=250, label="blows"),
+              Trial(switching_reference(900, 900, knee=-0.4), unstable, "closed", **GAINS, delay=250, label="calm"),
+              Trial(switching_reference(1300, 1300, knee=-0.3), unstable, "closed", **GAINS, delay=250,
+                    label="calm-longer")]
     res = simulate(trials, maps, divergence_warnings=cfg["plant"]["divergence_warnings"], check_every=200)
     assert res.diverged == ["MuJoCo warning mjWARN_BADQACC in steps 400..599", None, None]
     for name in ("actual", "activations", "commanded_velocity", "chassis"):

@@ -86,6 +86,10 @@ def main_seed_key(cfg: dict, learner: int) -> int:
     return int(cfg["main_map"]["seed_key"]) + int(learner)
 
 
+def main_babbling_path(cfg: dict, learner: int, inertia: str) -> str:
+    return paths.babbling(float(cfg["main_map"]["babbling_duration"]), main_seed_key(cfg, learner), inertia)
+
+
 def main_map_path(cfg: dict, learner: int, inertia: str) -> str:
     return paths.inverse_map(float(cfg["main_map"]["babbling_duration"]), main_seed_key(cfg, learner), inertia)
 

@@ -7,21 +7,20 @@ LEARN_GROUP = "learn"
 
 for _g, _group in enumerate(g2p_spec.map_jobs(CFG)):
     _keys = [g2p_spec.main_seed_key(CFG, m) for m in _group]
-    _duration = float(CFG["main_map"]["babbling_duration"])
-    _seeds = f"{_duration:g}s_{{inertia}}_seed{_keys[0]}" + (f"-{_keys[-1]}" if len(_keys) > 1 else "")
+    _seeds = f"{MAIN_DURATION:g}s_{{inertia}}_seed{_keys[0]}" + (f"-{_keys[-1]}" if len(_keys) > 1 else "")
 
     rule:
         name:
             f"babble_{_g}"
         output:
-            [g2p_paths.babbling(_duration, k, "{inertia}") for k in _keys],
+            [g2p_spec.main_babbling_path(CFG, m, "{inertia}") for m in _group],
         benchmark:
             f"benchmarks/babble/babble_{_seeds}.tsv"
         log:
             f"logs/babble/babble_{_seeds}.log",
         params:
             cfg=lambda w: params_of("seed", "plant", "babbling"),
-            duration=_duration,
+            duration=MAIN_DURATION,
             seed_keys=_keys,
         wildcard_constraints:
             inertia="|".join(LINK_INERTIA),
@@ -38,9 +37,9 @@ for _g, _group in enumerate(g2p_spec.map_jobs(CFG)):
         name:
             f"train_map_{_g}"
         input:
-            babbling=[g2p_paths.babbling(_duration, k, "{inertia}") for k in _keys],
+            babbling=[g2p_spec.main_babbling_path(CFG, m, "{inertia}") for m in _group],
         output:
-            [g2p_paths.inverse_map(_duration, k, "{inertia}") for k in _keys],
+            [g2p_spec.main_map_path(CFG, m, "{inertia}") for m in _group],
         benchmark:
             f"benchmarks/train_map/map_{_seeds}.tsv"
         log:
