@@ -9,7 +9,9 @@ does in scikit-learn) and starts a fresh Adam. A minibatch step of all K maps is
 sequence of batched kernels on preallocated buffers (samples as columns, each bias as the weight
 of a constant-1 input); a map whose epoch has fewer minibatches than the longest sits out the
 trailing steps (maps are ordered by their sample counts, so the maps that step are a prefix). With
-one torch thread a map's result is bit for bit the same whichever maps train beside it.
+one torch thread a map's result is bit for bit the same whichever maps train beside it. Data
+handed over in column layout (`columns_dataset`: a refine learner's pool) is read in place, so a
+refit holds no second copy of the pools it learns from.
 
 The trainer computes bit for bit what it computed before its speed-ups (maps, loss curves and
 epochs, fresh and warm-started, float32 and float64). Measured alternatives (2 cores): storing
@@ -18,7 +20,8 @@ the whole fit another 1.2x faster, but it changes the rounding, and over a study
 refits that moved two verdicts (claims 7 and 11, whose margins are within that noise); not used.
 `torch.compile` of the step is no faster than this eager sequence (K = 50: 1.98 vs 1.73-1.96 ms per
 step, after 22 s of compilation); samples laid out slot-major ((K, slot, row, b)) gather slower,
-6 % slower overall.
+6 % slower overall; gathering whole samples from a row-major (n, 9) pool instead of row by row
+from the columns is 1.8-2.2 x slower (n = 60k-400k samples).
 """
 
 from __future__ import annotations
@@ -138,29 +141,31 @@ def _step(B: _Batch, x, y, mask, c, decay, eps: float) -> None:
 
 @dataclass
 class _Data:
-    """Every map's samples as columns of one tensor (N_IN + N_OUT, sum n), map after map."""
+    """Every map's samples as columns: inputs (N_IN, n) and targets (N_OUT, n) per map.
 
-    xy: torch.Tensor
+    A dataset handed over in column layout (x and y transposed views whose rows are contiguous,
+    e.g. `columns_dataset`'s, in the trainer's dtype) with unscaled inputs is used as it is: a
+    refit reads the caller's pool, not a copy of it. Any other is copied once per fit."""
+
+    x: list[torch.Tensor]
+    y: list[torch.Tensor]
     n: np.ndarray  # (K,) samples per map
-    offset: np.ndarray  # (K,) first column of each map
     epoch_buffer: torch.Tensor | None = None  # (K, ROWS, slots x b): `shuffled`'s output, reused
 
     @classmethod
     def of(cls, maps: MapBank, datasets: Sequence[tuple[np.ndarray, np.ndarray]], dtype: torch.dtype) -> _Data:
-        n = np.array([x.shape[0] for x, _ in datasets])
-        offset = np.concatenate([[0], np.cumsum(n)[:-1]])
-        xy = torch.empty(N_IN + N_OUT, int(n.sum()), dtype=dtype)
+        xs, ys = [], []
         for i, (x, y) in enumerate(datasets):
-            cols = xy[:, offset[i] : offset[i] + n[i]]
-            cols[:N_IN] = torch.from_numpy(((x - maps.x_mean[i]) / maps.x_scale[i]).T)
-            cols[N_IN:] = torch.from_numpy(y.T)
-        return cls(xy, n, offset)
+            identity = bool(np.all(maps.x_mean[i] == 0.0) and np.all(maps.x_scale[i] == 1.0))
+            xs.append(_columns(x if identity else (x - maps.x_mean[i]) / maps.x_scale[i], dtype))
+            ys.append(_columns(y, dtype))
+        return cls(xs, ys, np.array([x.shape[0] for x, _ in datasets]))
 
     def shuffled(self, act: np.ndarray, rngs: Sequence[np.random.Generator], nb: int, b: int) -> torch.Tensor:
         """This epoch's samples of the maps `act`, each permuted by its generator, as (ka, ROWS, nb, b):
         map i's minibatch j is slot j, its columns past n_i repeat its first sample (masked out)."""
         if self.epoch_buffer is None:  # one buffer for every epoch: fresh pages each epoch cost more than the gather
-            self.epoch_buffer = torch.empty(self.n.size, ROWS, int(-(-self.n.max() // b)) * b, dtype=self.xy.dtype)
+            self.epoch_buffer = torch.empty(self.n.size, ROWS, int(-(-self.n.max() // b)) * b, dtype=self.x[0].dtype)
             self.epoch_buffer[:, N_IN] = 1.0
         out = self.epoch_buffer[: act.size, :, : nb * b]
         order = np.zeros(nb * b, np.int64)  # torch's index type: no conversion
@@ -169,10 +174,27 @@ class _Data:
             order[: self.n[i]] = rngs[i].permutation(self.n[i])
             order[self.n[i] :] = 0
             # One map's row at a time: its few hundred kB stay in cache while the gather reads them.
-            cols = self.xy[:, self.offset[i] : self.offset[i] + self.n[i]]
-            for row, dest in zip(range(N_IN + N_OUT), [*range(N_IN), *range(N_IN + 1, ROWS)]):
-                torch.index_select(cols[row], 0, idx, out=out[a, dest])
+            rows = [*self.x[i], *self.y[i]]
+            for row, dest in zip(rows, [*range(N_IN), *range(N_IN + 1, ROWS)]):
+                torch.index_select(row, 0, idx, out=out[a, dest])
         return out.view(act.size, ROWS, nb, b)
+
+
+def _columns(a: np.ndarray, dtype: torch.dtype) -> torch.Tensor:
+    """`a` (n, d) as a (d, n) tensor of `dtype`: a view when `a.T`'s rows are contiguous in that
+    dtype already, else a copy (the same values either way)."""
+    t = torch.from_numpy(np.asarray(a).T)
+    if t.dtype == dtype and t.stride(1) == 1:
+        return t
+    return t.to(dtype).contiguous()
+
+
+def columns_dataset(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A dataset (x (n, N_IN), y (n, N_OUT)) as views of one block `xy` (N_IN + N_OUT, n) of samples
+    as columns: the layout `train` reads without copying."""
+    if xy.ndim != 2 or xy.shape[0] != N_IN + N_OUT:
+        raise ValueError(f"a column block must be ({N_IN + N_OUT}, n), got {xy.shape}")
+    return xy[:N_IN].T, xy[N_IN:].T
 
 
 def _slot_coefficients(n: np.ndarray, t0: np.ndarray, nb: int, hp: _Hyper) -> tuple[np.ndarray, torch.Tensor]:

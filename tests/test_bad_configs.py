@@ -104,6 +104,9 @@ BAD = [
     ("pipeline.shard_learners=0", "pipeline.shard_learners"),
     ("pipeline.maps_per_job=0", "pipeline.maps_per_job"),
     ("pipeline.maps_per_job=1.5", "pipeline.maps_per_job"),
+    ("pipeline.malloc_mmap_threshold=-1", "pipeline.malloc_mmap_threshold"),
+    ("pipeline.malloc_mmap_threshold=67108864", "pipeline.malloc_mmap_threshold"),
+    ("pipeline.malloc_mmap_threshold=1048576.5", "pipeline.malloc_mmap_threshold"),
     ("seed=-1", "seed"),
     ("task_modules=[no_such_module]", "task_modules"),
     # demo and bench sections

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import torch
 
+from g2p import training
 from g2p.inverse_map import MapBank, init_maps
-from g2p.training import train
+from g2p.training import columns_dataset, train
 
 H = 15
 
@@ -180,6 +182,37 @@ def test_warm_start_continues_weights_and_stopping_state(cfg):
     epochs, best, count = replay_stopping(second.loss_curves[0], first.maps.best_loss[0],
                                           first.maps.no_improvement[0], mc["tol"], mc["n_iter_no_change"])
     assert (second.epochs[0], second.maps.best_loss[0], second.maps.no_improvement[0]) == (epochs, best, count)
+
+
+@pytest.mark.parametrize("dtype", ["float32", "float64"])
+def test_a_pool_in_column_layout_is_trained_in_place_as_rows_are(cfg, dtype):
+    """A dataset handed over as column views of one block (a refine learner's pool) gives the
+    same fit bit for bit as the same samples as (n, 6), (n, 3) arrays, and the trainer reads the
+    block itself (no copy of the pool); a standardised map's inputs are scaled in a copy, never in the pool."""
+    mc = map_cfg(cfg, dtype=dtype, max_epochs=6)
+    rows = [synthetic(450, 70), synthetic(230, 71)]
+    blocks = [np.ascontiguousarray(np.hstack(d).T.astype(dtype)) for d in rows]
+    cols = [columns_dataset(b) for b in blocks]
+    as_rows = [(x.astype(dtype), y.astype(dtype)) for x, y in rows]
+    a = train(init_maps(2, gens(72, 73), H), as_rows, gens(74, 75), mc)
+    b = train(init_maps(2, gens(72, 73), H), cols, gens(74, 75), mc)
+    for attr in ("W1", "b1", "W2", "b2", "best_loss", "x_min", "x_max"):
+        np.testing.assert_array_equal(getattr(b.maps, attr), getattr(a.maps, attr), err_msg=attr)
+    for ca, cb in zip(a.loss_curves, b.loss_curves):
+        np.testing.assert_array_equal(cb, ca)
+    data = training._Data.of(init_maps(2, gens(72, 73), H), cols, getattr(torch, dtype))
+    for blk, x, y in zip(blocks, data.x, data.y):
+        assert x.data_ptr() == blk.ctypes.data and y.data_ptr() == blk[6:].ctypes.data
+    std = train(init_maps(2, gens(72, 73), H), cols, gens(74, 75), mc | {"standardize": True})
+    keep = [b.copy() for b in blocks]
+    data = training._Data.of(std.maps, cols, getattr(torch, dtype))
+    assert all(x.data_ptr() != blk.ctypes.data for blk, x in zip(blocks, data.x))
+    np.testing.assert_allclose(data.x[0].numpy().T, (rows[0][0] - std.maps.x_mean[0]) / std.maps.x_scale[0],
+                               rtol=1e-6 if dtype == "float32" else 1e-15, atol=1e-6 if dtype == "float32" else 0)
+    for blk, k in zip(blocks, keep):
+        np.testing.assert_array_equal(blk, k)
+    with pytest.raises(ValueError, match=r"column block must be \(9, n\), got \(6, 4\)"):
+        columns_dataset(np.zeros((6, 4)))
 
 
 def test_warm_start_of_a_stopped_map_runs_one_epoch(cfg):

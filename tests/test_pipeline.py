@@ -202,6 +202,27 @@ def test_parameter_change_reruns_only_dependents(run_dir):
     assert evaluated == {"cyclical", "delay", "pi_sensitivity"}
 
 
+def test_raising_max_jobs_reruns_only_the_snapshot_and_the_report(run_dir):
+    """pipeline.max_jobs only guards the job count (g2p.pipeline.PACKING_ONLY): no job's params
+    hold it, so raising it for a bigger study reruns the config snapshot and what reads it, nothing else."""
+    res = smk(run_dir["dir"], "all", "-n", overrides=QUICK + ["pipeline.max_jobs=30000"])
+    assert res.returncode == 0, res.stderr[-2000:]
+    table = (res.stdout + res.stderr).split("Job stats:")[1].split("total")[0]
+    jobs = {line.split()[0] for line in table.splitlines()[3:] if line.strip()}
+    assert jobs == {"config_snapshot", "write_report", "report_front_page", "all"}, table
+
+
+def test_a_learn_job_asks_for_resources_by_its_group_size(run_dir):
+    """The babble and train_map rules' mem_mb and runtime grow with their group of learners (a
+    cluster job of many learners is not killed for asking too little): 1 vs 2 learners per job."""
+    for per_job, mem, minutes in ((1, 1200, 14), (2, 1400, 18)):
+        res = smk(run_dir["dir"], "data/maps/published/map_60s_seed0.safetensors", "-n", "--forcerun", "babble_0",
+                  overrides=QUICK + [f"pipeline.maps_per_job={per_job}"])
+        assert res.returncode == 0, res.stderr[-2000:]
+        train = (res.stdout + res.stderr).split("rule train_map_0:")[1].split("resources:")[1].splitlines()[0]
+        assert f"mem_mb={mem}," in train and f"runtime={minutes}," in train, train
+
+
 def test_new_task_is_scheduled(tmp_path):
     conf = tmp_path / "conf"
     shutil.copytree(REPO / "conf", conf)
@@ -226,6 +247,40 @@ def test_new_task_is_scheduled(tmp_path):
     # without the registered function the same config fails at load, naming the task
     res = smk(tmp_path / "work", "data/metrics/toy.parquet", "-n", extra_config=[f"conf_dir={conf}"], env=env)
     assert res.returncode != 0 and "toy_sine" in res.stdout + res.stderr
+
+
+FRAGMENTING = """
+import json, sys, types, numpy as np
+from g2p.pipeline import job
+params = json.dumps({"pipeline": {"malloc_mmap_threshold": int(sys.argv[1])}})
+with job(types.SimpleNamespace(log=[], params=types.SimpleNamespace(cfg=params), rule="x")):  # as a pipeline job sets it
+    pass
+big = np.ones(4_000_000); del big  # a freed 32 MB block: glibc's default threshold rises to it
+pools, keep = [np.ones(250_000) for _ in range(30)], []
+for r in range(30):  # pools re-allocated bigger each round, as a refine job's, with small blocks kept in between
+    for i in range(30):
+        pools[i] = np.concatenate([pools[i], np.ones(12_500)])
+        keep.append(np.ones(2_000))
+hwm = next(int(line.split()[1]) for line in open("/proc/self/status") if line.startswith("VmHWM"))
+print(hwm // 1024, sum(p.nbytes for p in pools) >> 20)
+"""
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads the peak memory from /proc (Linux)")
+def test_the_mmap_threshold_keeps_growing_pools_from_fragmenting_the_heap():
+    """pipeline.malloc_mmap_threshold (1 MiB by default), set by every job, bounds what re-allocated
+    pools cost: the same allocations peak ~50 MiB lower with it than with the C library's default;
+    a bad value is refused naming the key."""
+    from g2p.pipeline import malloc_mmap_threshold
+
+    peak = {}
+    for nbytes in (0, 1 << 20):
+        out = subprocess.run([sys.executable, "-c", FRAGMENTING, str(nbytes)], capture_output=True, text=True, check=True)
+        peak[nbytes], live = map(int, out.stdout.split())
+    assert live == 143
+    assert peak[1 << 20] < peak[0] - 30, peak
+    with pytest.raises(ValueError, match=r"pipeline.malloc_mmap_threshold=67108864: allowed 0 .* to 33554432 bytes"):
+        malloc_mmap_threshold(64 << 20)
 
 
 @pytest.mark.parametrize("torch_first", [False, True])

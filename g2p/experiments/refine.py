@@ -33,7 +33,7 @@ from g2p.plant import Leg
 from g2p.progress import Progress
 from g2p.simulate import Trial, simulate
 from g2p.streams import cfg_rng
-from g2p.training import train
+from g2p.training import columns_dataset, train
 
 MAPS = ("ol_map", "cl_map")
 # Which run refits which map: each map learns only from its own loop.
@@ -57,11 +57,11 @@ def refinement_data(actual: np.ndarray, activations: np.ndarray, dt: float, drop
 class Learner:
     trial: int
     duration: float
-    # Each map's growing data pool is kept in the trainer's precision (`map.dtype`): the trainer
-    # reads it in that precision anyway (same values), and a float32 pool is half the memory.
+    # Each map's growing data pool is kept in the trainer's precision (`map.dtype`) and layout
+    # (samples as columns, `g2p.training.columns_dataset`): a refit reads the pool itself, the
+    # trainer makes no copy of it, and a float32 pool is half the memory.
     dtype: np.dtype = np.dtype(np.float64)
-    x: dict = field(default_factory=dict)  # map name -> list of input blocks
-    y: dict = field(default_factory=dict)
+    pool: dict = field(default_factory=dict)  # map name -> list of (N_IN + N_OUT, n) blocks
 
     @property
     def condition(self) -> str:
@@ -70,18 +70,23 @@ class Learner:
     def key(self, *extra: int) -> list[int]:
         return [self.trial, int(round(self.duration * 1000)), *extra]
 
-    def add(self, m: str, x: np.ndarray, y: np.ndarray) -> None:
-        """Append a block of samples to map m's pool (no copy when already in the pool's dtype)."""
-        self.x.setdefault(m, []).append(np.asarray(x, self.dtype))
-        self.y.setdefault(m, []).append(np.asarray(y, self.dtype))
+    def add(self, m: str, block: np.ndarray) -> None:
+        """Append a block of samples (`samples_block`'s, in the pool's dtype: kept, not copied) to map m's pool."""
+        if block.dtype != self.dtype:
+            raise TypeError(f"a pool block must be {self.dtype}, got {block.dtype}")
+        self.pool.setdefault(m, []).append(block)
 
     def dataset(self, m: str) -> tuple[np.ndarray, np.ndarray]:
-        """Map m's whole pool as one (x, y) pair; the pool keeps that one array (its blocks are
-        merged in place), so a refit holds the pool once, not the blocks and a copy of them."""
-        for pool in (self.x, self.y):
-            if len(pool[m]) > 1:
-                pool[m] = [np.concatenate(pool[m])]
-        return self.x[m][0], self.y[m][0]
+        """Map m's whole pool as one (x, y) pair of column views; the pool keeps that one block (its
+        blocks are merged when a new one came), so a refit holds the pool once, not the blocks and a copy."""
+        if len(self.pool[m]) > 1:
+            self.pool[m] = [np.concatenate(self.pool[m], axis=1)]
+        return columns_dataset(self.pool[m][0])
+
+
+def samples_block(x: np.ndarray, y: np.ndarray, dtype: np.dtype) -> np.ndarray:
+    """Samples x (n, N_IN), y (n, N_OUT) as one (N_IN + N_OUT, n) block of `dtype` (samples as columns)."""
+    return np.ascontiguousarray(np.hstack([x, y]).T, dtype=dtype)
 
 
 def run_refinement(cfg: dict, name: str, trials: Sequence[int], out_runs: str | Path, out_loss: str | Path) -> dict:
@@ -121,10 +126,9 @@ def run_refinement(cfg: dict, name: str, trials: Sequence[int], out_runs: str | 
             raise FloatingPointError(f"babbling diverged for experiment {name}, duration {dur} s")
         for learner, qi, ai in zip(group, q, acts):
             # one copy in the pool's dtype, shared by both maps' pools (merging never writes into a block)
-            kin = np.asarray(kinematics(qi, dt)[bab["drop_samples"]:], learner.dtype)
-            act = np.asarray(ai[bab["drop_samples"]:], learner.dtype)
+            block = samples_block(kinematics(qi, dt)[bab["drop_samples"]:], ai[bab["drop_samples"]:], learner.dtype)
             for m in MAPS:
-                learner.add(m, kin, act)
+                learner.add(m, block)
     timing["babbling"] = time.perf_counter() - t0
 
     # Initial maps: one per learner, copied into ol_map and cl_map (same weights and state).
@@ -210,7 +214,7 @@ def _refinement_rounds(cfg: dict, name: str, learners: list[Learner], bank: MapB
                 if result.diverged[j]:
                     continue
                 xk, yk = refinement_data(result.actual[j], result.activations[j], dt, drop_fraction)
-                learner.add(m, xk, yk)
+                learner.add(m, samples_block(xk, yk, learner.dtype))
                 refit.append(2 * i + MAPS.index(m))
                 data.append(learner.dataset(m))
                 rngs.append(shuffles[(i, m)])

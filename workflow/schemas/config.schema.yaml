@@ -104,7 +104,7 @@ properties:
     type: object
     additionalProperties: false
     required: [shard_size, refine_shard_size, shard_learners, maps_per_job, max_shard_steps, max_jobs, torch_threads,
-               check_every, lockstep_group]
+               malloc_mmap_threshold, check_every, lockstep_group]
     properties:
       shard_size: {$ref: "#/$defs/count", description: "trials per evaluate job"}
       refine_shard_size: {$ref: "#/$defs/count", description: "trials per refine job"}
@@ -113,6 +113,8 @@ properties:
       max_shard_steps: {$ref: "#/$defs/count", description: "physics steps per evaluate job at most (bounds its memory), and per run"}
       max_jobs: {$ref: "#/$defs/count", description: "jobs the study may make at most"}
       torch_threads: {$ref: "#/$defs/count", description: "torch intra-op threads per job"}
+      malloc_mmap_threshold: {type: integer, minimum: 0, maximum: 33554432,
+                              description: "bytes from which a job's allocations are mapped (glibc mallopt M_MMAP_THRESHOLD); 0: the C library's default"}
       check_every: {$ref: "#/$defs/count", description: "steps between divergence checks"}
       lockstep_group: {$ref: "#/$defs/count", description: "closed-loop trials stepped in lockstep at most"}
   plant:
