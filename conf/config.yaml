@@ -26,13 +26,14 @@ pipeline:
   shard_size: 25         # trials per evaluate job; each job runs its trials in lockstep
   shard_learners: 5      # learners per evaluate job (a job runs its learners x trials in lockstep)
   max_shard_steps: 3000000  # physics steps per evaluate job at most (memory ~ 350 bytes per step); also the longest run
-  max_jobs: 20000        # jobs the study may make at most (a bigger study: raise it, e.g. on a cluster); changing it reruns nothing
+  max_jobs: 20000        # jobs the study may make at most (a bigger study: raise it, e.g. on a cluster); changing it reruns no study job
   refine_shard_size: 25  # learners' trials per refine job (all refit as one batched computation)
   maps_per_job: 5        # learners whose main maps one train_map job fits together (one batched training); no number depends on it
   torch_threads: 1       # intra-op threads per job (Snakemake runs jobs side by side)
-  malloc_mmap_threshold: 1048576  # bytes: a job's allocations at least this big are mapped and handed back when
-                         # freed (glibc mallopt; 0 = the C library's default, at most 33554432); without it a
-                         # refine job's growing pools fragment the heap (switched_maps shard: peak 1.7 GB, with it 1.0)
+  malloc_mmap_threshold: 1048576  # bytes: every job's allocations at least this big are mapped and handed back
+                         # when freed (glibc's MALLOC_MMAP_THRESHOLD_, which other C libraries ignore; 0 = the C
+                         # library's default, at most 33554432). Without it a refine job's growing pools fragment
+                         # the heap (switched_maps shard 0: peak 1519 MB, with it 873 MB). Changing it reruns no job
   check_every: 200       # steps between divergence checks in the simulator
   lockstep_group: 64     # closed-loop trials stepped in lockstep at most (a group runs its whole run, then the next)
 # The population of learners the evaluation experiments run: learner m babbles with seed key

@@ -7,8 +7,6 @@ params rerun-trigger reruns exactly the jobs whose parameters changed.
 from __future__ import annotations
 
 import contextlib
-import ctypes
-import ctypes.util
 import hashlib
 import json
 import os
@@ -31,19 +29,20 @@ def snapshot_config(cfg: Mapping[str, Any], path: str | Path) -> Path:
     return write_text(yaml.safe_dump(dict(cfg), sort_keys=True), Path(path))
 
 
-# `pipeline` keys that decide how the work is cut into jobs, never what a job writes: left out of
-# every job's params, so that a change reruns no job for them. max_jobs is a guard checked at
-# config load (raising it reruns only the config snapshot and the report); maps_per_job groups the
+# `pipeline` keys that decide how the work is cut into jobs or run, never what a job writes: left
+# out of every job's params, so that a change reruns no job for them. max_jobs is a guard checked
+# at config load (raising it reruns only the config snapshot and the report); malloc_mmap_threshold
+# reaches the jobs through their environment (`malloc_environment`); maps_per_job groups the
 # learners a train_map job fits (bit for bit each fitted alone), yet regrouping still reruns the
 # train_map jobs, whose set of inputs changes, and so the jobs that read their maps.
-PACKING_ONLY = ("maps_per_job", "max_jobs")
+EXECUTION_ONLY = ("maps_per_job", "max_jobs", "malloc_mmap_threshold")
 
 
 def stage_params(cfg: Mapping[str, Any], keys: Iterable[str], extra: Mapping[str, Any]) -> str:
-    """JSON of the named top-level sections (without `PACKING_ONLY`); `experiment=NAME` selects one experiment."""
+    """JSON of the named top-level sections (without `EXECUTION_ONLY`); `experiment=NAME` selects one experiment."""
     out: dict[str, Any] = {k: cfg[k] for k in keys}
     if "pipeline" in out:
-        out["pipeline"] = {k: v for k, v in out["pipeline"].items() if k not in PACKING_ONLY}
+        out["pipeline"] = {k: v for k, v in out["pipeline"].items() if k not in EXECUTION_ONLY}
     if "experiment" in extra:
         from g2p.experiments.spec import borrowed_conditions
 
@@ -71,29 +70,19 @@ def log_rollout(seconds: float, steps: int) -> None:
     print(f"[rollout] {float(seconds)!r} s for {int(steps)} steps", flush=True)
 
 
-M_MMAP_THRESHOLD = -3  # glibc's mallopt parameter (malloc.h)
-MMAP_THRESHOLD_MAX = 32 * 1024 * 1024  # the largest glibc accepts on 64-bit systems
+MALLOC_MMAP_THRESHOLD_ENV = "MALLOC_MMAP_THRESHOLD_"  # glibc reads it when a process starts
 
 
-def malloc_mmap_threshold(nbytes: int) -> bool:
-    """Have the C library map every allocation of at least `nbytes` bytes and unmap it when freed
-    (glibc's M_MMAP_THRESHOLD; `pipeline.malloc_mmap_threshold`). glibc's default threshold rises
-    to the size of the largest block freed (up to 32 MB), and from then on a refine job's pools,
-    re-allocated bigger at each refit, leave holes on the heap that only grow it; fixed, freed
-    blocks go back to the system. 0: the C library's default. Returns whether it was set (a C
-    library without mallopt, e.g. macOS's, is left as it is)."""
-    if not 0 <= int(nbytes) <= MMAP_THRESHOLD_MAX:
-        raise ValueError(f"pipeline.malloc_mmap_threshold={nbytes}: allowed 0 (the C library's default) "
-                         f"to {MMAP_THRESHOLD_MAX} bytes")
-    if nbytes == 0:
-        return False
-    try:
-        mallopt = ctypes.CDLL(ctypes.util.find_library("c")).mallopt
-    except (OSError, AttributeError, TypeError):
-        return False
-    if mallopt(M_MMAP_THRESHOLD, int(nbytes)) != 1:
-        raise OSError(f"pipeline.malloc_mmap_threshold={nbytes}: the C library's mallopt refused it")
-    return True
+def malloc_environment(cfg: Mapping[str, Any]) -> dict[str, str]:
+    """The environment that makes every job's C library map each allocation of at least
+    `pipeline.malloc_mmap_threshold` bytes and hand it back when freed (glibc's M_MMAP_THRESHOLD;
+    other C libraries ignore the variable). glibc's default threshold rises to the largest block
+    freed (up to 32 MB); from then on a refine job's pools, re-allocated bigger at each refit, leave
+    holes on the heap that only grow it. 0: the C library's default (nothing set). The Snakefile
+    puts this in its own environment when it loads, which every job inherits (a local job's process,
+    a cluster job's submission); it is in no job's params, so a change reruns no job."""
+    n = int(cfg["pipeline"]["malloc_mmap_threshold"])
+    return {MALLOC_MMAP_THRESHOLD_ENV: str(n)} if n > 0 else {}
 
 
 def torch_threads(n: int) -> None:
@@ -142,15 +131,16 @@ def job(smk) -> Iterator[dict]:
     old = sys.stdout, sys.stderr
     sys.stdout = sys.stderr = stream
     t0 = time.perf_counter()
-    if cfg.get("task_modules"):
-        from g2p.config import import_task_modules
-
-        import_task_modules(cfg)
-    if "pipeline" in cfg:
-        torch_threads(int(cfg["pipeline"].get("torch_threads", 1)))
-        malloc_mmap_threshold(int(cfg["pipeline"].get("malloc_mmap_threshold", 0)))
     try:
-        print(f"[{smk.rule}] start {time.strftime('%Y-%m-%d %H:%M:%S')}", flush=True)
+        mmap = os.environ.get(MALLOC_MMAP_THRESHOLD_ENV)
+        print(f"[{smk.rule}] start {time.strftime('%Y-%m-%d %H:%M:%S')}"
+              + (f" ({MALLOC_MMAP_THRESHOLD_ENV}={mmap})" if mmap else ""), flush=True)
+        if cfg.get("task_modules"):
+            from g2p.config import import_task_modules
+
+            import_task_modules(cfg)
+        if "pipeline" in cfg:
+            torch_threads(int(cfg["pipeline"].get("torch_threads", 1)))
         yield cfg
         print(f"[{smk.rule}] done in {time.perf_counter() - t0:.2f} s", flush=True)
     except BaseException:

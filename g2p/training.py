@@ -181,12 +181,14 @@ class _Data:
 
 
 def _columns(a: np.ndarray, dtype: torch.dtype) -> torch.Tensor:
-    """`a` (n, d) as a (d, n) tensor of `dtype`: a view when `a.T`'s rows are contiguous in that
-    dtype already, else a copy (the same values either way)."""
-    t = torch.from_numpy(np.asarray(a).T)
-    if t.dtype == dtype and t.stride(1) == 1:
-        return t
-    return t.to(dtype).contiguous()
+    """`a` (n, d) as a (d, n) tensor of `dtype`: a view when `a.T`'s rows are contiguous, writable
+    and in that dtype already, else a copy (the same values either way)."""
+    at = np.asarray(a).T
+    if at.flags.writeable and at.strides[1] == at.itemsize and at.strides[0] >= 0:
+        t = torch.from_numpy(at)
+        if t.dtype == dtype:
+            return t
+    return torch.from_numpy(np.ascontiguousarray(at)).to(dtype)
 
 
 def columns_dataset(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -328,8 +330,9 @@ def train(
     if cfg.get("standardize", False):
         for i, (x, _) in enumerate(datasets):
             if not out.trained[i]:  # fixed at the first fit so warm starts see the same inputs
-                out.x_mean[i] = x.mean(0)
-                out.x_scale[i] = np.where(x.std(0) > 0, x.std(0), 1.0)
+                xr = np.ascontiguousarray(x)  # numpy sums a column view in another order: the same statistics either way
+                out.x_mean[i] = xr.mean(0)
+                out.x_scale[i] = np.where(xr.std(0) > 0, xr.std(0), 1.0)
     for i, (x, _) in enumerate(datasets):  # what this fit shows the map
         out.x_min[i], out.x_max[i] = x.min(0), x.max(0)
     data = _Data.of(out, datasets, hp.dtype)

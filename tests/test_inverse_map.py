@@ -204,6 +204,19 @@ def test_a_pool_in_column_layout_is_trained_in_place_as_rows_are(cfg, dtype):
     for blk, x, y in zip(blocks, data.x, data.y):
         assert x.data_ptr() == blk.ctypes.data and y.data_ptr() == blk[6:].ctypes.data
     std = train(init_maps(2, gens(72, 73), H), cols, gens(74, 75), mc | {"standardize": True})
+    std_rows = train(init_maps(2, gens(72, 73), H), as_rows, gens(74, 75), mc | {"standardize": True})
+    for attr in ("W1", "b1", "W2", "b2", "x_mean", "x_scale", "best_loss"):
+        np.testing.assert_array_equal(getattr(std.maps, attr), getattr(std_rows.maps, attr), err_msg=attr)
+    # arrays torch cannot view (reversed, read-only) are copied, with the same values
+    rev = [(x[::-1], y[::-1]) for x, y in as_rows]
+    frozen = [(x.copy(), y.copy()) for x, y in as_rows]
+    for x, y in frozen:
+        x.flags.writeable = y.flags.writeable = False
+    for other in (rev, frozen):
+        data = training._Data.of(init_maps(2, gens(72, 73), H), other, getattr(torch, dtype))
+        for (x, y), tx, ty in zip(other, data.x, data.y):
+            np.testing.assert_array_equal(tx.numpy().T, x)
+            np.testing.assert_array_equal(ty.numpy().T, y)
     keep = [b.copy() for b in blocks]
     data = training._Data.of(std.maps, cols, getattr(torch, dtype))
     assert all(x.data_ptr() != blk.ctypes.data for blk, x in zip(blocks, data.x))

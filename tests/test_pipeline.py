@@ -11,6 +11,8 @@ from __future__ import annotations
 import base64
 import json
 import os
+import platform
+import re
 import shutil
 import signal
 import subprocess
@@ -26,6 +28,7 @@ from g2p.analysis.tables import metrics_from_files
 from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import read_meta
 from g2p.inverse_map import MapBank
+from g2p.pipeline import MALLOC_MMAP_THRESHOLD_ENV, malloc_environment
 
 REPO = Path(__file__).resolve().parents[1]
 QUICK = ["preset=quick"]
@@ -202,10 +205,12 @@ def test_parameter_change_reruns_only_dependents(run_dir):
     assert evaluated == {"cyclical", "delay", "pi_sensitivity"}
 
 
-def test_raising_max_jobs_reruns_only_the_snapshot_and_the_report(run_dir):
-    """pipeline.max_jobs only guards the job count (g2p.pipeline.PACKING_ONLY): no job's params
-    hold it, so raising it for a bigger study reruns the config snapshot and what reads it, nothing else."""
-    res = smk(run_dir["dir"], "all", "-n", overrides=QUICK + ["pipeline.max_jobs=30000"])
+@pytest.mark.parametrize("change", ["pipeline.max_jobs=30000", "pipeline.malloc_mmap_threshold=0"])
+def test_an_execution_setting_reruns_only_the_snapshot_and_the_report(run_dir, change):
+    """pipeline.max_jobs only guards the job count, malloc_mmap_threshold reaches the jobs through
+    their environment (g2p.pipeline.EXECUTION_ONLY): no job's params hold them, so changing one (a
+    bigger study, another allocator setting) reruns the config snapshot and what reads it, nothing else."""
+    res = smk(run_dir["dir"], "all", "-n", overrides=QUICK + [change])
     assert res.returncode == 0, res.stderr[-2000:]
     table = (res.stdout + res.stderr).split("Job stats:")[1].split("total")[0]
     jobs = {line.split()[0] for line in table.splitlines()[3:] if line.strip()}
@@ -250,11 +255,7 @@ def test_new_task_is_scheduled(tmp_path):
 
 
 FRAGMENTING = """
-import json, sys, types, numpy as np
-from g2p.pipeline import job
-params = json.dumps({"pipeline": {"malloc_mmap_threshold": int(sys.argv[1])}})
-with job(types.SimpleNamespace(log=[], params=types.SimpleNamespace(cfg=params), rule="x")):  # as a pipeline job sets it
-    pass
+import numpy as np
 big = np.ones(4_000_000); del big  # a freed 32 MB block: glibc's default threshold rises to it
 pools, keep = [np.ones(250_000) for _ in range(30)], []
 for r in range(30):  # pools re-allocated bigger each round, as a refine job's, with small blocks kept in between
@@ -266,21 +267,22 @@ print(hwm // 1024, sum(p.nbytes for p in pools) >> 20)
 """
 
 
-@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads the peak memory from /proc (Linux)")
-def test_the_mmap_threshold_keeps_growing_pools_from_fragmenting_the_heap():
-    """pipeline.malloc_mmap_threshold (1 MiB by default), set by every job, bounds what re-allocated
-    pools cost: the same allocations peak ~50 MiB lower with it than with the C library's default;
-    a bad value is refused naming the key."""
-    from g2p.pipeline import malloc_mmap_threshold
-
+@pytest.mark.skipif(platform.libc_ver()[0] != "glibc", reason="the threshold is glibc's (other C libraries ignore it)")
+def test_the_mmap_threshold_keeps_growing_pools_from_fragmenting_the_heap(run_dir):
+    """pipeline.malloc_mmap_threshold (1 MiB by default) reaches every job through its environment
+    and bounds what re-allocated pools cost: the same allocations peak ~50 MiB lower with it than
+    with the C library's default."""
+    starts = [line for f in (run_dir["dir"] / "logs").glob("*/*.log") for line in f.read_text().splitlines()
+              if re.match(r"^\[[a-z_0-9]+\] start ", line)]
+    assert len(starts) > 50 and all(line.endswith(f"({MALLOC_MMAP_THRESHOLD_ENV}=1048576)") for line in starts), starts[:3]
     peak = {}
     for nbytes in (0, 1 << 20):
-        out = subprocess.run([sys.executable, "-c", FRAGMENTING, str(nbytes)], capture_output=True, text=True, check=True)
+        env = {k: v for k, v in os.environ.items() if k != MALLOC_MMAP_THRESHOLD_ENV}
+        env.update(malloc_environment({"pipeline": {"malloc_mmap_threshold": nbytes}}))
+        out = subprocess.run([sys.executable, "-c", FRAGMENTING], capture_output=True, text=True, check=True, env=env)
         peak[nbytes], live = map(int, out.stdout.split())
     assert live == 143
     assert peak[1 << 20] < peak[0] - 30, peak
-    with pytest.raises(ValueError, match=r"pipeline.malloc_mmap_threshold=67108864: allowed 0 .* to 33554432 bytes"):
-        malloc_mmap_threshold(64 << 20)
 
 
 @pytest.mark.parametrize("torch_first", [False, True])

@@ -7,8 +7,10 @@ import copy
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+import torch
 
 import g2p.config
+from g2p import training
 from g2p.analysis.tables import metrics_from_files
 from g2p.babbling import babbling_activations, play_open_loop
 from g2p.experiments import refine as R
@@ -46,6 +48,29 @@ def tiny():
                            "experiment.switched_maps.trials=2", "experiment.switched_maps.refinements=3",
                            "task.cyclical.cycles=2"])
     return cfg
+
+
+def test_a_learners_pool_is_read_in_place_and_its_shared_babbling_block_never_written():
+    """Both maps of a learner start from one babbling block; each refit's samples are appended and
+    merged into the map's own block, whose columns the trainer reads without a copy, in order."""
+    rng = np.random.default_rng(5)
+    lr = R.Learner(0, 60.0, np.dtype(np.float32))
+    x0, y0 = rng.normal(size=(300, 6)), rng.uniform(size=(300, 3))
+    babble = R.samples_block(x0, y0, lr.dtype)
+    before = babble.copy()
+    for m in R.MAPS:
+        lr.add(m, babble)
+    x1, y1 = rng.normal(size=(40, 6)), rng.uniform(size=(40, 3))
+    lr.add("ol_map", R.samples_block(x1, y1, lr.dtype))
+    x, y = lr.dataset("ol_map")
+    np.testing.assert_array_equal(x, np.vstack([x0, x1]).astype(np.float32))
+    np.testing.assert_array_equal(y, np.vstack([y0, y1]).astype(np.float32))
+    np.testing.assert_array_equal(babble, before)   # merging made the map its own block
+    assert lr.dataset("cl_map")[0].base is babble or np.shares_memory(lr.dataset("cl_map")[0], babble)
+    data = training._Data.of(init_maps(1, [np.random.default_rng(0)], 15, "float32"), [(x, y)], torch.float32)
+    assert data.x[0].data_ptr() == lr.pool["ol_map"][0].ctypes.data  # the pool itself, not a copy
+    with pytest.raises(TypeError, match="a pool block must be float32, got float64"):
+        lr.add("ol_map", np.zeros((9, 3)))
 
 
 def test_switched_maps_each_map_learns_only_from_its_own_loop(tiny, tmp_path):

@@ -1,5 +1,6 @@
 # Compose the Hydra config once, validate it, snapshot it, and derive every job's parameters.
 import json
+import os
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -10,7 +11,7 @@ from g2p import config as g2p_config
 from g2p import paths as g2p_paths
 from g2p.experiments import spec as g2p_spec
 from g2p.pipeline import JobConfig
-from g2p.pipeline import snapshot_config, stage_params
+from g2p.pipeline import malloc_environment, snapshot_config, stage_params
 from g2p.record import settings as g2p_record
 from g2p.report import build as g2p_report
 from g2p.report import html as g2p_html
@@ -23,6 +24,9 @@ try:  # a bad value stops here, before any job: only the message (key, allowed v
 except g2p_config.ConfigError as exc:
     print(f"g2p config error: {exc}", file=sys.stderr)
     raise SystemExit(2)
+
+# Every job inherits this process's environment (locally and through a cluster submission).
+os.environ.update(malloc_environment(CFG))
 
 
 EXPERIMENTS = sorted(CFG["experiment"])
