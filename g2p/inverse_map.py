@@ -112,13 +112,17 @@ class MapBank:
         which = np.asarray(which, dtype=int)
         self._check_which(which, "rows_forward")
         mu, sc, W1, b1, W2, b2 = self._float64(which)
-        identity = bool(np.all(mu == 0.0) and np.all(sc == 1.0))  # the published, unstandardised case
+        identity = self.unscaled(which)  # the published, unstandardised case
         hidden = np.empty(b1.shape)  # reused by every call
 
         def forward(x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
             return _forward(x, None if identity else mu, sc, W1, b1, W2, b2, hidden, out)
 
         return forward
+
+    def unscaled(self, idx: Sequence[int] | np.ndarray) -> bool:
+        """Whether the maps at `idx` feed their inputs unscaled (x_mean 0, x_scale 1: the published case)."""
+        return bool(np.all(self.x_mean[idx] == 0.0) and np.all(self.x_scale[idx] == 1.0))
 
     def _float64(self, idx: np.ndarray) -> tuple[np.ndarray, ...]:
         """x_mean, x_scale, W1, b1, W2, b2 of the maps at `idx`, as float64 (the one precision of

@@ -156,8 +156,7 @@ class _Data:
     def of(cls, maps: MapBank, datasets: Sequence[tuple[np.ndarray, np.ndarray]], dtype: torch.dtype) -> _Data:
         xs, ys = [], []
         for i, (x, y) in enumerate(datasets):
-            identity = bool(np.all(maps.x_mean[i] == 0.0) and np.all(maps.x_scale[i] == 1.0))
-            xs.append(_columns(x if identity else (x - maps.x_mean[i]) / maps.x_scale[i], dtype))
+            xs.append(_columns(x if maps.unscaled([i]) else (x - maps.x_mean[i]) / maps.x_scale[i], dtype))
             ys.append(_columns(y, dtype))
         return cls(xs, ys, np.array([x.shape[0] for x, _ in datasets]))
 

@@ -66,7 +66,7 @@ def test_a_learners_pool_is_read_in_place_and_its_shared_babbling_block_never_wr
     np.testing.assert_array_equal(x, np.vstack([x0, x1]).astype(np.float32))
     np.testing.assert_array_equal(y, np.vstack([y0, y1]).astype(np.float32))
     np.testing.assert_array_equal(babble, before)   # merging made the map its own block
-    assert lr.dataset("cl_map")[0].base is babble or np.shares_memory(lr.dataset("cl_map")[0], babble)
+    assert np.shares_memory(lr.dataset("cl_map")[0], babble)  # the other map still reads the shared block
     data = training._Data.of(init_maps(1, [np.random.default_rng(0)], 15, "float32"), [(x, y)], torch.float32)
     assert data.x[0].data_ptr() == lr.pool["ol_map"][0].ctypes.data  # the pool itself, not a copy
     with pytest.raises(TypeError, match="a pool block must be float32, got float64"):

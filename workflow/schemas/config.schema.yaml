@@ -114,7 +114,7 @@ properties:
       max_jobs: {$ref: "#/$defs/count", description: "jobs the study may make at most"}
       torch_threads: {$ref: "#/$defs/count", description: "torch intra-op threads per job"}
       malloc_mmap_threshold: {type: integer, minimum: 0, maximum: 33554432,
-                              description: "bytes from which a job's allocations are mapped (glibc mallopt M_MMAP_THRESHOLD); 0: the C library's default"}
+                              description: "bytes from which every job's allocations are mapped (glibc's MALLOC_MMAP_THRESHOLD_, set in the jobs' environment); 0: the C library's default"}
       check_every: {$ref: "#/$defs/count", description: "steps between divergence checks"}
       lockstep_group: {$ref: "#/$defs/count", description: "closed-loop trials stepped in lockstep at most"}
   plant:
