@@ -23,9 +23,10 @@ defaults:
 task_modules: []
 seed: 2019               # root of every generator: tasks, babbling, map init and shuffling
 pipeline:
-  shard_size: 25         # trials per evaluate job; each job runs its trials in lockstep
-  shard_learners: 5      # learners per evaluate job (a job runs its learners x trials in lockstep)
-  max_shard_steps: 3000000  # physics steps per evaluate job at most (memory ~ 350 bytes per step); also the longest run
+  shard_size: 50         # trials per evaluate job; each job runs its trials in lockstep
+  shard_learners: 10     # learners per evaluate job (a job runs its learners x trials in lockstep)
+  max_shard_steps: 6000000  # physics steps per evaluate job at most (memory ~ 210 bytes per step: a delay job of
+                         # 6.0 M steps peaks at 1.24 GB); also the longest run. Fewer, bigger jobs pay fewer start-ups
   max_jobs: 20000        # jobs the study may make at most (a bigger study: raise it, e.g. on a cluster); changing it reruns no study job
   refine_shard_size: 25  # learners' trials per refine job (all refit as one batched computation)
   maps_per_job: 5        # learners whose main maps one train_map job fits together (one batched training); no number depends on it
@@ -35,7 +36,7 @@ pipeline:
                          # library's default, at most 33554432). Without it a refine job's growing pools fragment
                          # the heap (switched_maps shard 0: peak 1519 MB, with it 873 MB). Changing it reruns no job
   check_every: 200       # steps between divergence checks in the simulator
-  lockstep_group: 64     # closed-loop trials stepped in lockstep at most (a group runs its whole run, then the next)
+  lockstep_group: 128    # closed-loop trials stepped in lockstep at most (a group runs its whole run, then the next)
 # The population of learners the evaluation experiments run: learner m babbles with seed key
 # seed_key + m (its own babbling, map initialisation and shuffling streams) and trains its own
 # map; every learner runs the same tasks, so results speak about the learner, not one draw.

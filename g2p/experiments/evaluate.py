@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 
 from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import ParquetSink, provenance, read_table
@@ -104,7 +105,7 @@ def copied_frames(cfg: dict, name: str, runs: Sequence[RunSpec], sources: dict[s
     (`spec.borrowed_conditions`), read from that experiment's raw shards `sources[experiment]` and
     labelled as this experiment's runs (experiment, condition, condition value)."""
     borrowed = borrowed_conditions(cfg, name)
-    out = []
+    wanted = {}  # source experiment -> {(controller, its condition): (this experiment's condition, runs)}
     for (ctrl, cond), (src, src_cond) in sorted(borrowed.items()):
         group = [r for r in runs if (r.controller, r.condition) == (ctrl, cond)]
         if not group:
@@ -112,16 +113,25 @@ def copied_frames(cfg: dict, name: str, runs: Sequence[RunSpec], sources: dict[s
         if src not in sources:
             raise ValueError(f"experiment {name}: its {ctrl} loop runs ({cond or 'default'}) are experiment {src}'s; "
                              f"give {src}'s raw shards")
-        filters = [(S.TRIAL, "in", sorted({r.trial for r in group})), (S.LEARNER, "in", sorted({r.learner for r in group})),
-                   (S.CONTROLLER, "=", ctrl), (S.CONDITION, "=", src_cond)]
-        for path in sources[src]:
-            t = read_table(path, filters=filters)
-            if t.num_rows:
+        wanted.setdefault(src, {})[(ctrl, src_cond)] = (cond, group)
+    pieces = {}  # (controller, this experiment's condition, shard index) -> its frames
+    for src, pairs in sorted(wanted.items()):
+        # One read of each shard for all the pairs it gives (a read decodes every row group: see read_table).
+        filters = [[(S.TRIAL, "in", sorted({r.trial for r in group})), (S.LEARNER, "in", sorted({r.learner for r in group})),
+                    (S.CONTROLLER, "=", ctrl), (S.CONDITION, "=", src_cond)]
+                   for (ctrl, src_cond), (_, group) in sorted(pairs.items())]
+        for i, path in enumerate(sources[src]):
+            read = read_table(path, filters=filters)
+            for (ctrl, src_cond), (cond, group) in sorted(pairs.items()):
+                t = read.filter(pc.and_(pc.equal(read[S.CONTROLLER], ctrl), pc.equal(read[S.CONDITION], src_cond)))
+                if not t.num_rows:
+                    continue
                 for col, v, typ in ((S.EXPERIMENT, name, pa.string()), (S.CONDITION, cond, pa.string()),
                                     (S.CONDITION_VALUE, float(group[0].condition_value), pa.float64())):
                     t = t.set_column(t.schema.get_field_index(col), S.RAW_SCHEMA.field(col),
                                      pa.repeat(pa.scalar(v, typ), t.num_rows))
-                out.append(t)
+                pieces[(ctrl, cond, i)] = t
+    out = [pieces[k] for k in sorted(pieces)]  # by (controller, condition), then shard
     keys = (S.TRIAL, S.LEARNER, S.CONTROLLER, S.CONDITION)
     want = {(r.trial, r.learner, r.controller, r.condition) for r in runs if (r.controller, r.condition) in borrowed}
     found = {k for t in out for k in zip(*(t[c].to_pylist() for c in keys))}
