@@ -36,7 +36,7 @@ pipeline:
                          # library's default, at most 33554432). Without it a refine job's growing pools fragment
                          # the heap (switched_maps shard 0: peak 1519 MB, with it 873 MB). Changing it reruns no job
   check_every: 200       # steps between divergence checks in the simulator
-  lockstep_group: 128    # closed-loop trials stepped in lockstep at most (a group runs its whole run, then the next)
+  lockstep_group: 256    # closed-loop trials stepped in lockstep at most (a group runs its whole run, then the next)
 # The population of learners the evaluation experiments run: learner m babbles with seed key
 # seed_key + m (its own babbling, map initialisation and shuffling streams) and trains its own
 # map; every learner runs the same tasks, so results speak about the learner, not one draw.

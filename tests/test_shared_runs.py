@@ -13,7 +13,8 @@ import pytest
 
 from g2p.analysis.tables import metrics_from_files
 from g2p.artifacts import schema as S
-from g2p.experiments import spec
+from g2p.artifacts.parquet import read_table
+from g2p.experiments import evaluate, spec
 from g2p.experiments.evaluate import run_evaluate
 
 KEYS = [S.TRIAL, S.LEARNER, S.CONTROLLER, S.CONDITION, S.FRAME_INDEX]
@@ -63,11 +64,23 @@ def test_which_runs_are_shared(quick_cfg):
     assert spec.borrowed_conditions(swapped, "cyclical") == {}  # delay has 2 of its 3 trials: not a source
 
 
-def test_copied_runs_read_as_the_experiments_own(cfg, map_files, tmp_path, in_tmp_dir):
+def test_copied_runs_read_as_the_experiments_own(cfg, map_files, tmp_path, in_tmp_dir, monkeypatch):
     learners, trials = [0, 1], [0, 1]
-    cyc = run_evaluate(cfg, "cyclical", learners, trials, map_files, tmp_path / "cyclical.parquet")
+    # The source in two shards (one per learner), as the pipeline shards it.
+    cyc = [run_evaluate(cfg, "cyclical", [m], trials, map_files[m:m + 1], tmp_path / f"cyclical{m}.parquet")
+           for m in learners]
+    reads = []
+
+    def counted(path, *args, **kwargs):
+        reads.append(str(path))
+        return read_table(path, *args, **kwargs)
+
+    monkeypatch.setattr(evaluate, "read_table", counted)
     shared = run_evaluate(cfg, "delay", learners, trials, map_files, tmp_path / "delay.parquet",
-                          sources={"cyclical": [cyc]})
+                          sources={"cyclical": cyc})
+    # Two of delay's conditions come from cyclical; each source shard is decoded once for both.
+    assert len(spec.borrowed_conditions(cfg, "delay")) == 2
+    assert sorted(reads) == sorted(str(c) for c in cyc)
     # The same experiment with every run simulated by itself: cyclical numbered after it.
     alone = copy.deepcopy(cfg)
     alone["experiment"]["cyclical"]["number"] = 99
@@ -84,7 +97,7 @@ def test_copied_runs_read_as_the_experiments_own(cfg, map_files, tmp_path, in_tm
     meta = pq.read_metadata(shared).metadata
     assert int(meta[b"g2p.physics_steps"]) == len(learners) * 2 * n
     assert int(pq.read_metadata(full).metadata[b"g2p.physics_steps"]) == len(learners) * 4 * n
-    assert json.loads(meta[b"g2p.copied_from"]) == {"cyclical": [str(cyc)]}
+    assert json.loads(meta[b"g2p.copied_from"]) == {"cyclical": [str(c) for c in cyc]}
 
 
 def test_a_missing_source_is_an_error_naming_it(cfg, map_files, tmp_path, in_tmp_dir):

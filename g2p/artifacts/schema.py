@@ -93,8 +93,10 @@ RAW_SCHEMA = pa.schema(
 
 # How raw logs are encoded (Parquet's own encodings; nothing is dropped): float signals split
 # by byte stream (their exponent bytes then compress well under zstd), run keys dictionary
-# encoded (one value per run), frame indices delta encoded. About 12 bytes per frame instead of
-# 27 with plain zstd.
+# encoded (one value per run), frame indices delta encoded: 14.8 bytes per frame over the default
+# study (27 with plain zstd). Measured, not taken: zstd level 6 instead of 1, -1.4 % for +40 % write
+# time; bigger row groups, no gain; Parquet has no delta encoding for floats, which is what the rest
+# would take (a bit-pattern delta of the float32 signals: -13 %, but columns no reader sees as floats).
 RAW_WRITE_OPTIONS = {
     "compression": "zstd",
     "use_dictionary": [EXPERIMENT, TRIAL, LEARNER, CONTROLLER, CONDITION, CONDITION_VALUE, MAP, REFINEMENT, PLANT,

@@ -37,7 +37,8 @@ def run_label(r: RunSpec, map_name: str = "") -> str:
 
 def to_trials(cfg: dict, runs: Sequence[RunSpec], map_index: Sequence[int], plant: dict | None = None) -> list[Trial]:
     plant = plant or cfg["plant"]
-    return [Trial(r.reference, Leg.load(r.plant, plant), r.controller, map_index=int(map_index[i]), P=r.P, I=r.I,
+    legs = {v: Leg.load(v, plant) for v in dict.fromkeys(r.plant for r in runs)}  # one per variant (the same cached model)
+    return [Trial(r.reference, legs[r.plant], r.controller, map_index=int(map_index[i]), P=r.P, I=r.I,
                   delay=r.delay, label=run_label(r)) for i, r in enumerate(runs)]
 
 
@@ -174,7 +175,8 @@ def run_evaluate(cfg: dict, name: str, shard_learners: Sequence[int], trials: Se
                                     "copied_from": {k: [str(p) for p in v] for k, v in sorted((sources or {}).items())}})
     by_key = {(r.trial, r.learner, r.controller, r.condition): r for r in every}
     for t in copies:  # the copied runs' divergences, labelled as this experiment's
-        for *key, why in set(zip(*(t.filter(t[S.DIVERGED])[col].to_pylist() for col in
+        bad = t.filter(t[S.DIVERGED])
+        for *key, why in set(zip(*(bad[col].to_pylist() for col in
                                    (S.TRIAL, S.LEARNER, S.CONTROLLER, S.CONDITION, S.DIVERGENCE_REASON)))):
             diverged.append([run_label(by_key[tuple(key)]), why])
     with ParquetSink(out, S.RAW_SCHEMA, meta, **S.RAW_WRITE_OPTIONS) as sink:
