@@ -25,8 +25,9 @@ seed: 2019               # root of every generator: tasks, babbling, map init an
 pipeline:
   shard_size: 50         # trials per evaluate job; each job runs its trials in lockstep
   shard_learners: 10     # learners per evaluate job (a job runs its learners x trials in lockstep)
-  max_shard_steps: 6000000  # physics steps per evaluate job at most (memory ~ 210 bytes per step: a delay job of
-                         # 6.0 M steps peaks at 1.24 GB); also the longest run. Fewer, bigger jobs pay fewer start-ups
+  max_shard_steps: 6000000  # physics steps per evaluate job at most (memory ~ 250 bytes per step: the default study's
+                         # largest, cycle_period shard 0, 5.9 M steps, peaks at 1.49 GB); also the longest run.
+                         # Fewer, bigger jobs pay fewer start-ups
   max_jobs: 20000        # jobs the study may make at most (a bigger study: raise it, e.g. on a cluster); changing it reruns no study job
   refine_shard_size: 25  # learners' trials per refine job (all refit as one batched computation)
   maps_per_job: 5        # learners whose main maps one train_map job fits together (one batched training); no number depends on it
