@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.compute as pc
+import pyarrow.parquet as pq
 
 from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import ParquetSink, provenance, read_table
@@ -106,7 +106,7 @@ def copied_frames(cfg: dict, name: str, runs: Sequence[RunSpec], sources: dict[s
     (`spec.borrowed_conditions`), read from that experiment's raw shards `sources[experiment]` and
     labelled as this experiment's runs (experiment, condition, condition value)."""
     borrowed = borrowed_conditions(cfg, name)
-    wanted = {}  # source experiment -> {(controller, its condition): (this experiment's condition, runs)}
+    wanted = {}  # source experiment -> [(controller, this experiment's condition, the source's condition, runs)]
     for (ctrl, cond), (src, src_cond) in sorted(borrowed.items()):
         group = [r for r in runs if (r.controller, r.condition) == (ctrl, cond)]
         if not group:
@@ -114,17 +114,16 @@ def copied_frames(cfg: dict, name: str, runs: Sequence[RunSpec], sources: dict[s
         if src not in sources:
             raise ValueError(f"experiment {name}: its {ctrl} loop runs ({cond or 'default'}) are experiment {src}'s; "
                              f"give {src}'s raw shards")
-        wanted.setdefault(src, {})[(ctrl, src_cond)] = (cond, group)
+        wanted.setdefault(src, []).append((ctrl, cond, src_cond, group))
     pieces = {}  # (controller, this experiment's condition, shard index) -> its frames
-    for src, pairs in sorted(wanted.items()):
-        # One read of each shard for all the pairs it gives (a read decodes every row group: see read_table).
+    for src, borrows in sorted(wanted.items()):
+        # One read of each shard for everything it gives (a read decodes every row group: see read_table).
         filters = [[(S.TRIAL, "in", sorted({r.trial for r in group})), (S.LEARNER, "in", sorted({r.learner for r in group})),
-                    (S.CONTROLLER, "=", ctrl), (S.CONDITION, "=", src_cond)]
-                   for (ctrl, src_cond), (_, group) in sorted(pairs.items())]
+                    (S.CONTROLLER, "=", ctrl), (S.CONDITION, "=", src_cond)] for ctrl, _, src_cond, group in borrows]
         for i, path in enumerate(sources[src]):
             read = read_table(path, filters=filters)
-            for (ctrl, src_cond), (cond, group) in sorted(pairs.items()):
-                t = read.filter(pc.and_(pc.equal(read[S.CONTROLLER], ctrl), pc.equal(read[S.CONDITION], src_cond)))
+            for (ctrl, cond, _, group), keep in zip(borrows, filters):
+                t = read.filter(pq.filters_to_expression([keep]))
                 if not t.num_rows:
                     continue
                 for col, v, typ in ((S.EXPERIMENT, name, pa.string()), (S.CONDITION, cond, pa.string()),
