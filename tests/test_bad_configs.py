@@ -82,6 +82,8 @@ BAD = [
     ("experiment.cyclical.task_stream=[1]", "experiment.cyclical.task_stream"),
     ("experiment.switched_maps.rows=[[open,bad_map]]", "experiment.switched_maps.rows"),
     ("experiment.switched_maps.refinements=0", "experiment.switched_maps.refinements"),
+    ("experiment.delay.closed_sweep.values=[0,2,2]", "experiment.delay.closed_sweep.values"),
+    ("experiment.pi_sensitivity.closed_sweep.values=[0,-0.0,1]", "experiment.pi_sensitivity.closed_sweep.values"),
     ("+experiment.walking.trials=3", "walking"),
     # pipeline, babbling, map, plant, population
     ("pipeline.check_every=0", "pipeline.check_every"),

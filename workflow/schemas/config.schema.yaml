@@ -55,7 +55,7 @@ $defs:
       inertia: {type: array, items: {$ref: "#/$defs/positive"}, minItems: 3, maxItems: 3, description: "principal moments, kg m^2"}
   per_loop_fraction: {type: object, additionalProperties: false, properties: {open: {$ref: "#/$defs/fraction"}, closed: {$ref: "#/$defs/fraction"}}}
   per_loop_positive: {type: object, additionalProperties: false, properties: {open: {$ref: "#/$defs/positive"}, closed: {$ref: "#/$defs/positive"}}}
-  sweep_values: {type: array, items: {type: number}, minItems: 1}
+  sweep_values: {type: array, items: {type: number}, minItems: 1, uniqueItems: true, description: "each value once (0 and -0.0 are one value): a repeated value would give two runs the same keys"}
   per_experiment_number: {type: object, additionalProperties: {type: number}}
   claim:
     type: object
