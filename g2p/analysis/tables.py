@@ -95,10 +95,12 @@ def _experiment_metrics(cfg: dict | None, name: str | None, cols: dict, qd: np.n
                 seg = slice(max(s, e - keep), e)
                 out[S.HOLD_ERROR][i] = float(np.sqrt(((qd[seg] - q[seg]) ** 2).mean(axis=0)).mean())
     plant = cfg["plant"]
+    # A chassis that cannot move vertically cannot fall below standing (one Leg per variant, not per run).
+    falls = {v: Leg.load(v, plant).chassis_slides[1] is not None for v in set(cols[S.PLANT].tolist())}
     for i, e in enumerate(ends):
         variant = str(cols[S.PLANT][i])
-        if diverged[i] or Leg.load(variant, plant).chassis_slides[1] is None:
-            continue  # a chassis that cannot move vertically cannot fall below standing
+        if diverged[i] or not falls[variant]:
+            continue
         out[S.BELOW_STANDING][i] = standing_chassis_height(plant, variant, qd[e - 1]) - cz[e - 1]
     drop = exp.get("collapse_drop")
     if drop is not None:
