@@ -686,3 +686,54 @@ def test_stopping_g2p_view_stops_the_viewer_it_started(tmp_path):
         time.sleep(0.05)
     with pytest.raises(ProcessLookupError):
         os.kill(child, 0)
+
+
+def test_pipe_fds_reach_the_child_whatever_numbers_the_pipes_got(tmp_path):
+    """The DevTools pipe: in a fresh interpreter os.pipe() hands out fds 3 and 4, the very fds the
+    browser expects, so a plain os.dup2(3, 3) would leave fd 3 close-on-exec (the bug that made
+    Chromium exit at once and the screenshot hang). The child echoes fd 3 to fd 4."""
+    script = (
+        "import os, subprocess, sys\n"
+        "from g2p.record.screenshot import _onto_fds\n"
+        "to_r, to_w = os.pipe(); from_r, from_w = os.pipe()\n"
+        "assert to_r == 3, to_r\n"
+        "echo = [sys.executable, '-c', 'import os; os.write(4, os.read(3, 5))']\n"
+        "p = subprocess.Popen(echo, close_fds=False, preexec_fn=lambda: _onto_fds((to_r, from_w), (3, 4)))\n"
+        "os.close(to_r); os.close(from_w)\n"
+        "os.write(to_w, b'hello'); print(os.read(from_r, 5).decode(), p.wait())\n"
+    )
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60, close_fds=True)
+    assert out.stdout.split() == ["hello", "0"], out.stderr
+
+
+def test_a_browser_that_dies_is_an_error_quoting_it_not_a_hang(quick_cfg, tmp_path):
+    import copy
+
+    import rerun as rr
+
+    from g2p.record.screenshot import screenshot
+
+    rrd = tmp_path / "tiny.rrd"
+    rec = rr.RecordingStream("g2p_test")
+    rec.save(rrd)
+    rec.log("x", rr.Scalars(1.0))
+    rec.flush()
+    fake = tmp_path / "fake-browser"
+    fake.write_text("#!/bin/sh\necho 'no pipe for me' >&2\nexit 13\n")
+    fake.chmod(0o755)
+    cfg = copy.deepcopy(quick_cfg)
+    view = cfg["record"]["view"]
+    view["web_viewer_port"], view["grpc_port"] = 19090, 19876  # not the user's own viewer's ports
+    view["screenshot"]["browser"] = str(fake)
+    t0 = time.monotonic()
+    with pytest.raises(RecordError, match="Chromium exited with code 13, its last line: no pipe for me"):
+        screenshot(rrd, tmp_path / "shot.png", cfg)
+    assert time.monotonic() - t0 < float(view["screenshot"]["server_timeout"]) + 30
+    assert not (tmp_path / "shot.png").exists()
+    # The viewer server it started is stopped: nothing listens on its port (SO_REUSEADDR: a closed
+    # connection's TIME_WAIT does not count, a listening server would).
+    import socket
+
+    with socket.socket() as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        s.bind((view["bind"], view["web_viewer_port"]))

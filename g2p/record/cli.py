@@ -8,14 +8,13 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
 import subprocess
 import sys
 from pathlib import Path
 
 from g2p.record.logs import shard_paths
 from g2p.record.run import record_run
-from g2p.record.screenshot import serve_command, viewer_url
+from g2p.record.screenshot import serve_command, stop_group, stopped_on_signals, viewer_url
 from g2p.record.settings import RecordError, load_config, run_path, sample_refinements
 
 
@@ -94,29 +93,15 @@ def view_command(args: argparse.Namespace) -> int:
     return run_viewer(cmd)
 
 
-def _stop(signum: int, frame: object) -> None:
-    raise SystemExit(128 + signum)
-
-
 def run_viewer(cmd: list[str]) -> int:
     """Run the viewer in its own process group and stop that whole group when it ends, on Ctrl-C or
     on SIGTERM/SIGHUP: `python -m rerun_cli` starts the viewer binary as a child, which would
     otherwise keep running (and keep its ports) after g2p view is gone."""
     proc = subprocess.Popen(cmd, start_new_session=True)
-    old = {s: signal.signal(s, _stop) for s in (signal.SIGTERM, signal.SIGHUP)}
     try:
-        return proc.wait()
+        with stopped_on_signals():
+            return proc.wait()
     except KeyboardInterrupt:
         return 130
     finally:
-        for s, h in old.items():
-            signal.signal(s, h)
-        try:
-            os.killpg(proc.pid, signal.SIGTERM)
-        except ProcessLookupError:
-            pass
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
+        stop_group(proc)

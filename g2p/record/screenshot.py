@@ -12,8 +12,10 @@ from __future__ import annotations
 
 import argparse
 import base64
+import fcntl
 import json
 import os
+import select
 import shutil
 import signal
 import subprocess
@@ -23,7 +25,8 @@ import time
 import urllib.error
 import urllib.parse
 import urllib.request
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -48,7 +51,7 @@ class _DevTools:
             msg["sessionId"] = session
         os.write(self.w, json.dumps(msg).encode() + b"\0")
         deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
+        while True:
             while b"\0" in self.buf:
                 raw, self.buf = self.buf.split(b"\0", 1)
                 reply = json.loads(raw)
@@ -56,11 +59,14 @@ class _DevTools:
                     if "error" in reply:
                         raise RecordError(f"Chromium DevTools {method} failed: {reply['error']}")
                     return reply.get("result", {})
+            left = deadline - time.monotonic()
+            # Wait for a reply no longer than the deadline: a Chromium that hangs must not hang us.
+            if left <= 0 or not select.select([self.r], [], [], left)[0]:
+                raise RecordError(f"Chromium did not answer {method} within {timeout} s")
             chunk = os.read(self.r, 1 << 20)
             if not chunk:
                 raise RecordError(f"Chromium closed its DevTools pipe during {method}")
             self.buf += chunk
-        raise RecordError(f"Chromium did not answer {method} within {timeout} s")
 
 
 def _wait_http(url: str, timeout: float) -> None:
@@ -87,9 +93,35 @@ def serve_command(rrd: str | Path, view_cfg: Mapping[str, Any]) -> list[str]:
             "--web-viewer-port", str(view_cfg["web_viewer_port"]), "--port", str(view_cfg["grpc_port"]), str(rrd)]
 
 
+@contextmanager
+def stopped_on_signals() -> Iterator[None]:
+    """SIGTERM and SIGHUP end the process through SystemExit while inside, so `finally` blocks run
+    and stop the viewer server and Chromium (their own process groups would otherwise outlive us
+    and keep their ports). Outside the main thread signals cannot be set, and nothing changes."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def stop(signum: int, frame: object) -> None:
+        raise SystemExit(128 + signum)
+
+    old = {s: signal.signal(s, stop) for s in (signal.SIGTERM, signal.SIGHUP)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
 def screenshot(rrd: str | Path, png: str | Path, cfg: Mapping[str, Any]) -> Path:
     """Serve `rrd` in the web viewer, load it in headless Chromium and save a PNG of the screen."""
-    rrd, png = Path(rrd), Path(png)
+    with stopped_on_signals():
+        return _screenshot(Path(rrd), Path(png), cfg)
+
+
+def _screenshot(rrd: Path, png: Path, cfg: Mapping[str, Any]) -> Path:
     if not rrd.exists():
         raise RecordError(f"recording {rrd} does not exist")
     vc = cfg["record"]["view"]
@@ -101,43 +133,96 @@ def screenshot(rrd: str | Path, png: str | Path, cfg: Mapping[str, Any]) -> Path
     server = subprocess.Popen(serve_command(rrd, vc), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                               start_new_session=True)
     profile = tempfile.mkdtemp(prefix="g2p-chromium-")
+    chrome_log = tempfile.TemporaryFile()  # Chromium's stderr, quoted when it fails
     to_chrome_r, to_chrome_w = os.pipe()
     from_chrome_r, from_chrome_w = os.pipe()
 
     def _pipes() -> None:
-        # Chromium reads DevTools commands from fd 3 and writes replies to fd 4.
-        os.dup2(to_chrome_r, 3, inheritable=True)
-        os.dup2(from_chrome_w, 4, inheritable=True)
+        _onto_fds((to_chrome_r, from_chrome_w), (3, 4))  # Chromium reads commands on fd 3, replies on fd 4
 
     chrome = None
     try:
         _wait_http(f"http://{vc['bind']}:{vc['web_viewer_port']}/", float(sc["server_timeout"]))
         chrome = subprocess.Popen([browser, *_CHROMIUM_FLAGS, f"--user-data-dir={profile}",
                                    f"--window-size={width},{height}", "about:blank"],
-                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, close_fds=False,
+                                  stdout=subprocess.DEVNULL, stderr=chrome_log, close_fds=False,
                                   preexec_fn=_pipes, start_new_session=True)
+        for fd in (to_chrome_r, from_chrome_w):  # Chromium's ends: a Chromium that exits closes the pipe
+            os.close(fd)
         dt = _DevTools(to_chrome_w, from_chrome_r)
-        page = next(t for t in dt.call("Target.getTargets")["targetInfos"] if t["type"] == "page")
+        try:
+            page = next(t for t in dt.call("Target.getTargets")["targetInfos"] if t["type"] == "page")
+        except (RecordError, OSError) as exc:
+            raise RecordError(f"{exc}; {_chromium_said(chrome, chrome_log)}") from None
         session = dt.call("Target.attachToTarget", targetId=page["targetId"], flatten=True)["sessionId"]
         dt.call("Emulation.setDeviceMetricsOverride", session, width=width, height=height, deviceScaleFactor=1,
                 mobile=False)
         dt.call("Page.navigate", session, url=viewer_url(vc))
+        print(f"screenshot: {rrd} loading in the viewer; capturing in {float(sc['wait']):g} s "
+              "(record.view.screenshot.wait)", file=sys.stderr, flush=True)
         time.sleep(float(sc["wait"]))
         shot = dt.call("Page.captureScreenshot", session, format="png")
         png.parent.mkdir(parents=True, exist_ok=True)
         png.write_bytes(base64.b64decode(shot["data"]))
     finally:
         for proc in (chrome, server):
-            if proc is not None and proc.poll() is None:
-                os.killpg(proc.pid, signal.SIGTERM)
-                proc.wait(timeout=10)
+            if proc is not None:
+                stop_group(proc)
         for fd in (to_chrome_r, to_chrome_w, from_chrome_r, from_chrome_w):
             try:
                 os.close(fd)
             except OSError:
                 pass
+        chrome_log.close()
         shutil.rmtree(profile, ignore_errors=True)
     return png
+
+
+def stop_group(proc: subprocess.Popen, timeout: float = 10.0) -> None:
+    """Stop `proc`'s whole process group (it was started with start_new_session) and wait until
+    every member is gone, not only `proc`: `python -m rerun_cli` runs the viewer binary as a child,
+    which holds the ports until it has exited. SIGKILL after `timeout` s."""
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            break
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            proc.poll()  # reap the leader, so the group empties once its children are gone
+            try:
+                os.killpg(proc.pid, 0)
+            except ProcessLookupError:
+                break
+            time.sleep(0.05)
+        else:
+            continue  # still there: SIGKILL
+        break
+    proc.wait()
+
+
+def _onto_fds(sources: tuple[int, ...], targets: tuple[int, ...]) -> None:
+    """In a child before exec: make `targets[i]` a copy of `sources[i]` that survives the exec.
+
+    The sources are first copied above every target, so a source that already is one target
+    (os.pipe may hand out fd 3) or another's target is neither clobbered nor left close-on-exec:
+    os.dup2(3, 3) would change nothing, and Chromium would find fd 3 closed."""
+    high = [fcntl.fcntl(fd, fcntl.F_DUPFD, max(targets) + 1) for fd in sources]
+    for fd, target in zip(high, targets):
+        os.dup2(fd, target, inheritable=True)
+        os.close(fd)
+
+
+def _chromium_said(chrome: subprocess.Popen, log: Any) -> str:
+    """Chromium's state for an error: its exit code if it ended, and the last line it printed."""
+    try:
+        chrome.wait(timeout=2)
+    except subprocess.TimeoutExpired:
+        pass
+    log.seek(0)
+    lines = [ln.strip() for ln in log.read().decode(errors="replace").splitlines() if ln.strip()]
+    state = "still running" if chrome.returncode is None else f"exited with code {chrome.returncode}"
+    return f"Chromium {state}" + (f", its last line: {lines[-1]}" if lines else "")
 
 
 def main(argv: list[str] | None = None) -> int:
