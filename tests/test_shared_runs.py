@@ -85,7 +85,10 @@ def test_copied_runs_read_as_the_experiments_own(cfg, map_files, tmp_path, in_tm
     alone = copy.deepcopy(cfg)
     alone["experiment"]["cyclical"]["number"] = 99
     full = run_evaluate(alone, "delay", learners, trials, map_files, tmp_path / "delay_full.parquet")
-    assert_tables_equal(sorted_table(shared), sorted_table(full))
+    # Frame for frame in the same order and row groups: the shard reads as if it had simulated every run.
+    assert_tables_equal(read_table(shared), read_table(full))
+    layout = lambda p: [pq.ParquetFile(p).metadata.row_group(g).num_rows for g in range(pq.ParquetFile(p).metadata.num_row_groups)]  # noqa: E731
+    assert layout(shared) == layout(full)
     # Its metrics too (row for row, as the experiment's own keys).
     a = metrics_from_files([shared], cfg, "delay").sort_by([(k, "ascending") for k in KEYS[:-1]])
     b = metrics_from_files([full], alone, "delay").sort_by([(k, "ascending") for k in KEYS[:-1]])

@@ -101,6 +101,35 @@ def write_frames(sink: ParquetSink, runs: Sequence[RunSpec], result: Result, dt:
                                 refinement=refs[list(idx)]))
 
 
+def write_in_order(sink: ParquetSink, every: Sequence[RunSpec], runs: Sequence[RunSpec], result: Result | None,
+                   copies: Sequence[pa.Table], dt: float, runs_per_group: int = 50) -> None:
+    """Append the runs `every` in their order, a row group per `runs_per_group` runs, each run's
+    frames from the simulation (`runs`, `result`) or from the copied frames (`copied_frames`): the
+    shard is laid out as a job that simulated every run writes it (`write_frames`), row group for
+    row group, so nothing that reads it in order (a recording's sweep conditions, say) can tell."""
+    key = lambda r: (r.trial, r.learner, r.controller, r.condition)  # noqa: E731
+    simulated = {key(r): i for i, r in enumerate(runs)}
+    copied = {}
+    for t in copies:  # one (controller, condition) each, its runs whole and one after another
+        trial, learner = (t[c].to_numpy() for c in (S.TRIAL, S.LEARNER))
+        starts = np.r_[0, np.flatnonzero((trial[1:] != trial[:-1]) | (learner[1:] != learner[:-1])) + 1]
+        ctrl, cond = t[S.CONTROLLER][0].as_py(), t[S.CONDITION][0].as_py()
+        for a, b in zip(starts, [*starts[1:], t.num_rows]):
+            copied[(int(trial[a]), int(learner[a]), ctrl, cond)] = t.slice(int(a), int(b - a))
+    for s in range(0, len(every), runs_per_group):
+        pieces, pending = [], []
+        for r in [*every[s : s + runs_per_group], None]:
+            if r is not None and key(r) in simulated:
+                pending.append(simulated[key(r)])
+                continue
+            if pending:  # the simulated runs before this copied one (or the block's end), as one table
+                pieces.append(frames_table([runs[i] for i in pending], subset(result, pending), dt, ["main"] * len(pending)))
+                pending = []
+            if r is not None:
+                pieces.append(copied.pop(key(r)))
+        sink.write(pa.concat_tables(pieces))
+
+
 def copied_frames(cfg: dict, name: str, runs: Sequence[RunSpec], sources: dict[str, Sequence[str | Path]]) -> list[pa.Table]:
     """The frames of those of experiment `name`'s `runs` that another experiment computes
     (`spec.borrowed_conditions`), read from that experiment's raw shards `sources[experiment]` and
@@ -179,10 +208,7 @@ def run_evaluate(cfg: dict, name: str, shard_learners: Sequence[int], trials: Se
                                    (S.TRIAL, S.LEARNER, S.CONTROLLER, S.CONDITION, S.DIVERGENCE_REASON)))):
             diverged.append([run_label(by_key[tuple(key)]), why])
     with ParquetSink(out, S.RAW_SCHEMA, meta, **S.RAW_WRITE_OPTIONS) as sink:
-        if result is not None:
-            write_frames(sink, runs, result, float(cfg["plant"]["timestep"]), ["main"] * len(runs))
-        for t in copies:
-            sink.write(t)
+        write_in_order(sink, every, runs, result, copies, float(cfg["plant"]["timestep"]))
         if result is not None:  # the machine's rollout speed in this job, for the report's floor (not in the artifact)
             log_rollout(result.timing["rollout"], result.timing["rollout_steps"])
         return sink.close({"g2p.physics_steps": str(steps), "g2p.diverged": json.dumps(diverged)})
