@@ -164,6 +164,22 @@ def test_error_vs_period_plots_each_trial_at_its_period_and_counts_divergence(tm
     np.testing.assert_allclose(line(ax, "phys open loop").get_xdata(), phys["period"])
 
 
+def test_error_vs_period_draws_the_mean_over_maps_per_period_and_each_map_thin(tmp_path, cfg, style):
+    """Two maps: one mean point per period (not a line zig-zagging through every map's point)."""
+    periods = {0: 0.5, 1: 3.0, 2: 7.0}
+    err = {(0, 0): 0.8, (0, 1): 0.6, (1, 0): 0.2, (1, 1): 0.4, (2, 0): 0.1, (2, 1): 0.9}
+    rows = [{S.TRIAL: t, S.LEARNER: m, S.CONTROLLER: c, S.ERROR: e + (c == "open")} for (t, m), e in err.items()
+            for c in ("open", "closed")]
+    rows[-1][S.DIVERGED] = True  # closed loop, trial 2, map 1: its mean is map 0's alone
+    fig = error_vs_period(metrics(rows), periods, None, style, outs(tmp_path, "period_maps"))
+    ax = fig.axes[0]
+    np.testing.assert_allclose(line(ax, "sim closed loop, mean of 2 maps").get_xydata(), [[0.5, 0.7], [3.0, 0.3], [7.0, 0.1]])
+    np.testing.assert_allclose(line(ax, "sim open loop, mean of 2 maps").get_ydata(), [1.7, 1.3, 1.5])
+    dots = line(ax, "sim closed loop, each map")
+    assert dots.get_linestyle() == "None" and len(dots.get_xdata()) == 5
+    assert "sim closed loop, mean of 2 maps (1 of 6 diverged)" in legend_texts(fig)
+
+
 def test_error_vs_period_rejects_a_trial_without_period(tmp_path, cfg, style):
     m = metrics([{S.TRIAL: 5, S.ERROR: 0.3}])
     with pytest.raises(FigureError, match=r"trials \[5\] have no cycle period"):

@@ -50,8 +50,9 @@ def _loop(metrics: pa.Table, controller: str) -> pa.Table:
 
 def error_vs_period(metrics: pa.Table, periods: Mapping[int, float], published: Mapping[str, Any] | None,
                     style: Style, out: Sequence[str | Path], title: str = "") -> Figure:
-    """Paper fig. 6: error of each trial against its cycle period, beside the published
-    physical-system curve. `periods` maps trial -> cycle period (s)."""
+    """Paper fig. 6: error against cycle period, beside the published physical-system curve.
+    `periods` maps trial -> cycle period (s). Each period's point is the mean over the maps
+    (learners) whose run there finished; with several maps each map's own error is a thin dot."""
     fig, axes = new_figure(style, style.size("error_vs_period"))
     ax = axes[0, 0]
     for ctrl in CONTROLLERS:
@@ -63,10 +64,15 @@ def error_vs_period(metrics: pa.Table, periods: Mapping[int, float], published: 
             raise FigureError(f"trials {missing} have no cycle period; periods are known for trials {sorted(periods)}")
         x = np.array([periods[int(t)] for t in trials], dtype=float)
         y = ok[S.ERROR].to_numpy()
-        order = np.argsort(x, kind="stable")
+        n_maps = len(unique(runs, S.LEARNER)) if S.LEARNER in runs.column_names else 1
+        if n_maps > 1:
+            ax.plot(x, y, "o", color=style.color(ctrl), alpha=style.thin_alpha, ms=style.marker_size / 2, mew=0,
+                    label=f"sim {style.label(ctrl)}, each map")
+        px = np.unique(x)  # a period's mean: every finished run at it (one per map)
+        mean = np.array([y[x == v].mean() for v in px])
         note = diverged_note(errors(runs))
-        ax.plot(x[order], y[order], "o-", color=style.color(ctrl), lw=style.line_width, ms=style.marker_size,
-                label=f"sim {style.label(ctrl)}{note}")
+        label = f"sim {style.label(ctrl)}" + (f", mean of {n_maps} maps" if n_maps > 1 else "") + note
+        ax.plot(px, mean, "o-", color=style.color(ctrl), lw=style.line_width, ms=style.marker_size, label=label)
     if published is not None:
         phys = need(published, "physical", "reference")
         curve = need(phys, "cycle_period", "reference.physical")
