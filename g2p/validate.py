@@ -278,7 +278,17 @@ def _section_checks(cfg: dict) -> None:
     if "stats" in cfg:
         from g2p.analysis.stats_settings import load_settings as stats_settings
 
-        _one_of(stats_settings(cfg).experiment, cfg["experiment"], "stats.experiment", "a configured experiment")
+        st = stats_settings(cfg)
+        _one_of(st.experiment, cfg["experiment"], "stats.experiment", "a configured experiment")
+        # The statistics compare (controller, map) rows at each refinement: a refinement study's.
+        studies = sorted(n for n, e in cfg["experiment"].items() if e.get("kind") == "refinement")
+        _one_of(st.experiment, studies, "stats.experiment", "a refinement experiment (the pairs compare its rows)")
+        rows = {tuple(r) for r in cfg["experiment"][st.experiment]["rows"]}
+        for i, pair in enumerate(st.pairs):
+            for side, arm in (("a", pair.a), ("b", pair.b)):
+                if (arm.controller, arm.map) not in rows:
+                    raise ConfigError(f"config key stats.pairs[{i}].{side}: ({arm.controller}, {arm.map}) is not a row of "
+                                      f"experiment {st.experiment}; allowed: {sorted(rows)}")
     if "record" in cfg:
         from g2p.record.settings import RecordError, sample_set
 

@@ -85,6 +85,10 @@ BAD = [
     ("experiment.delay.closed_sweep.values=[0,2,2]", "experiment.delay.closed_sweep.values"),
     ("experiment.pi_sensitivity.closed_sweep.values=[0,-0.0,1]", "experiment.pi_sensitivity.closed_sweep.values"),
     ("+experiment.walking.trials=3", "walking"),
+    # the statistics compare rows of a refinement study
+    ("stats.experiment=cyclical", "stats.experiment"),
+    ("stats.experiment=refine_same_task", "stats.pairs[0].b"),
+    ("experiment.switched_maps.rows=[[open,ol_map],[closed,cl_map]]", "stats.pairs[0].b"),
     # pipeline, babbling, map, plant, population
     ("pipeline.check_every=0", "pipeline.check_every"),
     ("pipeline.lockstep_group=0", "pipeline.lockstep_group"),
