@@ -26,6 +26,7 @@ import numpy as np
 from mujoco import rollout as mj_rollout
 from mujoco.batch import Batch
 
+from g2p.artifacts import schema as S
 from g2p.control import CONTROLLERS, ClosedLoopState
 from g2p.inverse_map import MapBank
 from g2p.kinematics import KINEMATICS_COLUMNS, velocities_of
@@ -414,6 +415,7 @@ def _simulate_sorted(trials: Sequence[Trial], maps: MapBank, divergence_warnings
     return res
 
 
+LOGGABLE = float(np.finfo(S.SIGNAL_TYPE.to_pandas_dtype()).max)  # the largest |value| a raw-log signal holds
 VELOCITY_INPUTS = [KINEMATICS_COLUMNS.index(c) for c in ("qd_hip", "qd_knee")]  # the map inputs a command sets
 
 
@@ -429,8 +431,9 @@ def _outside_training(res: Result, trials: Sequence[Trial], maps: MapBank) -> li
 
 
 def _flag_invalid(res: Result, trials: Sequence[Trial], margin: float | None) -> None:
-    """Flag (in place) the runs whose map output was non-finite at some step or whose hinge
-    angles left their joint range by more than `margin` rad, NaN-filling them from that step;
+    """Flag (in place) the runs whose map output was non-finite at some step, whose commanded
+    velocity the raw log cannot hold (huge gains: beyond float32), or whose hinge angles left
+    their joint range by more than `margin` rad, NaN-filling them from that step;
     then clip every run's activations to the applied 0..1."""
     for b, t in enumerate(trials):
         raw = res.activations[b]
@@ -439,6 +442,13 @@ def _flag_invalid(res: Result, trials: Sequence[Trial], margin: float | None) ->
             bad = np.flatnonzero(~np.all(np.isfinite(raw), axis=1))
             if bad.size:
                 reasons[int(bad[0])] = f"map output non-finite at step {bad[0]} (activations {raw[bad[0]].tolist()})"
+            cmd = res.commanded_velocity[b]
+            # (NaN compares False: a non-finite command is caught too.)
+            big = np.flatnonzero(~np.all(np.abs(cmd) <= LOGGABLE, axis=1))
+            if big.size:
+                n, j = int(big[0]), int(np.flatnonzero(~(np.abs(cmd[big[0]]) <= LOGGABLE))[0])
+                reasons[n] = (f"commanded {JOINTS[j]} velocity {cmd[n, j]:.3g} rad/s at step {n} is beyond what the raw "
+                              f"log's {np.dtype(S.SIGNAL_TYPE.to_pandas_dtype())} holds (|v| <= {LOGGABLE:.3g})")
             if margin is not None:
                 ang, m = res.actual[b], t.leg.model
                 rng = np.array([m.joint(j).range if m.jnt_limited[m.joint(j).id] else (-np.inf, np.inf) for j in JOINTS])

@@ -412,3 +412,21 @@ def test_commanded_velocity_outside_the_maps_training_range_is_flagged(cfg, legs
     open_narrow = res.outside_training[1]
     assert 0.05 < open_narrow.mean() < 0.95  # the narrowed map sees the task's fast phases as new
     np.testing.assert_array_equal(open_narrow, np.abs(ref[:, 1]) > lim)
+
+
+def test_a_commanded_velocity_the_raw_log_cannot_hold_flags_the_run(cfg, legs, trained_maps):
+    """Gains of 1e300 give commands of ~1e299 rad/s: finite in float64, the map saturates and the leg
+    moves plausibly, but the float32 raw log would hold inf. Such a run is flagged, NaN from the
+    first such step, never averaged; a run with the published gains beside it is untouched."""
+    ref = reference(cfg, seed=2, n=300)
+    huge, usual = (1e300, 1e300), tuple(cfg["controller"]["P"])
+    trials = [Trial(ref, legs["in_air"], "closed", P=huge, I=huge), Trial(ref, legs["in_air"], "closed", P=usual,
+                                                                          I=tuple(cfg["controller"]["I"]))]
+    res = simulate(trials, trained_maps)
+    why = res.diverged[0]
+    assert why is not None and "velocity" in why and "beyond what the raw log's float32 holds (|v| <= 3.4e+38)" in why
+    n = int(why.split(" at step ")[1].split()[0])
+    assert np.all(np.isnan(res.actual[0][n:])) and np.all(np.isfinite(res.actual[0][:n]))
+    assert res.diverged[1] is None and np.all(np.isfinite(res.commanded_velocity[1]))
+    with pytest.raises(SimulationDiverged, match="beyond what the raw log"):
+        res.check_finite()

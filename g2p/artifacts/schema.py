@@ -82,12 +82,14 @@ _RUN_TYPES = {
     PLANT: pa.string(),
 }
 
+SIGNAL_TYPE = pa.float32()  # every signal column of the raw log (a value beyond its range flags the run)
+
 RAW_SCHEMA = pa.schema(
     [pa.field(k, t) for k, t in _RUN_TYPES.items()]
     + [pa.field(FRAME_INDEX, pa.int32()), pa.field(TIMESTAMP, pa.float64())]
     # Signals are stored as float32 (1e-7 rad resolution): raw logs of every run stay a
     # fraction of the size, and metrics are computed from these stored values only.
-    + [pa.field(c, pa.float32()) for c in SIGNALS]
+    + [pa.field(c, SIGNAL_TYPE) for c in SIGNALS]
     + [pa.field(QD_CMD_OUTSIDE, pa.bool_()), pa.field(DIVERGED, pa.bool_()), pa.field(DIVERGENCE_REASON, pa.string())]
 )
 
