@@ -484,6 +484,19 @@ def test_markdown_has_every_row_filled(base_cfg, baseline, tmp_path):
     line = next(ln for ln in md.splitlines() if ln.startswith("| cyclical_exact_inertia (exact) |"))
     assert "+0.03 [+0.03, +0.03] rad" in line and "+0.01 [+0.01, +0.01] rad" in line
     assert any(ln.startswith("| cyclical (published) |") for ln in md.splitlines())
+    # One group, one interval: cyclical's OL and CL cells are the same in the side-by-side table, in
+    # the link-inertia table and in summary.md (which writes them to 4 decimals).
+    side = next(ln for ln in md.splitlines() if ln.startswith("| cyclical |")).split(" | ")[1:3]
+    inertia = next(ln for ln in md.splitlines() if ln.startswith("| cyclical (published) |")).split(" | ")[1:3]
+    assert side == inertia and all("[" in c for c in side)
+    from g2p.analysis.tables import write_summary
+
+    summary = write_summary(base_cfg, [root / "data" / "metrics" / "cyclical.parquet"], tmp_path / "summary.md").read_text()
+    for ctrl, cell in zip(("open", "closed"), side):
+        row = next(ln for ln in summary.splitlines() if f"| {ctrl} | - | main | 0 |" in ln)
+        mean, lo, hi = (float(x) for x in re.findall(r"[-0-9.]+", row.split(" | ")[5])[:3])
+        want = [float(x) for x in re.findall(r"[-0-9.e]+", cell)[:3]]
+        np.testing.assert_allclose(want, [mean, lo, hi], atol=6e-4)
     # The p-values: the paper's text attribution beside the authors' stored results, said to be swapped.
     assert "swapped" in md
     closed = next(ln for ln in md.splitlines() if ln.startswith("| closed loop + CL map vs closed loop + OL map |"))

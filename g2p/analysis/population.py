@@ -133,6 +133,15 @@ SUMMARY_SCHEMA = pa.schema([
 ])
 
 
+def group_rngs(seed: int) -> Callable[[str], np.random.Generator]:
+    """`population_summary`'s generators under root `seed`, one per group and named by its keys:
+    every table that shows a group's population mean (summary.md, the report's side-by-side and
+    link-inertia tables) draws the same interval for it."""
+    from g2p import streams
+
+    return lambda key: streams.rng(int(seed), "summary_bootstrap", streams.stream_id(key))
+
+
 def population_summary(metrics: pa.Table, n_boot: int, level: float,
                        rng_for: Callable[[str], np.random.Generator], column: str = "error") -> pa.Table:
     """Per (experiment, controller, condition, map, refinement): the population mean of `column`

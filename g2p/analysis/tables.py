@@ -174,8 +174,7 @@ def write_summary(cfg: dict, metric_paths: Sequence[str | Path], out: str | Path
     """reports/summary.md: per experiment and controller, the population's mean error with its
     interval (crossed bootstrap over learners x tasks for evaluation experiments, one level over
     learners for refinement ones), the spread of the per-map means, and the counts."""
-    from g2p import streams
-    from g2p.analysis.population import population_summary
+    from g2p.analysis.population import group_rngs, population_summary
 
     b = cfg["report"]["bootstrap"]
     level = float(b["ci_level"])
@@ -192,8 +191,7 @@ def write_summary(cfg: dict, metric_paths: Sequence[str | Path], out: str | Path
         name = Path(p).stem
         exp = cfg["experiment"].get(name, {})
         title = f"{exp.get('number', '?')}. {exp.get('title', name)}"
-        summary = population_summary(read_table(p), int(b["n_boot"]), level,
-                                     lambda key: streams.cfg_rng(cfg, "summary_bootstrap", streams.stream_id(key)))
+        summary = population_summary(read_table(p), int(b["n_boot"]), level, group_rngs(int(b["seed"])))
         lines += format_summary(summary, title)
         total_steps += int(read_meta(p).get("g2p.physics_steps", 0))
     lines += ["", f"Physics steps behind these metrics: {total_steps:,}", ""]

@@ -16,10 +16,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pyarrow as pa
 
 from g2p import paths
-from g2p.analysis.bootstrap import mean_diff, nanmean
-from g2p.analysis.population import per_map, percentile_of
+from g2p.analysis.bootstrap import mean_diff
+from g2p.analysis.population import group_rngs, per_map, percentile_of, population_summary
 from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import write_text
 from g2p.report import provenance
@@ -173,13 +174,17 @@ def _pub_ms(pair_sd: Sequence[float], units: str) -> str:
     return f"{m * scale:.3g} ± {s * scale:.2g}{tail}"
 
 
-def _pop_cell(ctx: Context, v: Values) -> str:
-    """Population mean [interval] of one input's finished runs."""
-    f = v.finite()
-    if not f.trials.size:
-        return "n/a"
-    e = ctx.estimate(nanmean, f.learners, f.trials, [f.values])
-    return format_value(e.value, e.ci, "")
+def _pop_cells(table: pa.Table, settings: Settings) -> dict[str, str]:
+    """Per controller: the population mean [interval] of its runs at the default condition, as
+    summary.md has it (`population_summary`, the same generator per group)."""
+    boot = settings.bootstrap
+    rows = population_summary(table, boot.n_boot, boot.level, group_rngs(settings.bootstrap_seed)).to_pylist()
+    out = {}
+    for r in rows:
+        if r["condition"] == "" and r["map"] == "main" and r["refinement"] == 0:
+            ci = None if math.isnan(r["ci_low"]) else (r["ci_low"], r["ci_high"])
+            out[r["controller"]] = "n/a" if math.isnan(r["mean"]) else format_value(r["mean"], ci, "")
+    return out
 
 
 def _placement(ctx: Context, value: float | None, v: Values) -> str:
@@ -228,10 +233,11 @@ def side_by_side(cfg: Mapping[str, Any], study: Study, settings: Settings) -> li
               for c, v in (("open", ol), ("closed", cl))]
         pp = [_pub_ms(phys["mean_sd"][c][name], units) if name in phys.get("mean_sd", {}).get(c, {})
               else "not published" for c in ("open", "closed")]
-        lines.append(f"| {name} | {_pop_cell(ctx, ol)} | {_pop_cell(ctx, cl)} | {per_map(ol).text()} | "
+        cells = _pop_cells(table, settings)
+        lines.append(f"| {name} | {cells.get('open', 'n/a')} | {cells.get('closed', 'n/a')} | {per_map(ol).text()} | "
                      f"{per_map(cl).text()} | {ol.n_learners} × {int(np.unique(ol.trials).size)} ({n_div}) | "
                      f"{ps[0]} | {ps[1]} | {pp[0]} | {pp[1]} |")
-    lines += _inertia_table(cfg, study, ctx)
+    lines += _inertia_table(cfg, study, ctx, settings)
     lines += _period_table(cfg, study, settings, phys, units)
     lines += _refinement_table(cfg, study, settings)
     return lines
@@ -254,7 +260,7 @@ def inertia_twins(cfg: Mapping[str, Any]) -> list[tuple[str, str]]:
     return out
 
 
-def _inertia_table(cfg: Mapping[str, Any], study: Study, ctx: Context) -> list[str]:
+def _inertia_table(cfg: Mapping[str, Any], study: Study, ctx: Context, settings: Settings) -> list[str]:
     pairs = inertia_twins(cfg)
     if not pairs:
         return []
@@ -279,8 +285,8 @@ def _inertia_table(cfg: Mapping[str, Any], study: Study, ctx: Context) -> list[s
                     e = ctx.estimate(mean_diff, pr.learners, pr.trials, [pr.a, pr.b])
                     effect.append(f"{format_value(e.value, e.ci, 'rad', '+.3g')} ({pr.n} paired runs)" if pr.n
                                   else "no paired runs")
-            t = tables[name]
-            lines.append(f"| {name} ({inertia}) | {_pop_cell(ctx, t['open'])} | {_pop_cell(ctx, t['closed'])} | "
+            t, cells = tables[name], _pop_cells(study.metrics(name), settings)
+            lines.append(f"| {name} ({inertia}) | {cells.get('open', 'n/a')} | {cells.get('closed', 'n/a')} | "
                          f"{per_map(t['open']).text()} | {per_map(t['closed']).text()} | {effect[0]} | {effect[1]} |")
     return lines
 
