@@ -22,7 +22,7 @@ from g2p.simulate import Trial, simulate
 
 DT = 0.005
 GAINS = {"P": (10.0, 15.0), "I": (2.0, 6.0)}
-ADVICE = r"delete it and run snakemake again, which rewrites it and everything computed from it"
+ADVICE = r"rebuild it and everything computed from it with `snakemake --cores all all --forcerun "
 
 
 def refused(path) -> str:
@@ -226,7 +226,7 @@ def test_random_8_byte_flips_are_refused_or_change_nothing(run_file, tmp_path):
         try:
             after = metrics_from_files([path])
         except CorruptArtifactError as exc:
-            assert str(exc).startswith(f"{path}: ") and "delete it and run snakemake again" in str(exc), exc
+            assert str(exc).startswith(f"{path}: ") and "--forcerun" in str(exc), exc
             outcome[where, "refused"] += 1
             continue
         assert same_table(after, before), f"flip {i} changed the metrics silently"

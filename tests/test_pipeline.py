@@ -109,6 +109,25 @@ def test_second_run_has_nothing_to_do(run_dir):
     assert "Nothing to be done" in res.stdout + res.stderr
 
 
+def test_the_advice_for_a_damaged_file_rebuilds_it_and_what_reads_it(run_dir):
+    """An integrity error tells the user `snakemake --cores all all --forcerun <file>`; in a finished
+    run that schedules that file's job and everything downstream of it (dry run). Deleting the file
+    alone does not: Snakemake sees nothing to do."""
+    from g2p.artifacts.parquet import corrupt
+
+    shard = "data/runs/cyclical/shard_000.parquet"
+    advice = str(corrupt(shard, "checksum mismatch"))
+    cmd = advice.split("`")[1].split()
+    assert cmd[:4] == ["snakemake", "--cores", "all", "all"] and cmd[-2:] == ["--forcerun", shard]
+    res = smk(run_dir["dir"], *cmd[3:], "-n")
+    assert res.returncode == 0, res.stderr[-2000:]
+    table = (res.stdout + res.stderr).split("Job stats:")[1].split("total")[0]
+    jobs = {line.split()[0]: int(line.split()[1]) for line in table.splitlines()[3:] if line.strip()}
+    # cyclical's shard, and delay's and pi_sensitivity's shards, which copy runs from it
+    assert jobs["evaluate"] >= 3 and {"compute_metrics", "write_report"} <= set(jobs), table
+    assert "babble_0" not in jobs and "train_map_0" not in jobs and "refine" not in jobs, table
+
+
 def test_raw_logs_schema_and_provenance(run_dir):
     shards = sorted((run_dir["dir"] / "data" / "runs").glob("*/shard_*.parquet"))
     assert shards

@@ -447,7 +447,7 @@ def test_cli_records_from_a_data_folder(quick_cfg, tmp_path, capsys, monkeypatch
     shard.write_bytes(bytes(raw))
     assert cli_main(["record", "posture", "--data", str(data)]) == 2
     err = capsys.readouterr().err
-    assert err.startswith(f"g2p record: {shard}") and "delete it and run snakemake again" in err, err
+    assert err.startswith(f"g2p record: {shard}") and "--forcerun" in err, err
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1
 
 

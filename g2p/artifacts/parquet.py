@@ -81,8 +81,9 @@ class CorruptArtifactError(ValueError):
 
 def corrupt(path: str | Path, what: str) -> CorruptArtifactError:
     return CorruptArtifactError(
-        f"{path}: {what}. The file is damaged (or was not written by this version of g2p): delete it and "
-        f"run snakemake again, which rewrites it and everything computed from it")
+        f"{path}: {what}. The file is damaged (or was not written by this version of g2p): rebuild it and "
+        f"everything computed from it with `snakemake --cores all all --forcerun {path}` (and the run's own "
+        f"--config overrides, if any)")
 
 
 def _integrity(schema: pa.Schema, meta: Mapping[str, str], rows: int) -> str:
