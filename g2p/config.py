@@ -37,6 +37,13 @@ def _override_list(overrides: Any) -> list[str]:
     bad = [o for o in out if not isinstance(o, str)]
     if bad:
         raise ConfigError(f"config key overrides: {bad[0]!r} is not a string; allowed: strings such as \"seed=7\"")
+    first: dict[str, str] = {}
+    for o in out:  # Hydra would let the last of two silently win
+        key = o.split("=", 1)[0].lstrip("+~")
+        if key in first:
+            raise ConfigError(f"config key overrides: {key!r} is given twice ({first[key]!r}, then {o!r}); "
+                              "allowed: each key once")
+        first[key] = o
     return out
 
 

@@ -281,6 +281,10 @@ SNAKEMAKE_BAD = [
     ('["preset=quick","task.cyclical.period=-1"]', "config key task.cyclical.period: -1"),
     ('["preset=quick","pipeline.check_every=0"]', "config key pipeline.check_every: 0"),
     ("not-json", "config key overrides: 'not-json' is not a list"),
+    ('["preset=quick","seed=7","seed=8"]', "config key overrides: 'seed' is given twice ('seed=7', then 'seed=8')"),
+    ('["preset=quick","preset=quick"]', "config key overrides: 'preset' is given twice"),
+    ('["preset=quick","experiment.cyclical.trials=2","+experiment.cyclical.trials=5"]',
+     "config key overrides: 'experiment.cyclical.trials' is given twice"),
 ]
 
 
