@@ -669,3 +669,20 @@ def test_physics_floor_is_priced_at_the_calibration_and_at_the_runs_own_rollouts
     assert "10.00 µs per step" in text and "open-loop steps" not in text
     (tmp_path / paths.CALIBRATION).unlink()
     assert "not computed" in physics_floor(tmp_path, 1_000_000)[0]
+
+
+def test_a_run_smaller_than_the_default_says_so_at_the_top(base_cfg, baseline, tmp_path):
+    from g2p import config
+    from g2p.report.build import size_differences
+
+    default = config.load()
+    assert size_differences(default, default) == []
+    quick = config.load(overrides=["preset=quick"])
+    diff = size_differences(quick, default)
+    assert f"`main_map.learners` {quick['main_map']['learners']} (default 10)" in diff
+    assert any(d.startswith("`experiment.switched_maps.refinements`") for d in diff)
+    root, _ = baseline
+    md = write_report(base_cfg, root, tmp_path / "report.md").read_text()
+    head = md.split("## Claims", 1)[0]
+    assert ("**Not the default size.**" in head) == bool(size_differences(base_cfg, default))
+    assert "**Not the default size.**" in head  # the test study is a small one

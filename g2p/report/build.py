@@ -400,6 +400,41 @@ def _experiment_sizes(cfg: Mapping[str, Any]) -> str:
     return "; ".join(parts)
 
 
+# What makes a study bigger or smaller than the protocol: a run that differs from the default config
+# in any of these says so at the top of its report (the verdicts speak for the size that ran).
+SIZE_KEYS = ("main_map.learners", "babbling.duration", "map.max_epochs")
+EXPERIMENT_SIZE_KEYS = ("trials", "refinements", "babbling_durations", "closed_sweep", "trial_sweep")
+
+
+def size_differences(cfg: Mapping[str, Any], default: Mapping[str, Any]) -> list[str]:
+    """`key: this run's value (default: the default's)` for every size setting in which `cfg`
+    differs from `default` (the config conf/ composes without overrides)."""
+    def get(c: Any, dotted: str) -> Any:
+        for part in dotted.split("."):
+            c = c.get(part) if isinstance(c, Mapping) else None
+        return c
+
+    keys = list(SIZE_KEYS)
+    for name in sorted(cfg.get("experiment", {})):
+        keys += [f"experiment.{name}.{k}" for k in EXPERIMENT_SIZE_KEYS]
+    return [f"`{k}` {get(cfg, k)!r} (default {get(default, k)!r})" for k in keys if get(cfg, k) != get(default, k)]
+
+
+def _size_note(cfg: Mapping[str, Any]) -> list[str]:
+    from g2p import config as g2p_config
+
+    try:
+        default = g2p_config.load()
+    except g2p_config.ConfigError as exc:
+        return [f"(This run's size could not be compared with the default config: {exc}.)", ""]
+    diff = size_differences(cfg, default)
+    if not diff:
+        return []
+    return ["**Not the default size.** This run differs from the config `conf/` composes without overrides (the "
+            "published protocol) in " + "; ".join(diff) + ". Its numbers and verdicts speak for this smaller or "
+            "different study, not for the published one.", ""]
+
+
 def render_report(cfg: Mapping[str, Any], root: Path, results: Sequence[ClaimResult], settings: Settings,
                   out: Path) -> str:
     root = Path(root)
@@ -412,6 +447,7 @@ def render_report(cfg: Mapping[str, Any], root: Path, results: Sequence[ClaimRes
         "(`data/metrics/`), statistics (`data/stats/`) and raw logs (`data/runs/`) when the report was written; "
         "thresholds are `conf/report/claims.yaml`.", "",
         f"Experiments in this run: {_experiment_sizes(cfg)}.", "",
+        *_size_note(cfg),
         "## Claims", "",
         f"Verdicts: {counts[HOLDS]} hold, {counts[PARTLY]} partly, {counts[NOT_HOLD]} do not hold, "
         f"{counts[NOT_EVALUATED]} not evaluated.", "",
