@@ -491,7 +491,15 @@ def test_markdown_has_every_row_filled(base_cfg, baseline, tmp_path):
     assert side == inertia and all("[" in c for c in side)
     from g2p.analysis.tables import write_summary
 
-    summary = write_summary(base_cfg, [root / "data" / "metrics" / "cyclical.parquet"], tmp_path / "summary.md").read_text()
+    metrics_dir = root / "data" / "metrics"
+    summary = write_summary(base_cfg, [metrics_dir / "switched_maps.parquet", metrics_dir / "cyclical.parquet"],
+                            tmp_path / "summary.md").read_text()
+    # In the paper's order whatever order the files came in; a refinement study's learners have a task each.
+    titles = [ln.split(" | ")[0].lstrip("| ") for ln in summary.splitlines() if re.match(r"\| \d+\. ", ln)]
+    assert titles[0].startswith(f"{base_cfg['experiment']['cyclical']['number']}. ")
+    assert titles[-1].startswith(f"{base_cfg['experiment']['switched_maps']['number']}. ")
+    sw = next(ln for ln in summary.splitlines() if "| closed | " in ln and "| cl_map |" in ln)
+    assert "learners, a task each (one-level)" in sw, sw
     for ctrl, cell in zip(("open", "closed"), side):
         row = next(ln for ln in summary.splitlines() if f"| {ctrl} | - | main | 0 |" in ln)
         mean, lo, hi = (float(x) for x in re.findall(r"[-0-9.]+", row.split(" | ")[5])[:3])

@@ -8,6 +8,7 @@ window and collapse threshold of a posture experiment, and the plant that define
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -159,14 +160,18 @@ def _num(x: float | None, spec: str = ".4f") -> str:
 
 def format_summary(summary: pa.Table, title: str) -> list[str]:
     """Markdown rows of a population summary (g2p.analysis.population.population_summary)."""
+    from g2p.analysis.population import NESTED  # lazily, as write_summary: the workflow's parse imports this module
+
     lines = []
     for r in summary.to_pylist():
         ci = f"[{_num(r['ci_low'])}, {_num(r['ci_high'])}]"
         spread = (f"{_num(r['map_sd'])} ({_num(r['map_min'])}..{_num(r['map_max'])})" if r["n_learners"] > 1
                   else "one map")
+        # A refinement study gives each task its own learner: not learners x tasks runs.
+        own = r["design"] == NESTED and r["n_learners"] == r["n_tasks"] > 1
+        units = f"{r['n_learners']} learners, a task each" if own else f"{r['n_learners']} x {r['n_tasks']}"
         lines.append(f"| {title} | {r[S.CONTROLLER]} | {r[S.CONDITION] or '-'} | {r[S.MAP]} | {r[S.REFINEMENT]} "
-                     f"| {_num(r['mean'])} {ci} | {spread} | {r['n_learners']} x {r['n_tasks']} ({r['design']}) "
-                     f"| {r['n_diverged']} |")
+                     f"| {_num(r['mean'])} {ci} | {spread} | {units} ({r['design']}) | {r['n_diverged']} |")
     return lines
 
 
@@ -187,12 +192,14 @@ def write_summary(cfg: dict, metric_paths: Sequence[str | Path], out: str | Path
              "| learners x tasks | diverged |",
              "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     total_steps = 0
-    for p in metric_paths:
+    number = lambda p: (cfg["experiment"].get(Path(p).stem, {}).get("number", math.inf), Path(p).stem)  # noqa: E731
+    for p in sorted(metric_paths, key=number):  # in the paper's order
         name = Path(p).stem
         exp = cfg["experiment"].get(name, {})
         title = f"{exp.get('number', '?')}. {exp.get('title', name)}"
         summary = population_summary(read_table(p), int(b["n_boot"]), level, group_rngs(int(b["seed"])))
         lines += format_summary(summary, title)
         total_steps += int(read_meta(p).get("g2p.physics_steps", 0))
-    lines += ["", f"Physics steps behind these metrics: {total_steps:,}", ""]
+    lines += ["", f"Physics steps behind these metrics: {total_steps:,} (the runs scored here; the main maps' "
+              "babbling is counted in report.md's total)", ""]
     return write_text("\n".join(lines), out)
