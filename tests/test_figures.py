@@ -428,6 +428,7 @@ def test_babbling_duration_one_curve_per_duration(tmp_path, style):
     m = refinement_metrics(ROWS4[:3], conditions=conds)
     rows = style.rows_of(ROWS4[:3])
     fig = babbling_duration(m, rows, style, outs(tmp_path, "babbling"))
+    assert fig.axes[0].get_ylabel() == "error (rad): mean over learners,\nbars ± sd"  # says what the bars are
     assert_images(outs(tmp_path, "babbling"))
     assert len(fig.axes) == 3
     for k, ax in enumerate(fig.axes):

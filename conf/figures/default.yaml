@@ -54,13 +54,13 @@ sample_runs:
 across_tasks:
   experiments:           # bar groups in this order: [experiment, tick label]
     - [cyclical, cyclical]
-    - [cyclical_exact_inertia, "cyclical (exact inertia)"]
+    - [cyclical_exact_inertia, "cyclical\n(exact inertia)"]
     - [point_to_point, point-to-point]
     - [cycle_period, cycle period]
     - [gantry, gantry]
   refinement:
     experiment: switched_maps
-    label: refinement (last)
+    label: "switched maps,\nlast refinement"   # the tick label of the refinement group
     rows: {open: ol_map, closed: cl_map}
   show_physical: true    # published physical-system bars beside the simulation bars
   show_published_simulation: true
@@ -81,7 +81,7 @@ pi_sensitivity:
 learners:
   experiments:
     - [cyclical, cyclical]
-    - [cyclical_exact_inertia, "cyclical (exact inertia)"]
+    - [cyclical_exact_inertia, "cyclical\n(exact inertia)"]
     - [point_to_point, point-to-point]
     - [cycle_period, cycle period]
     - [gantry, gantry]

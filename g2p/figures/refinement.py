@@ -152,7 +152,7 @@ def babbling_duration(metrics: pa.Table, rows: Sequence[Row], style: Style, out:
         ax.legend(fontsize=style.font_size - 2, loc="upper center", bbox_to_anchor=(0.5, -0.2), frameon=False)
     # The panels share y; set the floor once all are drawn, or the first panel's data fix the range.
     axes[0, 0].set_ylim(bottom=0)
-    axes[0, 0].set_ylabel(ERROR_LABEL)
+    axes[0, 0].set_ylabel(f"{ERROR_LABEL}: mean over learners,\nbars ± sd")
     if title:
         fig.suptitle(title, fontsize=style.font_size + 1)
     save(fig, out)
