@@ -24,6 +24,8 @@ def run_demo(overrides: list[str] | None = None) -> list[dict]:
     d, b, m, c = cfg["demo"], cfg["babbling"], cfg["map"], cfg["controller"]
     t0 = time.perf_counter()
     prog = Progress("demo", min_interval=1.0)
+    # Training stops early (map.n_iter_no_change): its progress counts epochs, with no ETA against max_epochs.
+    fit = Progress("demo: training epoch", min_interval=1.0)
     leg = Leg.load(b["plant"], cfg["plant"])
     data = babble(leg, cfg_rng(cfg, "demo_babble", d["seed_key"]), duration=float(d["babbling_duration"]),
                   switch_probability=b["switch_probability"], initial_level=b["initial_level"],
@@ -31,7 +33,7 @@ def run_demo(overrides: list[str] | None = None) -> list[dict]:
     prog.note(f"babbled {d['babbling_duration']:g} s: {data.kinematics.shape[0]} samples")
     res = train(init_maps(1, [cfg_rng(cfg, "demo_init", d["seed_key"])], m["hidden"], m["dtype"]),
                 [(data.kinematics, data.activations)], [cfg_rng(cfg, "demo_shuffle", d["seed_key"])], m,
-                progress=lambda e, n: prog(e, n) if e % 10 == 0 else None)
+                progress=lambda e, n: fit.note(f"{e} (at most {n}; stops when the loss stalls)") if e % 10 == 0 else None)
     prog.note(f"trained the map: {res.epochs[0]} epochs, loss {res.loss_curves[0][-1]:.5f}")
     rng = cfg_rng(cfg, "demo_tasks")
     task_leg = Leg.load(d["plant"], cfg["plant"])
