@@ -1,5 +1,6 @@
 # Compose the Hydra config once, validate it, snapshot it, and derive every job's parameters.
 import json
+import mimetypes
 import os
 import sys
 from dataclasses import dataclass, field
@@ -24,6 +25,10 @@ try:  # a bad value stops here, before any job: only the message (key, allowed v
 except g2p_config.ConfigError as exc:
     print(f"g2p config error: {exc}", file=sys.stderr)
     raise SystemExit(2)
+
+# Rerun recordings are binary: `snakemake --report` embeds them as downloads of this type (without
+# it, it warns once per .rrd and labels them text/plain).
+mimetypes.add_type("application/octet-stream", ".rrd")
 
 # Every job inherits this process's environment (locally and through a cluster submission).
 os.environ.update(malloc_environment(CFG))
