@@ -1,4 +1,4 @@
-"""The `g2p` command: demo, bench, record and view (the pipeline itself runs with `snakemake`)."""
+"""The `g2p` command: demo, bench, compare, record and view (the pipeline itself runs with `snakemake`)."""
 
 from __future__ import annotations
 
@@ -24,6 +24,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--refinement", type=int, default=None)
     p.add_argument("--data", default="data", help="pipeline data folder")
     p.add_argument("--out", default=None, help="output .rrd path")
+
+    p = sub.add_parser("compare", help="the paper's statistics (ANOVA, Wilcoxon, paired t) on per-trial errors "
+                                       "from a CSV or Parquet file (columns trial, controller, map, error)")
+    p.add_argument("file")
+    p.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. stats.n_boot=2000")
 
     p = sub.add_parser("view", help="open a recording (or record a run first) in the Rerun viewer")
     p.add_argument("target", help="an .rrd file, or EXPERIMENT[/TRIAL] to record first")
@@ -53,6 +58,12 @@ def _run(args: argparse.Namespace) -> int:
         from g2p.record.cli import record_command
 
         return record_command(args)
+    elif args.command == "compare":
+        from g2p import config
+        from g2p.analysis.external import compare_file, format_comparison
+
+        cfg = config.load(args.overrides)
+        print(format_comparison(compare_file(args.file, cfg), cfg))
     elif args.command == "view":
         from g2p.record.cli import view_command
 
