@@ -34,7 +34,6 @@ STREAMS: dict[str, tuple[str, ...]] = {
     "stats_bootstrap": ("pair", "refinement"),
     "claim_bootstrap": ("claim",),
     "summary_bootstrap": ("group",),
-    "figure_bootstrap": ("group",),
 }
 
 _WORD = 2**32

@@ -17,7 +17,7 @@ import pytest
 from matplotlib.colors import to_hex
 from matplotlib.container import BarContainer, ErrorbarContainer
 
-from g2p import streams
+from g2p.analysis.population import group_key, group_rngs, population_summary
 from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import write_table
 from g2p.figures import (
@@ -550,7 +550,7 @@ def by_gid(ax, gid):
 
 def test_learners_figure_draws_each_learner_the_population_mean_and_published(tmp_path, cfg, style):
     m = learner_metrics(diverge={(2, 0)})
-    rng_for = lambda key: streams.rng(7, "figure_bootstrap", streams.stream_id(key))  # noqa: E731
+    rng_for = group_rngs(7)
     fig = learners({"cyclical": m, "gantry": learner_metrics("gantry", learners=2)},
                    {"cyclical": "cyclical", "gantry": "gantry"}, style, outs(tmp_path, "learners"), rng_for,
                    published=cfg["reference"], level=0.95, n_boot=500)
@@ -567,8 +567,12 @@ def test_learners_figure_draws_each_learner_the_population_mean_and_published(tm
     assert len(cont) == 1
     cells = [0.1 + 0.02 * k + 0.005 * t for k in range(3) for t in range(4) if (k, t) != (2, 0)]
     assert cont[0].lines[0].get_ydata()[0] == pytest.approx(np.mean(cells))
-    mean, lo, hi = population_interval(m, "closed", 0.95, 500, rng_for("cyclical/closed"))
+    mean, lo, hi = population_interval(m, "closed", 0.95, 500, rng_for(group_key("cyclical", "closed")))
     assert lo < mean < hi and mean == pytest.approx(np.mean(cells))
+    # the tables' interval for the same group (population_summary: summary.md, the report), not another draw
+    row = next(r for r in population_summary(m, 500, 0.95, group_rngs(7)).to_pylist()
+               if r["controller"] == "closed" and r["condition"] == "")
+    assert (row["mean"], row["ci_low"], row["ci_high"]) == (mean, lo, hi)
     seg = cont[0].lines[2][0].get_segments()[0]
     np.testing.assert_allclose(sorted(seg[:, 1]), [lo, hi])
     pub = cfg["reference"]["simulation"]["mean"]

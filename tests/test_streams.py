@@ -52,9 +52,8 @@ def _uses(cfg: dict) -> dict[tuple, np.random.Generator]:
             add("stats_bootstrap", pair, r)
     for c in range(20):
         add("claim_bootstrap", c)
-    for use in ("summary_bootstrap", "figure_bootstrap"):
-        for g in range(5):
-            add(use, g)
+    for g in range(5):
+        add("summary_bootstrap", g)
     return out
 
 

@@ -85,5 +85,8 @@ learners:
     - [point_to_point, point-to-point]
     - [cycle_period, cycle period]
     - [gantry, gantry]
-  level: 0.95            # coverage of the population mean's interval (crossed learners x tasks bootstrap)
-  n_boot: 2000           # its resamples
+  # The population mean's interval (crossed learners x tasks bootstrap) is the tables' own: the same
+  # coverage, resamples and per-group generator as summary.md and the report's side-by-side table.
+  level: ${report.bootstrap.ci_level}
+  n_boot: ${report.bootstrap.n_boot}
+  seed: ${report.bootstrap.seed}

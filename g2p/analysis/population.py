@@ -133,6 +133,11 @@ SUMMARY_SCHEMA = pa.schema([
 ])
 
 
+def group_key(experiment: str, controller: str, condition: str = "", map_name: str = "main", refinement: int = 0) -> str:
+    """The name of a summary group's generator (`group_rngs`): its SUMMARY_KEYS joined by '/'."""
+    return "/".join(str(x) for x in (experiment, controller, condition, map_name, refinement))
+
+
 def group_rngs(seed: int) -> Callable[[str], np.random.Generator]:
     """`population_summary`'s generators under root `seed`, one per group and named by its keys:
     every table that shows a group's population mean (summary.md, the report's side-by-side and
@@ -156,8 +161,7 @@ def population_summary(metrics: pa.Table, n_boot: int, level: float,
         match = dict(zip(SUMMARY_KEYS, g))
         v = values(metrics, column, **match)
         f = v.finite()
-        est = estimate(nanmean, f.learners, f.trials, [f.values], n_boot, level,
-                       rng_for("/".join(str(x) for x in g)))
+        est = estimate(nanmean, f.learners, f.trials, [f.values], n_boot, level, rng_for(group_key(*g)))
         spread = per_map(v)
         ci = est.ci or (math.nan, math.nan)
         rows.append({**match, "design": est.design, "n_learners": v.n_learners,

@@ -75,8 +75,10 @@ def learners(metrics: Mapping[str, pa.Table], labels: Mapping[str, str], style: 
              level: float = 0.95, n_boot: int = 2000, title: str = "") -> Figure:
     """Per experiment (in the order of `labels`, those present in `metrics`): each learner's mean
     open- and closed-loop error joined by a thin line, the population mean with its `level`
-    interval (crossed bootstrap over learners x tasks; `rng_for(name)` gives each experiment's
-    generator), and the published simulation mean (diamond)."""
+    interval (crossed bootstrap over learners x tasks; `rng_for(group_key(name, controller))` gives
+    its generator, as the tables' `group_rngs` does), and the published simulation mean (diamond)."""
+    from g2p.analysis.population import group_key  # lazily, as population_interval
+
     groups = [(name, label) for name, label in labels.items() if name in metrics]
     if not groups:
         raise FigureError(f"no experiment to draw: labels name {list(labels)}, metrics hold {list(metrics)}")
@@ -93,7 +95,7 @@ def learners(metrics: Mapping[str, pa.Table], labels: Mapping[str, str], style: 
         for ctrl in CONTROLLERS:
             ax.plot(np.full(ids.size, xs[ctrl]), means[ctrl], "o", color=style.color(ctrl), alpha=thin,
                     ms=style.marker_size, ls="none", gid=f"{name} {ctrl} learners")
-            mean, lo, hi = population_interval(metrics[name], ctrl, level, n_boot, rng_for(f"{name}/{ctrl}"))
+            mean, lo, hi = population_interval(metrics[name], ctrl, level, n_boot, rng_for(group_key(name, ctrl)))
             x = xs[ctrl] + np.sign(OFFSET[ctrl]) * MEAN_SHIFT
             yerr = None if not np.isfinite(lo) else [[mean - lo], [hi - mean]]
             label = f"{style.label(ctrl)}: population mean, {level * 100:g} % interval" if g == 0 else "_nolegend_"

@@ -117,10 +117,10 @@ def _tables_by_experiment(inputs: Mapping[str, Paths], key: str) -> dict[str, pa
 def plot_learners(cfg: Mapping[str, Any], inputs: Mapping[str, Paths], outputs: Sequence[str | Path]) -> Figure:
     spec = need(cfg["figures"], "learners", "figures")
     labels = {str(name): str(label) for name, label in need(spec, "experiments", "figures.learners")}
-    from g2p import streams
+    from g2p.analysis.population import group_rngs
 
     return population.learners(_tables_by_experiment(inputs, "metrics"), labels, _style(cfg), outputs,
-                             lambda key: streams.cfg_rng(cfg, "figure_bootstrap", streams.stream_id(key)),
+                             group_rngs(int(need(spec, "seed", "figures.learners"))),
                              published=cfg.get("reference"), level=float(need(spec, "level", "figures.learners")),
                              n_boot=int(need(spec, "n_boot", "figures.learners")),
                              title="The population of learners: each map's mean error over the tasks")
