@@ -85,8 +85,5 @@ learners:
     - [point_to_point, point-to-point]
     - [cycle_period, cycle period]
     - [gantry, gantry]
-  # The population mean's interval (crossed learners x tasks bootstrap) is the tables' own: the same
-  # coverage, resamples and per-group generator as summary.md and the report's side-by-side table.
-  level: ${report.bootstrap.ci_level}
-  n_boot: ${report.bootstrap.n_boot}
-  seed: ${report.bootstrap.seed}
+  # The population mean's interval (crossed learners x tasks bootstrap) is the tables' own: the
+  # coverage, resamples and seed of report.bootstrap, the per-group generator of summary.md.

@@ -62,7 +62,7 @@ def population_interval(metrics: pa.Table, controller: str, level: float, n_boot
     from g2p.analysis.population import estimate
 
     if not 0 < level < 1:
-        raise FigureError(f"config key figures.learners.level={level!r}; allowed: 0 < level < 1")
+        raise FigureError(f"interval level={level!r} (report.bootstrap.ci_level); allowed: 0 < level < 1")
     match = {"controller": controller} | ({"condition": ""} if controller == "closed" else {})
     f = values(metrics, **match).finite()
     est = estimate(nanmean, f.learners, f.trials, [f.values], int(n_boot), level, rng)

@@ -119,10 +119,11 @@ def plot_learners(cfg: Mapping[str, Any], inputs: Mapping[str, Paths], outputs: 
     labels = {str(name): str(label) for name, label in need(spec, "experiments", "figures.learners")}
     from g2p.analysis.population import group_rngs
 
+    boot = need(need(cfg, "report", "params"), "bootstrap", "report")  # the tables' intervals (summary.md, report.md)
     return population.learners(_tables_by_experiment(inputs, "metrics"), labels, _style(cfg), outputs,
-                             group_rngs(int(need(spec, "seed", "figures.learners"))),
-                             published=cfg.get("reference"), level=float(need(spec, "level", "figures.learners")),
-                             n_boot=int(need(spec, "n_boot", "figures.learners")),
+                             group_rngs(int(need(boot, "seed", "report.bootstrap"))),
+                             published=cfg.get("reference"), level=float(need(boot, "ci_level", "report.bootstrap")),
+                             n_boot=int(need(boot, "n_boot", "report.bootstrap")),
                              title="The population of learners: each map's mean error over the tasks")
 
 

@@ -162,7 +162,7 @@ def _figure_table():
                                ("reference", "experiment"))
     pop = [e for e, _ in FIG["learners"]["experiments"]]
     t["learners"] = Figure("learners", "population of learners", "Evaluation", pop, {"metrics": _metrics_of(pop)},
-                           ("reference", "experiment", "seed"))
+                           ("reference", "experiment", "seed", "report"))  # report.bootstrap: the tables' intervals
     for e in FIG["refinement_curves"]:
         t[f"refinement_{e}"] = Figure("refinement_curves", f"error per refinement: {e}", "Refinement", [e],
                                       {"metrics": lambda e=e: metrics_file(e)}, (), e)

@@ -399,9 +399,6 @@ properties:
         additionalProperties: false
         properties:
           experiments: {type: array, items: {type: array, minItems: 2, maxItems: 2, items: {type: string}}}
-          level: {$ref: "#/$defs/fraction"}
-          n_boot: {$ref: "#/$defs/count", description: "resamples of its crossed bootstrap"}
-          seed: {$ref: "#/$defs/seed_word", description: "root seed of the population intervals' generators"}
       sizes: {type: object, additionalProperties: {oneOf: [{$ref: "#/$defs/size"}, {$ref: "#/$defs/positive"}]}}
       colors: {type: object, additionalProperties: {$ref: "#/$defs/colour"}}
       labels: {type: object, additionalProperties: {type: string}}
