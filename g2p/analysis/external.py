@@ -102,8 +102,9 @@ def compare_file(path: str | Path, cfg: Mapping[str, Any]) -> pa.Table:
 
 def format_comparison(table: pa.Table, cfg: Mapping[str, Any]) -> str:
     """A plain-text table of `compare_file`'s rows, the published ANOVA p-value beside the ANOVA."""
-    published = {p.id: p.published_anova_p for p in load_settings(cfg).pairs}
-    level = f"{100 * load_settings(cfg).ci_level:g} %"
+    settings = load_settings(cfg)
+    published = {p.id: p.published_anova_p for p in settings.pairs}
+    level = f"{100 * settings.ci_level:g} %"
     lines = [f"{'pair':<34} {'n':>3} {'mean A':>8} {'mean B':>8} {'A - B [' + level + ' interval]':>28} {'test':<20} "
              f"{'statistic':>10} {'p':>11} {'published p':>11}  effect size"]
     for r in table.to_pylist():

@@ -11,6 +11,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from g2p.analysis.tables import run_boundaries
 from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import ParquetSink, provenance, read_table
 from g2p.config import config_hash
@@ -112,9 +113,9 @@ def write_in_order(sink: ParquetSink, every: Sequence[RunSpec], runs: Sequence[R
     copied = {}
     for t in copies:  # one (controller, condition) each, its runs whole and one after another
         trial, learner = (t[c].to_numpy() for c in (S.TRIAL, S.LEARNER))
-        starts = np.r_[0, np.flatnonzero((trial[1:] != trial[:-1]) | (learner[1:] != learner[:-1])) + 1]
         ctrl, cond = t[S.CONTROLLER][0].as_py(), t[S.CONDITION][0].as_py()
-        for a, b in zip(starts, [*starts[1:], t.num_rows]):
+        bounds = run_boundaries(t)
+        for a, b in zip(bounds[:-1], bounds[1:]):
             copied[(int(trial[a]), int(learner[a]), ctrl, cond)] = t.slice(int(a), int(b - a))
     for s in range(0, len(every), runs_per_group):
         pieces, pending = [], []

@@ -187,18 +187,22 @@ def stop_group(proc: subprocess.Popen, timeout: float = 10.0) -> None:
             os.killpg(proc.pid, sig)
         except ProcessLookupError:
             break
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            proc.poll()  # reap the leader, so the group empties once its children are gone
-            try:
-                os.killpg(proc.pid, 0)
-            except ProcessLookupError:
-                break
-            time.sleep(0.05)
-        else:
-            continue  # still there: SIGKILL
-        break
+        if _group_gone(proc, timeout):
+            break
     proc.wait()
+
+
+def _group_gone(proc: subprocess.Popen, timeout: float) -> bool:
+    """Whether `proc`'s process group has no member left within `timeout` s."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        proc.poll()  # reap the leader, so the group empties once its children are gone
+        try:
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            return True
+        time.sleep(0.05)
+    return False
 
 
 def _onto_fds(sources: tuple[int, ...], targets: tuple[int, ...]) -> None:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -208,6 +208,13 @@ def side_by_side(cfg: Mapping[str, Any], study: Study, settings: Settings) -> li
     units = phys.get("units", "rad")
     sim = ref.get("simulation", {}).get("mean", {})
     ctx = Context(study, settings.bootstrap, claim_rng(settings.bootstrap_seed, "side_by_side"))
+    cache: dict[str, dict[str, str]] = {}  # one population summary per experiment, for both tables that show it
+
+    def pop_cells(name: str) -> dict[str, str]:
+        if name not in cache:
+            cache[name] = _pop_cells(study.metrics(name), settings)
+        return cache[name]
+
     lines = ["## Side by side with the published figures", "",
              "Errors in rad (the physical system's published degrees converted, the degrees in parentheses). "
              f"This run: the population mean over every map and task that finished, with its "
@@ -233,11 +240,11 @@ def side_by_side(cfg: Mapping[str, Any], study: Study, settings: Settings) -> li
               for c, v in (("open", ol), ("closed", cl))]
         pp = [_pub_ms(phys["mean_sd"][c][name], units) if name in phys.get("mean_sd", {}).get(c, {})
               else "not published" for c in ("open", "closed")]
-        cells = _pop_cells(table, settings)
+        cells = pop_cells(name)
         lines.append(f"| {name} | {cells.get('open', 'n/a')} | {cells.get('closed', 'n/a')} | {per_map(ol).text()} | "
                      f"{per_map(cl).text()} | {ol.n_learners} × {int(np.unique(ol.trials).size)} ({n_div}) | "
                      f"{ps[0]} | {ps[1]} | {pp[0]} | {pp[1]} |")
-    lines += _inertia_table(cfg, study, ctx, settings)
+    lines += _inertia_table(cfg, study, ctx, pop_cells)
     lines += _period_table(cfg, study, settings, phys, units)
     lines += _refinement_table(cfg, study, settings)
     return lines
@@ -260,7 +267,8 @@ def inertia_twins(cfg: Mapping[str, Any]) -> list[tuple[str, str]]:
     return out
 
 
-def _inertia_table(cfg: Mapping[str, Any], study: Study, ctx: Context, settings: Settings) -> list[str]:
+def _inertia_table(cfg: Mapping[str, Any], study: Study, ctx: Context,
+                   pop_cells: Callable[[str], dict[str, str]]) -> list[str]:
     pairs = inertia_twins(cfg)
     if not pairs:
         return []
@@ -285,7 +293,7 @@ def _inertia_table(cfg: Mapping[str, Any], study: Study, ctx: Context, settings:
                     e = ctx.estimate(mean_diff, pr.learners, pr.trials, [pr.a, pr.b])
                     effect.append(f"{format_value(e.value, e.ci, 'rad', '+.3g')} ({pr.n} paired runs)" if pr.n
                                   else "no paired runs")
-            t, cells = tables[name], _pop_cells(study.metrics(name), settings)
+            t, cells = tables[name], pop_cells(name)
             lines.append(f"| {name} ({inertia}) | {cells.get('open', 'n/a')} | {cells.get('closed', 'n/a')} | "
                          f"{per_map(t['open']).text()} | {per_map(t['closed']).text()} | {effect[0]} | {effect[1]} |")
     return lines
