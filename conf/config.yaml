@@ -38,6 +38,11 @@ pipeline:
                          # the heap (switched_maps shard 0: peak 1519 MB, with it 873 MB). Changing it reruns no job
   check_every: 200       # steps between divergence checks in the simulator
   lockstep_group: 256    # closed-loop trials stepped in lockstep at most (a group runs its whole run, then the next)
+# The vector kernels every job computes with. x86-64-v3: torch's, MKL's and numpy's AVX2 kernels on
+# any x86-64 CPU (an AVX-512 CPU rounds differently, so without this the same config gives other
+# maps and numbers there); native: each machine its fastest (results then depend on the CPU).
+numerics:
+  isa: x86-64-v3
 # The population of learners the evaluation experiments run: learner m babbles with seed key
 # seed_key + m (its own babbling, map initialisation and shuffling streams) and trains its own
 # map; every learner runs the same tasks, so results speak about the learner, not one draw.

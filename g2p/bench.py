@@ -14,6 +14,8 @@ Run: `python -m g2p.bench [overrides]` or `g2p bench [overrides]`. Timings are b
 
 from __future__ import annotations
 
+import contextlib
+import io
 import sys
 import tempfile
 import time
@@ -129,7 +131,9 @@ def _evaluation(cfg: dict, bc: dict, maps, out: dict) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         path = maps.save(Path(tmp) / "map.safetensors")
         log = Path(tmp) / "runs.parquet"
-        el = _best(lambda: run_evaluate(cfg, name, [0], trials, [path], log), int(bc["repeats"]))
+        # The job's own log lines (its `[rollout]` price for the report) are not the bench's output.
+        with contextlib.redirect_stdout(io.StringIO()):
+            el = _best(lambda: run_evaluate(cfg, name, [0], trials, [path], log), int(bc["repeats"]))
         steps = int(pq.read_metadata(log).metadata[b"g2p.physics_steps"])
     out["evaluate_us_per_step"] = el / steps * 1e6
     print(f"evaluate {name}, {len(trials)} trials ({steps} steps, log written): {out['evaluate_us_per_step']:.2f} us per step "

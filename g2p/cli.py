@@ -26,7 +26,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", default=None, help="output .rrd path")
 
     p = sub.add_parser("compare", help="the paper's statistics (ANOVA, Wilcoxon, paired t) on per-trial errors "
-                                       "from a CSV or Parquet file (columns trial, controller, map, error)")
+                                       "from a CSV or Parquet file: long (columns trial, controller, map, "
+                                       "error) or wide (a column per input, e.g. closed/cl_map), optionally "
+                                       "with a refinement column")
     p.add_argument("file")
     p.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. stats.n_boot=2000")
 

@@ -10,6 +10,7 @@ import contextlib
 import hashlib
 import json
 import os
+import platform
 import re
 import sys
 import time
@@ -55,6 +56,8 @@ def stage_params(cfg: Mapping[str, Any], keys: Iterable[str], extra: Mapping[str
             task = cfg["experiment"][name]["task"]
             out["task"] = {task: cfg.get("task", {}).get(task) or {}}
     out["task_modules"] = list(cfg.get("task_modules") or [])
+    if "numerics" in cfg:  # the kernels decide a job's bits: a change reruns every job
+        out["numerics"] = cfg["numerics"]
     out.update({k: v for k, v in extra.items() if k != "experiment"})
     return json.dumps(out, sort_keys=True)
 
@@ -68,6 +71,73 @@ ROLLOUT_LINE = re.compile(r"^\[rollout\] (?P<s>[0-9.e+-]+) s for (?P<n>[0-9]+) s
 
 def log_rollout(seconds: float, steps: int) -> None:
     print(f"[rollout] {float(seconds)!r} s for {int(steps)} steps", flush=True)
+
+
+# Which vector kernels every job computes with (config `numerics.isa`). torch, MKL and numpy each
+# pick their kernels for the CPU they run on at start-up, and the kernels round differently: the
+# same config trained bit-different maps on a CPU with AVX-512 than on one without, and every
+# number after the maps followed (three machines gave 4, 6 and 7 of 11 claims holding). With
+# "x86-64-v3" every job runs the AVX2 kernels of all three (and of OpenBLAS) whatever the x86-64 CPU, so a config
+# gives the same artifacts on any machine with AVX2; "native" lets each machine use its fastest.
+NUMERICS_ISAS = ("x86-64-v3", "native")
+TORCH_CAPABILITY_ENV, MKL_CBWR_ENV, NUMPY_DISABLE_ENV = "ATEN_CPU_CAPABILITY", "MKL_CBWR", "NPY_DISABLE_CPU_FEATURES"
+OPENBLAS_CORETYPE_ENV = "OPENBLAS_CORETYPE"  # numpy's and scipy's OpenBLAS: its kernels by CPU name
+_PINNED = {"x86-64-v3": {"torch": "AVX2", "mkl": "AVX2", "openblas": "Haswell"}}
+
+
+def _numpy_dispatch() -> tuple[list[str], dict[str, bool]]:
+    """numpy's runtime-dispatched kernel targets and which of them this process enabled."""
+    try:
+        from numpy._core import _multiarray_umath as um  # numpy >= 2
+    except ImportError:  # numpy 1.x
+        from numpy.core import _multiarray_umath as um
+    return list(um.__cpu_dispatch__), dict(um.__cpu_features__)
+
+
+def _beyond_avx2(target: str) -> bool:
+    return target.startswith("AVX512") or target == "X86_V4"
+
+
+def numerics_environment(cfg: Mapping[str, Any]) -> dict[str, str]:
+    """The environment that makes every job use the kernels of `numerics.isa` (empty for
+    "native", and on a CPU that is not x86-64, where the setting has no meaning)."""
+    isa = str(cfg["numerics"]["isa"])
+    if isa not in NUMERICS_ISAS:
+        raise ValueError(f"numerics.isa: {isa!r}; allowed: {list(NUMERICS_ISAS)}")
+    if isa == "native" or platform.machine().lower() not in ("x86_64", "amd64"):
+        return {}
+    dispatch, _ = _numpy_dispatch()
+    pin = _PINNED[isa]
+    return {TORCH_CAPABILITY_ENV: pin["torch"].lower(), MKL_CBWR_ENV: pin["mkl"], OPENBLAS_CORETYPE_ENV: pin["openblas"],
+            NUMPY_DISABLE_ENV: " ".join(d for d in dispatch if _beyond_avx2(d))}
+
+
+def numerics_in_use(cfg: Mapping[str, Any]) -> tuple[str, str | None]:
+    """What this process computes with, as one log line, and a warning when it is not what
+    `numerics.isa` asks for (e.g. a CPU without AVX2, or a job started outside Snakemake)."""
+    isa = str(cfg["numerics"]["isa"])
+    dispatch, on = _numpy_dispatch()
+    numpy_on = [d for d in dispatch if on.get(d)]
+    parts = [f"numerics.isa {isa}", f"numpy kernels {' '.join(numpy_on) or 'baseline'}",
+             f"MKL_CBWR {os.environ.get(MKL_CBWR_ENV, 'unset')}",
+             f"OpenBLAS core {os.environ.get(OPENBLAS_CORETYPE_ENV, 'unset')}"]
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        parts.append(f"torch kernels {torch.backends.cpu.get_cpu_capability()}")
+    wrong = []
+    if isa in _PINNED and platform.machine().lower() in ("x86_64", "amd64"):
+        if any(_beyond_avx2(d) for d in numpy_on):
+            wrong.append("numpy dispatches AVX-512 kernels")
+        if not on.get("AVX2", False):
+            wrong.append("this CPU has no AVX2")
+        if torch is not None and torch.backends.cpu.get_cpu_capability() != _PINNED[isa]["torch"]:
+            wrong.append(f"torch runs {torch.backends.cpu.get_cpu_capability()} kernels")
+        for env, want in ((MKL_CBWR_ENV, _PINNED[isa]["mkl"]), (OPENBLAS_CORETYPE_ENV, _PINNED[isa]["openblas"])):
+            if os.environ.get(env) != want:
+                wrong.append(f"{env} is not {want}")
+    warning = (f"WARNING numerics: {isa} asked for, but {'; '.join(wrong)}: this job's results may differ in their "
+               "last bits from another machine's (run it through snakemake, which sets numerics_environment)") if wrong else None
+    return ", ".join(parts), warning
 
 
 MALLOC_MMAP_THRESHOLD_ENV = "MALLOC_MMAP_THRESHOLD_"  # glibc reads it when a process starts
@@ -142,6 +212,11 @@ def job(smk) -> Iterator[dict]:
         if "pipeline" in cfg:
             torch_threads(int(cfg["pipeline"].get("torch_threads", 1)))
         yield cfg
+        if "numerics" in cfg:  # after the work: torch's kernel level is known once torch is in use
+            line, warning = numerics_in_use(cfg)
+            print(f"[{smk.rule}] {line}", flush=True)
+            if warning:
+                print(f"[{smk.rule}] {warning}", flush=True)
         print(f"[{smk.rule}] done in {time.perf_counter() - t0:.2f} s", flush=True)
     except BaseException:
         traceback.print_exc(file=stream)

@@ -408,7 +408,7 @@ def _simulate_sorted(trials: Sequence[Trial], maps: MapBank, divergence_warnings
         run.control(n)
         run.physics(n)
         run.check(n)
-        if progress is not None and (n + 1) % 500 == 0:
+        if progress is not None and ((n + 1) % 500 == 0 or n + 1 == run.n_loop):
             progress(n + 1, run.n_loop)
     res = run.result(time.perf_counter() - t_start)
     res.timing["loop_steps"] = run.n_loop

@@ -32,6 +32,7 @@ STREAMS: dict[str, tuple[str, ...]] = {
     "bench_map": ("use", "map"),                      # the training benchmark's K maps (init, shuffling)
     "calibration": (),                                # the physics calibration's activations
     "stats_bootstrap": ("pair", "refinement"),
+    "compare_bootstrap": ("pair", "refinement"),      # `g2p compare FILE`: outside data, never the study's streams
     "claim_bootstrap": ("claim",),
     "summary_bootstrap": ("group",),
 }

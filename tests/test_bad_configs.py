@@ -38,6 +38,8 @@ BAD = [
     ("+figures.sizes.x=[1,2,3]", "figures.sizes.x"),
     ("+report.bootstrap.nboot=3", "report.bootstrap.nboot"),
     ("+stats.wilcoxon.mode=x", "stats.wilcoxon.mode"),
+    ("numerics.isa=avx9", "numerics.isa"),
+    ("+numerics.threads=2", "numerics.threads"),
     ("+palette.purple='#800080'", "palette.purple"),
     ("+reference.simulation.mean.open.walk=0.1", None),  # open mapping: accepted (see test below)
     # non-finite numbers

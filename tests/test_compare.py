@@ -78,11 +78,17 @@ def test_the_command_prints_the_published_p_beside_the_anova(tmp_path, capsys):
 
 @pytest.mark.parametrize("edit, message", [
     (lambda rows: [r[:3] for r in rows], r"columns \['error'\] are missing"),
-    (lambda rows: rows[:1] + [[rows[1][0], rows[1][1], rows[1][2], "nan"]] + rows[2:], r"column 'error' is empty or NaN at row 0"),
-    (lambda rows: rows[:2] + [[rows[2][0], rows[2][1], rows[2][2], "inf"]] + rows[3:], r"error is inf at row 1"),
+    (lambda rows: rows[:1] + [[rows[1][0], rows[1][1], rows[1][2], "nan"]] + rows[2:], r"error is nan at row 0 "),
+    (lambda rows: rows[:1] + [[rows[1][0], rows[1][1], rows[1][2], ""]] + rows[2:], r"column 'error' is empty at row 0 "),
+    (lambda rows: rows[:2] + [[rows[2][0], rows[2][1], rows[2][2], "inf"]] + rows[3:], r"error is inf at row 1 "),
+    (lambda rows: rows[:2] + [[rows[2][0], rows[2][1], rows[2][2], "-0.1"]] + rows[3:], r"error is -0.1 at row 1 .*0..6.283"),
+    (lambda rows: rows[:2] + [[rows[2][0], rows[2][1], rows[2][2], "1e308"]] + rows[3:], r"error is 1e\+308 at row 1 "),
+    (lambda rows: rows[:1] + [[*r[:3], "true"] for r in rows[1:]], r"column 'error' holds true/false values"),
+    (lambda rows: [rows[0][:3] + ["trial"]] + rows[1:], r"columns \['trial'\] appear more than once"),
     (lambda rows: rows + [rows[1]], r"repeats \(trial, controller, map\) \(0, 'open', 'ol_map'\)"),
     (lambda rows: rows[:1] + [r for r in rows[1:] if r[2] != "cl_map"], r"needs inputs \[\('closed', 'cl_map'\)\]"),
-    (lambda rows: rows[:1] + [["x", *r[1:]] for r in rows[1:]], r"column 'trial' is string, not int64"),
+    (lambda rows: rows[:1] + [["x", *r[1:]] for r in rows[1:]], r"column 'trial' is 'x' at row 0 .*allowed: int64"),
+    (lambda rows: rows[:2] + [["1.5", *rows[2][1:]]] + rows[3:], r"column 'trial' is 1.5 at row 1 .*allowed: int64"),
 ])
 def test_bad_files_are_refused_naming_what_is_wrong(cfg, tmp_path, edit, message):
     path = write_csv(tmp_path / "e.csv", errors(n=8))
@@ -94,3 +100,121 @@ def test_bad_files_are_refused_naming_what_is_wrong(cfg, tmp_path, edit, message
         compare_file(path, cfg)
     with pytest.raises(ConfigError, match=r"suffix '\.txt'; allowed: \.csv or \.parquet"):
         compare_file(path.rename(tmp_path / "e.txt"), cfg)
+
+
+def write_wide(path, errs, blank=(), trial=True):
+    names = [f"{c}/{m}" for c, m in errs]
+    n = len(next(iter(errs.values())))
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow((["trial"] if trial else []) + names)
+        for t in range(n):
+            cells = ["" if (t, c, m) in blank else repr(float(e[t])) for (c, m), e in errs.items()]
+            w.writerow(([t] if trial else []) + cells)
+    return path
+
+
+def test_the_wide_layout_is_the_long_one(cfg, tmp_path):
+    # One column per input ('controller/map'), one row per task; an empty cell is a missing run.
+    errs = errors(n=12, seed=3)
+    drop = {(5, "closed", "ol_map")}
+    long = compare_file(write_csv(tmp_path / "long.csv", errs, drop=drop), cfg)
+    assert compare_file(write_wide(tmp_path / "wide.csv", errs, blank=drop), cfg).equals(long)
+    # without a trial column, row i is task i; Parquet reads as CSV does
+    assert compare_file(write_wide(tmp_path / "rows.csv", errs, blank=drop, trial=False), cfg).equals(long)
+    wide = {f"{c}/{m}": pa.array([None if (t, c, m) in drop else float(v) for t, v in enumerate(e)], pa.float64())
+            for (c, m), e in errs.items()}
+    pq.write_table(pa.table(wide), tmp_path / "wide.parquet")
+    assert compare_file(tmp_path / "wide.parquet", cfg).equals(long)
+
+
+def test_a_refinement_column_compares_each_refinement_and_flags_the_last(cfg, tmp_path):
+    by_ref = {r: errors(n=10, seed=10 + r) for r in (1, 2, 5)}
+    path = tmp_path / "refs.csv"
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["refinement", "trial", "controller", "map", "error"])
+        for r, errs in by_ref.items():
+            for (c, m), e in errs.items():
+                w.writerows([r, t, c, m, repr(float(v))] for t, v in enumerate(e))
+    out = compare_file(path, cfg).to_pylist()
+    assert sorted({r["refinement"] for r in out}) == [1, 2, 5]
+    assert {r["refinement"] for r in out if r["last_refinement"]} == {5}
+    for r, errs in by_ref.items():
+        alone = {(x["pair_id"], x["test"]): x for x in compare_file(write_csv(tmp_path / f"r{r}.csv", errs), cfg).to_pylist()}
+        for x in (x for x in out if x["refinement"] == r):
+            assert x["p_value"] == alone[(x["pair_id"], x["test"])]["p_value"]
+            assert x["mean_difference"] == alone[(x["pair_id"], x["test"])]["mean_difference"]
+
+
+def test_the_printed_table_gives_the_published_p_at_the_last_refinement_only(cfg, tmp_path, capsys):
+    path = tmp_path / "refs.csv"
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["refinement", "trial", "controller", "map", "error"])
+        for r in (1, 2):
+            for (c, m), e in errors(n=10, seed=r).items():
+                w.writerows([r, t, c, m, repr(float(v))] for t, v in enumerate(e))
+    assert cli_main(["compare", str(path), "stats.n_boot=200"]) == 0
+    anova = [ln.split() for ln in capsys.readouterr().out.splitlines() if "anova_f_oneway" in ln]
+    assert len(anova) == 4
+    published = {"1.0234e-07", "3.0927e-04"}
+    assert all(not published & set(ln) for ln in anova if ln[1] == "1")
+    assert all(published & set(ln) for ln in anova if ln[1] == "2")
+
+
+@pytest.mark.parametrize("header, row, message", [
+    (["trial", "open/ol_map", "speed"], ["0", "0.1", "3"], r"columns \['speed'\] are not part of a layout"),
+    (["trial", "open/ol_map", "error"], ["0", "0.1", "0.2"], r"mixes the long layout's columns with input columns"),
+    (["trial", "open/ol_map", "closed/cl_map"], ["0", "x", "0.2"], r"column 'open/ol_map' is 'x' at row 0 .*allowed: double"),
+    (["trial", "open/ol_map", "closed/cl_map"], ["0", "NaN", "0.2"], r"error is nan at row 0 .*an empty cell in the wide"),
+    (["trial", "open/ol_map", "closed/cl_map"], ["0", "16.2", "9.1"], r"error is 16.2 at row 0 .*in degrees must be converted"),
+    (["trial", "open/ol_map", "closed/cl_map"], ["0", "", "0.2"], r"column 'open/ol_map' has no value"),
+    (["trial", "open/ol_map", "open/ol_map"], ["0", "0.1", "0.2"], r"columns \['open/ol_map'\] appear more than once"),
+    (["trial", "open/ol_map", "closed/cl_map"], ["0", "inf", "0.2"], r"error is inf at row 0"),
+    (["refinement", "open/ol_map", "closed/cl_map"], ["-1", "0.1", "0.2"], r"refinement is -1 at row 0"),
+    (["trial", "open/ol_map", "closed/cl_map"], ["", "0.1", "0.2"], r"column 'trial' is empty at row 0"),
+    (["trial", "open/ol_map", "closed/cl_map"], ["true", "0.1", "0.2"], r"column 'trial' holds true/false values"),
+])
+def test_bad_wide_files_are_refused_naming_what_is_wrong(cfg, tmp_path, header, row, message):
+    path = tmp_path / "w.csv"
+    with open(path, "w", newline="") as f:
+        csv.writer(f).writerows([header, row, row])
+    with pytest.raises(ConfigError, match=message):
+        compare_file(path, cfg)
+
+
+def test_a_repeated_task_in_the_wide_layout_is_refused(cfg, tmp_path):
+    path = write_wide(tmp_path / "w.csv", errors(n=4))
+    with open(path) as f:
+        rows = list(csv.reader(f))
+    rows[2][0] = rows[1][0]
+    with open(path, "w", newline="") as f:
+        csv.writer(f).writerows(rows)
+    with pytest.raises(ConfigError, match=r"row 1 \(counted from 0 below the header\) repeats \(trial, controller, map\) "
+                                          r"\(0, 'open', 'ol_map'\)"):
+        compare_file(path, cfg)
+
+
+def test_files_that_are_not_tables_are_refused(cfg, tmp_path):
+    with pytest.raises(ConfigError, match=r"is a directory"):
+        compare_file(tmp_path, cfg)
+    latin = tmp_path / "latin.csv"
+    latin.write_bytes("trial,caf\xe9\n0,0.1\n".encode("latin-1"))
+    with pytest.raises(ConfigError, match=r"not UTF-8"):
+        compare_file(latin, cfg)
+
+
+def test_names_are_trimmed_in_both_layouts_and_the_printout_counts_what_was_left_out(cfg, tmp_path, capsys):
+    errs = errors(n=10, seed=5)
+    path = write_csv(tmp_path / "e.csv", errs, drop={(4, "closed", "ol_map")})
+    with open(path) as f:
+        rows = list(csv.reader(f))
+    with open(tmp_path / "spaced.csv", "w", newline="") as f:
+        csv.writer(f).writerows([rows[0]] + [[r[0], f" {r[1]}", f"{r[2]} ", r[3]] for r in rows[1:]])
+    assert compare_file(tmp_path / "spaced.csv", cfg).equals(compare_file(path, cfg))
+    assert cli_main(["compare", str(path), "stats.n_boot=200"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].split()[1:3] == ["n", "left"]
+    closed = [ln.split() for ln in out if ln.startswith("closed") and "anova" in ln]
+    assert closed and closed[0][1:3] == ["9", "1"], closed  # 9 paired tasks, 1 with one input only

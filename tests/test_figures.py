@@ -17,7 +17,7 @@ import pytest
 from matplotlib.colors import to_hex
 from matplotlib.container import BarContainer, ErrorbarContainer
 
-from g2p.analysis.population import group_key, group_rngs, population_summary
+from g2p.analysis.population import group_rngs, population_summary
 from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import write_table
 from g2p.figures import (
@@ -567,7 +567,7 @@ def test_learners_figure_draws_each_learner_the_population_mean_and_published(tm
     assert len(cont) == 1
     cells = [0.1 + 0.02 * k + 0.005 * t for k in range(3) for t in range(4) if (k, t) != (2, 0)]
     assert cont[0].lines[0].get_ydata()[0] == pytest.approx(np.mean(cells))
-    mean, lo, hi = population_interval(m, "closed", 0.95, 500, rng_for(group_key("cyclical", "closed")))
+    mean, lo, hi = population_interval(m, "closed", 0.95, 500, rng_for)
     assert lo < mean < hi and mean == pytest.approx(np.mean(cells))
     # the tables' interval for the same group (population_summary: summary.md, the report), not another draw
     row = next(r for r in population_summary(m, 500, 0.95, group_rngs(7)).to_pylist()
@@ -615,6 +615,6 @@ def test_job_config_is_compared_in_full_but_shown_short(cfg):
     jc = JobConfig.of(cfg, ("figures", "palette"), "delay")
     assert repr(jc) == repr(json.loads(stage_params(cfg, ("figures", "palette"), {"experiment": "delay"})))
     assert jc["palette"] == cfg["palette"] and jc["experiment_name"] == "delay"
-    assert f"{jc}".startswith("sections experiment delay, figures, palette (sha256 ")
+    assert f"{jc}".startswith("sections experiment delay, figures, numerics, palette (sha256 ")
     changed = JobConfig.of({**cfg, "palette": {**cfg["palette"], "open": "#000001"}}, ("figures", "palette"), "delay")
     assert repr(changed) != repr(jc) and str(changed) != str(jc)

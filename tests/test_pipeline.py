@@ -28,7 +28,7 @@ from g2p.analysis.tables import metrics_from_files
 from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import read_meta
 from g2p.inverse_map import MapBank
-from g2p.pipeline import MALLOC_MMAP_THRESHOLD_ENV, malloc_environment
+from g2p.pipeline import MALLOC_MMAP_THRESHOLD_ENV, NUMERICS_ISAS, malloc_environment, numerics_environment
 
 REPO = Path(__file__).resolve().parents[1]
 QUICK = ["preset=quick"]
@@ -302,6 +302,59 @@ def test_the_mmap_threshold_keeps_growing_pools_from_fragmenting_the_heap(run_di
         peak[nbytes], live = map(int, out.stdout.split())
     assert live == 143
     assert peak[1 << 20] < peak[0] - 30, peak
+
+
+TRAIN_ONE = """
+import hashlib, json, numpy as np, torch
+from g2p import config
+from g2p.inverse_map import init_maps
+from g2p.pipeline import numerics_in_use
+from g2p.training import train
+torch.set_num_threads(1)
+cfg = config.load([])
+rng = np.random.default_rng(0)
+x, y = rng.normal(size=(3000, 6)), rng.uniform(size=(3000, 3))
+res = train(init_maps(2, [np.random.default_rng(k) for k in range(2)], 15, "float32"), [(x, y)] * 2,
+            [np.random.default_rng(9 + k) for k in range(2)], dict(cfg["map"], max_epochs=3))
+w = np.concatenate([res.maps.W1.ravel(), res.maps.W2.ravel(), res.maps.b1.ravel(), res.maps.b2.ravel()])
+q = np.exp(np.linspace(-5, 5, 10001)) + np.sin(np.linspace(0, 40, 10001))
+line, warning = numerics_in_use(cfg)
+print(json.dumps({"maps": hashlib.sha256(w.tobytes()).hexdigest(), "numpy": hashlib.sha256(q.tobytes()).hexdigest(),
+                  "line": line, "warning": warning}))
+"""
+
+
+def _train_one(extra: dict) -> dict:
+    env = {k: v for k, v in os.environ.items() if k not in ("ATEN_CPU_CAPABILITY", "MKL_CBWR", "NPY_DISABLE_CPU_FEATURES",
+                                                             "MKL_ENABLE_INSTRUCTIONS", "OPENBLAS_CORETYPE")}
+    env.update(extra)
+    out = subprocess.run([sys.executable, "-c", TRAIN_ONE], capture_output=True, text=True, check=True, env=env)
+    return json.loads(out.stdout.splitlines()[-1])
+
+
+@pytest.mark.skipif(platform.machine().lower() not in ("x86_64", "amd64"), reason="numerics.isa pins x86-64 kernels only")
+def test_pinned_numerics_give_an_avx2_machines_bits(run_dir, quick_cfg):
+    """numerics.isa x86-64-v3 reaches every job through its environment, and a job then computes
+    what a CPU without AVX-512 computes: here emulated by also restricting MKL to AVX2 instructions,
+    as MKL's dispatch on such a CPU would."""
+    pinned = numerics_environment(quick_cfg)
+    assert (pinned["ATEN_CPU_CAPABILITY"], pinned["MKL_CBWR"], pinned["OPENBLAS_CORETYPE"]) == ("avx2", "AVX2", "Haswell")
+    assert numerics_environment({"numerics": {"isa": "native"}}) == {}
+    with pytest.raises(ValueError, match=r"numerics.isa: 'avx9'; allowed: \['x86-64-v3', 'native'\]"):
+        numerics_environment({"numerics": {"isa": "avx9"}})
+    assert NUMERICS_ISAS == ("x86-64-v3", "native")
+    here = _train_one(pinned)
+    assert "torch kernels AVX2" in here["line"] and "AVX512" not in here["line"] and here["warning"] is None, here
+    avx2_cpu = _train_one({**pinned, "MKL_ENABLE_INSTRUCTIONS": "AVX2"})
+    assert (avx2_cpu["maps"], avx2_cpu["numpy"]) == (here["maps"], here["numpy"])
+    # unpinned, the process is told so (on an AVX-512 CPU it also computes other bits)
+    assert _train_one({})["warning"] is not None
+    # every job of the quick run logged the pinned kernels, and those that trained ran torch's AVX2 ones
+    lines = [line for f in (run_dir["dir"] / "logs").glob("*/*.log") for line in f.read_text().splitlines()
+             if "numerics" in line]
+    assert lines and not [ln for ln in lines if "WARNING" in ln], lines[:3]
+    assert any("torch kernels AVX2" in ln for ln in lines)
+    assert all("numerics.isa x86-64-v3" in ln for ln in lines)
 
 
 @pytest.mark.parametrize("torch_first", [False, True])

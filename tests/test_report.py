@@ -36,7 +36,7 @@ from g2p.experiments.spec import shards
 from g2p.plant.standing import standing_chassis_height
 from g2p.report import checks as ck
 from g2p.report import robustness as rb
-from g2p.report.build import evaluate_claims, write_report, write_report_job
+from g2p.report.build import evaluate_claims, value_cell, write_report, write_report_job
 from g2p.report.claims import Context
 from g2p.report.settings import load_settings
 
@@ -316,6 +316,25 @@ def test_learning_plateau_checks_the_sd_curve_too(base_cfg, tmp_path):
     assert any("sd curve" in n for n in lp.outcome.notes)
 
 
+def test_learning_plateau_headline_is_na_when_the_run_ends_by_plateau_by(base_cfg, tmp_path):
+    # A run whose refinements end at plateau_by cannot show a plateau: its checks say "no data",
+    # and the headline must not print a refinement number beside them.
+    by = load_settings(base_cfg).claims[4].params["plateau_by"]
+    cfg = copy.deepcopy(base_cfg)
+    cfg["experiment"]["switched_maps"]["refinements"] = int(by)
+    rows = paper_like(cfg)
+    rows["switched_maps"] = [r for r in rows["switched_maps"] if r[S.REFINEMENT] <= by]
+    res = {r.id: r for r in evaluate_claims(cfg, write_study(tmp_path, cfg, rows))}
+    lp = res["learning_plateau"]
+    plateau_checks = [c for c in lp.checks if "plateaus early" in c.label]
+    assert len(plateau_checks) == 2 and all(c.status == ck.NA for c in plateau_checks)
+    cell = value_cell(lp)
+    assert cell.startswith("n/a") and f"refinement {by:g}" in cell, cell
+    # The full-length run keeps its number in the headline.
+    full = {r.id: r for r in evaluate_claims(base_cfg, write_study(tmp_path / "full", base_cfg, paper_like(base_cfg)))}
+    assert not value_cell(full["learning_plateau"]).startswith("n/a")
+
+
 def test_new_task_claim_catches_a_late_rise(base_cfg, tmp_path):
     # Falls steeply over the first half, then climbs back by 0.05 rad: overall slope < 0, but the
     # last half rises by more than late_rise_max.
@@ -333,6 +352,24 @@ def test_new_task_claim_catches_a_late_rise(base_cfg, tmp_path):
     assert res.verdict == ck.PARTLY
 
 
+def test_same_task_claim_catches_a_late_rise(base_cfg, tmp_path):
+    # The error at the last refinement is below the first, yet it climbs back over the last half:
+    # "improving with the data coming from each experience" does not hold all the way.
+    rows = paper_like(base_cfg)
+    for r in rows["refine_same_task"]:
+        k = r[S.REFINEMENT]
+        r[S.ERROR] = (0.5 - 0.06 * k if k <= REFINEMENTS // 2 else 0.14 + 0.01 * (k - REFINEMENTS // 2)) + 0.001 * r[S.TRIAL]
+    res = {r.id: r for r in evaluate_claims(base_cfg, write_study(tmp_path, base_cfg, rows))}["same_task_improves"]
+    drops = [c for c in res.checks if "first refinement" in c.label]
+    rises = [c for c in res.checks if "rise" in c.label]
+    assert len(drops) == len(rises) == 3
+    assert all(c.status == ck.PASS for c in drops) and all(c.status == ck.FAIL for c in rises)
+    span = REFINEMENTS - (REFINEMENTS // 2 + 1)
+    assert rises[0].estimate == pytest.approx(0.01 * span, rel=1e-9)
+    assert res.verdict == ck.PARTLY
+    assert res.outcome.value == min(c.estimate for c in drops)  # the headline stays the smallest drop
+
+
 def test_babbling_claim_needs_its_durations(base_cfg, tmp_path):
     cfg = copy.deepcopy(base_cfg)
     rows = paper_like(cfg)
@@ -346,6 +383,7 @@ def test_babbling_claim_needs_its_durations(base_cfg, tmp_path):
 def test_new_claim_settings_are_validated(base_cfg):
     for cid, key, value, match in (
             ("new_task_generalizes", "late_rise_max", -0.1, r"late_rise_max: -0.1; allowed: a finite number >= 0"),
+            ("same_task_improves", "late_rise_max", float("nan"), r"late_rise_max: nan; allowed: a finite number >= 0"),
             ("same_task_improves", "rows", [["sideways", "ol_map"]], r"rows\[0\]: .*controller open or closed"),
             ("short_babbling_suffices", "long_babbling", 30.0, r"long_babbling: 30.0; allowed: a duration .* longer"),
             ("short_babbling_suffices", "max_error", "small", r"max_error: 'small'; allowed: a finite number"),
@@ -365,6 +403,8 @@ def test_posture_flips_when_the_open_loop_stands(base_cfg, tmp_path):
     assert res["posture_collapse"].verdict == ck.PARTLY
     assert res["posture_collapse"].checks[0].status == ck.FAIL   # OL collapses: no
     assert res["posture_collapse"].checks[1].status == ck.PASS   # CL holds: yes
+    assert f"0 of {LEARNERS} runs end beyond it" in res["posture_collapse"].checks[0].note  # no leg collapses
+    assert f"0 of {LEARNERS} runs end beyond it" in res["posture_collapse"].checks[1].note
     root2 = write_study(tmp_path / "b", base_cfg, paper_like(base_cfg),
                         raw=posture_raw(base_cfg, open_sink=0.0, closed_sink=0.5, closed_q_err=0.5))
     assert verdicts(base_cfg, root2)["posture_collapse"] == ck.NOT_HOLD
@@ -391,6 +431,9 @@ def test_diverged_runs_are_counted_not_averaged(base_cfg, tmp_path):
     cl = {(r[S.LEARNER], r[S.TRIAL]): r[S.ERROR] for r in rows["cyclical"] if r[S.CONTROLLER] == "closed"}
     want = np.mean([kept[k] - cl[k] for k in kept if math.isfinite(cl[k])])
     assert cyc.estimate == pytest.approx(want, rel=1e-12)
+    # "in all cases": the note counts the single runs the mean speaks for
+    wins = sum(cl[k] < kept[k] for k in kept if math.isfinite(cl[k]))
+    assert f"CL below OL in {wins} of {len(kept) - 1} (map, task) runs" in cyc.note, cyc.note
     assert c.verdict == ck.PARTLY
     assert "1 diverged run counted, not averaged" in cyc.text()
 

@@ -257,6 +257,18 @@ def test_lockstep_groups_change_no_number(cfg, legs, trained_maps):
         simulate(trials, trained_maps, group_size=0)
 
 
+def test_progress_ends_at_its_total(cfg, legs, trained_maps):
+    # Progress counts the closed loops' lockstep steps over all groups; its last call is the total,
+    # also when a group's length is not a multiple of the reporting interval.
+    trials = [Trial(reference(cfg, seed=30 + k, n=700 + 130 * k), legs["in_air"], "closed", map_index=k % 2,
+                    **GAINS, delay=k % 2, label=f"c{k}") for k in range(3)]
+    calls = []
+    simulate(trials, trained_maps, group_size=1, progress=lambda done, total: calls.append((done, total)))
+    total = sum(t.reference.shape[0] for t in trials)
+    assert calls[-1] == (total, total), calls
+    assert all(t == total for _, t in calls) and [d for d, _ in calls] == sorted(d for d, _ in calls)
+
+
 def test_closed_loop_uses_its_own_timestep_in_a_mixed_batch(cfg, legs, trained_maps):
     spec = build_spec("in_air", cfg["plant"])
     spec.option.timestep = 2 * DT

@@ -188,6 +188,9 @@ def test_slurm_run_is_identical_to_local(tmp_path, cluster, local_run):
     assert _finished_rules(log) == local_run["rules"]
     # Byte-identical: the metrics hold no wall time, host or path, so a run anywhere writes the same file.
     assert (workdir / TARGET).read_bytes() == local_run["metrics"]
+    # numerics.isa reached every job through sbatch (--export=ALL): each ran the pinned kernels.
+    lines = [ln for f in (workdir / "logs").glob("*/*.log") for ln in f.read_text().splitlines() if "numerics" in ln]
+    assert lines and all("numerics.isa x86-64-v3" in ln and "WARNING" not in ln for ln in lines), lines[:3]
 
 
 def _cancel_a_running_job(proc: subprocess.Popen, log: Path) -> str:

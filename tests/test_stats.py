@@ -300,6 +300,31 @@ def test_population_summary_per_group():
     assert {r["design"] for r in one} == {pop.NESTED} and {r["n_learners"] for r in one} == {1}
 
 
+def test_the_same_runs_get_the_same_interval_under_any_name():
+    # delay 0 copies cyclical's closed loop, and at refinement 1 a CL-map run and an OL-map run are
+    # the same computation: each table names them apart, yet one sample draws one interval.
+    # A different sample draws another.
+    rng = np.random.default_rng(3)
+    err = {(m, t): 0.1 + 0.02 * m + 0.01 * rng.uniform() for m in range(3) for t in range(6)}
+    groups = [("cyclical", "closed", "", "main"), ("delay", "closed", "delay=0", "main"), ("delay", "closed", "delay=2", "main"),
+              ("switched_maps", "closed", "", "cl_map"), ("switched_maps", "closed", "", "ol_map")]
+    rows = []
+    for exp, c, cond, mp in groups:
+        bump = 0.05 if cond == "delay=2" else 0.0
+        rows += [{S.EXPERIMENT: exp, S.TRIAL: t, S.LEARNER: m, S.CONTROLLER: c, S.CONDITION: cond,
+                  S.CONDITION_VALUE: math.nan, S.MAP: mp, S.REFINEMENT: 1, S.PLANT: "in_air", S.RMSE_HIP: e,
+                  S.RMSE_KNEE: e, S.ERROR: e + bump, S.N_FRAMES: 10, S.FORWARD_TRAVEL: 0.0, S.CHASSIS_DROP: 0.0,
+                  S.DIVERGED: False, S.DIVERGENCE_REASON: ""} for (m, t), e in err.items()]
+    table = pa.Table.from_pylist(rows, schema=S.METRICS_SCHEMA)
+    out = {(r[S.EXPERIMENT], r[S.CONDITION], r[S.MAP]): (r["ci_low"], r["ci_high"])
+           for r in pop.population_summary(table, 300, 0.95, pop.group_rngs(2019)).to_pylist()}
+    same = {out[("cyclical", "", "main")], out[("delay", "delay=0", "main")], out[("switched_maps", "", "cl_map")],
+            out[("switched_maps", "", "ol_map")]}
+    assert len(same) == 1, out
+    lo, hi = out[("delay", "delay=2", "main")]
+    assert (lo - 0.05, hi - 0.05) != pytest.approx(next(iter(same)), abs=1e-12)  # another sample, another draw
+
+
 def test_bootstrap_in_pair_stats_is_seeded(settings):
     table = metrics_table(values(12, 2))
     one, two = st.pair_stats(table, settings).to_pylist(), st.pair_stats(table, settings).to_pylist()

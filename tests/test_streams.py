@@ -50,6 +50,8 @@ def _uses(cfg: dict) -> dict[tuple, np.random.Generator]:
     for pair in range(4):
         for r in range(1, 30):
             add("stats_bootstrap", pair, r)
+        for r in range(3):
+            add("compare_bootstrap", pair, r)
     for c in range(20):
         add("claim_bootstrap", c)
     for g in range(5):

@@ -104,6 +104,7 @@ claims:
     experiment: refine_same_task
     rows: [[open, ol_map], [closed, cl_map], [open, cl_map]]   # every row the experiment runs
     margin: 0.0          # rad; mean paired error at the first refinement − at the last must exceed it, per row
+    late_rise_max: 0.01  # rad; and the fitted rise over the last half of the refinements (slope × span) at most this
 
   new_task_generalizes:
     title: Refining on new tasks back to back still reduces the error (no over-fitting)

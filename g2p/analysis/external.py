@@ -3,14 +3,24 @@
 Checks the published p-values (or any other study's) with the tests the statistics stage runs
 on this pipeline's own runs (`g2p.analysis.stats.compare_paired`: scipy's f_oneway, the Wilcoxon
 signed-rank and the paired t test, with effect sizes and a bootstrap interval of the mean
-difference). FILE is a CSV or Parquet table with one row per task and input: `trial` (the task,
-an integer), `controller` and `map` (the input, as conf/stats names them: open/closed,
-ol_map/cl_map) and `error` (rad), e.g. the 50 last-refinement errors of each row of experiment
-10. Every configured pair (`stats.pairs`) is compared on the trials both of its inputs have.
+difference). FILE is a CSV or Parquet table in one of two layouts:
+
+- long: one row per task and input, columns `trial` (the task, an integer), `controller` and
+  `map` (the input, as conf/stats names them: open/closed, ol_map/cl_map) and `error` (rad);
+- wide: one row per task, one column per input named `controller/map` (e.g. `closed/cl_map`),
+  and a `trial` column (without one, row i is task i); an empty cell: that task lacks that input.
+
+Errors are tracking errors in rad: finite, 0..2π (`MAX_ERROR`); a NaN is refused, never read as a
+missing run. Names are trimmed of spaces in both layouts. Rows in messages count from 0 below the
+header. Either layout may carry a `refinement` column (an integer): each refinement is then compared on its own
+and the last one is flagged, as the statistics stage does; without it the file is one comparison,
+e.g. the 50 last-refinement errors of each row of experiment 10. Every configured pair
+(`stats.pairs`) is compared on the trials both of its inputs have.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -19,68 +29,193 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
-from g2p.analysis.stats import OK, bootstrap_rng, compare_paired
+from g2p import streams
+from g2p.analysis.stats import OK, compare_paired
 from g2p.analysis.stats_settings import ANOVA, load_settings
 from g2p.artifacts import schema as S
 from g2p.config import ConfigError
 
-COLUMNS = {"trial": pa.int64(), "controller": pa.string(), "map": pa.string(), "error": pa.float64()}
-REFINEMENT = 0  # the bootstrap stream's refinement key for outside data (the study's refinements are 1..R)
+TRIAL, CONTROLLER, MAP, ERROR, REFINEMENT = "trial", "controller", "map", "error", "refinement"
+COLUMNS = {TRIAL: pa.int64(), CONTROLLER: pa.string(), MAP: pa.string(), ERROR: pa.float64()}
+NO_REFINEMENT = 0  # a file without a refinement column: one comparison, keyed 0
+LAYOUTS = (f"long: columns {list(COLUMNS)} (and optionally {REFINEMENT!r}); wide: a column per input named "
+           f"'controller/map', e.g. 'closed/cl_map', and optionally {TRIAL!r} and {REFINEMENT!r}")
 
 
-def read_errors(path: str | Path) -> pa.Table:
-    """FILE's four columns, checked: present, of their type, finite errors, one row per (trial, input)."""
-    path = Path(path)
+MAX_ERROR = 2 * math.pi  # rad: no joint-angle RMSE exceeds a full turn (a larger value is degrees, or not an error)
+
+
+def _row(i: int) -> str:
+    return f"row {i} (counted from 0 below the header)"
+
+
+def _read(path: Path) -> pa.Table:
+    if path.is_dir():
+        raise ConfigError(f"{path}: is a directory; allowed: a .csv or .parquet table of per-trial errors")
     if not path.is_file():
         raise ConfigError(f"{path}: no such file; allowed: a .csv or .parquet table of per-trial errors")
     if path.suffix.lower() == ".csv":
         from pyarrow import csv
 
         try:
-            table = csv.read_csv(path)
+            # Only an empty cell is missing: 'nan', 'NaN' and 'inf' stay numbers (refused below as not
+            # finite), so a NaN-marked run is never taken for a run that is absent.
+            table = csv.read_csv(path, convert_options=csv.ConvertOptions(null_values=[""], strings_can_be_null=True))
         except pa.ArrowInvalid as exc:
             raise ConfigError(f"{path}: not a readable CSV table: {exc}") from None
+        except UnicodeDecodeError:
+            raise ConfigError(f"{path}: not UTF-8 text; allowed: a UTF-8 CSV table") from None
     elif path.suffix.lower() == ".parquet":
         import pyarrow.parquet as pq
 
-        table = pq.read_table(path)
+        try:
+            table = pq.read_table(path)
+        except (pa.ArrowInvalid, OSError) as exc:
+            raise ConfigError(f"{path}: not a readable Parquet table: {exc}") from None
     else:
         raise ConfigError(f"{path}: suffix {path.suffix!r}; allowed: .csv or .parquet")
+    try:
+        names = list(table.column_names)
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: its column names are not UTF-8; allowed: UTF-8 names") from None
+    twice = sorted({c for c in names if names.count(c) > 1})
+    if twice:
+        raise ConfigError(f"{path}: columns {twice} appear more than once; allowed: each column once")
+    return table
+
+
+def _column(path: Path, table: pa.Table, name: str, typ: pa.DataType, label: str | None = None) -> pa.Array:
+    """Column `name` as `typ`: a bool column is refused (true/false is no number), and a value that
+    does not convert is named with its row."""
+    label = label or name
+    col = table[name].combine_chunks()
+    if pa.types.is_boolean(col.type):
+        raise ConfigError(f"{path}: column {label!r} holds true/false values; allowed: {typ} values")
+    try:
+        return pc.cast(col, typ)
+    except (pa.ArrowInvalid, pa.ArrowNotImplementedError):
+        pass
+    for i, v in enumerate(col.to_pylist()):  # only on the way to the error: find the first value that fails
+        if v is None:
+            continue
+        try:
+            pc.cast(pa.array([v], col.type), typ)
+        except (pa.ArrowInvalid, pa.ArrowNotImplementedError):
+            raise ConfigError(f"{path}: column {label!r} is {v!r} at {_row(i)}; allowed: {typ} values") from None
+    raise ConfigError(f"{path}: column {label!r} is {col.type}, not {typ}")
+
+
+def _no_nulls(path: Path, col: pa.Array, label: str) -> None:
+    if col.null_count:
+        first = int(np.flatnonzero(pc.is_null(col).to_numpy(zero_copy_only=False))[0])
+        raise ConfigError(f"{path}: column {label!r} is empty at {_row(first)} ({col.null_count} such rows); "
+                          "allowed: a value in every row (leave out a run that diverged)")
+
+
+def _names(col: pa.Array) -> pa.Array:
+    return pc.utf8_trim_whitespace(col)  # ' open' is open, as a wide header's ' open/ol_map' is
+
+
+def _long(path: Path, table: pa.Table) -> dict[str, pa.Array]:
     missing = [c for c in COLUMNS if c not in table.column_names]
     if missing:
-        raise ConfigError(f"{path}: columns {missing} are missing (has {table.column_names}); allowed: a table with "
-                          f"columns {list(COLUMNS)}")
+        raise ConfigError(f"{path}: columns {missing} are missing (has {table.column_names}); allowed layouts: {LAYOUTS}")
     out = {}
     for c, typ in COLUMNS.items():
-        try:
-            out[c] = pc.cast(table[c], typ)
-        except (pa.ArrowInvalid, pa.ArrowNotImplementedError):
-            raise ConfigError(f"{path}: column {c!r} is {table[c].type}, not {typ}") from None
-        if out[c].null_count:  # (the CSV reader reads nan and NaN as empty)
-            first = int(np.flatnonzero(pc.is_null(out[c]).to_numpy(zero_copy_only=False))[0])
-            raise ConfigError(f"{path}: column {c!r} is empty or NaN at row {first} ({out[c].null_count} such rows); "
-                              "allowed: a value in every row (leave out a run that diverged)")
+        out[c] = _column(path, table, c, typ)
+        _no_nulls(path, out[c], c)
+    out[CONTROLLER], out[MAP] = _names(out[CONTROLLER]), _names(out[MAP])
+    return out
+
+
+def _wide(path: Path, table: pa.Table, inputs: list[str]) -> dict[str, pa.Array]:
+    """The long columns of a wide table: one row per (task, input) with an error, in file order."""
+    n = table.num_rows
+    if TRIAL in table.column_names:
+        trial = _column(path, table, TRIAL, pa.int64())
+        _no_nulls(path, trial, TRIAL)
+        trial = trial.to_numpy()
+    else:
+        trial = np.arange(n, dtype=np.int64)
+    trials, controllers, maps, errors, rows = [], [], [], [], []
+    for name in inputs:
+        controller, map_ = (part.strip() for part in name.split("/"))
+        col = _column(path, table, name, pa.float64())
+        keep = ~pc.is_null(col).to_numpy(zero_copy_only=False)
+        if not keep.any():
+            raise ConfigError(f"{path}: column {name!r} has no value; allowed: an error (rad) for at least one task")
+        trials.append(trial[keep])
+        controllers += [controller] * int(keep.sum())
+        maps += [map_] * int(keep.sum())
+        errors.append(col.to_numpy(zero_copy_only=False)[keep])
+        rows.append(np.flatnonzero(keep))
+    out = {TRIAL: pa.array(np.concatenate(trials), pa.int64()), CONTROLLER: pa.array(controllers, pa.string()),
+           MAP: pa.array(maps, pa.string()), ERROR: pa.array(np.concatenate(errors), pa.float64())}
+    out["_row"] = pa.array(np.concatenate(rows), pa.int64())
+    return out
+
+
+def read_errors(path: str | Path) -> pa.Table:
+    """FILE as the long layout (trial, controller, map, error, refinement), checked: a known layout,
+    every column of its type, finite errors, one error per (refinement, trial, input)."""
+    path = Path(path)
+    table = _read(path)
+    names = table.column_names
+    inputs = [c for c in names if c.count("/") == 1 and all(p.strip() for p in c.split("/"))]
+    if inputs and any(c in names for c in (CONTROLLER, MAP, ERROR)):
+        raise ConfigError(f"{path}: mixes the long layout's columns with input columns {inputs}; allowed layouts: {LAYOUTS}")
+    known = set(inputs) | {TRIAL, REFINEMENT} | (set() if inputs else set(COLUMNS))
+    unknown = [c for c in names if c not in known]
+    if unknown:
+        raise ConfigError(f"{path}: columns {unknown} are not part of a layout (has {names}); allowed layouts: {LAYOUTS}")
+    out = _wide(path, table, inputs) if inputs else _long(path, table)
+    row = out.pop("_row", None)
+    row = np.arange(len(out[ERROR])) if row is None else row.to_numpy()  # the file's row of each error
+    if REFINEMENT in names:
+        ref = _column(path, table, REFINEMENT, pa.int64())
+        _no_nulls(path, ref, REFINEMENT)
+        out[REFINEMENT] = pa.array(ref.to_numpy()[row], pa.int64())
+        bad = np.flatnonzero(out[REFINEMENT].to_numpy() < 0)
+        if bad.size:
+            raise ConfigError(f"{path}: refinement is {out[REFINEMENT][int(bad[0])]} at {_row(int(row[bad[0]]))}; "
+                              "allowed: integers >= 0")
+    else:
+        out[REFINEMENT] = pa.array(np.full(len(out[ERROR]), NO_REFINEMENT), pa.int64())
     t = pa.table(out)
-    err = t["error"].to_numpy()
+    if t.num_rows == 0:
+        raise ConfigError(f"{path}: holds no error; allowed layouts: {LAYOUTS}")
+    err = t[ERROR].to_numpy()
     bad = np.flatnonzero(~np.isfinite(err))
     if bad.size:
-        raise ConfigError(f"{path}: error is {err[bad[0]]} at row {int(bad[0])}; allowed: finite errors in rad "
-                          "(leave out a run that diverged)")
-    keys = list(zip(*(t[c].to_pylist() for c in ("trial", "controller", "map"))))
+        raise ConfigError(f"{path}: error is {err[bad[0]]} at {_row(int(row[bad[0]]))}; allowed: finite errors in rad "
+                          "(leave out a run that diverged: an empty cell in the wide layout)")
+    bad = np.flatnonzero((err < 0) | (err > MAX_ERROR))
+    if bad.size:
+        raise ConfigError(f"{path}: error is {err[bad[0]]} at {_row(int(row[bad[0]]))}; allowed: a tracking error "
+                          f"(an RMSE of joint angles) in rad, 0..{MAX_ERROR:.4g} (values in degrees must be converted)")
+    keys = list(zip(*(t[c].to_pylist() for c in (REFINEMENT, TRIAL, CONTROLLER, MAP))))
     seen: set = set()
     for i, k in enumerate(keys):
         if k in seen:
-            raise ConfigError(f"{path}: row {i} repeats (trial, controller, map) {k}; allowed: one error per task and input")
+            what = "(refinement, trial, controller, map)" if REFINEMENT in names else "(trial, controller, map)"
+            shown = k if REFINEMENT in names else k[1:]
+            raise ConfigError(f"{path}: {_row(int(row[i]))} repeats {what} {shown}; allowed: one error per task and input")
         seen.add(k)
     return t
 
 
 def compare_file(path: str | Path, cfg: Mapping[str, Any]) -> pa.Table:
-    """STATS_SCHEMA rows: every configured pair compared on FILE's errors (see the module doc)."""
+    """STATS_SCHEMA rows: every configured pair compared on FILE's errors (see the module doc),
+    per refinement when the file has them. The bootstrap draws from its own stream
+    (`compare_bootstrap`), never one of the study's."""
     settings = load_settings(cfg)
     t = read_errors(path)
-    err = {(tr, c, m): e for tr, c, m, e in zip(*(t[k].to_pylist() for k in COLUMNS))}
-    inputs = sorted({(c, m) for _, c, m in err})
+    err = {(r, tr, c, m): e for r, tr, c, m, e in zip(*(t[k].to_pylist() for k in (REFINEMENT, TRIAL, CONTROLLER, MAP, ERROR)))}
+    inputs = sorted({(c, m) for _, _, c, m in err})
+    refinements = sorted({r for r, *_ in err})
+    trials_of: dict[tuple, set] = {}  # (refinement, controller, map) -> its trials
+    for r, tr, c, m in err:
+        trials_of.setdefault((r, c, m), set()).add(tr)
     rows = []
     for i, pair in enumerate(settings.pairs):
         need = [(a.controller, a.map) for a in (pair.a, pair.b)]
@@ -88,30 +223,44 @@ def compare_file(path: str | Path, cfg: Mapping[str, Any]) -> pa.Table:
         if absent:
             raise ConfigError(f"{path}: pair {pair.id!r} needs inputs {absent} (controller, map), which the file does not "
                               f"have; it has {inputs}")
-        trials = sorted({tr for tr, c, m in err if (c, m) == need[0]} & {tr for tr, c, m in err if (c, m) == need[1]})
-        if not trials:
-            raise ConfigError(f"{path}: pair {pair.id!r}: no trial has an error under both {need[0]} and {need[1]}")
-        a = np.array([err[(tr, *need[0])] for tr in trials])
-        b = np.array([err[(tr, *need[1])] for tr in trials])
-        only = len({tr for tr, c, m in err if (c, m) in need}) - len(trials)
-        rows += compare_paired(a, b, pair.a, pair.b, settings, bootstrap_rng(settings, i, REFINEMENT), pair_id=pair.id,
-                               refinement=REFINEMENT, last_refinement=True, n_dropped=only,
-                               dropped=f"{only} trial(s) with only one of the two inputs" if only else "")
+        done = 0
+        for r in refinements:
+            has = [trials_of.get((r, *x), set()) for x in need]
+            trials = sorted(has[0] & has[1])
+            if not trials:
+                continue
+            a = np.array([err[(r, tr, *need[0])] for tr in trials])
+            b = np.array([err[(r, tr, *need[1])] for tr in trials])
+            only = len(has[0] | has[1]) - len(trials)
+            rng = streams.rng(settings.bootstrap_seed, "compare_bootstrap", i, r)
+            rows += compare_paired(a, b, pair.a, pair.b, settings, rng, pair_id=pair.id, refinement=r,
+                                   last_refinement=r == refinements[-1], n_dropped=only,
+                                   dropped=f"{only} trial(s) with only one of the two inputs" if only else "")
+            done += 1
+        if not done:
+            raise ConfigError(f"{path}: pair {pair.id!r}: no trial has an error under both {need[0]} and {need[1]}"
+                              + (" at the same refinement" if len(refinements) > 1 else ""))
     return pa.Table.from_pylist(rows, schema=S.STATS_SCHEMA)
 
 
 def format_comparison(table: pa.Table, cfg: Mapping[str, Any]) -> str:
-    """A plain-text table of `compare_file`'s rows, the published ANOVA p-value beside the ANOVA."""
+    """A plain-text table of `compare_file`'s rows, the published ANOVA p-value beside the ANOVA of
+    the last refinement (the paper's test is on the last-refinement errors). "left out": trials
+    with an error under only one of the pair's inputs."""
     settings = load_settings(cfg)
     published = {p.id: p.published_anova_p for p in settings.pairs}
     level = f"{100 * settings.ci_level:g} %"
-    lines = [f"{'pair':<34} {'n':>3} {'mean A':>8} {'mean B':>8} {'A - B [' + level + ' interval]':>28} {'test':<20} "
-             f"{'statistic':>10} {'p':>11} {'published p':>11}  effect size"]
+    per_ref = len(set(table[S.REFINEMENT].to_pylist())) > 1
+    ref_head = f"{'ref':>4} " if per_ref else ""
+    lines = [f"{'pair':<34} {ref_head}{'n':>5} {'left out':>8} {'mean A':>8} {'mean B':>8} "
+             f"{'A - B [' + level + ' interval]':>28} {'test':<20} {'statistic':>10} {'p':>11} {'published p':>11}  "
+             "effect size"]
     for r in table.to_pylist():
-        pub = published.get(r[S.PAIR_ID]) if r[S.TEST] == ANOVA else None
+        pub = published.get(r[S.PAIR_ID]) if r[S.TEST] == ANOVA and r[S.LAST_REFINEMENT] else None
         note = "" if r[S.OUTCOME] == OK else f"  ({r[S.OUTCOME]})"
         diff = f"{r[S.MEAN_DIFFERENCE]:+.4f} [{r[S.CI_LOW]:+.4f}, {r[S.CI_HIGH]:+.4f}]"
-        lines.append(f"{r[S.PAIR_ID]:<34} {r[S.N_PAIRS]:>3} {r[S.MEAN_A]:>8.4f} {r[S.MEAN_B]:>8.4f} {diff:>28} {r[S.TEST]:<20} "
-                     f"{r[S.STATISTIC]:>10.4g} {r[S.P_VALUE]:>11.4e} {'' if pub is None else f'{pub:.4e}':>11}  "
-                     f"{r[S.EFFECT_SIZE_NAME]} {r[S.EFFECT_SIZE]:.3g}{note}")
+        ref = f"{r[S.REFINEMENT]:>4} " if per_ref else ""
+        lines.append(f"{r[S.PAIR_ID]:<34} {ref}{r[S.N_PAIRS]:>5} {r[S.N_DROPPED]:>8} {r[S.MEAN_A]:>8.4f} {r[S.MEAN_B]:>8.4f} {diff:>28} "
+                     f"{r[S.TEST]:<20} {r[S.STATISTIC]:>10.4g} {r[S.P_VALUE]:>11.4e} "
+                     f"{'' if pub is None else f'{pub:.4e}':>11}  {r[S.EFFECT_SIZE_NAME]} {r[S.EFFECT_SIZE]:.3g}{note}")
     return "\n".join(lines)

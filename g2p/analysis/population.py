@@ -10,7 +10,9 @@ over learners). A table without a learner column is one learner, hence one level
 
 from __future__ import annotations
 
+import hashlib
 import math
+import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -133,18 +135,32 @@ SUMMARY_SCHEMA = pa.schema([
 ])
 
 
-def group_key(experiment: str, controller: str, condition: str = "", map_name: str = "main", refinement: int = 0) -> str:
-    """The name of a summary group's generator (`group_rngs`): its SUMMARY_KEYS joined by '/'."""
-    return "/".join(str(x) for x in (experiment, controller, condition, map_name, refinement))
+def sample_key(v: Values) -> str:
+    """The name of a population interval's generator (`group_rngs`): a digest of its sample, the
+    (learner, task) units and their values. The same runs then draw the same interval wherever
+    they are summarised: in every table (summary.md, the report's side-by-side and link-inertia
+    tables, the learners figure), in every experiment that copies them (delay 0 is cyclical's
+    closed loop) and for runs that are the same computation under two names (refinement 1's
+    runs of two maps that are still one map)."""
+    h = hashlib.sha256()
+    for a in (np.asarray(v.learners, np.int64), np.asarray(v.trials, np.int64), np.asarray(v.values, np.float64)):
+        h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()
 
 
 def group_rngs(seed: int) -> Callable[[str], np.random.Generator]:
-    """`population_summary`'s generators under root `seed`, one per group and named by its keys:
-    every table that shows a group's population mean (summary.md, the report's side-by-side and
-    link-inertia tables) draws the same interval for it."""
+    """`population_summary`'s generators under root `seed`, one per sample (`sample_key`)."""
     from g2p import streams
 
     return lambda key: streams.rng(int(seed), "summary_bootstrap", streams.stream_id(key))
+
+
+def _group_order(g: tuple) -> tuple:
+    """Groups in table order: a sweep's conditions by their number ("delay=2" before "delay=10",
+    "gain_exponent=-6" first, "babbling=60s" before "babbling=150s"), not as text."""
+    m = re.fullmatch(r"([^=]*)=(-?[0-9.]+(?:e-?[0-9]+)?)(.*)", str(g[2]))
+    cond = (m.group(1), float(m.group(2)), m.group(3)) if m else (str(g[2]), -math.inf, "")
+    return (g[0], g[1], cond, *g[3:])
 
 
 def population_summary(metrics: pa.Table, n_boot: int, level: float,
@@ -153,15 +169,15 @@ def population_summary(metrics: pa.Table, n_boot: int, level: float,
     over finished runs, its interval (crossed over learners × tasks, else one level over units),
     the per-map sd/min/max, and the run, learner, task and diverged counts (SUMMARY_SCHEMA).
 
-    `rng_for(key)` gives the generator of one group ("experiment/controller/condition/map/r").
+    `rng_for(key)` gives the generator of one group's sample (`sample_key`).
     """
-    groups = sorted(set(zip(*(metrics[k].to_pylist() for k in SUMMARY_KEYS))))
+    groups = sorted(set(zip(*(metrics[k].to_pylist() for k in SUMMARY_KEYS))), key=_group_order)
     rows = []
     for g in groups:
         match = dict(zip(SUMMARY_KEYS, g))
         v = values(metrics, column, **match)
         f = v.finite()
-        est = estimate(nanmean, f.learners, f.trials, [f.values], n_boot, level, rng_for(group_key(*g)))
+        est = estimate(nanmean, f.learners, f.trials, [f.values], n_boot, level, rng_for(sample_key(f)))
         spread = per_map(v)
         ci = est.ci or (math.nan, math.nan)
         rows.append({**match, "design": est.design, "n_learners": v.n_learners,

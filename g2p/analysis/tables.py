@@ -158,8 +158,19 @@ def _num(x: float | None, spec: str = ".4f") -> str:
     return "n/a" if x is None or not np.isfinite(x) else format(x, spec)
 
 
-def format_summary(summary: pa.Table, title: str) -> list[str]:
-    """Markdown rows of a population summary (g2p.analysis.population.population_summary)."""
+def condition_label(condition: str, dt: float) -> str:
+    """A sweep condition as a reader reads it: delays in steps and ms, gain exponents as factors."""
+    param, _, value = condition.partition("=")
+    if param == "delay" and value:
+        return f"delay {value} steps ({float(value) * dt * 1e3:g} ms)"
+    if param == "gain_exponent" and value:
+        return f"gains x 2^{value}"
+    return condition or "-"
+
+
+def format_summary(summary: pa.Table, title: str, dt: float) -> list[str]:
+    """Markdown rows of a population summary (g2p.analysis.population.population_summary); `dt`
+    (s per step) states delays in ms."""
     from g2p.analysis.population import NESTED  # lazily, as write_summary: the workflow's parse imports this module
 
     lines = []
@@ -170,7 +181,7 @@ def format_summary(summary: pa.Table, title: str) -> list[str]:
         # A refinement study gives each task its own learner: not learners x tasks runs.
         own = r["design"] == NESTED and r["n_learners"] == r["n_tasks"] > 1
         units = f"{r['n_learners']} learners, a task each" if own else f"{r['n_learners']} x {r['n_tasks']}"
-        lines.append(f"| {title} | {r[S.CONTROLLER]} | {r[S.CONDITION] or '-'} | {r[S.MAP]} | {r[S.REFINEMENT]} "
+        lines.append(f"| {title} | {r[S.CONTROLLER]} | {condition_label(r[S.CONDITION], dt)} | {r[S.MAP]} | {r[S.REFINEMENT]} "
                      f"| {_num(r['mean'])} {ci} | {spread} | {units} ({r['design']}) | {r['n_diverged']} |")
     return lines
 
@@ -198,7 +209,7 @@ def write_summary(cfg: dict, metric_paths: Sequence[str | Path], out: str | Path
         exp = cfg["experiment"].get(name, {})
         title = f"{exp.get('number', '?')}. {exp.get('title', name)}"
         summary = population_summary(read_table(p), int(b["n_boot"]), level, group_rngs(int(b["seed"])))
-        lines += format_summary(summary, title)
+        lines += format_summary(summary, title, float(cfg["plant"]["timestep"]))
         total_steps += int(read_meta(p).get("g2p.physics_steps", 0))
     lines += ["", f"Physics steps behind these metrics: {total_steps:,} (the runs scored here; the main maps' "
               "babbling is counted in report.md's total)", ""]

@@ -53,19 +53,19 @@ def learner_means(metrics: pa.Table) -> tuple[np.ndarray, dict[str, np.ndarray],
 
 
 def population_interval(metrics: pa.Table, controller: str, level: float, n_boot: int,
-                        rng: np.random.Generator) -> tuple[float, float, float]:
+                        rng_for: Callable[[str], np.random.Generator]) -> tuple[float, float, float]:
     """The population mean error of `controller` (closed loop at its default condition) over the
     finished runs and its `level` interval: the crossed learners x tasks bootstrap of the report
     (g2p.analysis.population.estimate), one level where the design is not crossed."""
     from g2p.analysis.bootstrap import nanmean
     from g2p.analysis.paired import values
-    from g2p.analysis.population import estimate
+    from g2p.analysis.population import estimate, sample_key
 
     if not 0 < level < 1:
         raise FigureError(f"interval level={level!r} (report.bootstrap.ci_level); allowed: 0 < level < 1")
     match = {"controller": controller} | ({"condition": ""} if controller == "closed" else {})
     f = values(metrics, **match).finite()
-    est = estimate(nanmean, f.learners, f.trials, [f.values], int(n_boot), level, rng)
+    est = estimate(nanmean, f.learners, f.trials, [f.values], int(n_boot), level, rng_for(sample_key(f)))
     lo, hi = est.ci or (float("nan"), float("nan"))
     return float(est.value), float(lo), float(hi)
 
@@ -75,10 +75,8 @@ def learners(metrics: Mapping[str, pa.Table], labels: Mapping[str, str], style: 
              level: float = 0.95, n_boot: int = 2000, title: str = "") -> Figure:
     """Per experiment (in the order of `labels`, those present in `metrics`): each learner's mean
     open- and closed-loop error joined by a thin line, the population mean with its `level`
-    interval (crossed bootstrap over learners x tasks; `rng_for(group_key(name, controller))` gives
-    its generator, as the tables' `group_rngs` does), and the published simulation mean (diamond)."""
-    from g2p.analysis.population import group_key  # lazily, as population_interval
-
+    interval (crossed bootstrap over learners x tasks; `rng_for(sample_key(...))` gives its
+    generator, as in the tables' `population_summary`), and the published simulation mean (diamond)."""
     groups = [(name, label) for name, label in labels.items() if name in metrics]
     if not groups:
         raise FigureError(f"no experiment to draw: labels name {list(labels)}, metrics hold {list(metrics)}")
@@ -95,7 +93,7 @@ def learners(metrics: Mapping[str, pa.Table], labels: Mapping[str, str], style: 
         for ctrl in CONTROLLERS:
             ax.plot(np.full(ids.size, xs[ctrl]), means[ctrl], "o", color=style.color(ctrl), alpha=thin,
                     ms=style.marker_size, ls="none", gid=f"{name} {ctrl} learners")
-            mean, lo, hi = population_interval(metrics[name], ctrl, level, n_boot, rng_for(group_key(name, ctrl)))
+            mean, lo, hi = population_interval(metrics[name], ctrl, level, n_boot, rng_for)
             x = xs[ctrl] + np.sign(OFFSET[ctrl]) * MEAN_SHIFT
             yerr = None if not np.isfinite(lo) else [[mean - lo], [hi - mean]]
             label = f"{style.label(ctrl)}: population mean, {level * 100:g} % interval" if g == 0 else "_nolegend_"

@@ -74,6 +74,9 @@ def plot_error_vs_period(cfg: Mapping[str, Any], inputs: Mapping[str, Paths], ou
                                       _title(exp))
 
 
+SWEEP_UNITS = {"period": "s"}  # a trial sweep's parameter as the title states it
+
+
 def plot_sample_run(cfg: Mapping[str, Any], inputs: Mapping[str, Paths], outputs: Sequence[str | Path]) -> Figure:
     name, exp = _experiment(cfg)
     runs = need(cfg["figures"], "sample_runs", "figures")
@@ -82,7 +85,8 @@ def plot_sample_run(cfg: Mapping[str, Any], inputs: Mapping[str, Paths], outputs
     title = f"{_title(exp)}: sample run, trial {trial}"
     sweep = exp.get("trial_sweep")
     if sweep:
-        title += f", {sweep['param']} = {task_params(cfg, name, trial)[sweep['param']]:.3g}"
+        unit = SWEEP_UNITS.get(sweep["param"], "")
+        title += f", {sweep['param']} = {task_params(cfg, name, trial)[sweep['param']]:.3g}{' ' + unit if unit else ''}"
     raw = _sample_learner(cfg, _read(inputs, "raw", trial))
     if LEARNER in raw.column_names:
         title += f", learner {int(cfg['figures']['sample_learner'])}"

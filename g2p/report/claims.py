@@ -203,6 +203,9 @@ def closed_beats_open(ctx: Context, p: Mapping[str, Any]) -> Outcome:
         note = f"OL {_mean(ol.values[ol.ok]):.3g}, CL {_mean(cl.values[cl.ok]):.3g} rad"
         if ol.n_learners > 1:
             note += f"; OL {per_map(ol).text()}, CL {per_map(cl).text()}"
+        pr = pair(ol, cl)
+        if pr.n:  # "in all cases": how many single runs the mean speaks for
+            note += f"; CL below OL in {int((pr.b < pr.a).sum())} of {pr.n} (map, task) runs"
         checks.append(_paired_check(ctx, label, ol, cl, ">", margin, note=note))
     worst = _worst(checks)
     if worst is None:
@@ -336,8 +339,11 @@ def posture_collapse(ctx: Context, p: Mapping[str, Any]) -> Outcome:
     checks = []
     for ctrl, op, words in (("open", ">", "OL collapses"), ("closed", "<=", "CL holds")):
         v = values(metrics, S.BELOW_STANDING, controller=ctrl, condition="")
+        f = v.finite()
+        # the paper's sentence is about every leg: how many single runs cross the threshold
+        count = f"; {int((f.values > drop).sum())} of {f.values.size} runs end beyond it" if f.values.size > 1 else ""
         checks.append(_mean_check(ctx, f"{words}: chassis end below the standing height", v, op, drop, "m",
-                                  f"{_one(int(v.ok.sum()))}threshold: experiment.{name}.collapse_drop"))
+                                  f"{_one(int(v.ok.sum()))}threshold: experiment.{name}.collapse_drop{count}"))
     h = values(metrics, S.HOLD_ERROR, controller="closed", condition="")
     checks.append(_mean_check(ctx, f"CL keeps the posture: angle RMSE over the last {window:g} s", h, "<=",
                               float(p["hold_error"]), note=_one(int(h.ok.sum())).rstrip("; ")))
@@ -459,8 +465,12 @@ def learning_plateau(ctx: Context, p: Mapping[str, Any]) -> Outcome:
         checks.append(_na(lab, "no learner finished", ">", 0.0, "refinements"))
     notes = ["the plateau rule (plateau_fraction, plateau_abs) and plateau_by apply to both the CL mean curve and "
              "the CL sd curve, as the paper says both plateau"]
+    # A run that ends by plateau_by cannot show where the curve flattens: its headline says so
+    # rather than print a number its own checks call "no data".
+    short = bool(b.shape[0]) and refs[-1] <= by
+    text = f"n/a (the run ends at refinement {refs[-1]}, not after plateau_by = {by:g})" if short else None
     return Outcome(value, value_ci, "refinements",
-                   "refinement from which the CL mean error stays flat", checks, notes)
+                   "refinement from which the CL mean error stays flat", checks, notes, text)
 
 
 # ---------------------------------------------------------------- claim 6: switched maps
@@ -622,29 +632,54 @@ def _check_same_task(cfg: Mapping[str, Any], p: Mapping[str, Any], where: str) -
     conf.experiment(p["experiment"], f"{where}.experiment")
     conf.rows(p["rows"], f"{where}.rows")
     conf.number(p["margin"], f"{where}.margin", 0.0)
+    conf.number(p["late_rise_max"], f"{where}.late_rise_max", 0.0)
 
 
-@register("same_task_improves", params=("experiment", "rows", "margin"), published=_pub_none, check=_check_same_task)
+def _late_rise(ctx: Context, row: Sequence[str], units: list, refs: np.ndarray, e: np.ndarray,
+               rise_max: float) -> Check:
+    """The fitted rise of a row's error over the last half of the refinements (mean over the
+    learners without a diverged run of the least-squares slope there × its span) <= rise_max."""
+    lab = f"{_row_label(row)}: fitted rise of error over the last half of the refinements"
+    ok = np.all(np.isfinite(e), axis=1) if refs.size else np.zeros(0, bool)
+    n_div = int((~np.isfinite(e)).sum())
+    if refs.size < 3 or not ok.any():  # a slope over the last half needs two refinements there
+        return _na(lab, f"{refs.size} refinements and {int(ok.sum())} learners without a diverged run; need 3 and 1",
+                   "<=", rise_max)
+    u, good = np.asarray(units, int).reshape(-1, 2)[ok], e[ok]
+    late = refs[refs.size // 2:]
+    est = ctx.estimate(nanmean, u[:, 0], u[:, 1], [_slopes(good[:, refs.size // 2:], late) * float(late[-1] - late[0])])
+    note = f"{good.shape[0]} learners" + ("; learners with a diverged run left out" if n_div else "")
+    return Check(lab, est.value, "<=", rise_max, est.ci, "rad", n_div, f"{note}; {_n_text(est)}",
+                 ci_expected=good.shape[0] > 1)
+
+
+@register("same_task_improves", params=("experiment", "rows", "margin", "late_rise_max"), published=_pub_none,
+          check=_check_same_task)
 def same_task_improves(ctx: Context, p: Mapping[str, Any]) -> Outcome:
-    """Experiment 6: for each row, the error at the last refinement is below the first, paired over learners."""
+    """Experiment 6: for each row, the error at the last refinement is below the first, paired over
+    learners, and it does not climb back over the last half of the refinements (each experience
+    improves the map: a late rise is not "improving with the data coming from each experience")."""
     table = ctx.study.metrics(p["experiment"])
-    margin = float(p["margin"])
+    margin, rise_max = float(p["margin"]), float(p["late_rise_max"])
     checks = []
     for row in _rows_of(p):
         units, refs, e = _curves(table, row)
         lab = f"{_row_label(row)}: mean error at the first refinement − at the last"
         if not refs.size:
             checks.append(_na(lab, f"the experiment has no runs of row {list(row)}", ">", margin))
+            checks.append(_late_rise(ctx, row, units, refs, e, rise_max))
             continue
         first = Values(*np.asarray(units, int).reshape(-1, 2).T, e[:, 0], ~np.isfinite(e[:, 0]))
         last = Values(*np.asarray(units, int).reshape(-1, 2).T, e[:, -1], ~np.isfinite(e[:, -1]))
         checks.append(_paired_check(ctx, lab, first, last, ">", margin,
                                     note=f"refinement {refs[0]} → {refs[-1]}: {_mean(first.finite().values):.3g} → "
                                          f"{_mean(last.finite().values):.3g} rad"))
-    worst = _worst(checks)
+        checks.append(_late_rise(ctx, row, units, refs, e, rise_max))
+    worst = _worst(checks[0::2])
     return Outcome(worst.estimate if worst else math.nan, worst.ci if worst else None, "rad",
                    "smallest drop in mean error from the first to the last refinement over rows", checks,
-                   ["paired over learners (one learner per task, so a one-level bootstrap over learners)"])
+                   ["paired over learners (one learner per task, so a one-level bootstrap over learners)",
+                    f"rise over the last half = fitted slope × its span; at most {rise_max:g} rad counts as no rise"])
 
 
 def _slopes(e: np.ndarray, refs: np.ndarray) -> np.ndarray:
@@ -674,21 +709,16 @@ def new_task_generalizes(ctx: Context, p: Mapping[str, Any]) -> Outcome:
         u = np.asarray(units, int).reshape(-1, 2)[ok]
         good = e[ok]
         lab = f"{_row_label(row)}: slope of error over refinements (rad per refinement)"
-        lab_late = f"{_row_label(row)}: fitted rise of error over the last half of the refinements"
         # A slope over the last half needs two refinements there, so three in all.
         if refs.size < 3 or not good.shape[0]:
             why = f"{refs.size} refinements and {good.shape[0]} learners without a diverged run; need 3 and 1"
-            checks += [_na(lab, why, "<", 0.0, "rad/refinement"), _na(lab_late, why, "<=", rise_max)]
+            checks += [_na(lab, why, "<", 0.0, "rad/refinement"), _late_rise(ctx, row, units, refs, e, rise_max)]
             continue
         note = f"{good.shape[0]} learners" + ("; learners with a diverged run left out" if n_div else "")
-        half = refs.size // 2
-        late = refs[half:]
-        for label, op, bound, units_, per_unit in (
-                (lab, "<", 0.0, "rad/refinement", _slopes(good, refs)),
-                (lab_late, "<=", rise_max, "rad", _slopes(good[:, half:], late) * float(late[-1] - late[0]))):
-            est = ctx.estimate(nanmean, u[:, 0], u[:, 1], [per_unit])
-            checks.append(Check(label, est.value, op, bound, est.ci, units_, n_div, f"{note}; {_n_text(est)}",
-                                ci_expected=good.shape[0] > 1))
+        est = ctx.estimate(nanmean, u[:, 0], u[:, 1], [_slopes(good, refs)])
+        checks.append(Check(lab, est.value, "<", 0.0, est.ci, "rad/refinement", n_div, f"{note}; {_n_text(est)}",
+                            ci_expected=good.shape[0] > 1))
+        checks.append(_late_rise(ctx, row, units, refs, e, rise_max))
     worst = _worst(checks[0::2], largest=True)
     return Outcome(worst.estimate if worst else math.nan, worst.ci if worst else None, "rad/refinement",
                    "largest (least negative) slope of error over refinements on new tasks, over rows", checks,

@@ -12,7 +12,7 @@ from g2p import config as g2p_config
 from g2p import paths as g2p_paths
 from g2p.experiments import spec as g2p_spec
 from g2p.pipeline import JobConfig
-from g2p.pipeline import malloc_environment, snapshot_config, stage_params
+from g2p.pipeline import malloc_environment, numerics_environment, snapshot_config, stage_params
 from g2p.record import settings as g2p_record
 from g2p.report import build as g2p_report
 from g2p.report import html as g2p_html
@@ -32,6 +32,7 @@ mimetypes.add_type("application/octet-stream", ".rrd")
 
 # Every job inherits this process's environment (locally and through a cluster submission).
 os.environ.update(malloc_environment(CFG))
+os.environ.update(numerics_environment(CFG))  # the same kernels on every machine (conf: numerics.isa)
 
 
 EXPERIMENTS = sorted(CFG["experiment"])

@@ -56,7 +56,7 @@ rule summary_table:
     log:
         "logs/summary_table/summary.log",
     params:
-        cfg=lambda w: params_of("experiment", "report", "seed"),
+        cfg=lambda w: params_of("experiment", "report", "seed", "plant"),
     threads: 1
     resources:
         mem_mb=1000,

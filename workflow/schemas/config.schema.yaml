@@ -8,7 +8,7 @@ description: >
   A new key is one entry here (and its value in conf/).
 type: object
 additionalProperties: false
-required: [seed, task_modules, pipeline, main_map, plant, babbling, map, controller, refinement, task, experiment]
+required: [seed, task_modules, pipeline, numerics, main_map, plant, babbling, map, controller, refinement, task, experiment]
 $defs:
   positive: {type: number, exclusiveMinimum: 0}
   nonnegative: {type: number, minimum: 0}
@@ -117,6 +117,12 @@ properties:
                               description: "bytes from which every job's allocations are mapped (glibc's MALLOC_MMAP_THRESHOLD_, set in the jobs' environment); 0: the C library's default"}
       check_every: {$ref: "#/$defs/count", description: "steps between divergence checks"}
       lockstep_group: {$ref: "#/$defs/count", description: "closed-loop trials stepped in lockstep at most"}
+  numerics:
+    type: object
+    additionalProperties: false
+    required: [isa]
+    properties:
+      isa: {enum: [x86-64-v3, native], description: "vector kernels of torch, MKL and numpy in every job: x86-64-v3 (AVX2 on any x86-64 CPU: the same bits on every machine) or native (each CPU its fastest)"}
   plant:
     type: object
     additionalProperties: false

@@ -1,0 +1,27 @@
+"""`g2p bench` at a tiny size: every measurement it promises is printed, each against its
+baseline, and nothing else of the jobs it times leaks into its output."""
+
+from __future__ import annotations
+
+import math
+import re
+
+from g2p.cli import main
+
+TINY = ["bench.trials=2", "bench.babbling_duration=12", "bench.train_samples=2000", "bench.train_maps=[1,3]",
+        "bench.train_epochs=1", "bench.repeats=1"]
+
+
+def test_bench_prints_each_ratio_and_no_job_log_lines(capsys, in_tmp_dir):
+    assert main(["bench", *TINY]) == 0
+    out = capsys.readouterr().out
+    assert "[rollout]" not in out, out  # the evaluate job's log line for the report, not a bench line
+    ratio = re.search(r"ratio lockstep / rollout: ([0-9.]+)", out)
+    assert ratio and float(ratio.group(1)) > 0, out
+    for k in (1, 3):
+        m = re.search(rf"training K=\s*{k} maps x 2000 samples, 1 epochs: .* ([0-9.]+) GFLOP/s \(([0-9]+)% of the baseline mm\)",
+                      out)
+        assert m and float(m.group(1)) > 0, out
+    ev = re.search(r"evaluate cyclical, 2 trials \(([0-9]+) steps, log written\): ([0-9.]+) us per step end to end, "
+                   r"([0-9.]+) x rollout", out)
+    assert ev and int(ev.group(1)) > 0 and math.isfinite(float(ev.group(3))), out
