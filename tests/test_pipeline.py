@@ -355,6 +355,11 @@ def test_pinned_numerics_give_an_avx2_machines_bits(run_dir, quick_cfg):
     assert lines and not [ln for ln in lines if "WARNING" in ln], lines[:3]
     assert any("torch kernels AVX2" in ln for ln in lines)
     assert all("numerics.isa x86-64-v3" in ln for ln in lines)
+    # and the report's provenance says so
+    report = (run_dir["dir"] / "reports" / "report.md").read_text()
+    line = next(ln for ln in report.splitlines() if ln.startswith("- Vector kernels"))
+    assert line.startswith("- Vector kernels (`numerics.isa`): x86-64-v3; ") and "(torch: AVX2)" in line, line
+    assert line.endswith("none warned."), line
 
 
 @pytest.mark.parametrize("torch_first", [False, True])

@@ -138,6 +138,7 @@ def render(cfg: Mapping[str, Any], root: Path, exclude: tuple[str, ...] = ()) ->
                      f"`g2p.versions` metadata).")
     elif arts:
         lines.append("- Every metrics file records the same package versions (`g2p.versions` metadata).")
+    lines.append(kernels_text(snap, root))
     lines += ["", "Per stage (rule): jobs, wall time summed over its jobs and of its longest job, and the physics "
               "steps the stage simulated (artifact metadata `g2p.physics_steps`). Jobs run side by side, so the "
               "summed time is compute time, not elapsed time.", "",
@@ -158,6 +159,32 @@ def render(cfg: Mapping[str, Any], root: Path, exclude: tuple[str, ...] = ()) ->
     for a in arts:
         lines.append(f"| `{a['path']}` | `{a['config_hash']}` | {a['seed']} | {a['physics_steps']:,} |")
     return lines
+
+
+NUMERICS_LINE = re.compile(r"^\[[a-z_0-9]+\] (?:(WARNING) numerics|numerics\.isa .*?(?:torch kernels (\w+))?$)",
+                           re.MULTILINE)
+
+
+def kernels_text(snap: Mapping[str, Any], root: Path) -> str:
+    """The provenance line of the vector kernels: the snapshot's `numerics.isa`, and what the jobs'
+    logs say they ran (`g2p.pipeline.numerics_in_use`): how many logged it, which torch kernels the
+    jobs that trained or refined ran, and how many warned that the machine could not honour it."""
+    isa = (snap.get("numerics") or {}).get("isa", "not set")
+    logged = warned = 0
+    torch: set[str] = set()
+    logs = Path(root) / "logs"
+    for f in sorted(logs.glob("*/*.log")) if logs.is_dir() else []:
+        for m in NUMERICS_LINE.finditer(f.read_text(errors="replace")):
+            if m[1]:
+                warned += 1
+            else:
+                logged += 1
+                torch |= {m[2]} if m[2] else set()
+    text = (f"- Vector kernels (`numerics.isa`): {isa}; {logged} job logs record the kernels they ran (torch: "
+            f"{', '.join(sorted(torch)) or 'not loaded'})")
+    if warned:
+        return text + f"; **{warned} jobs warned that this machine could not run them** (see `WARNING numerics` in logs/)."
+    return text + ", none warned."
 
 
 def rollout_seconds(root: Path) -> tuple[float, int]:

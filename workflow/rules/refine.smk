@@ -9,6 +9,9 @@ rule refine:
         "benchmarks/refine/{experiment}_shard_{shard}.tsv"
     log:
         "logs/refine/{experiment}_shard_{shard}.log",
+    # Longest jobs first: a refine job runs 2-5 min, an evaluate job at most 1.5. Started after the
+    # evaluate jobs, the last refine job ran alone for 270 s of a 23 min run (one core idle).
+    priority: 10
     params:
         cfg=lambda w: params_of(
             "seed", "plant", "controller", "task", "pipeline", "babbling", "map", "refinement", experiment=w.experiment
