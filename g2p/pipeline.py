@@ -79,10 +79,17 @@ def log_rollout(seconds: float, steps: int) -> None:
 # number after the maps followed (three machines gave 4, 6 and 7 of 11 claims holding). With
 # "x86-64-v3" every job runs the AVX2 kernels of all three (and of OpenBLAS) whatever the x86-64 CPU, so a config
 # gives the same artifacts on any machine with AVX2; "native" lets each machine use its fastest.
-NUMERICS_ISAS = ("x86-64-v3", "native")
 TORCH_CAPABILITY_ENV, MKL_CBWR_ENV, NUMPY_DISABLE_ENV = "ATEN_CPU_CAPABILITY", "MKL_CBWR", "NPY_DISABLE_CPU_FEATURES"
 OPENBLAS_CORETYPE_ENV = "OPENBLAS_CORETYPE"  # numpy's and scipy's OpenBLAS: its kernels by CPU name
 _PINNED = {"x86-64-v3": {"torch": "AVX2", "mkl": "AVX2", "openblas": "Haswell"}}
+NUMERICS_ISAS = (*_PINNED, "native")
+# The line `numerics_in_use` ends a job's log with, and its warning (the report's provenance counts them).
+NUMERICS_LINE = re.compile(r"^\[[a-z_0-9]+\] (?:(WARNING) numerics|numerics\.isa .*?(?:torch kernels (\w+))?$)",
+                           re.MULTILINE)
+
+
+def _x86() -> bool:
+    return platform.machine().lower() in ("x86_64", "amd64")
 
 
 def _numpy_dispatch() -> tuple[list[str], dict[str, bool]]:
@@ -104,7 +111,7 @@ def numerics_environment(cfg: Mapping[str, Any]) -> dict[str, str]:
     isa = str(cfg["numerics"]["isa"])
     if isa not in NUMERICS_ISAS:
         raise ValueError(f"numerics.isa: {isa!r}; allowed: {list(NUMERICS_ISAS)}")
-    if isa == "native" or platform.machine().lower() not in ("x86_64", "amd64"):
+    if isa == "native" or not _x86():
         return {}
     dispatch, _ = _numpy_dispatch()
     pin = _PINNED[isa]
@@ -125,7 +132,7 @@ def numerics_in_use(cfg: Mapping[str, Any]) -> tuple[str, str | None]:
     if torch is not None:
         parts.append(f"torch kernels {torch.backends.cpu.get_cpu_capability()}")
     wrong = []
-    if isa in _PINNED and platform.machine().lower() in ("x86_64", "amd64"):
+    if isa in _PINNED and _x86():
         if any(_beyond_avx2(d) for d in numpy_on):
             wrong.append("numpy dispatches AVX-512 kernels")
         if not on.get("AVX2", False):

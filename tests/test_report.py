@@ -335,39 +335,29 @@ def test_learning_plateau_headline_is_na_when_the_run_ends_by_plateau_by(base_cf
     assert not value_cell(full["learning_plateau"]).startswith("n/a")
 
 
-def test_new_task_claim_catches_a_late_rise(base_cfg, tmp_path):
-    # Falls steeply over the first half, then climbs back by 0.05 rad: overall slope < 0, but the
-    # last half rises by more than late_rise_max.
+@pytest.mark.parametrize("experiment, claim, main", [
+    ("refine_new_task", "new_task_generalizes", "slope"),
+    # same task: the error at the last refinement is below the first, yet it climbs back over the
+    # last half: "improving with the data coming from each experience" does not hold all the way
+    ("refine_same_task", "same_task_improves", "first refinement"),
+])
+def test_refinement_claims_catch_a_late_rise(base_cfg, tmp_path, experiment, claim, main):
+    # Falls steeply over the first half, then climbs back by 0.05 rad: overall slope < 0 and the
+    # last refinement below the first, but the last half rises by more than late_rise_max.
     rows = paper_like(base_cfg)
-    for r in rows["refine_new_task"]:
+    for r in rows[experiment]:
         k = r[S.REFINEMENT]
         r[S.ERROR] = (0.5 - 0.06 * k if k <= REFINEMENTS // 2 else 0.14 + 0.01 * (k - REFINEMENTS // 2)) + 0.001 * r[S.TRIAL]
-    res = {r.id: r for r in evaluate_claims(base_cfg, write_study(tmp_path, base_cfg, rows))}["new_task_generalizes"]
-    slopes = [c for c in res.checks if "slope" in c.label]
+    res = {r.id: r for r in evaluate_claims(base_cfg, write_study(tmp_path, base_cfg, rows))}[claim]
+    falls = [c for c in res.checks if main in c.label]
     rises = [c for c in res.checks if "rise" in c.label]
-    assert len(slopes) == len(rises) == 3
-    assert all(c.status == ck.PASS for c in slopes) and all(c.status == ck.FAIL for c in rises)
+    assert len(falls) == len(rises) == 3
+    assert all(c.status == ck.PASS for c in falls) and all(c.status == ck.FAIL for c in rises)
     span = REFINEMENTS - (REFINEMENTS // 2 + 1)
     assert rises[0].estimate == pytest.approx(0.01 * span, rel=1e-9)  # an exact line: slope 0.01 × its span
     assert res.verdict == ck.PARTLY
-
-
-def test_same_task_claim_catches_a_late_rise(base_cfg, tmp_path):
-    # The error at the last refinement is below the first, yet it climbs back over the last half:
-    # "improving with the data coming from each experience" does not hold all the way.
-    rows = paper_like(base_cfg)
-    for r in rows["refine_same_task"]:
-        k = r[S.REFINEMENT]
-        r[S.ERROR] = (0.5 - 0.06 * k if k <= REFINEMENTS // 2 else 0.14 + 0.01 * (k - REFINEMENTS // 2)) + 0.001 * r[S.TRIAL]
-    res = {r.id: r for r in evaluate_claims(base_cfg, write_study(tmp_path, base_cfg, rows))}["same_task_improves"]
-    drops = [c for c in res.checks if "first refinement" in c.label]
-    rises = [c for c in res.checks if "rise" in c.label]
-    assert len(drops) == len(rises) == 3
-    assert all(c.status == ck.PASS for c in drops) and all(c.status == ck.FAIL for c in rises)
-    span = REFINEMENTS - (REFINEMENTS // 2 + 1)
-    assert rises[0].estimate == pytest.approx(0.01 * span, rel=1e-9)
-    assert res.verdict == ck.PARTLY
-    assert res.outcome.value == min(c.estimate for c in drops)  # the headline stays the smallest drop
+    if claim == "same_task_improves":
+        assert res.outcome.value == min(c.estimate for c in falls)  # the headline stays the smallest drop
 
 
 def test_babbling_claim_needs_its_durations(base_cfg, tmp_path):

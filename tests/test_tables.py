@@ -114,8 +114,6 @@ def test_metrics_from_files_read_row_groups_and_carry_runs_across_them(tmp_path)
 
 
 def test_summary_rows_read_as_their_sweep_in_number_order():
-    import math
-
     from g2p.analysis.population import group_rngs, population_summary
     from g2p.analysis.tables import condition_label, format_summary
 
@@ -125,7 +123,8 @@ def test_summary_rows_read_as_their_sweep_in_number_order():
     conds = ["delay=10", "delay=2", "delay=0", "delay=20", "gain_exponent=1", "gain_exponent=-6", "gain_exponent=0",
              "babbling=300s", "babbling=60s", "babbling=150s"]
     rows = [{S.EXPERIMENT: "x", S.TRIAL: t, S.LEARNER: 0, S.CONTROLLER: "closed", S.CONDITION: c,
-             S.CONDITION_VALUE: math.nan, S.MAP: "main", S.REFINEMENT: 0, S.PLANT: "in_air", S.RMSE_HIP: 0.1,
+             S.CONDITION_VALUE: float(c.split("=")[1].rstrip("s")), S.MAP: "main", S.REFINEMENT: 0, S.PLANT: "in_air",
+             S.RMSE_HIP: 0.1,
              S.RMSE_KNEE: 0.1, S.ERROR: 0.1 + 0.01 * t, S.N_FRAMES: 10, S.FORWARD_TRAVEL: 0.0, S.CHASSIS_DROP: 0.0,
              S.DIVERGED: False, S.DIVERGENCE_REASON: ""} for c in conds for t in range(3)]
     summary = population_summary(pa.Table.from_pylist(rows, schema=S.METRICS_SCHEMA), 100, 0.9, group_rngs(1))

@@ -84,13 +84,12 @@ def _read(path: Path) -> pa.Table:
     return table
 
 
-def _column(path: Path, table: pa.Table, name: str, typ: pa.DataType, label: str | None = None) -> pa.Array:
+def _column(path: Path, table: pa.Table, name: str, typ: pa.DataType) -> pa.Array:
     """Column `name` as `typ`: a bool column is refused (true/false is no number), and a value that
     does not convert is named with its row."""
-    label = label or name
     col = table[name].combine_chunks()
     if pa.types.is_boolean(col.type):
-        raise ConfigError(f"{path}: column {label!r} holds true/false values; allowed: {typ} values")
+        raise ConfigError(f"{path}: column {name!r} holds true/false values; allowed: {typ} values")
     try:
         return pc.cast(col, typ)
     except (pa.ArrowInvalid, pa.ArrowNotImplementedError):
@@ -101,8 +100,8 @@ def _column(path: Path, table: pa.Table, name: str, typ: pa.DataType, label: str
         try:
             pc.cast(pa.array([v], col.type), typ)
         except (pa.ArrowInvalid, pa.ArrowNotImplementedError):
-            raise ConfigError(f"{path}: column {label!r} is {v!r} at {_row(i)}; allowed: {typ} values") from None
-    raise ConfigError(f"{path}: column {label!r} is {col.type}, not {typ}")
+            raise ConfigError(f"{path}: column {name!r} is {v!r} at {_row(i)}; allowed: {typ} values") from None
+    raise ConfigError(f"{path}: column {name!r} is {col.type}, not {typ}")
 
 
 def _no_nulls(path: Path, col: pa.Array, label: str) -> None:

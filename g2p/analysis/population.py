@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -155,14 +154,6 @@ def group_rngs(seed: int) -> Callable[[str], np.random.Generator]:
     return lambda key: streams.rng(int(seed), "summary_bootstrap", streams.stream_id(key))
 
 
-def _group_order(g: tuple) -> tuple:
-    """Groups in table order: a sweep's conditions by their number ("delay=2" before "delay=10",
-    "gain_exponent=-6" first, "babbling=60s" before "babbling=150s"), not as text."""
-    m = re.fullmatch(r"([^=]*)=(-?[0-9.]+(?:e-?[0-9]+)?)(.*)", str(g[2]))
-    cond = (m.group(1), float(m.group(2)), m.group(3)) if m else (str(g[2]), -math.inf, "")
-    return (g[0], g[1], cond, *g[3:])
-
-
 def population_summary(metrics: pa.Table, n_boot: int, level: float,
                        rng_for: Callable[[str], np.random.Generator], column: str = "error") -> pa.Table:
     """Per (experiment, controller, condition, map, refinement): the population mean of `column`
@@ -171,7 +162,12 @@ def population_summary(metrics: pa.Table, n_boot: int, level: float,
 
     `rng_for(key)` gives the generator of one group's sample (`sample_key`).
     """
-    groups = sorted(set(zip(*(metrics[k].to_pylist() for k in SUMMARY_KEYS))), key=_group_order)
+    # A sweep's conditions by parameter, then in the order of their values (delay 2 before delay
+    # 10), not as text; a condition without a sweep value first.
+    value_of = {c: (c.partition("=")[0], -math.inf if v is None or math.isnan(v) else v)
+                for c, v in zip(metrics["condition"].to_pylist(), metrics["condition_value"].to_pylist())}
+    order = lambda g: (g[0], g[1], *value_of[g[2]], *g[2:])  # noqa: E731
+    groups = sorted(set(zip(*(metrics[k].to_pylist() for k in SUMMARY_KEYS))), key=order)
     rows = []
     for g in groups:
         match = dict(zip(SUMMARY_KEYS, g))

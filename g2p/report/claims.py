@@ -635,20 +635,29 @@ def _check_same_task(cfg: Mapping[str, Any], p: Mapping[str, Any], where: str) -
     conf.number(p["late_rise_max"], f"{where}.late_rise_max", 0.0)
 
 
+def _complete(units: list, refs: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray, int, str | None, str]:
+    """A row's learners without a diverged run: their (learner, trial) units and error curves, the
+    number of diverged runs, why no slope over the last half can be fitted (None when one can: it
+    needs two refinements there, so three in all, and one learner) and the checks' note."""
+    ok = np.all(np.isfinite(e), axis=1) if refs.size else np.zeros(0, bool)
+    n_div = int((~np.isfinite(e)).sum())
+    u, good = np.asarray(units, int).reshape(-1, 2)[ok], e[ok]
+    why = (None if refs.size >= 3 and good.shape[0] else
+           f"{refs.size} refinements and {good.shape[0]} learners without a diverged run; need 3 and 1")
+    note = f"{good.shape[0]} learners" + ("; learners with a diverged run left out" if n_div else "")
+    return u, good, n_div, why, note
+
+
 def _late_rise(ctx: Context, row: Sequence[str], units: list, refs: np.ndarray, e: np.ndarray,
                rise_max: float) -> Check:
     """The fitted rise of a row's error over the last half of the refinements (mean over the
     learners without a diverged run of the least-squares slope there × its span) <= rise_max."""
     lab = f"{_row_label(row)}: fitted rise of error over the last half of the refinements"
-    ok = np.all(np.isfinite(e), axis=1) if refs.size else np.zeros(0, bool)
-    n_div = int((~np.isfinite(e)).sum())
-    if refs.size < 3 or not ok.any():  # a slope over the last half needs two refinements there
-        return _na(lab, f"{refs.size} refinements and {int(ok.sum())} learners without a diverged run; need 3 and 1",
-                   "<=", rise_max)
-    u, good = np.asarray(units, int).reshape(-1, 2)[ok], e[ok]
+    u, good, n_div, why, note = _complete(units, refs, e)
+    if why:
+        return _na(lab, why, "<=", rise_max)
     late = refs[refs.size // 2:]
     est = ctx.estimate(nanmean, u[:, 0], u[:, 1], [_slopes(good[:, refs.size // 2:], late) * float(late[-1] - late[0])])
-    note = f"{good.shape[0]} learners" + ("; learners with a diverged run left out" if n_div else "")
     return Check(lab, est.value, "<=", rise_max, est.ci, "rad", n_div, f"{note}; {_n_text(est)}",
                  ci_expected=good.shape[0] > 1)
 
@@ -704,17 +713,11 @@ def new_task_generalizes(ctx: Context, p: Mapping[str, Any]) -> Outcome:
     checks = []
     for row in _rows_of(p):
         units, refs, e = _curves(table, row)
-        ok = np.all(np.isfinite(e), axis=1) if refs.size else np.zeros(0, bool)
-        n_div = int((~np.isfinite(e)).sum())
-        u = np.asarray(units, int).reshape(-1, 2)[ok]
-        good = e[ok]
+        u, good, n_div, why, note = _complete(units, refs, e)
         lab = f"{_row_label(row)}: slope of error over refinements (rad per refinement)"
-        # A slope over the last half needs two refinements there, so three in all.
-        if refs.size < 3 or not good.shape[0]:
-            why = f"{refs.size} refinements and {good.shape[0]} learners without a diverged run; need 3 and 1"
+        if why:
             checks += [_na(lab, why, "<", 0.0, "rad/refinement"), _late_rise(ctx, row, units, refs, e, rise_max)]
             continue
-        note = f"{good.shape[0]} learners" + ("; learners with a diverged run left out" if n_div else "")
         est = ctx.estimate(nanmean, u[:, 0], u[:, 1], [_slopes(good, refs)])
         checks.append(Check(lab, est.value, "<", 0.0, est.ci, "rad/refinement", n_div, f"{note}; {_n_text(est)}",
                             ci_expected=good.shape[0] > 1))

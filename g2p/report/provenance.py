@@ -24,7 +24,7 @@ import yaml
 from g2p import paths
 from g2p.artifacts.parquet import git_revision, package_versions, read_meta
 from g2p.config import config_hash
-from g2p.pipeline import ROLLOUT_LINE
+from g2p.pipeline import NUMERICS_LINE, ROLLOUT_LINE
 
 DONE = re.compile(r"^\[(?P<rule>[A-Za-z0-9_]+)\] done in (?P<s>[0-9.]+) s\s*$", re.MULTILINE)
 # The rule that runs each experiment kind (workflow/rules/evaluate.smk, refine.smk).
@@ -159,10 +159,6 @@ def render(cfg: Mapping[str, Any], root: Path, exclude: tuple[str, ...] = ()) ->
     for a in arts:
         lines.append(f"| `{a['path']}` | `{a['config_hash']}` | {a['seed']} | {a['physics_steps']:,} |")
     return lines
-
-
-NUMERICS_LINE = re.compile(r"^\[[a-z_0-9]+\] (?:(WARNING) numerics|numerics\.isa .*?(?:torch kernels (\w+))?$)",
-                           re.MULTILINE)
 
 
 def kernels_text(snap: Mapping[str, Any], root: Path) -> str:
