@@ -107,11 +107,12 @@ def paper_like(cfg: dict) -> dict[str, list[dict]]:
     out["cycle_period"] = []
     for m, dm in maps:
         for t, T in enumerate(periods):
-            # OL smallest near 1.6 s (and poor below 1 s) and about twice CL at long periods; CL poor below 2 s only.
+            # OL smallest near 1.6 s (and poor below 1 s), not improving beyond it, about twice CL at long periods;
+            # CL poor below 2 s only, then falling slowly.
             ol = 0.20 + 0.02 * abs(T - 1.6) + (0.1 if T < 1.0 else 0.0)
+            cl = 0.40 if T < 2.0 else 0.13 - 0.003 * (T - 2.0)
             out["cycle_period"] += [_row("cycle_period", t, "open", ol + dm + noise(), learner=m, period=float(T)),
-                                    _row("cycle_period", t, "closed", (0.40 if T < 2.0 else 0.12) + dm + noise(),
-                                         learner=m, period=float(T))]
+                                    _row("cycle_period", t, "closed", cl + dm + noise(), learner=m, period=float(T))]
     out["delay"] = []
     out["pi_sensitivity"] = []
     for m, dm in maps:
@@ -128,7 +129,10 @@ def paper_like(cfg: dict) -> dict[str, list[dict]]:
               ("closed", "cl_map"): 0.03 + 0.06 * np.exp(-(r - 1) / 1.0),  # fast: flat after a few
               ("open", "cl_map"): 0.10 + 0.35 * np.exp(-(r - 1) / 4.0),   # the CL map helps the open loop
               ("closed", "ol_map"): 0.04 + 0.06 * np.exp(-(r - 1) / 1.0)}
-    out["switched_maps"] = [_row("switched_maps", t, c, curves[(c, m)][j] + noise() / 4, cond="babbling=60s",
+    # The closed loop's spread across tasks is smaller with the CL map (the paper's "smaller [...] standard deviation").
+    spread = {("closed", "ol_map"): 4.0}
+    out["switched_maps"] = [_row("switched_maps", t, c, curves[(c, m)][j] + noise() / 4 * spread.get((c, m), 1.0),
+                                 cond="babbling=60s",
                                  cv=60.0, map_=m, ref=int(ref))
                             for j, ref in enumerate(r) for t in range(TRIALS["switched_maps"]) for (c, m) in curves]
     three = [("open", "ol_map"), ("closed", "cl_map"), ("open", "cl_map")]
@@ -240,6 +244,12 @@ FLIPS = {
                                                **{S.ERROR: 0.39}), ck.PARTLY),
     # The CL-refined map made worse under both controllers: every check of the claim fails.
     "cl_map_better": (lambda rows, cfg: _worse_cl_map(rows), ck.NOT_HOLD),
+    # The CL map still lowers the closed loop's mean error but spreads it wider: the sd check alone fails.
+    "cl_map_better/wider spread": (lambda rows, cfg: _wider_cl_map(rows), ck.PARTLY),
+    # The open loop improving steadily with longer periods (the paper: it does not).
+    "error_vs_period/OL improves": (lambda rows, cfg: [r.update({S.ERROR: 0.36 - 0.015 * (r[S.TASK_PERIOD] - 3.0)})
+                                                      for r in rows["cycle_period"] if r[S.CONTROLLER] == "open"
+                                                      and r[S.TASK_PERIOD] >= 3.0], ck.PARTLY),
     # Experiment 6: every row ends worse than it started.
     "same_task_improves": (lambda rows, cfg: _edit(rows, "refine_same_task", lambda r: r[S.REFINEMENT] == REFINEMENTS,
                                                    **{S.ERROR: 0.9}), ck.NOT_HOLD),
@@ -263,8 +273,14 @@ def _rising(rows: list[dict]) -> None:
 
 def _worse_cl_map(rows: dict[str, list[dict]]) -> None:
     for r in rows["switched_maps"]:
-        if r[S.MAP] == "cl_map":
-            r[S.ERROR] += 0.2
+        if r[S.MAP] == "cl_map":  # worse on average and spread wider across tasks
+            r[S.ERROR] += 0.2 + 0.02 * (r[S.TRIAL] % 3)
+
+
+def _wider_cl_map(rows: dict[str, list[dict]]) -> None:
+    for r in rows["switched_maps"]:
+        if r[S.MAP] == "cl_map" and r[S.CONTROLLER] == "closed":  # still lower on average, spread wider
+            r[S.ERROR] += 0.006 * (r[S.TRIAL] % 3) - 0.006
 
 
 @pytest.mark.parametrize("case", sorted(FLIPS))
@@ -360,6 +376,23 @@ def test_refinement_claims_catch_a_late_rise(base_cfg, tmp_path, experiment, cla
         assert res.outcome.value == min(c.estimate for c in falls)  # the headline stays the smallest drop
 
 
+def test_period_trends_are_the_fitted_slope_times_the_span(base_cfg, tmp_path):
+    rows = paper_like(base_cfg)
+    FLIPS["error_vs_period/OL improves"][0](rows, base_cfg)  # OL falls 0.015 rad per s beyond 3 s
+    res = {r.id: r for r in evaluate_claims(base_cfg, write_study(tmp_path, base_cfg, rows))}["error_vs_period"]
+    checks = {c.label.split(":")[0]: c for c in res.checks}
+    long = [T for T in np.linspace(0.5, 10.0, TRIALS["cycle_period"]) if T >= 2.0]
+    # One least-squares line through every (map, task) run at T >= 2 s, times the periods' span.
+    ol_long = [(r[S.TASK_PERIOD], r[S.ERROR]) for r in rows["cycle_period"]
+               if r[S.CONTROLLER] == "open" and r[S.TASK_PERIOD] >= 2.0]
+    slope = np.polyfit(*np.asarray(ol_long).T, 1)[0]
+    ol = checks["OL does not improve with longer periods, T ≥ 2 s"]
+    assert ol.estimate == pytest.approx(slope * (long[-1] - long[0]), rel=1e-9) and ol.status == ck.FAIL
+    cl = checks["CL keeps falling slowly, T ≥ 2 s"]  # paper-like CL: 0.13 - 0.003 (T - 2) + noise
+    assert cl.estimate == pytest.approx(-0.003 * (long[-1] - long[0]), abs=0.01) and cl.status == ck.PASS
+    assert [c.status for c in res.checks].count(ck.FAIL) == 1
+
+
 def test_babbling_claim_needs_its_durations(base_cfg, tmp_path):
     cfg = copy.deepcopy(base_cfg)
     rows = paper_like(cfg)
@@ -378,7 +411,23 @@ def test_new_claim_settings_are_validated(base_cfg):
             ("short_babbling_suffices", "long_babbling", 30.0, r"long_babbling: 30.0; allowed: a duration .* longer"),
             ("short_babbling_suffices", "max_error", "small", r"max_error: 'small'; allowed: a finite number"),
             ("cl_map_better", "paper_text_p", {"nope": 0.1}, r"paper_text_p: .*allowed: a mapping of stats.pairs ids"),
-            ("cl_map_better", "paper_text_p", {"open_loop_ol_map_vs_cl_map": 2.0}, r"allowed: a p-value in \[0, 1\]")):
+            ("cl_map_better", "paper_text_p", {"open_loop_ol_map_vs_cl_map": 2.0}, r"allowed: a p-value in \[0, 1\]"),
+            ("cl_map_better", "sd_controllers", ["closed", "sideways"], r"allowed: a list of distinct controllers"),
+            ("closed_beats_open", "experiments", [], r"allowed: a non-empty list of distinct experiment names"),
+            ("closed_beats_open", "margin", "0", r"margin: '0'; allowed: a finite number >= 0"),
+            ("error_vs_period", "plateau_band", [0.25, 0.05], r"allowed: a \[low, high\] pair with low <= high"),
+            ("error_vs_period", "ratio_band", [1.5], r"allowed: a \[low, high\] pair of finite numbers"),
+            ("error_vs_period", "ol_min_band", [1.0, float("inf")], r"ol_min_band\[1\]: inf; allowed: a finite"),
+            ("error_vs_period", "smooth_trials", 0, r"smooth_trials: 0; allowed: an integer >= 1"),
+            ("error_vs_period", "beyond_period", 0, r"beyond_period: 0; allowed: a period > 0"),
+            ("error_vs_period", "ol_flat_tolerance", -0.01, r"ol_flat_tolerance: -0.01; allowed: a finite number >= 0"),
+            ("gantry_contact", "fail_ratio", "twice", r"fail_ratio: 'twice'; allowed: a finite number"),
+            ("posture_collapse", "hold_error", True, r"hold_error: True; allowed: a finite number"),
+            ("learning_plateau", "closed_row", ["closed"], r"closed_row: \['closed'\]; allowed: a \[controller, map\]"),
+            ("learning_plateau", "plateau_by", float("nan"), r"plateau_by: nan; allowed"),
+            ("delay_robust", "max_delay", -0.1, r"max_delay: -0.1; allowed: a finite number >= 0"),
+            ("pi_sensitivity", "exponent_range", [6, -6], r"allowed: a \[low, high\] pair with low <= high"),
+            ("pi_sensitivity", "experiment", "", r"experiment: ''; allowed: an experiment name")):
         cfg = copy.deepcopy(base_cfg)
         cfg["report"]["claims"][cid][key] = value
         with pytest.raises(ConfigError, match=rf"report\.claims\.{cid}\.{key}.*"):

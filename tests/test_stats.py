@@ -241,6 +241,17 @@ def test_crossed_bootstrap_by_hand():
     assert bs.crossed_bootstrap(y[:1], bs.nanmean, 10, 0.95, np.random.default_rng(0)) is None
 
 
+def test_nansd_is_numpys_sample_sd_of_the_finite_cells():
+    rng = np.random.default_rng(5)
+    x = rng.normal(size=(7, 40))
+    x[rng.random(x.shape) < 0.2] = np.nan
+    x[3, 1:] = np.nan  # one finite cell: no sd
+    want = np.array([np.std(r[np.isfinite(r)], ddof=1) if np.isfinite(r).sum() > 1 else np.nan for r in x])
+    np.testing.assert_allclose(bs.nansd(x), want, rtol=1e-12)
+    assert np.isnan(bs.nansd(x)[3])
+    np.testing.assert_allclose(bs.diff_of_sds(x, 2 * x), -want, rtol=1e-12)
+
+
 def test_crossed_bootstrap_covers_the_population_mean():
     # 1000 synthetic studies: 8 learners x 15 tasks with learner, task and interaction effects.
     rng = np.random.default_rng(2026)

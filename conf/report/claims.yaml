@@ -30,7 +30,7 @@ claims:
 
   error_vs_period:
     title: Error against cycle period
-    paper: "improved performance of the close-loop system for cycle period durations longer than ~2 seconds [...] plateaus at a small average error of 0.1-0.2 rads [...] the open-loop system [...] has an error that is roughly twice as large with minimum at periods of ~1.5-2 seconds"
+    paper: "improved performance of the close-loop system for cycle period durations longer than ~2 seconds [...] the open-loop system also has problems at short cycle periods [...] but the error does not improve as the cycle periods lengthen. The close-loop system plateaus at a small average error of 0.1-0.2 rads per cycle quickly and then continues to reduce slowly. The error in the open-loop system, in contrast, has an error that is roughly twice as large with minimum at periods of ~1.5-2 seconds"
     figures: [error_vs_period, sample_run_cycle_period]
     experiment: cycle_period
     beyond_period: 2.0   # s; "longer than ~2 seconds" splits the trials into short and long periods
@@ -38,6 +38,10 @@ claims:
     ratio_band: [1.5, 3.0]       # OL / CL mean error beyond beyond_period: "roughly twice as large"
     ol_min_band: [1.0, 2.5]      # s; the paper's ~1.5-2 s widened by 0.5 s either side
     smooth_trials: 3     # running median over this many neighbouring periods before locating the OL minimum
+    # Beyond beyond_period the fitted change of each loop's error across the periods (least-squares
+    # slope against the period × the periods' span): CL's must be below 0 ("continues to reduce
+    # slowly"), OL's at least -ol_flat_tolerance ("does not improve": a fall within it is none).
+    ol_flat_tolerance: 0.01   # rad; the refinement claims' late_rise_max, the same "no change" tolerance
 
   gantry_contact:
     title: Heavy contact on the gantry
@@ -72,11 +76,14 @@ claims:
 
   cl_map_better:
     title: A map refined on closed-loop data is better under either controller
-    paper: "The p-value between the 50 trials of the last refinement of close-loop systems using close-loop and open-loop inverse maps [...] was 3.0927e-04. This measure for the open-loop systems [...] was 1.0234e-07"
+    paper: "Open-loop system shows accelerated learning and smaller error when using the inverse map trained by the close-loop data [...] the close-loop system [...] has smaller mean and standard deviation with the inverse map trained with data collected by the close-loop system. The p-value between the 50 trials of the last refinement of close-loop systems using close-loop and open-loop inverse maps [...] was 3.0927e-04. This measure for the open-loop systems [...] was 1.0234e-07"
     figures: [last_refinement_switched_maps, refinement_switched_maps]
     # The pairs, the significance level and the published p-values are conf/stats (stats.pairs, stats.alpha).
     test: anova_f_oneway # the stats table's test whose p-value decides (the paper's)
     cl_map: cl_map       # the map refined on closed-loop runs
+    # The pairs of these controllers also check the spread across tasks at the last refinement
+    # (sd with the other map − with the cl_map > 0): the paper says so of the closed loop only.
+    sd_controllers: [closed]
     # The p-value the paper's text attaches to each pair (stats.pairs ids). The authors' stored
     # results (stats.pairs[].published_anova_p) give them the other way round; the report says so.
     paper_text_p: {closed_loop_cl_map_vs_ol_map: 3.0927e-04, open_loop_ol_map_vs_cl_map: 1.0234e-07}

@@ -47,6 +47,22 @@ def diff_of_means(a: np.ndarray, b: np.ndarray, axis: int = -1) -> np.ndarray:
     return nanmean(a, axis) - nanmean(b, axis)
 
 
+def nansd(x: np.ndarray, axis: int = -1) -> np.ndarray:
+    """Sample sd (ddof=1) of the finite entries along `axis`; NaN below two (no warning)."""
+    x = np.asarray(x, dtype=float)
+    ok = np.isfinite(x)
+    n = ok.sum(axis=axis, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dev = np.where(ok, x - np.where(ok, x, 0.0).sum(axis=axis, keepdims=True) / n, 0.0)
+        return np.sqrt((dev * dev).sum(axis=axis) / (np.squeeze(n, axis) - 1.0)) * np.where(
+            np.squeeze(n, axis) > 1, 1.0, np.nan)
+
+
+def diff_of_sds(a: np.ndarray, b: np.ndarray, axis: int = -1) -> np.ndarray:
+    """sd(a) - sd(b), each the sample sd of its own finite cells."""
+    return nansd(a, axis) - nansd(b, axis)
+
+
 def ratio_of_means(a: np.ndarray, b: np.ndarray, axis: int = -1) -> np.ndarray:
     """mean(a) / mean(b); NaN where mean(b) is 0."""
     mb = nanmean(b, axis)

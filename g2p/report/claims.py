@@ -22,6 +22,7 @@ from g2p.analysis.bootstrap import (
     Interval,
     Stat,
     diff_of_means,
+    diff_of_sds,
     mean_diff,
     nanmean,
     one_level,
@@ -188,7 +189,12 @@ def _pub_every_task(cfg: Mapping[str, Any], p: Mapping[str, Any]) -> str:
     return ". ".join(parts)
 
 
-@register("closed_beats_open", params=("experiments", "margin"), published=_pub_every_task)
+def _check_every_task(cfg: Mapping[str, Any], p: Mapping[str, Any], where: str) -> None:
+    conf.names(p["experiments"], f"{where}.experiments")
+    conf.number(p["margin"], f"{where}.margin", 0.0)
+
+
+@register("closed_beats_open", params=("experiments", "margin"), published=_pub_every_task, check=_check_every_task)
 def closed_beats_open(ctx: Context, p: Mapping[str, Any]) -> Outcome:
     margin = float(p["margin"])
     checks = []
@@ -240,8 +246,47 @@ def _running_median(x: np.ndarray, width: int) -> np.ndarray:
     return np.asarray([np.median(x[max(0, i - half): i + half + 1]) for i in range(x.size)])
 
 
+def _check_period(cfg: Mapping[str, Any], p: Mapping[str, Any], where: str) -> None:
+    conf.experiment(p["experiment"], f"{where}.experiment")
+    if conf.number(p["beyond_period"], f"{where}.beyond_period", 0.0) == 0:
+        raise ConfigError(f"config key {where}.beyond_period: {p['beyond_period']!r}; allowed: a period > 0 (s)")
+    conf.band(p["plateau_band"], f"{where}.plateau_band", 0.0)
+    conf.band(p["ratio_band"], f"{where}.ratio_band", 0.0)
+    conf.band(p["ol_min_band"], f"{where}.ol_min_band", 0.0)
+    conf.integer(p["smooth_trials"], f"{where}.smooth_trials", 1)
+    conf.number(p["ol_flat_tolerance"], f"{where}.ol_flat_tolerance", 0.0)
+
+
+def _fitted_change(span: float) -> Stat:
+    """The least-squares slope of error (first array) against period (second) over the finite
+    cells, × `span`: the fitted change of the error across the periods."""
+
+    def stat(e: np.ndarray, x: np.ndarray, axis: int = -1) -> np.ndarray:
+        e, x = np.asarray(e, float), np.asarray(x, float)
+        ok = np.isfinite(e) & np.isfinite(x)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            n = ok.sum(axis, keepdims=True)
+            dx = np.where(ok, x - np.where(ok, x, 0.0).sum(axis, keepdims=True) / n, 0.0)
+            de = np.where(ok, e - np.where(ok, e, 0.0).sum(axis, keepdims=True) / n, 0.0)
+            return (dx * de).sum(axis) / (dx * dx).sum(axis) * span
+
+    return stat
+
+
+def _period_trend(ctx: Context, lab: str, v: Values, period: Mapping[int, float], op: str, bound: float) -> Check:
+    """A check on the fitted change of `v`'s error across its tasks' periods (slope × span)."""
+    f = v.finite()
+    per = np.asarray([period[int(t)] for t in f.trials], dtype=float)
+    if np.unique(per).size < 2:
+        return _na(lab, f"{np.unique(per).size} distinct period(s) among the finished runs; need 2", op, bound)
+    span = float(per.max() - per.min())
+    e = ctx.estimate(_fitted_change(span), f.learners, f.trials, [f.values, per])
+    return Check(lab, e.value, op, bound, e.ci, "rad", v.n_diverged,
+                 f"slope × span ({per.min():.3g}..{per.max():.3g} s); {_n_text(e)}")
+
+
 @register("error_vs_period", params=("experiment", "beyond_period", "plateau_band", "ratio_band", "ol_min_band",
-                                     "smooth_trials"), published=_pub_period)
+                                     "smooth_trials", "ol_flat_tolerance"), published=_pub_period, check=_check_period)
 def error_vs_period(ctx: Context, p: Mapping[str, Any]) -> Outcome:
     name = p["experiment"]
     table = ctx.study.metrics(name)
@@ -293,6 +338,13 @@ def error_vs_period(ctx: Context, p: Mapping[str, Any]) -> Outcome:
                             f"of {width}", ci_expected=False))
     else:
         checks.append(_na(lab, "no open-loop run finished", "in", mb, "s"))
+    # "plateaus [...] quickly and then continues to reduce slowly"; the open loop's "error does
+    # not improve as the cycle periods lengthen" (a fall within ol_flat_tolerance is no improvement).
+    checks.append(_period_trend(ctx, f"CL keeps falling slowly, T ≥ {t0:g} s: fitted change of CL error", cl_long,
+                                period, "<", 0.0))
+    flat = float(p["ol_flat_tolerance"])
+    checks.append(_period_trend(ctx, f"OL does not improve with longer periods, T ≥ {t0:g} s: fitted change of OL "
+                                     f"error", ol_long, period, ">=", -flat))
     return Outcome(plateau.estimate, plateau.ci, "rad", f"CL mean error at periods ≥ {t0:g} s", checks)
 
 
@@ -303,8 +355,19 @@ def _pub_sim_only(cfg: Mapping[str, Any], p: Mapping[str, Any]) -> str:
     return "simulation only, words only (no published number beyond the quote)"
 
 
+def _check_numbers(*keys: str) -> Callable[[Mapping[str, Any], Mapping[str, Any], str], None]:
+    """A claim's `experiment` and its non-negative number parameters `keys`."""
+
+    def check(cfg: Mapping[str, Any], p: Mapping[str, Any], where: str) -> None:
+        conf.experiment(p["experiment"], f"{where}.experiment")
+        for k in keys:
+            conf.number(p[k], f"{where}.{k}", 0.0)
+
+    return check
+
+
 @register("gantry_contact", params=("experiment", "fail_ratio", "travel_ratio", "recover_error"),
-          published=_pub_sim_only)
+          published=_pub_sim_only, check=_check_numbers("fail_ratio", "travel_ratio", "recover_error"))
 def gantry_contact(ctx: Context, p: Mapping[str, Any]) -> Outcome:
     table = ctx.study.metrics(p["experiment"])
     ol, cl = _open_closed(table)
@@ -327,7 +390,8 @@ def _one(n: int) -> str:
     return "one run (one map, one trial), so no interval; " if n == 1 else ""
 
 
-@register("posture_collapse", params=("experiment", "hold_error"), published=_pub_sim_only)
+@register("posture_collapse", params=("experiment", "hold_error"), published=_pub_sim_only,
+          check=_check_numbers("hold_error"))
 def posture_collapse(ctx: Context, p: Mapping[str, Any]) -> Outcome:
     """From the metric columns compute_metrics writes: below_standing (the chassis end below its
     standing height at the final desired angles) and hold_error (over experiment.<name>.hold_window)."""
@@ -394,8 +458,14 @@ def plateau_refinement(curve: np.ndarray, refs: np.ndarray, fraction: float, flo
     return float(refs[j])
 
 
+def _check_learning(cfg: Mapping[str, Any], p: Mapping[str, Any], where: str) -> None:
+    _check_numbers("plateau_fraction", "plateau_abs", "plateau_by")(cfg, p, where)
+    conf.row(p["open_row"], f"{where}.open_row")
+    conf.row(p["closed_row"], f"{where}.closed_row")
+
+
 @register("learning_plateau", params=("experiment", "open_row", "closed_row", "plateau_fraction", "plateau_abs",
-                                      "plateau_by"), published=_pub_learning)
+                                      "plateau_by"), published=_pub_learning, check=_check_learning)
 def learning_plateau(ctx: Context, p: Mapping[str, Any]) -> Outcome:
     table = ctx.study.metrics(p["experiment"])
     t_ol, r_ol, e_ol = _curves(table, p["open_row"])
@@ -512,7 +582,25 @@ def _check_pvalues(cfg: Mapping[str, Any], p: Mapping[str, Any], where: str) -> 
             raise ConfigError(f"config key {where}.paper_text_p.{pid}: {v!r}; allowed: a p-value in [0, 1]")
 
 
-@register("cl_map_better", params=("test", "cl_map", "paper_text_p"), published=_pub_pvalues, check=_check_pvalues)
+def _check_cl_map(cfg: Mapping[str, Any], p: Mapping[str, Any], where: str) -> None:
+    _check_pvalues(cfg, p, where)
+    conf.controllers(p["sd_controllers"], f"{where}.sd_controllers")
+
+
+def _sd_check(ctx: Context, r: Mapping[str, Any], cl_map: str, who: str) -> Check:
+    """The spread across tasks at the stats row's refinement: sd with the other map − with the CL
+    map, paired over the units both ran (the paper: "smaller mean and standard deviation")."""
+    table = ctx.study.metrics(ctx.study.cfg["stats"]["experiment"])
+    other = r[S.MAP_B] if r[S.MAP_A] == cl_map else r[S.MAP_A]
+    ctrl, ref = r[S.CONTROLLER_A], int(r[S.REFINEMENT])
+    a, b = (values(table, ctx.study.cfg["stats"]["metric"], controller=ctrl, map=m, refinement=ref)
+            for m in (other, cl_map))
+    return _paired_check(ctx, f"{who}: sd of the error across tasks with the other map − with the {cl_map}", a, b,
+                         ">", 0.0, stat=diff_of_sds, note=f"refinement {ref}")
+
+
+@register("cl_map_better", params=("test", "cl_map", "paper_text_p", "sd_controllers"), published=_pub_pvalues,
+          check=_check_cl_map)
 def cl_map_better(ctx: Context, p: Mapping[str, Any]) -> Outcome:
     stats_cfg = ctx.study.cfg.get("stats") or {}
     table = ctx.study.stats()
@@ -549,6 +637,8 @@ def cl_map_better(ctx: Context, p: Mapping[str, Any]) -> Outcome:
         checks.append(Check(f"{who}: one-sided p of {p['test']}, the {cl_map} lower", one, "<", alpha / 2.0, None, "",
                             int(r[S.N_DROPPED]), why, ci_expected=False))
         adv.append(checks[-2])
+        if r[S.CONTROLLER_A] in p["sd_controllers"] and r[S.CONTROLLER_A] == r[S.CONTROLLER_B]:
+            checks.append(_sd_check(ctx, r, cl_map, who))
         texts.append(f"{who}: {checks[-2].estimate:+.3g} rad"
                      + (f" [{ci[0]:+.3g}, {ci[1]:+.3g}]" if ci else "") + f", p = {r[S.P_VALUE]:.3g}")
     if not checks:
@@ -563,7 +653,8 @@ def cl_map_better(ctx: Context, p: Mapping[str, Any]) -> Outcome:
 # ---------------------------------------------------------------- claim 7: delay
 
 
-@register("delay_robust", params=("experiment", "max_delay", "margin"), published=_pub_sim_only)
+@register("delay_robust", params=("experiment", "max_delay", "margin"), published=_pub_sim_only,
+          check=_check_numbers("max_delay", "margin"))
 def delay_robust(ctx: Context, p: Mapping[str, Any]) -> Outcome:
     table = ctx.study.metrics(p["experiment"])
     dt = ctx.study.dt
@@ -592,7 +683,13 @@ def delay_robust(ctx: Context, p: Mapping[str, Any]) -> Outcome:
 # ---------------------------------------------------------------- claim 8: PI gains
 
 
-@register("pi_sensitivity", params=("experiment", "exponent_range", "satisfactory_ratio"), published=_pub_none)
+def _check_gains(cfg: Mapping[str, Any], p: Mapping[str, Any], where: str) -> None:
+    _check_numbers("satisfactory_ratio")(cfg, p, where)
+    conf.band(p["exponent_range"], f"{where}.exponent_range")
+
+
+@register("pi_sensitivity", params=("experiment", "exponent_range", "satisfactory_ratio"), published=_pub_none,
+          check=_check_gains)
 def pi_sensitivity(ctx: Context, p: Mapping[str, Any]) -> Outcome:
     table = ctx.study.metrics(p["experiment"])
     ol = values(table, controller="open", condition="")

@@ -53,7 +53,8 @@ def _level(v: Any, where: str) -> float:
     return float(v)
 
 
-def _int(v: Any, where: str, low: int) -> int:
+def integer(v: Any, where: str, low: int) -> int:
+    """An integer >= low (not a bool)."""
     if isinstance(v, bool) or not isinstance(v, int) or v < low:
         raise ConfigError(f"config key {where}: {v!r}; allowed: an integer >= {low}")
     return int(v)
@@ -66,6 +67,30 @@ def number(v: Any, where: str, low: float | None = None) -> float:
         raise ConfigError(f"config key {where}: {v!r}; allowed: a finite number" + (f" >= {low:g}" if low is not None
                                                                                      else ""))
     return float(v)
+
+
+def band(v: Any, where: str, low: float | None = None) -> tuple[float, float]:
+    """A [low, high] pair of finite numbers, low <= high (each >= `low` when given)."""
+    if not isinstance(v, (list, tuple)) or len(v) != 2:
+        raise ConfigError(f"config key {where}: {v!r}; allowed: a [low, high] pair of finite numbers")
+    lo, hi = (number(x, f"{where}[{i}]", low) for i, x in enumerate(v))
+    if lo > hi:
+        raise ConfigError(f"config key {where}: {list(v)!r}; allowed: a [low, high] pair with low <= high")
+    return lo, hi
+
+
+def names(v: Any, where: str) -> list[str]:
+    """A non-empty list of distinct experiment names."""
+    if not isinstance(v, (list, tuple)) or not v or len(set(map(str, v))) != len(v):
+        raise ConfigError(f"config key {where}: {v!r}; allowed: a non-empty list of distinct experiment names")
+    return [experiment(x, f"{where}[{i}]") for i, x in enumerate(v)]
+
+
+def controllers(v: Any, where: str) -> list[str]:
+    """A list of distinct controllers (open, closed); may be empty."""
+    if not isinstance(v, (list, tuple)) or any(c not in ("open", "closed") for c in v) or len(set(v)) != len(v):
+        raise ConfigError(f"config key {where}: {v!r}; allowed: a list of distinct controllers from [open, closed]")
+    return [str(c) for c in v]
 
 
 def row(v: Any, where: str) -> tuple[str, str]:
@@ -96,9 +121,9 @@ def load_settings(cfg: Mapping[str, Any]) -> Settings:
         raise ConfigError("config has no `report` section; add `- report: claims` to conf/config.yaml defaults")
     rep = cfg["report"]
     boot = _need(rep, "bootstrap", "report")
-    bootstrap = Bootstrap(_int(_need(boot, "n_boot", "report.bootstrap"), "report.bootstrap.n_boot", 1),
+    bootstrap = Bootstrap(integer(_need(boot, "n_boot", "report.bootstrap"), "report.bootstrap.n_boot", 1),
                           _level(_need(boot, "ci_level", "report.bootstrap"), "report.bootstrap.ci_level"))
-    seed = _int(_need(boot, "seed", "report.bootstrap"), "report.bootstrap.seed", 0)
+    seed = integer(_need(boot, "seed", "report.bootstrap"), "report.bootstrap.seed", 0)
     entries = _need(rep, "claims", "report")
     if not isinstance(entries, Mapping) or not entries:
         raise ConfigError(f"config key report.claims: {entries!r}; allowed: a non-empty mapping of claim id -> "
@@ -138,7 +163,7 @@ def load_settings(cfg: Mapping[str, Any]) -> Settings:
     seeds = _need(rob, "seeds", "report.robustness")
     if not isinstance(seeds, (list, tuple)) or not seeds:
         raise ConfigError(f"config key report.robustness.seeds: {seeds!r}; allowed: a non-empty list of integers >= 0")
-    seeds = tuple(_int(s, "report.robustness.seeds[]", 0) for s in seeds)
+    seeds = tuple(integer(s, "report.robustness.seeds[]", 0) for s in seeds)
     if len(set(seeds)) != len(seeds):
         raise ConfigError(f"config key report.robustness.seeds: {list(seeds)} repeats a seed; allowed: distinct seeds")
     side = _need(rep, "side_by_side", "report")
