@@ -267,6 +267,32 @@ def test_error_vs_delay_means_per_delay_in_ms_with_open_reference(tmp_path, styl
     assert [t.get_text() for t in ax.texts] == ["1/3 div."]
     with pytest.raises(FigureError, match="dt=0"):
         error_vs_delay(metrics(rows), 0, style, outs(tmp_path, "x"))
+    assert not [ln for ln in ax.get_lines() if ln.get_gid() == "extrapolation"]  # no mark unless asked
+
+
+def test_condition_figures_count_the_runs_outside_the_training_range(tmp_path, style):
+    """An x over each sweep value's mean where finished runs left the map's training range on more
+    than figures.extrapolation_mark of their steps, labelled k/n; a diverged run is not counted."""
+    rows = [{S.TRIAL: t, S.CONTROLLER: "open", S.ERROR: 0.8, S.OUTSIDE_TRAINING: 0.9} for t in range(3)]
+    outside = {(10, 1): 0.2, (20, 1): 0.5, (20, 2): 0.06, (20, 0): 0.9, (0, 2): 0.05}  # (delay, trial): fraction
+    for t in range(3):
+        for d in (0, 10, 20):
+            rows.append({S.TRIAL: t, S.CONTROLLER: "closed", S.CONDITION: f"delay={d}", S.CONDITION_VALUE: float(d),
+                         S.ERROR: 0.1 + 0.01 * d + 0.02 * t, S.DIVERGED: d == 20 and t == 0,
+                         S.OUTSIDE_TRAINING: outside.get((d, t), 0.0)})
+    fig = error_vs_delay(metrics(rows), DT, style, outs(tmp_path, "delay_x"), mark_above=0.05)
+    ax = fig.axes[0]
+    (mark,) = [ln for ln in ax.get_lines() if ln.get_gid() == "extrapolation"]
+    np.testing.assert_allclose(mark.get_xydata(), [[50.0, 0.22], [100.0, np.mean([0.32, 0.34])]])
+    assert sorted(t.get_text() for t in ax.texts) == ["1/3", "1/3 div.", "2/2"]  # 0.05 is not above 0.05
+    assert "outside the map's training range on > 5% of their steps" in mark.get_label()
+    fig = pi_sensitivity(metrics([{**r, S.CONDITION_VALUE: r[S.CONDITION_VALUE] / 10} if S.CONDITION_VALUE in r else r
+                                  for r in rows]), style,
+                         outs(tmp_path, "pi_x"), mark_above=0.3)
+    (mark,) = [ln for ln in fig.axes[0].get_lines() if ln.get_gid() == "extrapolation"]
+    np.testing.assert_allclose(mark.get_xdata(), [2.0])
+    with pytest.raises(FigureError, match="extrapolation_mark=1.5; allowed: a fraction"):
+        error_vs_delay(metrics(rows), DT, style, outs(tmp_path, "x"), mark_above=1.5)
 
 
 def test_pi_sensitivity_plots_gain_exponents(tmp_path, style):
@@ -411,7 +437,7 @@ def test_refinement_curves_mark_runs_that_leave_the_maps_training_range(tmp_path
     assert [ln.get_gid() for ln in marks] == [f"{rows[1].label} learner 0 extrapolating"]
     np.testing.assert_allclose(marks[0].get_xdata(), [2])
     np.testing.assert_allclose(marks[0].get_ydata(), [1.0])
-    assert "1 run commanding velocities outside the map's training range on > 5% of steps" in legend_texts(fig)
+    assert "1 run commanding velocities outside the map's training range on > 5% of their steps" in legend_texts(fig)
     clean = refinement_curves(refinement_metrics(), rows, style, outs(tmp_path, "clean"), mark_above=0.05)
     assert not any("training range" in t for t in legend_texts(clean))
     with pytest.raises(FigureError, match=r"figures.extrapolation_mark=1.5; allowed: a fraction in \[0, 1\]"):
@@ -445,6 +471,18 @@ def test_babbling_duration_one_curve_per_duration(tmp_path, style):
     for seg_r, r in zip(seg, (1, 3)):
         e = expected(0, r, 4) + 0.001
         np.testing.assert_allclose(sorted(seg_r[:, 1]), [e.mean() - e.std(ddof=1), e.mean() + e.std(ddof=1)])
+    # With a mark, each line's legend counts its runs outside the training range (none here).
+    fig = babbling_duration(m, rows, style, outs(tmp_path, "babbling3"), mark_above=0.05)
+    assert line(fig.axes[0], "30 s babbling").get_label() == "30 s babbling"
+    m2 = m.set_column(m.schema.get_field_index(S.OUTSIDE_TRAINING), S.OUTSIDE_TRAINING,
+                      pa.array([0.5 if (c, v, r) == ("open", 30.0, 2) else 0.0 for c, v, r in
+                                zip(m[S.CONTROLLER].to_pylist(), m[S.CONDITION_VALUE].to_pylist(),
+                                    m[S.REFINEMENT].to_pylist())], pa.float64()))
+    fig = babbling_duration(m2, rows, style, outs(tmp_path, "babbling4"), mark_above=0.05)
+    n_open30 = sum(1 for c, v, r, mp in zip(m[S.CONTROLLER].to_pylist(), m[S.CONDITION_VALUE].to_pylist(),
+                                           m[S.REFINEMENT].to_pylist(), m[S.MAP].to_pylist())
+                   if (c, v, r, mp) == ("open", 30.0, 2, rows[0].map))
+    assert line(fig.axes[0], "30 s babbling").get_label() == f"30 s babbling ({n_open30} runs > 5% outside training)"
     with pytest.raises(FigureError, match="error_bars=0"):
         babbling_duration(m, rows, style, outs(tmp_path, "x"), bars=0)
     with pytest.raises(FigureError, match="mixes conditions"):

@@ -8,8 +8,9 @@ marker_size: 4
 sd_alpha: 0.2            # opacity of the mean ± sd band of the refinement curves
 thin_alpha: 0.35         # opacity of the thin per-learner lines and dots beside a mean
 sample_learner: 0        # the learner whose sample trial the sample-run figures draw
-# A refinement figure marks (x) each learner's run whose commanded velocity lay outside the range
-# its map was fitted on (metric `outside_training`) on more than this fraction of the run's steps.
+# The refinement, babbling-duration, delay and PI-gain figures mark each run whose commanded velocity
+# lay outside the range its map was fitted on (metric `outside_training`) on more than this fraction
+# of the run's steps: there the map extrapolates.
 extrapolation_mark: 0.05
 sizes:
   sample_run: [7.0, 4.0]         # two angle panels (one more per chassis panel, see height_per_panel)

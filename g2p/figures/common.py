@@ -216,6 +216,24 @@ def errors(metrics: pa.Table, column: str = S.ERROR) -> Errors:
     return Errors(vals[~div], int(div.sum()))
 
 
+def extrapolating(metrics: pa.Table, mark_above: float) -> int:
+    """Finished runs whose commanded velocity left the map's training range on more than
+    `mark_above` of their steps (metric outside_training): there the map extrapolates."""
+    check_columns(metrics, (S.OUTSIDE_TRAINING, S.DIVERGED), "metrics table")
+    out = metrics[S.OUTSIDE_TRAINING].to_numpy(zero_copy_only=False).astype(float) > mark_above
+    return int((out & ~metrics[S.DIVERGED].to_numpy(zero_copy_only=False).astype(bool)).sum())
+
+
+def extrapolation_key(mark_above: float) -> str:
+    """The legend words for an extrapolation mark."""
+    return f"commanding velocities outside the map's training range on > {mark_above:.0%} of their steps"
+
+
+def check_mark(mark_above: float | None) -> None:
+    if mark_above is not None and not 0.0 <= mark_above <= 1.0:
+        raise FigureError(f"config key figures.extrapolation_mark={mark_above!r}; allowed: a fraction in [0, 1]")
+
+
 def diverged_note(e: Errors) -> str:
     """Legend suffix counting diverged runs: '' when none did."""
     return f" ({e.n_diverged} of {e.total} diverged)" if e.n_diverged else ""

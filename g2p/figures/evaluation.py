@@ -24,8 +24,11 @@ from g2p.figures.common import (
     FigureError,
     Style,
     check_columns,
+    check_mark,
     diverged_note,
     errors,
+    extrapolating,
+    extrapolation_key,
     need,
     new_figure,
     outside_legend,
@@ -245,9 +248,12 @@ def across_tasks(metrics: Mapping[str, pa.Table], labels: Mapping[str, str], sty
 
 
 def _error_vs_condition(metrics: pa.Table, x_of_value, xlabel: str, style: Style, out: Sequence[str | Path],
-                        title: str, log_y: bool = False) -> Figure:
+                        title: str, log_y: bool = False, mark_above: float | None = None) -> Figure:
     """Closed-loop mean ± sd error per sweep value, with the open loop of the same tasks as a
-    reference band in the open-loop colour (mean: dashed line; mean ± sd: dotted lines)."""
+    reference band in the open-loop colour (mean: dashed line; mean ± sd: dotted lines). With
+    `mark_above`, an x over each value's mean where some of its runs commanded velocities outside
+    the map's training range on more than that fraction of their steps, and their count."""
+    check_mark(mark_above)
     closed = select(metrics, controller="closed")
     values = unique(closed, S.CONDITION_VALUE)
     if not values or any(not np.isfinite(v) for v in values):
@@ -266,6 +272,15 @@ def _error_vs_condition(metrics: pa.Table, x_of_value, xlabel: str, style: Style
         if s.n_diverged:
             ax.annotate(f"{s.n_diverged}/{s.total} div.", (xi, m if np.isfinite(m) else 0.0), xytext=(0, 8),
                         textcoords="offset points", ha="center", fontsize=style.font_size - 2)
+    if mark_above is not None:
+        n_out = [extrapolating(select(closed, condition_value=float(v)), mark_above) for v in values]
+        hit = [i for i, k in enumerate(n_out) if k and np.isfinite(ms[i, 0])]
+        if hit:
+            ax.plot(x[hit], ms[hit, 0], "x", color="0.2", ms=style.marker_size * 1.6, mew=style.line_width,
+                    ls="none", gid="extrapolation", label=f"k/n runs {extrapolation_key(mark_above)}")
+            for i in hit:
+                ax.annotate(f"{n_out[i]}/{stats[i].n}", (x[i], ms[i, 0]), xytext=(0, -11), textcoords="offset points",
+                            ha="center", fontsize=style.font_size - 2)
     ol = errors(select(metrics, controller="open"))
     ol_mean, ol_sd = ol.mean_sd()
     color = style.color("open")
@@ -281,23 +296,26 @@ def _error_vs_condition(metrics: pa.Table, x_of_value, xlabel: str, style: Style
     else:
         # Room above the open-loop reference band, which otherwise sits on the frame.
         ax.set_ylim(0, 1.1 * np.nanmax([ol_mean + np.nan_to_num(ol_sd), *(ms[:, 0] + np.nan_to_num(ms[:, 1]))]))
-    outside_legend(fig, ax, style)
+    outside_legend(fig, ax, style, ncols=1)  # one entry a line: the extrapolation key is long
     if title:
         ax.set_title(title, fontsize=style.font_size + 1)
     save(fig, out)
     return fig
 
 
-def error_vs_delay(metrics: pa.Table, dt: float, style: Style, out: Sequence[str | Path], title: str = "") -> Figure:
+def error_vs_delay(metrics: pa.Table, dt: float, style: Style, out: Sequence[str | Path], title: str = "",
+                   mark_above: float | None = None) -> Figure:
     """Paper fig. 10: closed-loop error per feedback delay (condition_value steps, drawn in ms
     with the physics step `dt` in s), the open loop as the reference."""
     if not dt > 0:
         raise FigureError(f"timestep dt={dt!r} s must be > 0")
     ms_per_step = 1000.0 * float(dt)
-    return _error_vs_condition(metrics, lambda v: v * ms_per_step, "feedback delay (ms)", style, out, title)
+    return _error_vs_condition(metrics, lambda v: v * ms_per_step, "feedback delay (ms)", style, out, title,
+                               mark_above=mark_above)
 
 
 def pi_sensitivity(metrics: pa.Table, style: Style, out: Sequence[str | Path], title: str = "",
-                   log_y: bool = False) -> Figure:
+                   log_y: bool = False, mark_above: float | None = None) -> Figure:
     """Closed-loop error per PI gain exponent k (gains (P, I) × 2^k), the open loop as reference."""
-    return _error_vs_condition(metrics, float, "gain exponent k (P, I gains × 2^k)", style, out, title, log_y)
+    return _error_vs_condition(metrics, float, "gain exponent k (P, I gains × 2^k)", style, out, title, log_y,
+                               mark_above)

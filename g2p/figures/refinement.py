@@ -22,7 +22,10 @@ from g2p.figures.common import (
     FigureError,
     Row,
     Style,
+    check_mark,
     errors,
+    extrapolating,
+    extrapolation_key,
     new_figure,
     outside_legend,
     save,
@@ -94,8 +97,7 @@ def refinement_curves(metrics: pa.Table, rows: Sequence[Row], style: Style, out:
     velocity left its map's training range on more than that fraction of its steps."""
     if not rows:
         raise FigureError("refinement_curves needs at least one (controller, map) row")
-    if mark_above is not None and not 0.0 <= mark_above <= 1.0:
-        raise FigureError(f"config key figures.extrapolation_mark={mark_above!r}; allowed: a fraction in [0, 1]")
+    check_mark(mark_above)
     fig, axes = new_figure(style, style.size("refinement_curves"))
     ax = axes[0, 0]
     marked = 0
@@ -105,8 +107,7 @@ def refinement_curves(metrics: pa.Table, rows: Sequence[Row], style: Style, out:
         _curve(ax, runs, row.label, row.color, style)
     if marked:
         ax.plot([], [], "x", color="0.3", ms=style.marker_size * 1.2, mew=style.line_width, gid="extrapolation key",
-                label=f"{marked} run{'s' if marked > 1 else ''} commanding velocities outside the map's training "
-                      f"range on > {mark_above:.0%} of steps")
+                label=f"{marked} run{'s' if marked > 1 else ''} {extrapolation_key(mark_above)}")
     ax.set_xlabel(REFINEMENT_LABEL)
     ax.set_ylabel(ERROR_LABEL)
     ax.set_ylim(bottom=0)
@@ -119,10 +120,13 @@ def refinement_curves(metrics: pa.Table, rows: Sequence[Row], style: Style, out:
 
 
 def babbling_duration(metrics: pa.Table, rows: Sequence[Row], style: Style, out: Sequence[str | Path],
-                      title: str = "", bars: int = 5, offset: float = 0.15) -> Figure:
+                      title: str = "", bars: int = 5, offset: float = 0.15, mark_above: float | None = None) -> Figure:
     """Experiment 9: one panel per row, one mean curve per babbling duration (condition_value,
     s) with mean ± sd error bars at `bars` evenly spread refinements, each duration's bars
-    shifted by `offset` refinements so they do not overlap."""
+    shifted by `offset` refinements so they do not overlap; with `mark_above`, each curve's
+    legend counts its runs whose commanded velocity left the map's training range on more
+    than that fraction of their steps."""
+    check_mark(mark_above)
     if not rows:
         raise FigureError("babbling_duration needs at least one (controller, map) row")
     durations = unique(metrics, S.CONDITION_VALUE)
@@ -140,7 +144,10 @@ def babbling_duration(metrics: pa.Table, rows: Sequence[Row], style: Style, out:
         for k, (d, color) in enumerate(zip(durations, colors)):
             sel = select(runs, condition_value=float(d))
             if sel.num_rows:
-                refs, mean, sd = _curve(ax, sel, f"{d:g} s babbling", color, style, band=False)
+                n_out = extrapolating(sel, mark_above) if mark_above is not None else 0
+                label = f"{d:g} s babbling" + (f" ({n_out} run{'s' if n_out > 1 else ''} > {mark_above:.0%} outside training)"
+                                                if n_out else "")
+                refs, mean, sd = _curve(ax, sel, label, color, style, band=False)
                 at = np.unique(np.linspace(0, refs.size - 1, min(bars, refs.size)).round().astype(int))
                 shift = (k - (len(durations) - 1) / 2) * offset
                 ax.errorbar(refs[at] + shift, mean[at], yerr=np.nan_to_num(sd[at]), fmt="none", ecolor=color,

@@ -131,17 +131,23 @@ def plot_learners(cfg: Mapping[str, Any], inputs: Mapping[str, Paths], outputs: 
                              title="The population of learners: each map's mean error over the tasks")
 
 
+def _mark(cfg: Mapping[str, Any]) -> float:
+    """figures.extrapolation_mark: the outside_training fraction above which a figure marks a run."""
+    return float(need(cfg["figures"], "extrapolation_mark", "figures"))
+
+
 def plot_error_vs_delay(cfg: Mapping[str, Any], inputs: Mapping[str, Paths], outputs: Sequence[str | Path]) -> Figure:
     _, exp = _experiment(cfg)
     dt = float(need(need(cfg, "plant", "params"), "timestep", "plant"))
     return evaluation.error_vs_delay(_read(inputs, "metrics"), dt, _style(cfg), outputs,
-                                     f"{_title(exp)} (paper fig. 10)")
+                                     f"{_title(exp)} (paper fig. 10)", mark_above=_mark(cfg))
 
 
 def plot_pi_sensitivity(cfg: Mapping[str, Any], inputs: Mapping[str, Paths], outputs: Sequence[str | Path]) -> Figure:
     _, exp = _experiment(cfg)
     log_y = bool(cfg["figures"].get("pi_sensitivity", {}).get("log_y", False))
-    return evaluation.pi_sensitivity(_read(inputs, "metrics"), _style(cfg), outputs, _title(exp), log_y=log_y)
+    return evaluation.pi_sensitivity(_read(inputs, "metrics"), _style(cfg), outputs, _title(exp), log_y=log_y,
+                                     mark_above=_mark(cfg))
 
 
 def plot_posture(cfg: Mapping[str, Any], inputs: Mapping[str, Paths], outputs: Sequence[str | Path]) -> Figure:
@@ -165,7 +171,7 @@ def plot_refinement_curves(cfg: Mapping[str, Any], inputs: Mapping[str, Paths],
                            outputs: Sequence[str | Path]) -> Figure:
     exp, style, rows = _rows(cfg)
     return refinement.refinement_curves(_read(inputs, "metrics"), rows, style, outputs, _title(exp),
-                                        mark_above=float(need(cfg["figures"], "extrapolation_mark", "figures")))
+                                        mark_above=_mark(cfg))
 
 
 def plot_babbling_duration(cfg: Mapping[str, Any], inputs: Mapping[str, Paths],
@@ -174,7 +180,8 @@ def plot_babbling_duration(cfg: Mapping[str, Any], inputs: Mapping[str, Paths],
     spec = need(cfg["figures"], "babbling_duration", "figures")
     return refinement.babbling_duration(_read(inputs, "metrics"), rows, style, outputs, _title(exp),
                                         bars=int(need(spec, "error_bars", "figures.babbling_duration")),
-                                        offset=float(need(spec, "offset", "figures.babbling_duration")))
+                                        offset=float(need(spec, "offset", "figures.babbling_duration")),
+                                        mark_above=_mark(cfg))
 
 
 def plot_last_refinement_box(cfg: Mapping[str, Any], inputs: Mapping[str, Paths],

@@ -399,7 +399,7 @@ properties:
       sd_alpha: {$ref: "#/$defs/fraction"}
       thin_alpha: {$ref: "#/$defs/fraction", description: "opacity of per-learner lines and dots"}
       sample_learner: {type: integer, minimum: 0, description: "learner whose sample trial sample-run figures draw"}
-      extrapolation_mark: {$ref: "#/$defs/fraction", description: "outside_training above which a refinement figure marks a run"}
+      extrapolation_mark: {$ref: "#/$defs/fraction", description: "outside_training above which a figure (refinement, babbling duration, delay, PI gains) marks a run"}
       learners:
         type: object
         additionalProperties: false
