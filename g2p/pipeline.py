@@ -39,9 +39,33 @@ def snapshot_config(cfg: Mapping[str, Any], path: str | Path) -> Path:
 EXECUTION_ONLY = ("maps_per_job", "max_jobs", "malloc_mmap_threshold")
 
 
-def stage_params(cfg: Mapping[str, Any], keys: Iterable[str], extra: Mapping[str, Any]) -> str:
-    """JSON of the named top-level sections (without `EXECUTION_ONLY`); `experiment=NAME` selects one experiment."""
+def _describe(sections: Mapping[str, Any]) -> str:
+    """A job config's sections by name and a digest of their whole content."""
+    digest = hashlib.sha256(json.dumps(sections, sort_keys=True).encode()).hexdigest()[:16]
+    name = sections.get("experiment_name")
+    keys = [f"experiment {name}" if k == "experiment" and name else k for k in sections
+            if k not in ("experiment_name", "task_modules")]
+    return f"sections {', '.join(keys)} (sha256 {digest})"
+
+
+class JobParams(str):
+    """A job's config sections as JSON (what the job reads).
+
+    Snakemake keeps `repr` of each param to see whether it changed, and prints both the old and the
+    new one in the job's reason: the repr is the sections' names and a digest of the whole JSON,
+    so any change still reruns the job, and a reason line stays one short line instead of the
+    sections dumped twice (tens of kB per job)."""
+
+    def __repr__(self) -> str:
+        return repr(_describe(json.loads(self)))
+
+
+def stage_params(cfg: Mapping[str, Any], keys: Iterable[str], extra: Mapping[str, Any]) -> JobParams:
+    """JSON of the named top-level sections (without `EXECUTION_ONLY`); `experiment=NAME` selects one
+    experiment, `experiments=[NAME, ...]` those (a figure of several experiments)."""
     out: dict[str, Any] = {k: cfg[k] for k in keys}
+    if "experiments" in extra and "experiment" in out:
+        out["experiment"] = {n: cfg["experiment"][n] for n in extra["experiments"] if n in cfg["experiment"]}
     if "pipeline" in out:
         out["pipeline"] = {k: v for k, v in out["pipeline"].items() if k not in EXECUTION_ONLY}
     if "experiment" in extra:
@@ -55,11 +79,16 @@ def stage_params(cfg: Mapping[str, Any], keys: Iterable[str], extra: Mapping[str
         if "task" in out:  # only this experiment's task, so editing another task reruns nothing here
             task = cfg["experiment"][name]["task"]
             out["task"] = {task: cfg.get("task", {}).get(task) or {}}
-    out["task_modules"] = list(cfg.get("task_modules") or [])
+    # The task modules only where a task the job reads comes from one: adding a module (and an
+    # experiment with its task) reruns no job of the other experiments, nor babbling or training.
+    from g2p.tasks import builtin
+
+    uses_module = any(not builtin(str(e.get("task"))) for e in (out.get("experiment") or {}).values())
+    out["task_modules"] = list(cfg.get("task_modules") or []) if uses_module else []
     if "numerics" in cfg:  # the kernels decide a job's bits: a change reruns every job
         out["numerics"] = cfg["numerics"]
-    out.update({k: v for k, v in extra.items() if k != "experiment"})
-    return json.dumps(out, sort_keys=True)
+    out.update({k: v for k, v in extra.items() if k not in ("experiment", "experiments")})
+    return JobParams(json.dumps(out, sort_keys=True))
 
 
 # The machine's mujoco.rollout speed as a job found it: seconds and steps of the open loops it
@@ -175,21 +204,23 @@ def torch_threads(n: int) -> None:
 class JobConfig(dict):
     """A figure job's config sections (the `config` param of rule plot_figure).
 
-    Snakemake compares params by `repr`, which is the full dict's, so any change of a section
-    reruns the figure; the HTML report's job-parameters panel prints params with `str`, which
-    names the sections and a hash instead of dumping escaped JSON.
+    Snakemake compares params by `repr` and the HTML report's job-parameters panel prints them
+    with `str`: both name the sections and a digest of their whole content (as `JobParams`), so
+    any change of a section reruns the figure, and neither dumps the sections.
     """
 
     @classmethod
-    def of(cls, cfg: Mapping[str, Any], sections: Sequence[str], experiment: str = "") -> JobConfig:
-        return cls(json.loads(stage_params(cfg, sections, {"experiment": experiment} if experiment else {})))
+    def of(cls, cfg: Mapping[str, Any], sections: Sequence[str], experiment: str = "",
+           experiments: Sequence[str] = ()) -> JobConfig:
+        """`experiment`: the one experiment a figure draws; `experiments`: those a figure of several draws."""
+        extra = {"experiment": experiment} if experiment else {"experiments": list(experiments)} if experiments else {}
+        return cls(json.loads(stage_params(cfg, sections, extra)))
 
     def __str__(self) -> str:
-        digest = hashlib.sha256(json.dumps(self, sort_keys=True).encode()).hexdigest()[:12]
-        name = self.get("experiment_name")
-        keys = [f"experiment {name}" if k == "experiment" and name else k for k in self
-                if k not in ("experiment_name", "task_modules")]
-        return f"sections {', '.join(keys)} (sha256 {digest})"
+        return _describe(self)
+
+    def __repr__(self) -> str:
+        return repr(_describe(self))
 
     __format__ = lambda self, spec: format(str(self), spec)  # noqa: E731  (f-strings use __format__)
 

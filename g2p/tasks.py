@@ -41,6 +41,11 @@ def names() -> tuple[str, ...]:
     return tuple(sorted(_REGISTRY))
 
 
+def builtin(name: str) -> bool:
+    """True for a task this module defines; False for one a task module registered (or an unknown name)."""
+    return name in _REGISTRY and _REGISTRY[name].__module__ == __name__
+
+
 def load(name: str, *, rng: np.random.Generator, dt: float, **params) -> np.ndarray:
     """Desired angles (N, 2) of task `name`; raises on an unknown name or a non-finite result."""
     if name not in _REGISTRY:

@@ -223,8 +223,13 @@ def _semantic_checks(cfg: dict) -> None:
     for task, defaults in cfg["task"].items():
         _one_of(task, registered, f"task.{task}", "a registered task (conf/task/<name>.yaml names one)")
         _check_params(task, defaults, f"task.{task}")
-    for name, exp in cfg["experiment"].items():
+    numbered: dict[int, str] = {}
+    for name, exp in sorted(cfg["experiment"].items()):
         _check_experiment(cfg, name, exp, variants, registered)
+        other = numbered.setdefault(int(exp["number"]), name)
+        if other != name:  # the number names the experiment in the report, summary and figure titles
+            raise ConfigError(f"config key experiment.{name}.number: {exp['number']} is experiment {other!r}'s number "
+                              f"too; allowed: a number no other experiment has (taken: {sorted(numbered)})")
 
 
 def _check_experiment(cfg: dict, name: str, exp: dict, variants, registered) -> None:

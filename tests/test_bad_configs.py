@@ -139,6 +139,7 @@ BAD = [
     ("reference.simulation.approximate=maybe", "reference.simulation.approximate"),
     ("report.bootstrap.ci_level=1.5", "report.bootstrap.ci_level"),
     ("report.order=[closed_beats_open]", "report.order"),
+    ("experiment.posture.number=2", "experiment.posture.number"),  # cyclical's number
     ("report.claims.error_vs_period.plateau_band=[0.25,0.05]", "report.claims.error_vs_period.plateau_band"),
     ("report.claims.gantry_contact.fail_ratio=twice", "report.claims.gantry_contact.fail_ratio"),
     ("report.claims.cl_map_better.sd_controllers=[sideways]", "report.claims.cl_map_better.sd_controllers"),

@@ -647,12 +647,18 @@ def test_colours_come_from_the_palette(tmp_path, cfg, style):
 
 
 def test_job_config_is_compared_in_full_but_shown_short(cfg):
-    """Snakemake compares params by repr (the whole sections) and the report prints them with str."""
+    """Snakemake compares params by repr and prints old and new repr in a job's reason; the report
+    prints them with str: both are the sections' names and a digest of all their content."""
     from g2p.pipeline import JobConfig
 
     jc = JobConfig.of(cfg, ("figures", "palette"), "delay")
-    assert repr(jc) == repr(json.loads(stage_params(cfg, ("figures", "palette"), {"experiment": "delay"})))
+    params = stage_params(cfg, ("figures", "palette"), {"experiment": "delay"})
+    assert dict(jc) == json.loads(params) and repr(jc) == repr(params)  # a job reads the JSON, whole
     assert jc["palette"] == cfg["palette"] and jc["experiment_name"] == "delay"
     assert f"{jc}".startswith("sections experiment delay, figures, numerics, palette (sha256 ")
-    changed = JobConfig.of({**cfg, "palette": {**cfg["palette"], "open": "#000001"}}, ("figures", "palette"), "delay")
-    assert repr(changed) != repr(jc) and str(changed) != str(jc)
+    assert len(repr(params)) < 100 < len(params)
+    for section, key, value in (("palette", "open", "#000001"), ("figures", "dpi", 151)):
+        other = {**cfg, section: {**cfg[section], key: value}}  # a change anywhere in the sections
+        changed = JobConfig.of(other, ("figures", "palette"), "delay")
+        assert repr(changed) != repr(jc) and str(changed) != str(jc)
+        assert repr(stage_params(other, ("figures", "palette"), {"experiment": "delay"})) != repr(params)

@@ -224,6 +224,19 @@ def test_parameter_change_reruns_only_dependents(run_dir):
     assert evaluated == {"cyclical", "delay", "pi_sensitivity"}
 
 
+def test_a_changed_experiment_replots_only_its_figures_and_says_why_in_short(run_dir):
+    """A figure of several experiments reads only theirs (delay is in neither across_tasks nor
+    learners); a job's reason names its changed params by section and digest, not the sections."""
+    res = smk(run_dir["dir"], "all", "-n", overrides=QUICK + ["experiment.delay.closed_sweep.values=[0,5]"])
+    assert res.returncode == 0, res.stderr[-2000:]
+    out = res.stdout + res.stderr
+    figures = set(re.findall(r"figure=(\w+)", out))
+    assert "error_vs_delay" in figures and not figures & {"across_tasks", "learners", "error_vs_period"}, figures
+    reasons = [line for line in out.splitlines() if "Params have changed" in line]
+    assert reasons and max(map(len, reasons)) < 600, max(reasons, key=len)[:300]
+    assert any("experiment delay, " in line and "(sha256 " in line for line in reasons), reasons
+
+
 @pytest.mark.parametrize("change", ["pipeline.max_jobs=30000", "pipeline.malloc_mmap_threshold=0"])
 def test_an_execution_setting_reruns_only_the_snapshot_and_the_report(run_dir, change):
     """pipeline.max_jobs only guards the job count, malloc_mmap_threshold reaches the jobs through
@@ -247,7 +260,9 @@ def test_a_learn_job_asks_for_resources_by_its_group_size(run_dir):
         assert f"mem_mb={mem}," in train and f"runtime={minutes}," in train, train
 
 
-def test_new_task_is_scheduled(tmp_path):
+def _toy_project(tmp_path: Path) -> tuple[Path, dict]:
+    """A project of one's own (README "Adding a task"): conf/ plus an experiment `toy` whose task
+    `toy_sine` a module registers. Returns its conf dir and the environment that imports the module."""
     conf = tmp_path / "conf"
     shutil.copytree(REPO / "conf", conf)
     (tmp_path / "toy_tasks.py").write_text(
@@ -262,7 +277,28 @@ def test_new_task_is_scheduled(tmp_path):
         "number: 99\ntitle: Toy sine\nkind: evaluation\nplant: in_air\ntrials: 3\ntask: toy_sine\n"
         "task_params: {period: 2.0, cycles: 2, amplitude: 0.3}\ntrial_sweep: null\nclosed_sweep: null\nsample_trial: 0\n"
     )
-    env = dict(os.environ, PYTHONPATH=f"{tmp_path}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
+    return conf, dict(os.environ, PYTHONPATH=f"{tmp_path}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
+
+
+def test_adding_a_task_module_reruns_only_its_experiment(run_dir, tmp_path):
+    """After a finished run, a new experiment on a module's task (task_modules) schedules its own
+    evaluate shards and what reads every experiment, never the babbling, the maps, the refinement
+    studies or another experiment's runs: only jobs whose tasks come from a module carry the module."""
+    conf, env = _toy_project(tmp_path)
+    res = smk(run_dir["dir"], "all", "-n", overrides=QUICK + ["task_modules=[toy_tasks]"],
+              extra_config=[f"conf_dir={conf}"], env=env)
+    assert res.returncode == 0, res.stderr[-3000:]
+    out = res.stdout + res.stderr
+    table = out.split("Job stats:")[1].split("total")[0]
+    jobs = {line.split()[0] for line in table.splitlines()[3:] if line.strip()}
+    learning = ("babble", "train_map", "refine", "calibrate", "statistics", "record_babbling", "record_training")
+    assert jobs and not [j for j in jobs if j.startswith(learning)], table
+    evaluated = set(re.findall(r"experiment=(\w+)", out.split("Job stats:")[0]))
+    assert "evaluate" in jobs and evaluated <= {"toy"}, evaluated
+
+
+def test_new_task_is_scheduled(tmp_path):
+    conf, env = _toy_project(tmp_path)
     res = smk(tmp_path / "work", "data/metrics/toy.parquet", "-n", overrides=QUICK + ["task_modules=[toy_tasks]"],
               extra_config=[f"conf_dir={conf}"], env=env)
     assert res.returncode == 0, res.stderr[-3000:]

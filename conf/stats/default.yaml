@@ -1,4 +1,4 @@
-# Paired statistics on experiment 10, switched maps (experiments.md, "Statistics").
+# Paired statistics on experiment 10, switched maps (shared/spec/experiments.md, "Statistics").
 # Each pair compares two (controller, map) inputs on the same tasks, matched by trial index.
 experiment: switched_maps    # metrics table read: data/metrics/<experiment>.parquet
 metric: error                # metrics column compared (rad)
@@ -15,7 +15,7 @@ labels:
   controller: {open: open loop, closed: closed loop}
   map: {ol_map: OL map, cl_map: CL map}
 # published_anova_p: the authors' stored results (scipy f_oneway on the last refinement). The
-# paper's text attaches them the other way round (experiments.md, "The statistics the paper
+# paper's text attaches them the other way round (shared/spec/experiments.md, "The statistics the paper
 # reports"); report.claims.cl_map_better.paper_text_p keeps the text's attribution.
 pairs:
   - id: closed_loop_cl_map_vs_ol_map

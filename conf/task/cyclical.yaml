@@ -1,4 +1,4 @@
-# Cyclical task from spoke features (experiments.md, "Cyclical").
+# Cyclical task from spoke features (shared/spec/experiments.md, "Cyclical").
 period: 2.5              # s, cycle period T
 cycles: 10
 n_features: 10

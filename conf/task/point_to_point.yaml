@@ -1,4 +1,4 @@
-# Ramp-free steps between random postures (experiments.md, "Point-to-point").
+# Ramp-free steps between random postures (shared/spec/experiments.md, "Point-to-point").
 n_targets: 10
 hold: 2.5                # s per target (500 samples)
 hip_range: [-1.0471975511965976, 1.0471975511965976]   # U(-pi/3, pi/3)

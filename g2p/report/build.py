@@ -96,11 +96,14 @@ def raw_inputs(cfg: Mapping[str, Any], settings: Settings | None = None) -> list
 
 def check_snapshot(params_cfg: Mapping[str, Any], snapshot: Mapping[str, Any]) -> None:
     """The job's config sections must equal data/config.yaml's (else the snapshot is stale)."""
-    stale = sorted(k for k, v in params_cfg.items() if k in snapshot and snapshot[k] != v)
+    # task_modules is a job's only where its tasks need them (g2p.pipeline.stage_params): not compared
+    stale = sorted(k for k, v in params_cfg.items() if k in snapshot and snapshot[k] != v and k != "task_modules")
     missing = sorted(k for k in params_cfg if k not in snapshot and k != "task_modules")
     if stale or missing:
-        raise ValueError(f"data/config.yaml disagrees with this job's config in sections {stale + missing}; it is "
-                         f"rewritten when the workflow loads, so rerun snakemake rather than editing it")
+        raise ValueError(f"data/config.yaml (the config_snapshot rule's output) disagrees with this job's config in "
+                         f"sections {stale + missing}: it is stale. Snakemake rewrites it when the config changes, "
+                         f"unless the run ignores changed params (e.g. `--rerun-triggers mtime`): then add "
+                         f"`--forcerun config_snapshot`. Never edit it by hand")
 
 
 def write_report_job(params_cfg: Mapping[str, Any], root: str | Path, out: str | Path) -> Path:

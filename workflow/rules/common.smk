@@ -192,7 +192,8 @@ def figure_config(wildcards):
     """The config sections the figure reads: compared in full for reruns, shown in the HTML
     report's job-parameters panel as their names and a hash (g2p.figures.render.JobConfig)."""
     fig = FIGURES[wildcards.figure]
-    return JobConfig.of(CFG, ("figures", "palette", *fig.sections), fig.experiment)
+    # a figure of several experiments reads only theirs: adding another experiment replots none of it
+    return JobConfig.of(CFG, ("figures", "palette", *fig.sections), fig.experiment, fig.needs)
 
 
 # ---- record.smk's helpers
