@@ -73,3 +73,19 @@ def in_tmp_dir(tmp_path, monkeypatch):
     """Run in a scratch directory: MuJoCo appends its warnings to MUJOCO_LOG.TXT in the cwd."""
     monkeypatch.chdir(tmp_path)
     return tmp_path
+
+
+
+@pytest.fixture
+def learner_maps(trained_maps: MapBank, quick_cfg: dict, tmp_path):
+    """Map files of the trained maps, map k saved as learner k's main map of the quick config (the
+    seed key and study seed in its metadata, as train_map writes them: evaluate refuses a map
+    that is another learner's)."""
+    from g2p.experiments.spec import main_seed_key
+
+    out = []
+    for k in range(trained_maps.k):
+        bank = trained_maps.select([k])
+        bank.meta = {**bank.meta, "seed_key": main_seed_key(quick_cfg, k), "seed": quick_cfg["seed"]}
+        out.append(str(bank.save(tmp_path / f"map{k}.safetensors")))
+    return out

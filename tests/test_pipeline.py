@@ -224,6 +224,23 @@ def test_parameter_change_reruns_only_dependents(run_dir):
     assert evaluated == {"cyclical", "delay", "pi_sensitivity"}
 
 
+def test_a_lost_intermediate_file_is_made_again(run_dir, tmp_path):
+    """A raw shard (and loss table) lost after its metrics were made, as when a job is killed after
+    Snakemake removed its old outputs: `all` makes it again and what reads it, not "nothing to do"."""
+    work = tmp_path / "work"
+    shutil.copytree(run_dir["dir"], work, symlinks=True)
+    for f in ("data/runs/refine_same_task/shard_000.parquet", "data/training/refine_same_task/shard_000.parquet",
+              "data/maps/published/map_60s_seed1.safetensors"):
+        (work / f).unlink()
+    res = smk(work, "all", "-n")
+    assert res.returncode == 0, res.stderr[-2000:]
+    out = res.stdout + res.stderr
+    table = out.split("Job stats:")[1].split("total")[0]
+    jobs = {line.split()[0] for line in table.splitlines()[3:] if line.strip()}
+    assert {"refine", "compute_metrics", "evaluate"} <= jobs and any(j.startswith("train_map") for j in jobs), table
+    assert "experiment=refine_same_task" in out
+
+
 def test_a_changed_experiment_replots_only_its_figures_and_says_why_in_short(run_dir):
     """A figure of several experiments reads only theirs (delay is in neither across_tasks nor
     learners); a job's reason names its changed params by section and digest, not the sections."""

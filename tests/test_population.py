@@ -4,27 +4,19 @@ from __future__ import annotations
 
 import numpy as np
 import pyarrow.compute as pc
+import pytest
 
 from g2p.analysis.tables import metrics_from_files
 from g2p.artifacts import schema as S
-from g2p.artifacts.parquet import read_table
+from g2p.artifacts.parquet import CorruptArtifactError, read_table
 from g2p.experiments import spec
 from g2p.experiments.evaluate import run_evaluate
 
 
-def _save_each(maps, tmp_path) -> list[str]:
-    out = []
-    for k in range(maps.k):
-        p = tmp_path / f"map{k}.safetensors"
-        maps.select([k]).save(p)
-        out.append(str(p))
-    return out
-
-
-def test_a_learner_runs_the_same_whatever_else_runs(cfg, trained_maps, tmp_path, in_tmp_dir):
+def test_a_learner_runs_the_same_whatever_else_runs(cfg, learner_maps, tmp_path, in_tmp_dir):
     """M = 1 gives exactly the first learner's rows of an M = 2 run (bit for bit), and the two
     learners run the same tasks."""
-    paths = _save_each(trained_maps, tmp_path)
+    paths = learner_maps
     one = run_evaluate(cfg, "cyclical", [0], [0, 1], paths[:1], tmp_path / "one.parquet")
     two = run_evaluate(cfg, "cyclical", [0, 1], [0, 1], paths, tmp_path / "two.parquet")
     a, b = read_table(one), read_table(two)
@@ -39,6 +31,15 @@ def test_a_learner_runs_the_same_whatever_else_runs(cfg, trained_maps, tmp_path,
     # ...and the learners' maps differ, so their errors do.
     ol = m[m.controller == "open"].pivot(index="trial", columns="learner", values="error")
     assert (ol[0] != ol[1]).all()
+
+
+def test_a_map_of_another_learner_is_refused(cfg, learner_maps, tmp_path, in_tmp_dir):
+    """Learner 0's and 1's map files swapped: the run would be labelled learner 0 with learner 1's map."""
+    paths = learner_maps
+    with pytest.raises(CorruptArtifactError, match=r"map1.safetensors: it holds the map of seed key 1, study seed "
+                                                   r"2019, where learner 0 needs seed key 0, seed 2019"):
+        run_evaluate(cfg, "cyclical", [0, 1], [0], paths[::-1], tmp_path / "x.parquet")
+    assert not (tmp_path / "x.parquet").exists()
 
 
 def test_shards_cover_learners_by_trials_once(cfg):

@@ -21,13 +21,8 @@ KEYS = [S.TRIAL, S.LEARNER, S.CONTROLLER, S.CONDITION, S.FRAME_INDEX]
 
 
 @pytest.fixture
-def map_files(trained_maps, tmp_path):
-    paths = []
-    for m in range(2):
-        bank = trained_maps.select([m])
-        bank.meta = {"learner": m}
-        paths.append(bank.save(tmp_path / f"map{m}.safetensors"))
-    return paths
+def map_files(learner_maps):
+    return learner_maps
 
 
 def sorted_table(path) -> pa.Table:

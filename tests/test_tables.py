@@ -6,8 +6,9 @@ import numpy as np
 import pyarrow as pa
 import pytest
 
-from g2p.analysis.tables import metrics_from_frames
+from g2p.analysis.tables import BadFrames, metrics_from_files, metrics_from_frames
 from g2p.artifacts import schema as S
+from g2p.artifacts.parquet import CorruptArtifactError, provenance, write_table
 
 
 def _frames(runs: list[tuple[np.ndarray, np.ndarray, str]]) -> pa.Table:
@@ -133,3 +134,49 @@ def test_summary_rows_read_as_their_sweep_in_number_order():
                                                 "gain_exponent=1"]
     lines = format_summary(summary, "8. Feedback delay", 0.005)
     assert "| delay 10 steps (50 ms) |" in lines[5] and "| gains x 2^-6 |" in lines[7], lines
+
+
+def _edit(t: pa.Table, column: str, rows, value) -> pa.Table:
+    v = t[column].to_numpy(zero_copy_only=False).copy()
+    v[rows] = value
+    return t.set_column(t.schema.get_field_index(column), t.schema.field(column), pa.array(v, t.schema.field(column).type))
+
+
+def test_frames_no_simulation_writes_are_refused(quick_cfg):
+    """A missing, repeated or misplaced frame; a non-finite signal or an angle beyond the joint range
+    (+ plant.joint_range_margin) in a run not marked diverged: refused, naming the row or run."""
+    qd = np.zeros((20, 2), np.float32)
+    good = _frames([(qd, qd + 0.1, ""), (qd, qd + 0.2, "")])
+    metrics_from_frames(good, quick_cfg, "cyclical")  # the plain case passes
+    cases = [
+        (good.take(list(range(5)) + list(range(6, 40))), r"row 5: frame_index 6 where 5 was due"),   # frame 5 lost
+        (good.slice(1), r"row 0: frame_index 1 where 0 was due"),
+        (_edit(good, S.Q[0], [25], np.nan), r"trial=1.*non-finite signal at frame 5 of a run not marked diverged"),
+        (_edit(good, S.CHASSIS[0], [3], np.inf), r"trial=0.*non-finite signal at frame 3"),
+        (_edit(good, S.Q[0], [7], 1e28), r"trial=0.*hinge angles .* at frame 7 lie beyond the joint range"),
+    ]
+    for frames, match in cases:
+        with pytest.raises(BadFrames, match=match):
+            metrics_from_frames(frames, quick_cfg, "cyclical")
+    # the same values in a run the simulation flagged diverged are its NaN fill: counted, not refused
+    flagged = _edit(_edit(good, S.Q[0], [25], np.nan), S.DIVERGED, list(range(20, 40)), True)
+    m = metrics_from_frames(flagged, quick_cfg, "cyclical").to_pandas()
+    assert m.diverged.tolist() == [False, True] and np.isnan(m.error[1])
+
+
+def test_a_raw_log_with_another_experiments_frames_is_refused(tmp_path):
+    qd = np.zeros((20, 2), np.float32)
+    path = write_table(_frames([(qd, qd, "")]), tmp_path / "shard_000.parquet", provenance("x", 0))
+    metrics_from_files([path], None, "x")
+    # the helper's case: the last frame of a run replaced by a copy of the first: one frame short,
+    # and the copy reads as a second, one-frame run of the same keys
+    twice = write_table(pa.concat_tables([_frames([(qd, qd, "")]).slice(0, 19), _frames([(qd, qd, "")]).slice(0, 1)]),
+                        tmp_path / "shard_001.parquet", provenance("x", 0))
+    with pytest.raises(CorruptArtifactError, match=r"shard_001.parquet: run .*'trial': 0.* is logged twice \(again "
+                                                   r"in this file\)"):
+        metrics_from_files([twice], None, "x")
+    with pytest.raises(CorruptArtifactError, match=r"shard_000.parquet: run .* is logged twice \(again in .*shard_000"):
+        metrics_from_files([path, path], None, "x")
+    with pytest.raises(CorruptArtifactError, match=r"shard_000.parquet: frames of experiments \['x'\] in a raw log "
+                                                   r"of experiment 'cyclical'"):
+        metrics_from_files([path], None, "cyclical")

@@ -31,12 +31,65 @@ def run_boundaries(table: pa.Table) -> np.ndarray:
     return np.append(starts, len(fi))
 
 
+class BadFrames(ValueError):
+    """Raw frames no simulation writes (the message names the run and what is wrong)."""
+
+
+def _check_frames(table: pa.Table, starts: np.ndarray, ends: np.ndarray, q: np.ndarray, qd: np.ndarray,
+                  chassis: Sequence[np.ndarray], diverged: np.ndarray, cfg: dict | None, name: str | None) -> None:
+    """What the simulation guarantees of its log, so that a damaged log is refused, never averaged:
+    each run's frames numbered 0..n-1 in order, and a run
+    not marked diverged finite everywhere with its hinge angles within the joint range plus
+    `plant.joint_range_margin` (a run beyond it is flagged diverged by the simulation)."""
+    fi = table[S.FRAME_INDEX].to_numpy()
+    n = ends - starts
+    if fi.size and fi[0] != 0:
+        raise BadFrames(f"row 0: frame_index {int(fi[0])} where 0 was due (each run's frames are numbered 0..n-1 in "
+                        f"order: a frame is missing, repeated or out of place)")
+    want = np.arange(fi.size) - np.repeat(starts, n)
+    bad = np.flatnonzero(fi != want)
+    if bad.size:
+        i = int(bad[0])
+        raise BadFrames(f"row {i}: frame_index {int(fi[i])} where {int(want[i])} was due (each run's frames are "
+                        f"numbered 0..n-1 in order: a frame is missing, repeated or out of place)")
+    run_of = np.repeat(np.arange(starts.size), n)
+    live = ~diverged[run_of]
+    signals = np.column_stack([qd, q, *chassis])
+    nonfinite = np.flatnonzero(live & ~np.all(np.isfinite(signals), axis=1))
+    if nonfinite.size:
+        raise BadFrames(f"{_run_text(table, starts[run_of[nonfinite[0]]])}: a non-finite signal at frame "
+                        f"{int(fi[nonfinite[0]])} of a run not marked diverged")
+    if cfg is None:
+        return
+    from g2p.plant import JOINTS, Leg
+
+    margin = float(cfg["plant"]["joint_range_margin"])
+    plants = table[S.PLANT].take(pa.array(starts)).to_pylist()
+    for variant in set(plants):
+        m = Leg.load(variant, cfg["plant"]).model
+        rng = np.array([m.joint(j).range if m.jnt_limited[m.joint(j).id] else (-np.inf, np.inf) for j in JOINTS])
+        mine = live & np.isin(run_of, np.flatnonzero(np.asarray(plants) == variant))
+        out = np.flatnonzero(mine & np.any((q < rng[:, 0] - margin) | (q > rng[:, 1] + margin), axis=1))
+        if out.size:
+            r = out[0]
+            raise BadFrames(f"{_run_text(table, starts[run_of[r]])}: hinge angles {q[r].tolist()} rad at frame "
+                            f"{int(fi[r])} lie beyond the joint range {rng.tolist()} + plant.joint_range_margin "
+                            f"{margin:g} in a run not marked diverged")
+
+
+def _run_text(table: pa.Table, start: int) -> str:
+    keys = {k: table[k][int(start)].as_py() for k in (S.EXPERIMENT, S.LEARNER, S.TRIAL, S.CONTROLLER, S.CONDITION,
+                                                       S.MAP, S.REFINEMENT) if k in table.column_names}
+    return "run " + ", ".join(f"{k}={v!r}" for k, v in keys.items())
+
+
 def metrics_from_frames(table: pa.Table, cfg: dict | None = None, name: str | None = None) -> pa.Table:
     """One row per run: RMSE per joint, their mean (the error), forward travel, chassis drop, the
     fraction of frames whose commanded velocity lay outside the map's training range, and,
     given the experiment's config, its task period, hold-phase error and depth below standing.
 
     A diverged run keeps NaN metrics and `diverged=True`, so it can be counted, never averaged.
+    Frames no simulation writes raise BadFrames (`_check_frames`).
     """
     b = run_boundaries(table)
     starts, ends = b[:-1], b[1:]
@@ -48,6 +101,7 @@ def metrics_from_frames(table: pa.Table, cfg: dict | None = None, name: str | No
     cx, cz = (table[c].to_numpy().astype(np.float64) for c in S.CHASSIS)
     div = table[S.DIVERGED].take(first).to_numpy(zero_copy_only=False)
     why = table[S.DIVERGENCE_REASON].take(first).to_pylist()
+    _check_frames(table, starts, ends, q, qd, (cx, cz), div.astype(bool), cfg, name)
     sq = (qd - q) ** 2
     n = ends - starts
     # Each run is summed on its own (not as differences of one running sum), so two identical
@@ -109,21 +163,44 @@ def _experiment_metrics(cfg: dict | None, name: str | None, cols: dict, qd: np.n
     return out
 
 
+def _check_unique(new: Sequence[pa.Table], path: str | Path, seen: dict[tuple, str]) -> None:
+    """Each run once in an experiment's raw logs: `new` holds `path`'s runs, `seen` every earlier
+    run's key and file."""
+    keys = list(S.RUN_KEYS)
+    for part in new:
+        for row in zip(*(part[k].to_pylist() for k in keys)):
+            key = tuple("nan" if r != r else r for r in row)  # NaN condition values compare equal here
+            if key in seen:
+                where = "this file" if seen[key] == str(path) else seen[key]
+                raise BadFrames(f"run {dict(zip(keys, row))} is logged twice (again in {where}): a run is logged once")
+            seen[key] = str(path)
+
+
 def metrics_from_files(paths: Sequence[str | Path], cfg: dict | None = None, name: str | None = None) -> pa.Table:
     """Metrics of every run in the given raw-log files, in file order (`cfg`, `name`: the
     experiment's config, for the metrics that need it). Files are read a row group at a time, a
     run that spans two groups carried over whole, so memory is bounded by a row group and a run."""
-    parts = []
+    from g2p.artifacts.parquet import corrupt
+
+    parts: list[pa.Table] = []
+    seen: dict[tuple, str] = {}
     for p in paths:
-        carry = None
-        for group in read_row_groups(p, METRIC_INPUTS):
-            frames = group if carry is None else pa.concat_tables([carry, group])
-            last = int(run_boundaries(frames)[-2]) if frames.num_rows else 0  # start of the last run
-            if last > 0:
-                parts.append(metrics_from_frames(frames.slice(0, last), cfg, name))
-            carry = frames.slice(last)
-        if carry is not None and carry.num_rows:
-            parts.append(metrics_from_frames(carry, cfg, name))
+        carry, n0 = None, len(parts)
+        try:
+            for group in read_row_groups(p, METRIC_INPUTS):
+                found = set(pc.unique(group[S.EXPERIMENT]).to_pylist())
+                if name is not None and found - {name}:
+                    raise BadFrames(f"frames of experiments {sorted(found)} in a raw log of experiment {name!r}")
+                frames = group if carry is None else pa.concat_tables([carry, group])
+                last = int(run_boundaries(frames)[-2]) if frames.num_rows else 0  # start of the last run
+                if last > 0:
+                    parts.append(metrics_from_frames(frames.slice(0, last), cfg, name))
+                carry = frames.slice(last)
+            if carry is not None and carry.num_rows:
+                parts.append(metrics_from_frames(carry, cfg, name))
+            _check_unique(parts[n0:], p, seen)
+        except BadFrames as exc:
+            raise corrupt(p, str(exc)) from exc
     if not parts:
         return S.METRICS_SCHEMA.empty_table()
     return pa.concat_tables(parts)

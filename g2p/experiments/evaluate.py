@@ -173,6 +173,22 @@ def copied_frames(cfg: dict, name: str, runs: Sequence[RunSpec], sources: dict[s
     return out
 
 
+def learner_map(cfg: dict, learner: int, path: str | Path) -> MapBank:
+    """Learner `learner`'s main map from `path`, refused (CorruptArtifactError naming the file) when
+    the file says it is another learner's: a map trained under another seed key or study seed."""
+    from g2p.artifacts.parquet import corrupt
+    from g2p.experiments.spec import main_seed_key
+
+    bank = MapBank.load(path)
+    want = {"seed_key": main_seed_key(cfg, learner), "seed": cfg["seed"]}
+    have = {k: bank.meta.get(k) for k in want}
+    if have != want:
+        raise corrupt(path, f"it holds the map of seed key {have['seed_key']}, study seed {have['seed']}, where "
+                            f"learner {learner} needs seed key {want['seed_key']}, seed {want['seed']} (a map of "
+                            f"another learner or study)")
+    return bank
+
+
 def run_evaluate(cfg: dict, name: str, shard_learners: Sequence[int], trials: Sequence[int],
                  map_paths: Sequence[str | Path], out: str | Path,
                  sources: dict[str, Sequence[str | Path]] | None = None) -> Path:
@@ -184,7 +200,7 @@ def run_evaluate(cfg: dict, name: str, shard_learners: Sequence[int], trials: Se
     every = list(experiment_runs(cfg, name, trials, learner_ids=shard_learners))
     runs = computed(cfg, name, every)
     copies = copied_frames(cfg, name, every, sources or {})
-    maps = MapBank.concat([MapBank.load(p) for p in map_paths])
+    maps = MapBank.concat([learner_map(cfg, int(m), p) for m, p in zip(shard_learners, map_paths)])
     slot = {int(m): i for i, m in enumerate(shard_learners)}
     plant = plant_cfg(cfg, link_inertia(cfg, name))
     prog = Progress(f"evaluate {name} learners {list(shard_learners)} trials {trials[0]}..{trials[-1]} ({len(runs)} runs)")

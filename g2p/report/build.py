@@ -100,10 +100,10 @@ def check_snapshot(params_cfg: Mapping[str, Any], snapshot: Mapping[str, Any]) -
     stale = sorted(k for k, v in params_cfg.items() if k in snapshot and snapshot[k] != v and k != "task_modules")
     missing = sorted(k for k in params_cfg if k not in snapshot and k != "task_modules")
     if stale or missing:
-        raise ValueError(f"data/config.yaml (the config_snapshot rule's output) disagrees with this job's config in "
-                         f"sections {stale + missing}: it is stale. Snakemake rewrites it when the config changes, "
-                         f"unless the run ignores changed params (e.g. `--rerun-triggers mtime`): then add "
-                         f"`--forcerun config_snapshot`. Never edit it by hand")
+        raise ValueError(f"data/config.yaml disagrees with this job's config in sections {stale + missing}: the "
+                         f"snapshot is stale (edited by hand, or left by a run that ignored changed params, e.g. "
+                         f"`--rerun-triggers mtime`). Rewrite it: rerun with `--forcerun config_snapshot` (and the "
+                         f"run's own --config overrides)")
 
 
 def write_report_job(params_cfg: Mapping[str, Any], root: str | Path, out: str | Path) -> Path:

@@ -70,6 +70,22 @@ def all_outputs():
     out = [g2p_paths.metrics(e) for e in EVALUATION]
     out += refine_targets() + stats_targets() + figure_targets() + record_targets() + report_targets() + html_targets()
     out += [g2p_paths.SUMMARY_MD, g2p_paths.CONFIG_SNAPSHOT]
+    return out + intermediate_outputs()
+
+
+def intermediate_outputs():
+    """Every file the study's results are computed from: the main learners' babbling and maps, the
+    raw shards and the refinement loss tables. `all` asks for them too, so one lost after the
+    tables that read it were made (a job killed after Snakemake removed its old outputs, say) is
+    made again, and what reads it with it, rather than Snakemake seeing nothing to do."""
+    out = []
+    for inertia in sorted({g2p_spec.link_inertia(CFG, e) for e in EVALUATION}):
+        for m in range(int(CFG["main_map"]["learners"])):
+            out += [g2p_spec.main_babbling_path(CFG, m, inertia), g2p_spec.main_map_path(CFG, m, inertia)]
+    for e in EVALUATION + REFINEMENT:
+        out += [g2p_paths.run_shard(e, i) for i in range(n_shards(e))]
+    for e in REFINEMENT:
+        out += [g2p_paths.loss_shard(e, i) for i in range(n_shards(e))]
     return out
 
 
