@@ -12,12 +12,13 @@ import copy
 import hashlib
 import json
 import re
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF_DIR = ROOT / "conf"
@@ -53,9 +54,16 @@ MEMBER_KEY = "robustness_member"
 SNAKEMAKE_KEYS = ("overrides", "conf_dir", MEMBER_KEY)
 
 
-def check_snakemake_config(config: Mapping[str, Any]) -> None:
+def check_snakemake_config(config: Mapping[str, Any], argv: Sequence[str] = ()) -> None:
     """Refuse a Snakemake config key the workflow does not read (a typo or a parameter given as
-    `--config seed=7` would otherwise be ignored without a word)."""
+    `--config seed=7` would otherwise be ignored without a word), and one given twice on the
+    command line `argv` (Snakemake keeps the last: `overrides=[...]` twice would drop the first list)."""
+    for key in SNAKEMAKE_KEYS:
+        given = [a for a in argv if isinstance(a, str) and a.startswith(f"{key}=")]
+        if len(given) > 1:
+            raise ConfigError(f"snakemake --config key {key} is given {len(given)} times ({', '.join(given)}); "
+                              f"Snakemake keeps only the last. Allowed: one {key}=..., e.g. "
+                              f"--config overrides='[\"preset=quick\", \"seed=3\"]'")
     unknown = sorted(str(k) for k in config if k not in SNAKEMAKE_KEYS)
     if unknown:
         hint = "; ".join(f"{k}={config[k]!r}" for k in unknown)
@@ -132,6 +140,20 @@ def _compose(overrides: list[str], conf_dir: Path) -> DictConfig:
     return cfg
 
 
+# What `~KEY` may delete: a whole experiment (the study without it). Every other key is read by
+# some stage; deleting it would fail there, long after the config was accepted.
+DELETABLE = re.compile(r"experiment\.[A-Za-z0-9_]+")
+
+
+def _check_deletions(overrides: list[str]) -> None:
+    for o in overrides:
+        if o.startswith("~"):
+            key = o[1:].split("=", 1)[0]
+            if not DELETABLE.fullmatch(key):
+                raise ConfigError(f"config key {key}: cannot be deleted ({o!r}): the workflow reads it; allowed: set "
+                                  f"it ({key}=...), or delete a whole experiment (~experiment.NAME)")
+
+
 def to_dict(cfg: Any) -> dict:
     return OmegaConf.to_container(cfg, resolve=True) if OmegaConf.is_config(cfg) else cfg
 
@@ -145,7 +167,15 @@ def load(overrides: Iterable[str] = (), conf_dir: Path | str | None = None) -> d
     conf_dir = Path(conf_dir) if conf_dir else CONF_DIR
     if not (conf_dir / "config.yaml").is_file():
         raise ConfigError(f"conf_dir {str(conf_dir)!r} has no config.yaml")
-    cfg = to_dict(compose_config(overrides, conf_dir))
+    _check_deletions(_override_list(overrides))
+    try:
+        cfg = to_dict(compose_config(overrides, conf_dir))
+    except OmegaConfBaseException as exc:  # e.g. an interpolation that cannot be resolved
+        key = getattr(exc, "full_key", None) or "?"
+        culprits = [o for o in _override_list(overrides) if "${" in o]
+        raise ConfigError(f"config key {key}: cannot be resolved ({type(exc).__name__}: "
+                          f"{str(exc).splitlines()[0]})" + (f", after the overrides {culprits}" if culprits else "")
+                          + "; allowed: a value, or an interpolation of an existing key such as ${seed}") from exc
     import_task_modules(cfg)
     validate(cfg)
     return cfg

@@ -140,6 +140,13 @@ BAD = [
     ("report.bootstrap.ci_level=1.5", "report.bootstrap.ci_level"),
     ("report.order=[closed_beats_open]", "report.order"),
     ("experiment.posture.number=2", "experiment.posture.number"),  # cyclical's number
+    # deleting a key the workflow reads (only a whole experiment may go), an interpolation that cannot resolve
+    ("~seed", "seed"),
+    ("~main_map.learners", "main_map.learners"),
+    ("~plant.joint_range_margin", "plant.joint_range_margin"),
+    ("~figures.sizes.sample_run", "figures.sizes.sample_run"),
+    ("~report", "report"),
+    ("seed=${oc.env:G2P_NO_SUCH_VARIABLE}", "stats.bootstrap_seed"),
     ("report.claims.error_vs_period.plateau_band=[0.25,0.05]", "report.claims.error_vs_period.plateau_band"),
     ("report.claims.gantry_contact.fail_ratio=twice", "report.claims.gantry_contact.fail_ratio"),
     ("report.claims.cl_map_better.sd_controllers=[sideways]", "report.claims.cl_map_better.sd_controllers"),
@@ -277,6 +284,18 @@ def test_snakemake_refuses_a_config_key_it_does_not_read(tmp_path):
     err = res.stdout + res.stderr
     assert "snakemake --config key(s) override=['seed=7']; seed=7 are not read by this workflow" in err, err
     assert "allowed keys: ['overrides', 'conf_dir']" in err
+    _no_frames(err)
+    assert not (tmp_path / "data").exists()
+
+
+def test_snakemake_refuses_overrides_given_twice(tmp_path):
+    # Snakemake keeps the last `overrides=`: the quick preset would be dropped and the default study run.
+    cmd = [sys.executable, "-m", "snakemake", "-s", str(REPO / "Snakefile"), "--directory", str(tmp_path), "--cores", "1",
+           "-n", "all", "--config", 'overrides=["preset=quick"]', 'overrides=["seed=3"]']
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    err = res.stdout + res.stderr
+    assert res.returncode == 2 and "snakemake --config key overrides is given 2 times" in err, err
+    assert 'overrides=["preset=quick"], overrides=["seed=3"]' in err
     _no_frames(err)
     assert not (tmp_path / "data").exists()
 

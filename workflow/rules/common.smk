@@ -20,7 +20,7 @@ from g2p.report import robustness as g2p_robustness
 from g2p.report.settings import load_settings as load_report_settings
 
 try:  # a bad value stops here, before any job: only the message (key, allowed values), exit 2
-    g2p_config.check_snakemake_config(config)
+    g2p_config.check_snakemake_config(config, sys.argv)
     CFG = g2p_config.load(config.get("overrides", []), conf_dir=config.get("conf_dir"))
 except g2p_config.ConfigError as exc:
     print(f"g2p config error: {exc}", file=sys.stderr)
