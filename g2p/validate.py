@@ -223,6 +223,9 @@ def _semantic_checks(cfg: dict) -> None:
     for task, defaults in cfg["task"].items():
         _one_of(task, registered, f"task.{task}", "a registered task (conf/task/<name>.yaml names one)")
         _check_params(task, defaults, f"task.{task}")
+    _babbling_steps(float(mm["babbling_duration"]), cfg, "main_map.babbling_duration")
+    _plant_checks(cfg)
+    _range_checks(cfg)
     numbered: dict[int, str] = {}
     for name, exp in sorted(cfg["experiment"].items()):
         _check_experiment(cfg, name, exp, variants, registered)
@@ -230,6 +233,85 @@ def _semantic_checks(cfg: dict) -> None:
         if other != name:  # the number names the experiment in the report, summary and figure titles
             raise ConfigError(f"config key experiment.{name}.number: {exp['number']} is experiment {other!r}'s number "
                               f"too; allowed: a number no other experiment has (taken: {sorted(numbered)})")
+    _figure_checks(cfg)  # after the experiments': a figure's complaint about one assumes the experiment is sound
+
+
+def _plant_checks(cfg: dict) -> None:
+    """What MuJoCo would refuse in a job: unknown warning names, link inertias no body can have."""
+    import mujoco
+
+    plant = cfg["plant"]
+    warnings = [w for w in mujoco.mjtWarning.__members__ if w != "mjNWARNING"]
+    for i, w in enumerate(plant["divergence_warnings"]):
+        _one_of(w, warnings, f"plant.divergence_warnings.{i}", "a MuJoCo warning (mujoco.mjtWarning)")
+    for link, spec in (plant.get("published_inertia") or {}).items():
+        d = sorted(float(v) for v in spec["inertia"])
+        if d[0] + d[1] < d[2]:  # the principal moments of a real body satisfy the triangle inequality
+            raise ConfigError(f"config key plant.published_inertia.{link}.inertia: {spec['inertia']} has "
+                              f"{d[0]:g} + {d[1]:g} < {d[2]:g}; allowed: principal moments A, B, C with A + B >= C "
+                              f"for each ordering (MuJoCo refuses others)")
+
+
+def _range_checks(cfg: dict) -> None:
+    """Every [low, high] task range in a task's defaults or an experiment's task_params: low <= high."""
+    places = [(f"task.{t}", p or {}) for t, p in cfg["task"].items()]
+    places += [(f"experiment.{n}.task_params", e.get("task_params") or {}) for n, e in cfg["experiment"].items()]
+    for where, params in places:
+        for key, v in params.items():
+            if key.endswith("_range") and isinstance(v, (list, tuple)) and len(v) == 2 and float(v[0]) > float(v[1]):
+                raise ConfigError(f"config key {where}.{key}: {list(v)}; allowed: a [low, high] range with "
+                                  f"low <= high")
+
+
+def _figure_checks(cfg: dict) -> None:
+    """The figures' settings that only a figure job would trip over: colours and colormaps, the
+    experiments each figure draws, the chassis signals of a sample run, the p-value test."""
+    from matplotlib import colormaps
+    from matplotlib.colors import is_color_like
+
+    from g2p.artifacts import schema as S
+
+    fig = cfg.get("figures")
+    if not fig:
+        return
+    exps = cfg["experiment"]
+    for key, c in (fig.get("colors") or {}).items():
+        if key.endswith("_cmap"):
+            _one_of(c, sorted(colormaps), f"figures.colors.{key}", "a matplotlib colormap name")
+        elif not is_color_like(c):
+            raise ConfigError(f"config key figures.colors.{key}: {c!r} is not a colour; allowed: any matplotlib "
+                              f"colour ('#1f77b4', 'black', '0.3', ...)")
+    kinds = {"refinement": sorted(n for n, e in exps.items() if e["kind"] == "refinement"),
+             "evaluation": sorted(n for n, e in exps.items() if e["kind"] == "evaluation")}
+    need = {"error_vs_period": ("trial_sweep", "period"), "error_vs_delay": ("closed_sweep", "delay"),
+            "pi_sensitivity": ("closed_sweep", "gain_exponent")}
+    for figure, name in (fig.get("experiments") or {}).items():
+        if name not in exps:
+            continue  # that experiment is not in this study (deleted): the figure is not made
+        if figure in need:
+            sweep, param = need[figure]
+            if (exps[name].get(sweep) or {}).get("param") != param:
+                raise ConfigError(f"config key figures.experiments.{figure}: experiment {name!r} has {sweep} "
+                                  f"{exps[name].get(sweep)!r}; allowed: an experiment whose {sweep}.param is {param!r}")
+        if figure == "babbling_duration":
+            _one_of(name, kinds["refinement"], f"figures.experiments.{figure}", "a refinement experiment")
+    for key in ("refinement_curves", "last_refinement_box"):
+        for i, name in enumerate(fig.get(key) or []):
+            if name in exps:
+                _one_of(name, kinds["refinement"], f"figures.{key}.{i}", "a refinement experiment")
+    ref = ((fig.get("across_tasks") or {}).get("refinement") or {}).get("experiment")
+    if ref in exps:
+        _one_of(ref, kinds["refinement"], "figures.across_tasks.refinement.experiment", "a refinement experiment")
+    for group in ("across_tasks", "learners"):
+        for i, (name, _) in enumerate((fig.get(group) or {}).get("experiments") or []):
+            if name in exps:
+                _one_of(name, kinds["evaluation"], f"figures.{group}.experiments.{i}", "an evaluation experiment")
+    for name, spec in (fig.get("sample_runs") or {}).items():
+        for i, c in enumerate(spec.get("chassis") or []):
+            _one_of(c, list(S.CHASSIS), f"figures.sample_runs.{name}.chassis.{i}", "a chassis signal")
+    tests = (cfg.get("stats") or {}).get("tests")
+    if tests is not None and "p_value_test" in fig:
+        _one_of(fig["p_value_test"], tests, "figures.p_value_test", "one of stats.tests")
 
 
 def _check_experiment(cfg: dict, name: str, exp: dict, variants, registered) -> None:
@@ -263,11 +345,21 @@ def _check_experiment(cfg: dict, name: str, exp: dict, variants, registered) -> 
         raise ConfigError(f"config key {swept}: {sw['values']} scales the gains controller.P={c['P']}, "
                           f"controller.I={c['I']} by 2**value beyond the floating-point range; allowed: exponents "
                           f"and gains whose scaled gains stay finite")
+    if exp.get("kind") == "refinement" and exp.get("rows") is not None:
+        from g2p.experiments.spec import refinement_rows_error
+
+        bad = refinement_rows_error(name, exp["rows"])
+        if bad:
+            raise ConfigError(bad)
     delay = max(d for *_, d in conds)
     # Run lengths are monotone along a linear sweep: its two ends bound every trial.
     for trial in sorted({0, exp["trials"] - 1}):
         n = run_length(cfg, name, trial)
         _run_steps(n, cfg, where, f"trial {trial}'s run (task {exp['task']}, {task_params(cfg, name, trial)})")
+        window = exp.get("hold_window")
+        if window is not None and float(window) > n * float(cfg["plant"]["timestep"]):
+            raise ConfigError(f"config key {where}.hold_window: {window} s is longer than trial {trial}'s run of "
+                              f"{n * float(cfg['plant']['timestep']):g} s; allowed: 0 < hold_window <= the run")
         if delay >= n - 1:
             key = swept if sw and sw["param"] == "delay" else "controller.delay"
             raise ConfigError(f"config key {key}: delay {delay} steps is beyond the run of {n} steps of {where} "

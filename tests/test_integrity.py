@@ -398,3 +398,21 @@ def test_angles_beyond_the_joint_range_flag_the_run(cfg, legs, in_tmp_dir):
     assert simulate([Trial(ref, soft, "open")], bank).diverged == [None]  # no margin given: no range check
     with pytest.raises(ValueError, match=r"joint_range_margin must be a finite number of rad >= 0, got -0.1"):
         simulate([Trial(ref, soft, "open")], bank, joint_range_margin=-0.1)
+
+
+@pytest.mark.parametrize("text, why", [
+    ("BROKEN{", "it is not the calibration's JSON"),
+    ('{"us_per_step": NaN, "steps": 100}', "us_per_step nan and steps 100"),
+    ('{"us_per_step": -1e9, "steps": 100}', "us_per_step -1000000000.0"),
+    ('{"us_per_step": 5.0, "steps": 0}', "us_per_step 5.0 and steps 0"),
+    ('[5.0]', "us_per_step None"),
+])
+def test_a_damaged_calibration_is_refused_naming_the_file(tmp_path, text, why):
+    from g2p.experiments.calibrate import read_calibration
+
+    path = tmp_path / "calibration.json"
+    path.write_text(text)
+    with pytest.raises(CorruptArtifactError, match=rf"calibration.json: {why}.*--forcerun"):
+        read_calibration(path)
+    path.write_text('{"us_per_step": 5.9, "steps": 4000, "repeats": 3}')
+    assert read_calibration(path)["us_per_step"] == 5.9

@@ -432,6 +432,15 @@ def test_cli_records_from_a_data_folder(quick_cfg, tmp_path, capsys, monkeypatch
     out = tmp_path / "reports" / "recordings" / "posture" / "trial_0.rrd"
     assert out.exists() and str(out.relative_to(tmp_path)) in capsys.readouterr().out
     assert resolve_target(str(out), data) == out
+    # --out must name a recording: never another file (the report, say) nor a directory
+    report = tmp_path / "report.md"
+    report.write_text("the report")
+    for bad in (report, tmp_path):
+        args.out = str(bad)
+        assert record_command(args) == 2
+        assert f"--out {str(bad)!r}: allowed: a file path ending in .rrd" in capsys.readouterr().err
+    assert report.read_text() == "the report"
+    args.out = None
     args.trial = 4
     assert record_command(args) == 2
     assert "trial 4 of experiment 'posture' is not in its raw logs" in capsys.readouterr().err

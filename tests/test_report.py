@@ -738,7 +738,7 @@ def test_physics_floor_is_priced_at_the_calibration_and_at_the_runs_own_rollouts
     from g2p.report.provenance import physics_floor
 
     (tmp_path / paths.CALIBRATION).parent.mkdir(parents=True, exist_ok=True)
-    (tmp_path / paths.CALIBRATION).write_text('{"us_per_step": 10.0}')
+    (tmp_path / paths.CALIBRATION).write_text('{"us_per_step": 10.0, "steps": 2000}')
     (tmp_path / paths.CONFIG_SNAPSHOT).write_text("seed: 1\n")
     for rule, (sec, n) in {"evaluate": (1.5, 60_000), "refine": (1.0, 40_000)}.items():
         log = tmp_path / "logs" / rule / "x_shard_000.log"

@@ -6,7 +6,7 @@ import numpy as np
 import pyarrow as pa
 import pytest
 
-from g2p.analysis.tables import BadFrames, metrics_from_files, metrics_from_frames
+from g2p.analysis.tables import BadFrames, metrics_from_files, metrics_from_frames, read_metrics
 from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import CorruptArtifactError, provenance, write_table
 
@@ -180,3 +180,23 @@ def test_a_raw_log_with_another_experiments_frames_is_refused(tmp_path):
     with pytest.raises(CorruptArtifactError, match=r"shard_000.parquet: frames of experiments \['x'\] in a raw log "
                                                    r"of experiment 'cyclical'"):
         metrics_from_files([path], None, "cyclical")
+
+
+def test_a_metrics_file_that_is_not_one_is_refused(tmp_path):
+    qd = np.zeros((20, 2), np.float32)
+    m = metrics_from_frames(_frames([(qd, qd + 0.1, ""), (qd, qd + 0.2, "MuJoCo warning")]))
+    good = write_table(m, tmp_path / "x.parquet", provenance("x", 0))
+    assert read_metrics(good, "x").num_rows == 2
+    err = m[S.ERROR].to_numpy(zero_copy_only=False).copy()
+    err[0] = np.nan  # a NaN error in a run not marked diverged
+    nan = write_table(m.set_column(m.schema.get_field_index(S.ERROR), S.ERROR, pa.array(err)), tmp_path / "nan.parquet",
+                      provenance("x", 0))
+    with pytest.raises(CorruptArtifactError, match=r"nan.parquet: 1 run\(s\) not marked diverged have a non-finite "
+                                                   r"error, e.g. .*'trial': 0"):
+        read_metrics(nan, "x")
+    with pytest.raises(CorruptArtifactError, match=r"x.parquet: it holds runs of experiments \['x'\], not only of 'y'"):
+        read_metrics(good, "y")
+    other = write_table(pa.table({S.FRAME_INDEX: pa.array([0, 1], pa.int32())}), tmp_path / "babbling.parquet",
+                        provenance("x", 0))
+    with pytest.raises(CorruptArtifactError, match=r"babbling.parquet: it lacks the metrics columns \['experiment'"):
+        read_metrics(other)

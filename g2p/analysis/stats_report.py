@@ -13,7 +13,7 @@ from g2p.analysis.bootstrap import METHOD
 from g2p.analysis.stats import OK, OUTCOME_TEXT, pair_stats
 from g2p.analysis.stats_settings import ANOVA, EFFECT_LABELS, TEST_LABELS, Settings, load_settings
 from g2p.artifacts import schema as S
-from g2p.artifacts.parquet import provenance, read_meta, read_table, write_table, write_text
+from g2p.artifacts.parquet import provenance, read_meta, write_table, write_text
 from g2p.config import ConfigError, config_hash
 
 
@@ -103,7 +103,9 @@ def write_stats(cfg: Mapping[str, Any], metrics_path: str | Path, out_parquet: s
         raise ConfigError(f"config key stats.experiment: {settings.experiment!r} is not a configured experiment; "
                           f"allowed: {sorted(exps)}")
     exp = exps[settings.experiment]
-    metrics = read_table(metrics_path)
+    from g2p.analysis.tables import read_metrics
+
+    metrics = read_metrics(metrics_path, settings.experiment)
     table = pair_stats(metrics, settings, rows=exp.get("rows"), n_trials=int(exp["trials"]),
                        refinements=int(exp["refinements"]))
     meta = provenance(config_hash(cfg["stats"]), settings.bootstrap_seed,

@@ -206,6 +206,32 @@ def metrics_from_files(paths: Sequence[str | Path], cfg: dict | None = None, nam
     return pa.concat_tables(parts)
 
 
+def read_metrics(path: str | Path, name: str | None = None) -> pa.Table:
+    """A metrics file (data/metrics/<name>.parquet) as compute_metrics writes it, refused
+    (CorruptArtifactError naming the file) when it is not one: columns of METRICS_SCHEMA, runs of
+    experiment `name` only (if given), and a finite error in every run not marked diverged (a NaN
+    there would be dropped from a mean without being counted)."""
+    from g2p.artifacts.parquet import corrupt
+
+    table = read_table(path)
+    lacking = [f.name for f in S.METRICS_SCHEMA if f.name not in table.column_names and f.name != S.LEARNER]
+    if lacking:
+        raise corrupt(path, f"it lacks the metrics columns {lacking} (is it a metrics file? columns: "
+                            f"{table.column_names[:8]}...)")
+    if name is not None:
+        found = sorted(set(pc.unique(table[S.EXPERIMENT]).to_pylist()))
+        if found and found != [name]:
+            raise corrupt(path, f"it holds runs of experiments {found}, not only of {name!r}")
+    div = table[S.DIVERGED].to_numpy(zero_copy_only=False).astype(bool)
+    err = table[S.ERROR].to_numpy(zero_copy_only=False).astype(float)
+    bad = np.flatnonzero(~div & ~np.isfinite(err))
+    if bad.size:
+        row = {k: table[k][int(bad[0])].as_py() for k in (S.LEARNER, S.TRIAL, S.CONTROLLER, S.CONDITION, S.MAP,
+                                                          S.REFINEMENT)}
+        raise corrupt(path, f"{bad.size} run(s) not marked diverged have a non-finite error, e.g. {row}")
+    return table
+
+
 def summarize(metrics: pa.Table, by: Sequence[str] = (S.EXPERIMENT, S.CONTROLLER, S.CONDITION, S.MAP, S.REFINEMENT)) -> pa.Table:
     """Mean, sd and count of the error per group, with the number of diverged runs apart."""
     ok = metrics.filter(pc.invert(metrics[S.DIVERGED]))
@@ -285,7 +311,7 @@ def write_summary(cfg: dict, metric_paths: Sequence[str | Path], out: str | Path
         name = Path(p).stem
         exp = cfg["experiment"].get(name, {})
         title = f"{exp.get('number', '?')}. {exp.get('title', name)}"
-        summary = population_summary(read_table(p), int(b["n_boot"]), level, group_rngs(int(b["seed"])))
+        summary = population_summary(read_metrics(p, name), int(b["n_boot"]), level, group_rngs(int(b["seed"])))
         lines += format_summary(summary, title, float(cfg["plant"]["timestep"]))
         total_steps += int(read_meta(p).get("g2p.physics_steps", 0))
     lines += ["", f"Physics steps behind these metrics: {total_steps:,} (the runs scored here; the main maps' "

@@ -7,6 +7,7 @@ state the floor (total physics steps x us per step / cores) beside the measured 
 from __future__ import annotations
 
 import json
+import math
 import time
 from pathlib import Path
 
@@ -48,3 +49,20 @@ def write_calibration(cfg: dict, out: str | Path) -> Path:
     result = rollout_us_per_step(cfg)
     print(f"mujoco.rollout: {result['us_per_step']:.2f} us per step ({result['steps']} steps, best of {result['repeats']})")
     return write_text(json.dumps(result, indent=2, sort_keys=True), out)
+
+
+def read_calibration(path: str | Path) -> dict:
+    """data/calibration.json as `write_calibration` wrote it; a damaged file raises
+    CorruptArtifactError naming it (a price per step that is not a positive finite number, say)."""
+    from g2p.artifacts.parquet import corrupt
+
+    try:
+        cal = json.loads(Path(path).read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise corrupt(path, f"it is not the calibration's JSON ({type(exc).__name__}: {exc})") from exc
+    us, steps = (cal.get(k) if isinstance(cal, dict) else None for k in ("us_per_step", "steps"))
+    ok_us = isinstance(us, (int, float)) and not isinstance(us, bool) and math.isfinite(us) and us > 0
+    if not (ok_us and isinstance(steps, int) and not isinstance(steps, bool) and steps > 0):
+        raise corrupt(path, f"us_per_step {us!r} and steps {steps!r}: a calibration has a positive finite price "
+                            f"per step and a positive step count")
+    return cal

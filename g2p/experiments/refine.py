@@ -25,7 +25,7 @@ from g2p.artifacts.parquet import ParquetSink, provenance, write_table
 from g2p.babbling import babbling_activations, play_open_loop
 from g2p.config import config_hash
 from g2p.experiments.evaluate import run_label, write_frames
-from g2p.experiments.spec import CLOSED, OPEN, RunSpec, reference
+from g2p.experiments.spec import CLOSED, MAPS, TRAINS_ON, RunSpec, reference, refinement_rows_error
 from g2p.inverse_map import MapBank, init_maps
 from g2p.kinematics import kinematics
 from g2p.pipeline import log_rollout
@@ -34,10 +34,6 @@ from g2p.progress import Progress
 from g2p.simulate import Trial, simulate
 from g2p.streams import cfg_rng
 from g2p.training import columns_dataset, train
-
-MAPS = ("ol_map", "cl_map")
-# Which run refits which map: each map learns only from its own loop.
-TRAINS_ON = {"ol_map": OPEN, "cl_map": CLOSED}
 
 
 def refinement_data(actual: np.ndarray, activations: np.ndarray, dt: float, drop_fraction: float) -> tuple[np.ndarray, np.ndarray]:
@@ -97,12 +93,9 @@ def run_refinement(cfg: dict, name: str, trials: Sequence[int], out_runs: str | 
     exp = cfg["experiment"][name]
     number, R = int(exp["number"]), int(exp["refinements"])
     rows = [tuple(r) for r in exp["rows"]]
-    for ctrl, m in rows:
-        if ctrl not in (OPEN, CLOSED) or m not in MAPS:
-            raise ValueError(f"experiment.{name}.rows: ({ctrl}, {m}) not allowed; controllers {[OPEN, CLOSED]}, maps {list(MAPS)}")
-    needed = {TRAINS_ON[m] for _, m in rows}
-    if not needed <= {c for c, _ in rows}:
-        raise ValueError(f"experiment.{name}.rows must include the loop each map trains on: {TRAINS_ON}")
+    bad = refinement_rows_error(name, rows)
+    if bad:
+        raise ValueError(bad)
     dt = float(cfg["plant"]["timestep"])
     bab, mcfg = cfg["babbling"], cfg["map"]
     learners = [Learner(t, float(d), np.dtype(mcfg["dtype"])) for t in trials for d in exp["babbling_durations"]]

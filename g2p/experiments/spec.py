@@ -20,6 +20,26 @@ from g2p import paths, streams, tasks
 from g2p.control import CLOSED, OPEN
 from g2p.kinematics import kinematics
 
+MAPS = ("ol_map", "cl_map")
+# Which run refits which map in a refinement study: each map learns only from its own loop.
+TRAINS_ON = {"ol_map": OPEN, "cl_map": CLOSED}
+
+
+def refinement_rows_error(name: str, rows: Iterable[Iterable[str]]) -> str | None:
+    """Why a refinement study's (controller, map) rows cannot run, or None: each map needs the row
+    of the loop it learns from (TRAINS_ON)."""
+    rows = [tuple(r) for r in rows]
+    for ctrl, m in rows:
+        if ctrl not in (OPEN, CLOSED) or m not in MAPS:
+            return (f"config key experiment.{name}.rows: ({ctrl}, {m}) is not a row; allowed: controllers "
+                    f"{[OPEN, CLOSED]}, maps {list(MAPS)}")
+    missing = sorted({(TRAINS_ON[m], m) for _, m in rows} - set(rows))
+    if missing:
+        return (f"config key experiment.{name}.rows: {[list(r) for r in rows]} lacks {[list(r) for r in missing]}; "
+                f"allowed: rows that include, for each map, the loop it learns from ({TRAINS_ON})")
+    return None
+
+
 KINDS = ("evaluation", "refinement")
 
 

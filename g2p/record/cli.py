@@ -37,6 +37,9 @@ def record(experiment: str, trial: int, refinement: int | None = None, data_dir:
                           f"its trial; use --trial")
     if out is None:
         out = run_path(experiment, trial, refinement, learner=learner)
+    elif Path(out).suffix != ".rrd" or Path(out).is_dir():
+        raise RecordError(f"--out {str(out)!r}: allowed: a file path ending in .rrd (a recording; an existing "
+                          f".rrd is replaced, nothing else is)")
     if refinement is not None:
         refs: list[int] | None = [refinement]
     elif learning:

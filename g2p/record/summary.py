@@ -21,9 +21,8 @@ import pyarrow.compute as pc
 import rerun as rr
 import rerun.blueprint as rrb
 
-from g2p.analysis.tables import summarize
+from g2p.analysis.tables import read_metrics, summarize
 from g2p.artifacts import schema as S
-from g2p.artifacts.parquet import read_table
 from g2p.record import settings
 from g2p.record.logs import LEARNER, Track
 from g2p.record.run import INFO, _tint, layout, row_colours, rrd_stream
@@ -75,7 +74,7 @@ def record_summary(cfg: Mapping[str, Any], metrics_path: str | Path, experiment:
     if not metrics_path.exists():
         raise RecordError(f"no metrics for experiment {experiment!r}: {metrics_path} does not exist; run the pipeline "
                           f"for it first")
-    table = read_table(metrics_path)
+    table = read_metrics(metrics_path)
     if table.num_rows == 0:
         raise RecordError(f"{metrics_path} has no runs; nothing to summarize")
     names = set(pc.unique(table[S.EXPERIMENT]).to_pylist())

@@ -56,7 +56,9 @@ class Study:
             path = paths.under(self.root, paths.metrics(name))
             if not path.is_file():
                 raise _missing(path, f"metrics file of experiment {name!r}")
-            table = read_table(path)
+            from g2p.analysis.tables import read_metrics
+
+            table = read_metrics(path, name)
             # A table without learners is one learner (learner 0).
             lacking = [c for c in S.METRICS_SCHEMA.names if c not in table.column_names and c != LEARNER]
             if lacking:

@@ -205,7 +205,9 @@ def physics_floor(root: Path, total_steps: int) -> list[str]:
     cal_path, snap_path = Path(root) / paths.CALIBRATION, Path(root) / paths.CONFIG_SNAPSHOT
     if not cal_path.is_file():
         return [f"Physics floor: not computed (`{paths.CALIBRATION}` is missing; rule `calibrate` writes it).", ""]
-    cal = json.loads(cal_path.read_text())
+    from g2p.experiments.calibrate import read_calibration
+
+    cal = read_calibration(cal_path)
     cores = os.cpu_count() or 1
     elapsed = time.time() - snap_path.stat().st_mtime if snap_path.is_file() else float("nan")
     us_cal = float(cal["us_per_step"])

@@ -30,6 +30,7 @@ $defs:
   # Seeds and seed keys are numpy SeedSequence words: 0 .. 2**32 - 1.
   seed_word: {type: integer, minimum: 0, maximum: 4294967295}
   range: {type: array, items: {type: number}, minItems: 2, maxItems: 2, description: "[low, high]"}
+  n_boot: {type: integer, minimum: 1, maximum: 100000, description: "bootstrap resamples (each holds every resampled unit: memory grows with it)"}
   row: {type: array, prefixItems: [{enum: [open, closed]}, {enum: [ol_map, cl_map]}], minItems: 2, maxItems: 2,
         description: "(controller, map)"}
   vec3: {type: array, items: {type: number}, minItems: 3, maxItems: 3}
@@ -276,7 +277,7 @@ properties:
     required: [babbling_duration, tasks, task, plant, seed_key]
     properties:
       babbling_duration: {$ref: "#/$defs/positive", description: "s of babbling for the demo's map"}
-      tasks: {$ref: "#/$defs/count", description: "random tasks run open- and closed-loop"}
+      tasks: {type: integer, minimum: 1, maximum: 10000, description: "random tasks run open- and closed-loop"}
       task: {$ref: "#/$defs/name", description: "a registered task"}
       plant: {$ref: "#/$defs/name", description: "a plant variant"}
       seed_key: {$ref: "#/$defs/seed_word", description: "babbling/map seed key under the root seed"}
@@ -285,11 +286,11 @@ properties:
     additionalProperties: false
     required: [trials, task, babbling_duration, rollout_threads, train_samples, train_maps, train_epochs, repeats]
     properties:
-      trials: {$ref: "#/$defs/count", description: "closed-loop trials in lockstep"}
+      trials: {type: integer, minimum: 1, maximum: 100000, description: "closed-loop trials in lockstep"}
       task: {$ref: "#/$defs/name", description: "a registered task"}
       babbling_duration: {$ref: "#/$defs/positive", description: "s of babbling for the map"}
       rollout_threads: {$ref: "#/$defs/count"}
-      train_samples: {$ref: "#/$defs/count"}
+      train_samples: {type: integer, minimum: 1, maximum: 100000000}
       train_maps: {type: array, minItems: 1, items: {$ref: "#/$defs/count"}, description: "maps K per training benchmark"}
       train_epochs: {$ref: "#/$defs/count"}
       repeats: {$ref: "#/$defs/count", description: "best-of repeats"}
@@ -360,7 +361,7 @@ properties:
       metric: {$ref: "#/$defs/name"}
       alpha: {$ref: "#/$defs/level"}
       ci_level: {$ref: "#/$defs/level"}
-      n_boot: {$ref: "#/$defs/count"}
+      n_boot: {$ref: "#/$defs/n_boot"}
       bootstrap_seed: {$ref: "#/$defs/seed_word"}
       tests: {$ref: "#/$defs/names"}
       wilcoxon:
@@ -392,7 +393,7 @@ properties:
     type: object
     additionalProperties: false
     properties:
-      dpi: {$ref: "#/$defs/count"}
+      dpi: {type: integer, minimum: 10, maximum: 1200, description: "dots per inch of the PNGs"}
       font_size: {$ref: "#/$defs/positive"}
       line_width: {$ref: "#/$defs/positive"}
       marker_size: {$ref: "#/$defs/positive"}
@@ -573,7 +574,7 @@ properties:
       bootstrap:
         type: object
         additionalProperties: false
-        properties: {n_boot: {$ref: "#/$defs/count"}, ci_level: {$ref: "#/$defs/level"}, seed: {$ref: "#/$defs/seed_word"}}
+        properties: {n_boot: {$ref: "#/$defs/n_boot"}, ci_level: {$ref: "#/$defs/level"}, seed: {$ref: "#/$defs/seed_word"}}
       order: {$ref: "#/$defs/names"}
       claims: {type: object, minProperties: 1, additionalProperties: {$ref: "#/$defs/claim"}}
       published_simulation:
