@@ -413,6 +413,7 @@ def test_new_claim_settings_are_validated(base_cfg):
             ("cl_map_better", "paper_text_p", {"nope": 0.1}, r"paper_text_p: .*allowed: a mapping of stats.pairs ids"),
             ("cl_map_better", "paper_text_p", {"open_loop_ol_map_vs_cl_map": 2.0}, r"allowed: a p-value in \[0, 1\]"),
             ("cl_map_better", "sd_controllers", ["closed", "sideways"], r"allowed: a list of distinct controllers"),
+            ("cl_map_better", "test", "nope", r"test: 'nope' is not a test the statistics stage runs; allowed: one of"),
             ("closed_beats_open", "experiments", [], r"allowed: a non-empty list of distinct experiment names"),
             ("closed_beats_open", "margin", "0", r"margin: '0'; allowed: a finite number >= 0"),
             ("error_vs_period", "plateau_band", [0.25, 0.05], r"allowed: a \[low, high\] pair with low <= high"),
@@ -535,7 +536,9 @@ def test_markdown_has_every_row_filled(base_cfg, baseline, tmp_path):
     for r in rows:
         assert len(r) == 8 and all(cell for cell in r), r
         assert "nan" not in " ".join(r).lower().split()
-        assert r[5].strip("*") in ck.VERDICTS
+        verdict, _, tally = r[5].partition(" (")
+        assert verdict.strip("*") in ck.VERDICTS
+        assert re.fullmatch(r"(\d+ [✓≈✗–](, )?)+\)", tally), r[5]  # the checks it rests on, by status
     pi = next(r for r in rows if "`pi_sensitivity`" in r[1])
     assert "[pi_sensitivity](figures/pi_sensitivity.png)" in pi[7]
     delay = next(r for r in rows if "`delay_robust`" in r[1])
@@ -776,3 +779,7 @@ def test_a_run_smaller_than_the_default_says_so_at_the_top(base_cfg, baseline, t
     head = md.split("## Claims", 1)[0]
     assert ("**Not the default size.**" in head) == bool(size_differences(base_cfg, default))
     assert "**Not the default size.**" in head  # the test study is a small one
+    # 3 learners: intervals over so few units are flagged as understating the uncertainty
+    assert f"Some of its samples are as small as {LEARNERS} units" in head and "not as evidence" in head
+    claims = md.split("## Claims", 1)[1].split("| # |", 1)[0]
+    assert re.search(r"^1\. Closed loop beats open loop on every task: \*\*holds\*\* \(\d+ ✓\)$", claims, re.M), claims

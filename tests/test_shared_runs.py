@@ -13,7 +13,7 @@ import pytest
 
 from g2p.analysis.tables import metrics_from_files
 from g2p.artifacts import schema as S
-from g2p.artifacts.parquet import read_table
+from g2p.artifacts.parquet import CorruptArtifactError, read_table
 from g2p.experiments import evaluate, spec
 from g2p.experiments.evaluate import run_evaluate
 
@@ -96,6 +96,11 @@ def test_copied_runs_read_as_the_experiments_own(cfg, map_files, tmp_path, in_tm
     assert int(meta[b"g2p.physics_steps"]) == len(learners) * 2 * n
     assert int(pq.read_metadata(full).metadata[b"g2p.physics_steps"]) == len(learners) * 4 * n
     assert json.loads(meta[b"g2p.copied_from"]) == {"cyclical": [str(c) for c in cyc]}
+    # A shard of another experiment in the source's place (e.g. copied over it) is refused, not relabelled.
+    with pytest.raises(CorruptArtifactError, match=r"delay.parquet: it holds runs of experiments \['delay'\], where "
+                                                   r"experiment cyclical's runs were due"):
+        run_evaluate(cfg, "delay", learners, trials, map_files, tmp_path / "delay2.parquet",
+                     sources={"cyclical": [shared, cyc[1]]})
 
 
 def test_a_missing_source_is_an_error_naming_it(cfg, map_files, tmp_path, in_tmp_dir):

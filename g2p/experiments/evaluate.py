@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from g2p.analysis.tables import run_boundaries
@@ -152,6 +153,12 @@ def copied_frames(cfg: dict, name: str, runs: Sequence[RunSpec], sources: dict[s
                     (S.CONTROLLER, "=", ctrl), (S.CONDITION, "=", src_cond)] for ctrl, _, src_cond, group in borrows]
         for i, path in enumerate(sources[src]):
             read = read_table(path, filters=filters)
+            foreign = sorted(set(pc.unique(read[S.EXPERIMENT]).to_pylist()) - {src})
+            if foreign:  # a shard of another experiment put in its place: its runs are not these
+                from g2p.artifacts.parquet import corrupt
+
+                raise corrupt(path, f"it holds runs of experiments {foreign}, where experiment {src}'s runs were due "
+                                    f"(experiment {name} copies them)")
             for (ctrl, cond, _, group), keep in zip(borrows, filters):
                 t = read.filter(pq.filters_to_expression([keep]))
                 if not t.num_rows:

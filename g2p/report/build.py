@@ -24,7 +24,7 @@ from g2p.analysis.population import group_rngs, per_map, percentile_of, populati
 from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import write_text
 from g2p.report import provenance
-from g2p.report.checks import HOLDS, NOT_EVALUATED, NOT_HOLD, PARTLY, Check, format_value, verdict
+from g2p.report.checks import HOLDS, NOT_EVALUATED, NOT_HOLD, PARTLY, Check, format_value, tally, verdict
 from g2p.report.claims import REGISTRY, Context, Outcome, claim_rng, swapped_pvalues
 from g2p.report.data import NotEvaluable, Study, Values, mean_sd, pair, values
 from g2p.report.settings import Settings, load_settings
@@ -157,7 +157,8 @@ def claims_table(results: Sequence[ClaimResult], out_dir: Path) -> list[str]:
     lines = ["| # | claim | the paper | published | this simulation [CI] | verdict | evidence (checks) | figure |",
              "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for i, r in enumerate(results, 1):
-        cells = [str(i), f"{r.title} (`{r.id}`)", f"“{r.paper}”", r.published, value_cell(r), _verdict_md(r.verdict),
+        verdict_text = _verdict_md(r.verdict) + (f" ({tally(r.outcome.checks)})" if r.outcome is not None else "")
+        cells = [str(i), f"{r.title} (`{r.id}`)", f"“{r.paper}”", r.published, value_cell(r), verdict_text,
                  evidence_cell(r), figure_cell(r, out_dir)]
         lines.append("| " + " | ".join(_cell(c) if j not in (6, 7) else c for j, c in enumerate(cells)) + " |")
     return lines
@@ -431,6 +432,11 @@ def size_differences(cfg: Mapping[str, Any], default: Mapping[str, Any]) -> list
     return [f"`{k}` {get(cfg, k)!r} (default {get(default, k)!r})" for k in keys if get(cfg, k) != get(default, k)]
 
 
+# Fewer units than this in a sample (learners, or an experiment's tasks) and the size note says its
+# intervals understate the uncertainty (the default study's smallest samples are 5 learners).
+SMALL_SAMPLE = 5
+
+
 def _size_note(cfg: Mapping[str, Any]) -> list[str]:
     from g2p import config as g2p_config
 
@@ -441,9 +447,18 @@ def _size_note(cfg: Mapping[str, Any]) -> list[str]:
     diff = size_differences(cfg, default)
     if not diff:
         return []
+    # The units a bootstrap resamples: the maps, an evaluation experiment's tasks (one task: none to
+    # resample, its interval is over the maps), a refinement experiment's learners (its trials).
+    units = [int(cfg["main_map"]["learners"])] + [
+        int(e["trials"]) for e in cfg["experiment"].values() if e["kind"] == "refinement" or int(e["trials"]) > 1]
+    few = min(units)
+    small = (f" Some of its samples are as small as {few} unit{'s' if few != 1 else ''} (learners or tasks): a "
+             f"bootstrap interval over so "
+             f"few resamples the same few values, so it is narrower than the uncertainty it stands for; read these "
+             f"verdicts as a check that every stage runs, not as evidence." if few < SMALL_SAMPLE else "")
     return ["**Not the default size.** This run differs from the config `conf/` composes without overrides (the "
             "published protocol) in " + "; ".join(diff) + ". Its numbers and verdicts speak for this smaller or "
-            "different study, not for the published one.", ""]
+            "different study, not for the published one." + small, ""]
 
 
 def render_report(cfg: Mapping[str, Any], root: Path, results: Sequence[ClaimResult], settings: Settings,
@@ -461,7 +476,10 @@ def render_report(cfg: Mapping[str, Any], root: Path, results: Sequence[ClaimRes
         *_size_note(cfg),
         "## Claims", "",
         f"Verdicts: {counts[HOLDS]} hold, {counts[PARTLY]} partly, {counts[NOT_HOLD]} do not hold, "
-        f"{counts[NOT_EVALUATED]} not evaluated.", "",
+        f"{counts[NOT_EVALUATED]} not evaluated. Beside each verdict, its checks by status (✓ passes, ≈ estimate "
+        f"only, ✗ fails, – no data): a claim holds partly when a check fails or when one has no data.", "",
+        *[f"{i}. {r.title}: **{r.verdict}**" + (f" ({tally(r.outcome.checks)})" if r.outcome else "")
+          for i, r in enumerate(results, 1)], "",
         f"Every estimate is a population estimate with a {boot.level * 100:g} % percentile bootstrap interval "
         f"({boot.n_boot} resamples, seed {settings.bootstrap_seed}). Evaluation experiments run every task under "
         f"each of {_learners(cfg)} independently babbled maps (learners × tasks, crossed): their intervals resample "

@@ -106,6 +106,12 @@ def verdict(checks: Sequence[Check]) -> str:
     return PARTLY
 
 
+def tally(checks: Sequence[Check]) -> str:
+    """The checks' statuses counted, in the order ✓ ≈ ✗ –: "2 ✓, 1 ✗, 1 –" (what a verdict rests on)."""
+    counts = [(sum(c.status == s for c in checks), MARKS[s]) for s in (PASS, POINT, FAIL, NA)]
+    return ", ".join(f"{n} {m}" for n, m in counts if n)
+
+
 def format_value(x: float, ci: Interval | None, units: str = "", fmt: str = ".3g") -> str:
     """'0.0812 [0.0751, 0.0874] rad' (or without the interval)."""
     if x is None or not math.isfinite(x):

@@ -584,6 +584,10 @@ def _check_pvalues(cfg: Mapping[str, Any], p: Mapping[str, Any], where: str) -> 
 
 def _check_cl_map(cfg: Mapping[str, Any], p: Mapping[str, Any], where: str) -> None:
     _check_pvalues(cfg, p, where)
+    tests = (cfg.get("stats") or {}).get("tests") or []
+    if p["test"] not in tests:
+        raise ConfigError(f"config key {where}.test: {p['test']!r} is not a test the statistics stage runs; "
+                          f"allowed: one of stats.tests {list(tests)}")
     conf.controllers(p["sd_controllers"], f"{where}.sd_controllers")
 
 

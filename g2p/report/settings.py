@@ -169,6 +169,8 @@ def load_settings(cfg: Mapping[str, Any]) -> Settings:
     side = _need(rep, "side_by_side", "report")
     for key in ("tasks", "cycle_period"):
         _need(side, key, "report.side_by_side")
+    names(side["tasks"], "report.side_by_side.tasks")
+    experiment(side["cycle_period"], "report.side_by_side.cycle_period")
     return Settings(bootstrap, seed, tuple(claims), seeds,
                     _level(_need(rob, "ci_level", "report.robustness"), "report.robustness.ci_level"),
                     dict(side), dict(_need(rep, "published_simulation", "report")))
