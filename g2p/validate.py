@@ -314,8 +314,21 @@ def _figure_checks(cfg: dict) -> None:
         _one_of(fig["p_value_test"], tests, "figures.p_value_test", "one of stats.tests")
 
 
+# The keys only a refinement study reads: on an evaluation experiment they would be ignored.
+REFINEMENT_KEYS = ("babbling_durations", "refinements", "new_task_each_refinement", "rows")
+
+
 def _check_experiment(cfg: dict, name: str, exp: dict, variants, registered) -> None:
     where = f"experiment.{name}"
+    if exp.get("kind") == "evaluation":
+        extra = [k for k in REFINEMENT_KEYS if k in exp]
+        if extra:
+            raise ConfigError(f"config key {where}.{extra[0]}: an evaluation experiment reads no {extra}; allowed: "
+                              f"those keys on a refinement experiment (kind: refinement) only")
+    elif exp.get("kind") == "refinement":
+        missing = [k for k in REFINEMENT_KEYS if k not in exp]
+        if missing:
+            raise ConfigError(f"config key {where}.{missing[0]}: a refinement experiment needs {missing}")
     _one_of(exp["plant"], variants, f"{where}.plant", "a plant variant")
     _one_of(exp["task"], registered, f"{where}.task", "a registered task")
     if exp["sample_trial"] >= exp["trials"]:

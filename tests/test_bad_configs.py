@@ -163,6 +163,7 @@ BAD = [
     ("main_map.babbling_duration=3", "main_map.babbling_duration"),
     ("task.point_to_point.hip_range=[1,-1]", "task.point_to_point.hip_range"),
     ("experiment.posture.hold_window=100", "experiment.posture.hold_window"),
+    ("+experiment.cyclical.refinements=3", "experiment.cyclical.refinements"),
     ("demo.tasks=1000000000", "demo.tasks"),
     ("bench.trials=1000000000", "bench.trials"),
     ("bench.train_samples=1000000000000", "bench.train_samples"),
