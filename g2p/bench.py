@@ -29,6 +29,7 @@ from mujoco import rollout
 
 from g2p import config, tasks
 from g2p.babbling import babble
+from g2p.experiments.spec import main_seed_key
 from g2p.inverse_map import N_IN, N_OUT, init_maps
 from g2p.kinematics import kinematics
 from g2p.plant import Leg
@@ -150,7 +151,8 @@ def run_bench(overrides: list[str] | None = None) -> dict:
                   initial_level=b["initial_level"], drop_samples=b["drop_samples"])
     maps = train(init_maps(1, [cfg_rng(cfg, "bench", 1)], m["hidden"], m["dtype"]), [(data.kinematics, data.activations)],
                  [cfg_rng(cfg, "bench", 2)], m).maps
-    maps.meta = {"bench": True}
+    # run_evaluate runs it as learner 0, whose map file names its seed key and study seed
+    maps.meta = {"bench": True, "seed_key": main_seed_key(cfg, 0), "seed": cfg["seed"]}
     out: dict = {}
     _lockstep(cfg, bc, leg, maps, rng, out)
     _training(cfg, bc, data, rng, out)
