@@ -782,4 +782,5 @@ def test_a_run_smaller_than_the_default_says_so_at_the_top(base_cfg, baseline, t
     # 3 learners: intervals over so few units are flagged as understating the uncertainty
     assert f"Some of its samples are as small as {LEARNERS} units" in head and "not as evidence" in head
     claims = md.split("## Claims", 1)[1].split("| # |", 1)[0]
-    assert re.search(r"^1\. Closed loop beats open loop on every task: \*\*holds\*\* \(\d+ ✓\)$", claims, re.M), claims
+    assert re.search(r"^- claim 1, Closed loop beats open loop on every task: \*\*holds\*\* \(\d+ ✓\)$", claims,
+                     re.M), claims

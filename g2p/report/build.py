@@ -478,7 +478,7 @@ def render_report(cfg: Mapping[str, Any], root: Path, results: Sequence[ClaimRes
         f"Verdicts: {counts[HOLDS]} hold, {counts[PARTLY]} partly, {counts[NOT_HOLD]} do not hold, "
         f"{counts[NOT_EVALUATED]} not evaluated. Beside each verdict, its checks by status (✓ passes, ≈ estimate "
         f"only, ✗ fails, – no data): a claim holds partly when a check fails or when one has no data.", "",
-        *[f"{i}. {r.title}: **{r.verdict}**" + (f" ({tally(r.outcome.checks)})" if r.outcome else "")
+        *[f"- claim {i}, {r.title}: **{r.verdict}**" + (f" ({tally(r.outcome.checks)})" if r.outcome else "")
           for i, r in enumerate(results, 1)], "",
         f"Every estimate is a population estimate with a {boot.level * 100:g} % percentile bootstrap interval "
         f"({boot.n_boot} resamples, seed {settings.bootstrap_seed}). Evaluation experiments run every task under "
