@@ -450,8 +450,7 @@ def _flag_invalid(res: Result, trials: Sequence[Trial], margin: float | None) ->
                 reasons[n] = (f"commanded {JOINTS[j]} velocity {cmd[n, j]:.3g} rad/s at step {n} is beyond what the raw "
                               f"log's {np.dtype(S.SIGNAL_TYPE.to_pandas_dtype())} holds (|v| <= {LOGGABLE:.3g})")
             if margin is not None:
-                ang, m = res.actual[b], t.leg.model
-                rng = np.array([m.joint(j).range if m.jnt_limited[m.joint(j).id] else (-np.inf, np.inf) for j in JOINTS])
+                ang, rng = res.actual[b], t.leg.joint_limits
                 lo, hi = rng[:, 0] - margin, rng[:, 1] + margin
                 out = np.flatnonzero(np.any((ang < lo) | (ang > hi), axis=1))
                 if out.size:

@@ -61,13 +61,12 @@ def _check_frames(table: pa.Table, starts: np.ndarray, ends: np.ndarray, q: np.n
                         f"{int(fi[nonfinite[0]])} of a run not marked diverged")
     if cfg is None:
         return
-    from g2p.plant import JOINTS, Leg
+    from g2p.plant import Leg
 
     margin = float(cfg["plant"]["joint_range_margin"])
     plants = table[S.PLANT].take(pa.array(starts)).to_pylist()
     for variant in set(plants):
-        m = Leg.load(variant, cfg["plant"]).model
-        rng = np.array([m.joint(j).range if m.jnt_limited[m.joint(j).id] else (-np.inf, np.inf) for j in JOINTS])
+        rng = Leg.load(variant, cfg["plant"]).joint_limits
         mine = live & np.isin(run_of, np.flatnonzero(np.asarray(plants) == variant))
         out = np.flatnonzero(mine & np.any((q < rng[:, 0] - margin) | (q > rng[:, 1] + margin), axis=1))
         if out.size:

@@ -158,6 +158,12 @@ class Leg:
     def dt(self) -> float:
         return float(self.model.opt.timestep)
 
+    @property
+    def joint_limits(self) -> np.ndarray:
+        """(hip, knee) x (low, high) joint ranges in rad; (-inf, inf) for a hinge without limits."""
+        m = self.model
+        return np.array([m.joint(j).range if m.jnt_limited[m.joint(j).id] else (-np.inf, np.inf) for j in JOINTS])
+
     @classmethod
     def load(cls, variant: str, plant_cfg: Mapping[str, Any]) -> Leg:
         return cls(build_model(variant, plant_cfg), variant)

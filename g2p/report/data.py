@@ -18,8 +18,7 @@ import numpy as np
 import pyarrow as pa
 
 from g2p import paths
-from g2p.analysis.paired import LEARNER, Paired, Values, pair, select, values
-from g2p.artifacts import schema as S
+from g2p.analysis.paired import Paired, Values, pair, select, values
 from g2p.artifacts.parquet import read_meta, read_table
 
 __all__ = ["NotEvaluable", "Paired", "Study", "Values", "mean_sd", "pair", "select", "values"]
@@ -58,15 +57,8 @@ class Study:
                 raise _missing(path, f"metrics file of experiment {name!r}")
             from g2p.analysis.tables import read_metrics
 
-            table = read_metrics(path, name)
-            # A table without learners is one learner (learner 0).
-            lacking = [c for c in S.METRICS_SCHEMA.names if c not in table.column_names and c != LEARNER]
-            if lacking:
-                raise ValueError(f"metrics file {str(path)!r} lacks columns {lacking}; it must follow METRICS_SCHEMA")
-            found = sorted(set(table[S.EXPERIMENT].to_pylist()))
-            if found and found != [name]:
-                raise ValueError(f"metrics file {str(path)!r} holds experiments {found}; expected only {name!r}")
-            self._cache[key] = table
+            # columns (a table without learners is one learner) and experiment checked by read_metrics
+            self._cache[key] = read_metrics(path, name)
         return self._cache[key]
 
     def metrics_meta(self, name: str) -> dict[str, str]:
