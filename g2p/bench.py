@@ -6,7 +6,8 @@ Prints:
     us per step of mujoco.rollout playing the same model open-loop (the physics floor), and their ratio;
   - training of K maps (each config `bench.train_maps`) on N samples each: ms per batched minibatch
     step and GFLOP/s by the FLOP count of the MLP's matmuls, against a plain torch.mm of one map's
-    whole epoch (N x (6 + 1) @ (6 + 1) x H, the same inner shapes as one big matrix) on the same machine;
+    whole epoch (N x (6 + 1) @ (6 + 1) x H, the same inner shapes as one big matrix) on the same machine,
+    with the configured `map.kernel` and the other one side by side (their time ratio);
   - evaluation end to end: `run_evaluate` of experiment `bench.task`'s first `bench.trials` trials
     (every run, map loading and the Parquet log included), us per step against the rollout's.
 Run: `python -m g2p.bench [overrides]` or `g2p bench [overrides]`. Timings are best of `bench.repeats`.
@@ -31,6 +32,7 @@ from g2p import config, tasks
 from g2p.babbling import babble
 from g2p.experiments.spec import main_seed_key
 from g2p.inverse_map import N_IN, N_OUT, init_maps
+from g2p.kernel import KERNELS
 from g2p.kinematics import kinematics
 from g2p.plant import Leg
 from g2p.simulate import Trial, simulate
@@ -109,16 +111,24 @@ def _training(cfg: dict, bc: dict, data, rng, out: dict) -> None:
     out["mm_gflops"] = peak
     print(f"baseline torch.mm ({N} x {N_IN + 1}) @ ({N_IN + 1} x {H}), {m['dtype']}: {peak:.1f} GFLOP/s "
           f"(torch threads {torch.get_num_threads()})")
-    tcfg = dict(m, max_epochs=int(bc["train_epochs"]), tol=-np.inf)  # fixed epoch count: no early stop
+    # The configured kernel (map.kernel) first, then the other one, on the same data.
+    kernels = [str(m["kernel"]), *(k for k in KERNELS if k != str(m["kernel"]))]
     for K in (int(k) for k in bc["train_maps"]):
         bank = init_maps(K, [cfg_rng(cfg, "bench_map", 0, k) for k in range(K)], H, m["dtype"])
-        el, res = _timed_fit(cfg, bank, [(x, y)] * K, tcfg, int(bc["repeats"]))
-        epochs = int(res.epochs.max())
-        gflops = K * N * epochs * train_flops(H) / el / 1e9
-        out[f"train_K{K}_gflops"] = gflops
-        print(f"training K={K:>3} maps x {N} samples, {epochs} epochs: {el:.2f} s, {el / res.iterations * 1e3:.2f} ms "
-              f"per batched minibatch step, {gflops:.2f} GFLOP/s ({gflops / peak:.0%} of the baseline mm), "
-              f"{el / (K * N * epochs) * 1e9:.0f} ns per sample")
+        times = {}
+        for kern in kernels:
+            tcfg = dict(m, max_epochs=int(bc["train_epochs"]), tol=-np.inf, kernel=kern)  # fixed epoch count: no early stop
+            el, res = _timed_fit(cfg, bank, [(x, y)] * K, tcfg, int(bc["repeats"]))
+            times[kern] = el
+            epochs = int(res.epochs.max())
+            gflops = K * N * epochs * train_flops(H) / el / 1e9
+            out[f"train_K{K}_gflops" if kern == kernels[0] else f"train_K{K}_{kern}_gflops"] = gflops
+            print(f"training K={K:>3} maps x {N} samples, {epochs} epochs, kernel {kern}: {el:.2f} s, "
+                  f"{el / res.iterations * 1e3:.2f} ms per batched minibatch step, {gflops:.2f} GFLOP/s "
+                  f"({gflops / peak:.0%} of the baseline mm), {el / (K * N * epochs) * 1e9:.0f} ns per sample")
+        ratio = times[kernels[1]] / times[kernels[0]]
+        out[f"train_K{K}_speedup"] = ratio
+        print(f"training K={K:>3}: kernel {kernels[0]} {ratio:.2f}x faster than {kernels[1]}")
 
 
 def _evaluation(cfg: dict, bc: dict, maps, out: dict) -> None:

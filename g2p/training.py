@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from g2p import kernel
 from g2p.inverse_map import N_IN, N_OUT, MapBank
 
 
@@ -70,12 +71,13 @@ class _Hyper:
     max_epochs: int
     patience: int
     dtype: torch.dtype
+    kernel: str  # "fused" (g2p.kernel) or "torch" (the batched torch steps below)
 
     @classmethod
     def of(cls, cfg: Mapping[str, Any]) -> _Hyper:
         return cls(int(cfg["batch_size"]), float(cfg["alpha"]), float(cfg["tol"]), float(cfg["learning_rate"]),
                    float(cfg["beta1"]), float(cfg["beta2"]), float(cfg["epsilon"]), int(cfg["max_epochs"]),
-                   int(cfg["n_iter_no_change"]), getattr(torch, str(cfg["dtype"])))
+                   int(cfg["n_iter_no_change"]), getattr(torch, str(cfg["dtype"])), str(cfg["kernel"]))
 
 
 # A sample is a column: its N_IN inputs, a 1 (the bias input), its N_OUT targets. A map's weights
@@ -245,9 +247,31 @@ class _Adam:
         maps.b2 = Pn[:, cut + H * N_OUT :].copy()
 
 
+def _epoch_loss(acc_sq: np.ndarray, acc_l2: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """scikit-learn's epoch loss: sum over batches of (batch loss * batch size) / n, with batch
+    loss = mean squared error / 2 + 0.5 * alpha * ||W||^2 / batch size."""
+    return (acc_sq.astype(float) / (2 * N_OUT) + 0.5 * acc_l2.astype(float)) / n
+
+
+def _epoch_fused(opt: _Adam, act: np.ndarray, data: _Data, rngs, hp: _Hyper) -> tuple[np.ndarray, int]:
+    """`_epoch` in one call of the fused kernel: each map's minibatches are gathered from its pool
+    by the same shuffle, and its steps computed as `_step` does (up to float rounding)."""
+    n, b = data.n[act], hp.batch_size
+    nb = int(-(-n.max() // b))
+    _, coef = _slot_coefficients(n, opt.t[act], nb, hp)
+    opt.t[act] += -(-n // b)
+    perms = [rngs[i].permutation(data.n[i]) for i in act]
+    rows = [[*data.x[i], *data.y[i]] for i in act]
+    acc_sq, acc_l2 = kernel.epoch(rows, perms, act, n, opt.P, opt.m, opt.v, opt.decay, coef.numpy()[..., 0],
+                                  b, opt.hidden, hp.eps)
+    return _epoch_loss(acc_sq, acc_l2, n), nb
+
+
 def _epoch(opt: _Adam, act: np.ndarray, data: _Data, rngs, hp: _Hyper) -> tuple[np.ndarray, int]:
     """One epoch of the maps `act` (their rows of `opt` updated in place). Returns their epoch
     losses as scikit-learn computes them and the number of batched steps run."""
+    if hp.kernel == "fused":
+        return _epoch_fused(opt, act, data, rngs, hp)
     # Most samples first: the maps that step in slot j are then the first k_j (a map with fewer
     # minibatches than the slowest sits out its trailing slots and costs nothing there).
     order = np.argsort(-data.n[act], kind="stable")
@@ -273,9 +297,7 @@ def _epoch(opt: _Adam, act: np.ndarray, data: _Data, rngs, hp: _Hyper) -> tuple[
         _step(batches[k], s[:, : N_IN + 1], s[:, N_IN + 1 :], mask, coef[j, :, :k], opt.decay, hp.eps)
     if not whole:
         P[act_s], m[act_s], v[act_s] = Pa, ma, va
-    # scikit-learn's epoch loss: sum over batches of (batch loss * batch size) / n, with batch
-    # loss = mean squared error / 2 + 0.5 * alpha * ||W||^2 / batch size.
-    loss_s = (acc_sq.numpy().astype(float) / (2 * N_OUT) + 0.5 * acc_l2[:, 0].numpy().astype(float)) / n
+    loss_s = _epoch_loss(acc_sq.numpy(), acc_l2[:, 0].numpy(), n)
     loss = np.empty_like(loss_s)
     loss[order] = loss_s
     return loss, nb

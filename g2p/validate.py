@@ -226,6 +226,7 @@ def _semantic_checks(cfg: dict) -> None:
     _babbling_steps(float(mm["babbling_duration"]), cfg, "main_map.babbling_duration")
     _plant_checks(cfg)
     _range_checks(cfg)
+    _kernel_check(cfg)
     numbered: dict[int, str] = {}
     for name, exp in sorted(cfg["experiment"].items()):
         _check_experiment(cfg, name, exp, variants, registered)
@@ -250,6 +251,17 @@ def _plant_checks(cfg: dict) -> None:
             raise ConfigError(f"config key plant.published_inertia.{link}.inertia: {spec['inertia']} has "
                               f"{d[0]:g} + {d[1]:g} < {d[2]:g}; allowed: principal moments A, B, C with A + B >= C "
                               f"for each ordering (MuJoCo refuses others)")
+
+
+def _kernel_check(cfg: dict) -> None:
+    """map.kernel fused: the kernel builds here (once per machine; later a cached load)."""
+    if cfg["map"]["kernel"] == "fused":
+        from g2p import kernel
+
+        try:
+            kernel.load(str(cfg["map"]["dtype"]))
+        except kernel.KernelUnavailable as e:
+            raise ConfigError(f"config key {e}") from None
 
 
 def _range_checks(cfg: dict) -> None:

@@ -19,9 +19,12 @@ def test_bench_prints_each_ratio_and_no_job_log_lines(capsys, in_tmp_dir):
     ratio = re.search(r"ratio lockstep / rollout: ([0-9.]+)", out)
     assert ratio and float(ratio.group(1)) > 0, out
     for k in (1, 3):
-        m = re.search(rf"training K=\s*{k} maps x 2000 samples, 1 epochs: .* ([0-9.]+) GFLOP/s \(([0-9]+)% of the baseline mm\)",
-                      out)
-        assert m and float(m.group(1)) > 0, out
+        for kern in ("fused", "torch"):  # the configured kernel and the other, side by side
+            m = re.search(rf"training K=\s*{k} maps x 2000 samples, 1 epochs, kernel {kern}: .* ([0-9.]+) GFLOP/s "
+                          rf"\(([0-9]+)% of the baseline mm\)", out)
+            assert m and float(m.group(1)) > 0, out
+        speed = re.search(rf"training K=\s*{k}: kernel fused ([0-9.]+)x faster than torch", out)
+        assert speed and float(speed.group(1)) > 0, out
     ev = re.search(r"evaluate cyclical, 2 trials \(([0-9]+) steps, log written\): ([0-9.]+) us per step end to end, "
                    r"([0-9.]+) x rollout", out)
     assert ev and int(ev.group(1)) > 0 and math.isfinite(float(ev.group(3))), out

@@ -8,9 +8,16 @@ import torch
 
 from g2p import training
 from g2p.inverse_map import MapBank, init_maps
+from g2p.kernel import KERNELS
 from g2p.training import columns_dataset, train
 
 H = 15
+
+
+@pytest.fixture(params=KERNELS)
+def kernel(request) -> str:
+    """Each training kernel: the exactness tests hold for both (g2p.kernel)."""
+    return request.param
 
 
 def map_cfg(cfg: dict, **change) -> dict:
@@ -65,8 +72,8 @@ def test_init_is_glorot_uniform_per_map():
         init_maps(3, gens(1, 2), H)
 
 
-def test_one_adam_step_by_hand(cfg):
-    mc = map_cfg(cfg, dtype="float64", max_epochs=1)
+def test_one_adam_step_by_hand(cfg, kernel):
+    mc = map_cfg(cfg, kernel=kernel, dtype="float64", max_epochs=1)
     x, y = synthetic(120, 0)  # fewer than batch_size: one minibatch of all samples
     start = init_maps(1, gens(4), H)
     res = train(start, [(x, y)], gens(5), mc)
@@ -85,12 +92,12 @@ def test_one_adam_step_by_hand(cfg):
     assert start.n_iter[0] == 0
 
 
-def test_epoch_loss_and_early_stop_with_frozen_weights(cfg):
+def test_epoch_loss_and_early_stop_with_frozen_weights(cfg, kernel):
     """With learning rate 0 nothing moves, so each epoch's loss is the same number we can write
     down: scikit-learn adds the L2 term once per minibatch, so over n samples in nb batches
     it is sum(r^2) / (6 n) + 0.5 alpha ||W||^2 nb / n. A flat curve then stops after
     n_iter_no_change + 1 epochs without improvement, i.e. n_iter_no_change + 2 epochs."""
-    mc = map_cfg(cfg, dtype="float64", learning_rate=0.0, max_epochs=50)
+    mc = map_cfg(cfg, kernel=kernel, dtype="float64", learning_rate=0.0, max_epochs=50)
     x, y = synthetic(450, 1)  # batches of 200, 200, 50
     start = init_maps(1, gens(2), H)
     res = train(start, [(x, y)], gens(3), mc)
@@ -105,11 +112,11 @@ def test_epoch_loss_and_early_stop_with_frozen_weights(cfg):
 
 
 @pytest.mark.parametrize("dtype", ["float64", "float32"])
-def test_batched_training_equals_one_map_at_a_time(cfg, dtype):
+def test_batched_training_equals_one_map_at_a_time(cfg, dtype, kernel):
     """Three maps with their own data sizes (one below the batch size), seeds and stopping
     epochs, trained together, equal three separate fits with the same generators bit for bit,
     and so does any subset of them trained together: a map never depends on its batch."""
-    mc = map_cfg(cfg, dtype=dtype, max_epochs=40, tol=2e-3, n_iter_no_change=3)
+    mc = map_cfg(cfg, kernel=kernel, dtype=dtype, max_epochs=40, tol=2e-3, n_iter_no_change=3)
     data = [synthetic(150, 10), synthetic(650, 11), synthetic(1000, 12)]
     together = train(init_maps(3, gens(20, 21, 22), H), data, gens(30, 31, 32), mc)
     assert len(set(together.epochs.tolist())) > 1, "the maps should stop at different epochs"
@@ -125,10 +132,10 @@ def test_batched_training_equals_one_map_at_a_time(cfg, dtype):
 
 
 @pytest.mark.parametrize("dtype, atol", [("float64", 1e-12), ("float32", 1e-5)])
-def test_training_matches_a_plain_per_map_reference(cfg, dtype, atol):
+def test_training_matches_a_plain_per_map_reference(cfg, dtype, atol, kernel):
     """Against a direct transcription of scikit-learn's loop (one map, numpy float64: shuffle,
     minibatches of min(batch_size, n) with the last one short, gradients, Adam), over epochs."""
-    mc = map_cfg(cfg, dtype=dtype, max_epochs=4, tol=-np.inf)
+    mc = map_cfg(cfg, kernel=kernel, dtype=dtype, max_epochs=4, tol=-np.inf)
     x, y = synthetic(450, 13)  # batches of 200, 200, 50
     start = init_maps(1, gens(14), H)
     res = train(start, [(x, y)], gens(15), mc)
@@ -167,8 +174,8 @@ def replay_stopping(curve, best, count, tol, patience):
     return len(curve), best, count
 
 
-def test_warm_start_continues_weights_and_stopping_state(cfg):
-    mc = map_cfg(cfg, dtype="float64", max_epochs=15)
+def test_warm_start_continues_weights_and_stopping_state(cfg, kernel):
+    mc = map_cfg(cfg, kernel=kernel, dtype="float64", max_epochs=15)
     x, y = synthetic(800, 2)
     first = train(init_maps(1, gens(40), H), [(x, y)], gens(41), mc)
     second = train(first.maps, [(x, y)], gens(42), mc)
@@ -185,11 +192,11 @@ def test_warm_start_continues_weights_and_stopping_state(cfg):
 
 
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
-def test_a_pool_in_column_layout_is_trained_in_place_as_rows_are(cfg, dtype):
+def test_a_pool_in_column_layout_is_trained_in_place_as_rows_are(cfg, dtype, kernel):
     """A dataset handed over as column views of one block (a refine learner's pool) gives the
     same fit bit for bit as the same samples as (n, 6), (n, 3) arrays, and the trainer reads the
     block itself (no copy of the pool); a standardised map's inputs are scaled in a copy, never in the pool."""
-    mc = map_cfg(cfg, dtype=dtype, max_epochs=6)
+    mc = map_cfg(cfg, kernel=kernel, dtype=dtype, max_epochs=6)
     rows = [synthetic(450, 70), synthetic(230, 71)]
     blocks = [np.ascontiguousarray(np.hstack(d).T.astype(dtype)) for d in rows]
     cols = [columns_dataset(b) for b in blocks]
@@ -228,10 +235,10 @@ def test_a_pool_in_column_layout_is_trained_in_place_as_rows_are(cfg, dtype):
         columns_dataset(np.zeros((6, 4)))
 
 
-def test_warm_start_of_a_stopped_map_runs_one_epoch(cfg):
+def test_warm_start_of_a_stopped_map_runs_one_epoch(cfg, kernel):
     """As scikit-learn with warm_start=True: a map that stopped keeps its no-improvement count,
     so a refit that does not improve by tol stops after a single epoch."""
-    mc = map_cfg(cfg, dtype="float64", max_epochs=100, tol=10.0)  # nothing counts as improving
+    mc = map_cfg(cfg, kernel=kernel, dtype="float64", max_epochs=100, tol=10.0)  # nothing counts as improving
     x, y = synthetic(300, 3)
     first = train(init_maps(1, gens(50), H), [(x, y)], gens(51), mc)
     assert first.epochs[0] == mc["n_iter_no_change"] + 2
@@ -241,10 +248,10 @@ def test_warm_start_of_a_stopped_map_runs_one_epoch(cfg):
     assert second.maps.n_iter[0] == first.maps.n_iter[0] + 1
 
 
-def test_warm_start_keeps_weights_and_standardisation(cfg):
+def test_warm_start_keeps_weights_and_standardisation(cfg, kernel):
     """A trained map is never re-initialised: with learning rate 0 a refit returns its weights
     bit for bit, and its input standardisation stays the one fixed at the first fit."""
-    mc = map_cfg(cfg, dtype="float64", max_epochs=5, standardize=True)
+    mc = map_cfg(cfg, kernel=kernel, dtype="float64", max_epochs=5, standardize=True)
     xa, ya = synthetic(400, 4)
     first = train(init_maps(1, gens(60), H), [(xa, ya)], gens(61), mc)
     np.testing.assert_allclose(first.maps.x_mean[0], xa.mean(0), rtol=1e-12)

@@ -13,3 +13,5 @@ beta2: 0.999
 epsilon: 1.0e-8
 standardize: false     # the published runs feed raw kinematics
 dtype: float32         # float32 is faster on CPU; float64 reproduces scikit-learn to rounding
+kernel: fused          # fused: one C call per epoch (g2p/kernel/epoch.c, compiled on first use; needs a C
+                       # compiler), the same arithmetic on every CPU; torch: the batched torch steps

@@ -178,7 +178,7 @@ properties:
     type: object
     additionalProperties: false
     required: [hidden, activation, learning_rate, batch_size, alpha, max_epochs, tol, n_iter_no_change, beta1, beta2,
-               epsilon, standardize, dtype]
+               epsilon, standardize, dtype, kernel]
     properties:
       hidden: {type: integer, minimum: 1, maximum: 4096, description: "hidden units (at most 4096: a batched fit's buffers grow with it)"}
       activation: {enum: [logistic]}
@@ -193,6 +193,7 @@ properties:
       epsilon: {$ref: "#/$defs/positive"}
       standardize: {type: boolean}
       dtype: {enum: [float32, float64]}
+      kernel: {enum: [fused, torch], description: "fused: the C kernel g2p/kernel/epoch.c (needs a C compiler); torch: batched torch steps"}
   controller:
     type: object
     additionalProperties: false

@@ -1,0 +1,126 @@
+"""The fused training kernel (`epoch.c`): one epoch of K maps, gather, forward, backward and
+Adam, in one C call per epoch (config `map.kernel: fused`; `torch` keeps the batched torch steps).
+
+Its arithmetic is fixed by the source (explicit fused multiply-adds, no contraction or
+reassociation, sums in a fixed tree, its own exp), so every machine and instruction set computes
+the same bits. It is compiled on first use with the system's C compiler (`$CC`, else `cc`) into
+`$G2P_KERNEL_CACHE` (default `~/.cache/g2p/kernel`), one library per source, dtype and flags;
+later jobs load it in milliseconds.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import hashlib
+import os
+import platform
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from g2p.inverse_map import N_IN, N_OUT
+
+SOURCE = Path(__file__).with_name("epoch.c")
+CACHE_ENV, CC_ENV = "G2P_KERNEL_CACHE", "CC"
+KERNELS = ("fused", "torch")
+# Flags that keep the source's arithmetic: no contraction, no fast-math; -fno-math-errno and
+# -fno-trapping-math only let loops with sqrt and selects vectorise (the same values).
+_FLAGS = ["-O3", "-std=c11", "-shared", "-fPIC", "-ffp-contract=off", "-fno-math-errno", "-fno-trapping-math",
+          "-Wno-psabi", f"-DN_IN={N_IN}", f"-DN_OUT={N_OUT}"]
+_DTYPES = {np.dtype("float32"): [], np.dtype("float64"): ["-DG2P_DOUBLE"]}
+
+
+class KernelUnavailable(RuntimeError):
+    """The fused kernel cannot be built here (no C compiler, or it failed)."""
+
+
+def _x86_flags() -> list[str]:
+    """AVX2 and FMA where the CPU has both (the results are the same without them, only slower)."""
+    if platform.machine().lower() not in ("x86_64", "amd64"):
+        return []
+    try:
+        flags = set(Path("/proc/cpuinfo").read_text().split())
+    except OSError:
+        return []
+    return ["-mavx2", "-mfma"] if {"avx2", "fma"} <= flags else []
+
+
+def _compiler() -> str:
+    cc = os.environ.get(CC_ENV, "cc")
+    path = shutil.which(cc)
+    if path is None:
+        raise KernelUnavailable(
+            f"map.kernel: 'fused' compiles {SOURCE.name} with a C compiler, and none was found "
+            f"(${CC_ENV}={os.environ.get(CC_ENV, '<unset>')}, tried {cc!r}); install one (e.g. `apt-get install gcc`) "
+            f"or set map.kernel=torch (allowed: {list(KERNELS)})")
+    return path
+
+
+def cache_dir() -> Path:
+    return Path(os.environ.get(CACHE_ENV) or Path.home() / ".cache" / "g2p" / "kernel")
+
+
+@functools.cache
+def load(dtype: str) -> ctypes.CDLL:
+    """The kernel library for `dtype` (float32 or float64), built on first use."""
+    dt = np.dtype(dtype)
+    if dt not in _DTYPES:
+        raise ValueError(f"map.dtype: {dtype!r}; allowed: {[str(d) for d in _DTYPES]}")
+    cc = _compiler()
+    flags = _FLAGS + _DTYPES[dt] + _x86_flags()
+    version = subprocess.run([cc, "--version"], capture_output=True, text=True).stdout.splitlines()[:1]
+    key = hashlib.sha256("\n".join([SOURCE.read_text(), *flags, *version]).encode()).hexdigest()[:16]
+    lib = cache_dir() / f"epoch_{dt}_{key}.so"
+    if not lib.exists():
+        lib.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(suffix=".so", dir=lib.parent)  # built aside, then renamed: concurrent jobs never load half a file
+        os.close(fd)
+        try:
+            done = subprocess.run([cc, *flags, "-o", tmp, str(SOURCE), "-lm"], capture_output=True, text=True)
+            if done.returncode != 0:
+                raise KernelUnavailable(f"map.kernel: 'fused': {cc} failed to compile {SOURCE}:\n{done.stderr.strip()}\n"
+                                        f"set map.kernel=torch to train without it")
+            os.replace(tmp, lib)
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+    so = ctypes.CDLL(str(lib))
+    p = ctypes.c_void_p
+    so.g2p_epoch.argtypes = [ctypes.c_int64] * 4 + [p] * 9 + [ctypes.c_float if dt == np.float32 else ctypes.c_double, p, p]
+    so.g2p_epoch.restype = ctypes.c_int
+    return so
+
+
+def _addresses(items) -> np.ndarray:
+    return np.array(items, dtype=np.uintp)
+
+
+def epoch(rows: list, perms: list[np.ndarray], act: np.ndarray, n: np.ndarray, P, m, v, decay, coef: np.ndarray,
+          batch_size: int, hidden: int, eps: float) -> tuple[np.ndarray, np.ndarray]:
+    """One epoch of the maps whose weight rows are P[act] (torch tensors P, m, v of shape (K, D),
+    updated in place): map a learns from its N_IN + N_OUT contiguous rows `rows[a]` (torch tensors
+    of n[a] samples each), minibatches in the order `perms[a]`; coef (steps, 4, len(act)) as
+    `g2p.training._slot_coefficients`. Returns each map's sums of squared residuals and of L2 terms."""
+    dt = np.dtype(str(P.dtype).removeprefix("torch."))
+    ka, D = len(act), int(P.shape[1])
+    if not (P.is_contiguous() and m.is_contiguous() and v.is_contiguous() and decay.is_contiguous()):
+        raise ValueError("the kernel needs contiguous weight and moment rows")
+    for a, rs in enumerate(rows):
+        if len(rs) != N_IN + N_OUT or any(int(r.shape[0]) < n[a] or r.stride(0) != 1 or r.dtype != P.dtype for r in rs):
+            raise ValueError(f"map {a}: the kernel needs {N_IN + N_OUT} contiguous rows of {n[a]} samples in {dt}")
+    ptr = _addresses([r.data_ptr() for rs in rows for r in rs])
+    pp = [np.ascontiguousarray(p, np.int64) for p in perms]
+    perm_ptr = _addresses([p.ctypes.data for p in pp])
+    n64, act64 = np.ascontiguousarray(n, np.int64), np.ascontiguousarray(act, np.int64)
+    coef = np.ascontiguousarray(coef, dt)
+    acc_sq, acc_l2 = np.zeros(ka, dt), np.zeros(ka, dt)
+    rc = load(str(dt)).g2p_epoch(ka, int(batch_size), int(hidden), D, n64.ctypes.data, perm_ptr.ctypes.data,
+                                 ptr.ctypes.data, act64.ctypes.data, P.data_ptr(), m.data_ptr(), v.data_ptr(),
+                                 decay.data_ptr(), coef.ctypes.data, eps, acc_sq.ctypes.data, acc_l2.ctypes.data)
+    if rc != 0:
+        raise MemoryError("the training kernel could not allocate its work buffers")
+    return acc_sq, acc_l2

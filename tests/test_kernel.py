@@ -1,0 +1,95 @@
+"""The fused training kernel (g2p.kernel): the torch steps' results up to float rounding, the
+same bits whatever instructions it is built with, and a clear refusal where it cannot be built."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from g2p import kernel
+from g2p.config import ConfigError
+from g2p.inverse_map import init_maps
+from g2p.training import train
+from g2p.validate import validate
+
+H = 15
+
+
+def problem(sizes, seed):
+    rng = np.random.default_rng(seed)
+    out = []
+    for n in sizes:
+        x = rng.normal(size=(n, 6))
+        out.append((x, 0.8 / (1 + np.exp(-x @ rng.normal(size=(6, 3)))) + 0.1 + 0.01 * rng.normal(size=(n, 3))))
+    return out
+
+
+def fit(cfg, kern, dtype, data, epochs=8):
+    mc = dict(cfg["map"], kernel=kern, dtype=dtype, max_epochs=epochs, tol=-np.inf)
+    k = len(data)
+    return train(init_maps(k, [np.random.default_rng(10 + i) for i in range(k)], H, dtype),
+                 [(x.astype(dtype), y.astype(dtype)) for x, y in data], [np.random.default_rng(20 + i) for i in range(k)], mc)
+
+
+@pytest.mark.parametrize("dtype, atol", [("float64", 1e-13), ("float32", 2e-6)])
+def test_fused_and_torch_steps_agree_to_rounding(cfg, dtype, atol):
+    """Four maps with their own sizes (one below the batch size, one not a multiple of it):
+    the same epochs and iterations, weights and loss curves within float rounding."""
+    data = problem([150, 450, 1033, 800], 1)
+    a, b = fit(cfg, "fused", dtype, data), fit(cfg, "torch", dtype, data)
+    assert a.iterations == b.iterations and a.epochs.tolist() == b.epochs.tolist() == [8] * 4
+    moved = 0.0
+    for attr in ("W1", "b1", "W2", "b2"):
+        fa, fb = getattr(a.maps, attr), getattr(b.maps, attr)
+        np.testing.assert_allclose(fa, fb, rtol=0, atol=atol, err_msg=attr)
+        moved = max(moved, float(np.abs(fa - getattr(init_maps(4, [np.random.default_rng(10 + i) for i in range(4)], H,
+                                                                         dtype), attr)).max()))
+    assert moved > 100 * atol  # the maps did learn: the agreement is not that of two untouched maps
+    for ca, cb in zip(a.loss_curves, b.loss_curves):
+        np.testing.assert_allclose(ca, cb, rtol=100 * atol)
+
+
+def test_the_kernel_computes_the_same_bits_with_or_without_vector_instructions(cfg, monkeypatch, tmp_path):
+    """Its arithmetic is fixed by the source: a build without AVX2/FMA instructions (plain x86-64
+    or whatever the CPU's baseline is) trains the same maps bit for bit as the default build."""
+    data = problem([450, 700], 2)
+    default = fit(cfg, "fused", "float32", data, epochs=3)
+    monkeypatch.setenv(kernel.CACHE_ENV, str(tmp_path))
+    monkeypatch.setattr(kernel, "_x86_flags", lambda: ["-mno-avx", "-mno-fma"] if kernel.platform.machine() == "x86_64" else [])
+    kernel.load.cache_clear()
+    try:
+        plain = fit(cfg, "fused", "float32", data, epochs=3)
+        assert list(tmp_path.glob("epoch_float32_*.so")), "the plain build was not made"
+    finally:
+        kernel.load.cache_clear()
+    for attr in ("W1", "b1", "W2", "b2", "best_loss"):
+        np.testing.assert_array_equal(getattr(plain.maps, attr), getattr(default.maps, attr), err_msg=attr)
+
+
+def test_without_a_compiler_the_config_is_refused_before_any_work(cfg, monkeypatch, tmp_path):
+    monkeypatch.setenv(kernel.CACHE_ENV, str(tmp_path))  # nothing cached there
+    monkeypatch.setenv(kernel.CC_ENV, "no-such-cc-g2p")
+    kernel.load.cache_clear()
+    try:
+        with pytest.raises(ConfigError, match=r"config key map.kernel: 'fused' compiles epoch.c with a C compiler, and "
+                                              r"none was found .*'no-such-cc-g2p'.*set map.kernel=torch \(allowed: "
+                                              r"\['fused', 'torch'\]\)"):
+            validate(cfg)
+        validate(dict(cfg, map=dict(cfg["map"], kernel="torch")))  # the torch kernel needs none
+    finally:
+        kernel.load.cache_clear()
+
+
+def test_a_compiler_that_fails_is_reported_with_its_message(cfg, monkeypatch, tmp_path):
+    cc = tmp_path / "badcc"
+    cc.write_text("#!/bin/sh\necho 'badcc: cannot compile today' >&2\nexit 1\n")
+    cc.chmod(0o755)
+    monkeypatch.setenv(kernel.CACHE_ENV, str(tmp_path / "cache"))
+    monkeypatch.setenv(kernel.CC_ENV, str(cc))
+    kernel.load.cache_clear()
+    try:
+        with pytest.raises(kernel.KernelUnavailable, match=r"failed to compile .*epoch.c:\nbadcc: cannot compile today"):
+            kernel.load("float32")
+        assert not list((tmp_path / "cache").glob("*.so"))  # no half-built library left to load
+    finally:
+        kernel.load.cache_clear()
