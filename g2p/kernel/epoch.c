@@ -17,6 +17,7 @@
 #error "build with -DN_IN=<inputs> -DN_OUT=<outputs>"
 #endif
 #define LANES 8
+#define UNROLL _Pragma("GCC unroll 16") /* the loops over inputs, outputs, lanes and coefficients */
 #define ROWS (N_IN + N_OUT)
 
 #ifdef G2P_DOUBLE
@@ -52,12 +53,14 @@ typedef bits_t ivec __attribute__((vector_size(LANES * sizeof(real))));
 
 static inline vec splat(real w) {
     vec r;
+    UNROLL
     for (int l = 0; l < LANES; l++) r[l] = w;
     return r;
 }
 
 static inline vec vfma(vec a, vec b, vec c) { /* compiles to one fused multiply-add per register */
     vec r;
+    UNROLL
     for (int l = 0; l < LANES; l++) r[l] = FMA(a[l], b[l], c[l]);
     return r;
 }
@@ -81,12 +84,14 @@ static inline vec vexp(vec x) {
                              1.0 / 362880.0, 1.0 / 40320.0, 1.0 / 5040.0, 1.0 / 720.0, 1.0 / 120.0, 1.0 / 24.0,
                              1.0 / 6.0, 0.5, 1.0, 1.0};
     vec p = splat(c[0]);
+    UNROLL
     for (int k = 1; k < 14; k++) p = vfma(p, r, splat(c[k]));
 #else
     /* Cephes' expf polynomial */
     static const real c[] = {1.9875691500e-4f, 1.3981999507e-3f, 8.3334519073e-3f, 4.1665795894e-2f,
                              1.6666665459e-1f, 5.0000001201e-1f};
     vec p = splat(c[0]);
+    UNROLL
     for (int k = 1; k < 6; k++) p = vfma(p, r, splat(c[k]));
     p = vfma(p * r, r, r) + 1;
 #endif
@@ -103,23 +108,33 @@ static void step(int H, int nv, int size, const vec *X, const vec *Y, vec *Hd, v
                  real *acc_sq, real *acc_l2) {
     const real *W1 = P, *W2 = P + (N_IN + 1) * H;
     vec lane;
+    UNROLL
     for (int l = 0; l < LANES; l++) lane[l] = l;
     /* forward, LANES samples at a time: layer 1, the logistic units, layer 2, the residuals
      * (prediction - target; 0 past the batch's samples) */
+    for (int j = 0; j < H; j++) {
+        vec w[N_IN], u[N_OUT];
+        UNROLL
+        for (int i = 0; i < N_IN; i++) w[i] = splat(W1[i * H + j]);
+        UNROLL
+        for (int k = 0; k < N_OUT; k++) u[k] = splat(W2[j * N_OUT + k]);
+        const vec bj = splat(W1[N_IN * H + j]);
+        for (int q = 0; q < nv; q++) {
+            vec z = X[q] * w[0];
+            UNROLL
+            for (int i = 1; i < N_IN; i++) z = vfma(w[i], X[i * nv + q], z);
+            vec h = 1 / (1 + vexp(-(z + bj)));
+            Hd[j * nv + q] = h;
+            UNROLL
+            for (int k = 0; k < N_OUT; k++) R[k * nv + q] = j ? vfma(u[k], h, R[k * nv + q]) : h * u[k];
+        }
+    }
     vec sq = splat(0);
     for (int q = 0; q < nv; q++) {
-        vec x[N_IN], o[N_OUT];
-        for (int i = 0; i < N_IN; i++) x[i] = X[i * nv + q];
-        for (int j = 0; j < H; j++) {
-            vec z = x[0] * W1[j];
-            for (int i = 1; i < N_IN; i++) z = vfma(splat(W1[i * H + j]), x[i], z);
-            vec h = 1 / (1 + vexp(-(z + W1[N_IN * H + j])));
-            Hd[j * nv + q] = h;
-            for (int k = 0; k < N_OUT; k++) o[k] = j ? vfma(splat(W2[j * N_OUT + k]), h, o[k]) : h * W2[k];
-        }
         ivec in = lane < splat((real)(size - q * LANES));
+        UNROLL
         for (int k = 0; k < N_OUT; k++) {
-            vec r = vselect(in, (o[k] + W2[H * N_OUT + k]) - Y[k * nv + q], splat(0));
+            vec r = vselect(in, (R[k * nv + q] + W2[H * N_OUT + k]) - Y[k * nv + q], splat(0));
             R[k * nv + q] = r;
             sq = vfma(r, r, sq);
         }
@@ -128,26 +143,36 @@ static void step(int H, int nv, int size, const vec *X, const vec *Y, vec *Hd, v
     /* backward: each hidden unit's delta and its gradient rows in one pass over the samples;
      * the bias rows of the gradients are the plain sums (their input is 1) */
     vec rs[N_OUT];
+    UNROLL
     for (int k = 0; k < N_OUT; k++) rs[k] = splat(0);
     for (int q = 0; q < nv; q++)
+        UNROLL
         for (int k = 0; k < N_OUT; k++) rs[k] += R[k * nv + q];
+    UNROLL
     for (int k = 0; k < N_OUT; k++) g[(N_IN + 1) * H + H * N_OUT + k] = lane_sum(rs[k]);
     for (int j = 0; j < H; j++) {
         const vec *h = Hd + j * nv;
         vec u[N_OUT], a[N_IN + 1], b[N_OUT];
+        UNROLL
         for (int k = 0; k < N_OUT; k++) u[k] = splat(W2[j * N_OUT + k]), b[k] = splat(0);
+        UNROLL
         for (int i = 0; i <= N_IN; i++) a[i] = splat(0);
         for (int q = 0; q < nv; q++) {
             const vec hs = h[q];
             vec t = u[0] * R[q];
+            UNROLL
             for (int k = 1; k < N_OUT; k++) t = vfma(u[k], R[k * nv + q], t);
             vec d = t * hs;
             d = vfma(-d, hs, d); /* delta * h * (1 - h) */
+            UNROLL
             for (int i = 0; i < N_IN; i++) a[i] = vfma(X[i * nv + q], d, a[i]);
             a[N_IN] += d;
+            UNROLL
             for (int k = 0; k < N_OUT; k++) b[k] = vfma(hs, R[k * nv + q], b[k]);
         }
+        UNROLL
         for (int i = 0; i <= N_IN; i++) g[i * H + j] = lane_sum(a[i]);
+        UNROLL
         for (int k = 0; k < N_OUT; k++) g[(N_IN + 1) * H + j * N_OUT + k] = lane_sum(b[k]);
     }
     /* L2 on the weights (decay is 0 on biases), scikit-learn's mean over the batch, Adam */
