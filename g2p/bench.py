@@ -111,7 +111,7 @@ def _training(cfg: dict, bc: dict, data, rng, out: dict) -> None:
     out["mm_gflops"] = peak
     print(f"baseline torch.mm ({N} x {N_IN + 1}) @ ({N_IN + 1} x {H}), {m['dtype']}: {peak:.1f} GFLOP/s "
           f"(torch threads {torch.get_num_threads()})")
-    # The configured kernel (map.kernel) first, then the other one, on the same data.
+    # Both kernels on the same data, the configured one (map.kernel) first.
     kernels = [str(m["kernel"]), *(k for k in KERNELS if k != str(m["kernel"]))]
     for K in (int(k) for k in bc["train_maps"]):
         bank = init_maps(K, [cfg_rng(cfg, "bench_map", 0, k) for k in range(K)], H, m["dtype"])
@@ -126,9 +126,9 @@ def _training(cfg: dict, bc: dict, data, rng, out: dict) -> None:
             print(f"training K={K:>3} maps x {N} samples, {epochs} epochs, kernel {kern}: {el:.2f} s, "
                   f"{el / res.iterations * 1e3:.2f} ms per batched minibatch step, {gflops:.2f} GFLOP/s "
                   f"({gflops / peak:.0%} of the baseline mm), {el / (K * N * epochs) * 1e9:.0f} ns per sample")
-        ratio = times[kernels[1]] / times[kernels[0]]
-        out[f"train_K{K}_speedup"] = ratio
-        print(f"training K={K:>3}: kernel {kernels[0]} {ratio:.2f}x faster than {kernels[1]}")
+        out[f"train_K{K}_fused_speedup"] = times["torch"] / times["fused"]
+        print(f"training K={K:>3}: kernel fused {times['torch'] / times['fused']:.2f} x the speed of kernel torch "
+              f"(map.kernel={kernels[0]})")
 
 
 def _evaluation(cfg: dict, bc: dict, maps, out: dict) -> None:

@@ -1,5 +1,9 @@
-"""Training K inverse maps as one batched torch computation, each map with its own data,
-shuffling generator and early-stopping state.
+"""Training K inverse maps as one batched computation, each map with its own data, shuffling
+generator and early-stopping state. `map.kernel` picks how an epoch is computed: `fused` (the
+default) is one call of the C kernel `g2p.kernel` per epoch (every map's minibatches gathered,
+stepped and Adam-updated in one pass, the same arithmetic on every CPU, no per-operation cost, so a
+refit of 1-3 maps costs per map what one of 100 does); `torch` runs the batched torch steps below.
+The two agree to float rounding (tests/test_kernel.py).
 
 Training follows scikit-learn's MLPRegressor (`solver="adam"`) step for step: squared-error loss
 with L2, Adam with bias correction, per-epoch shuffling, stopping after `n_iter_no_change` epochs
@@ -13,7 +17,7 @@ one torch thread a map's result is bit for bit the same whichever maps train bes
 handed over in column layout (`columns_dataset`: a refine learner's pool) is read in place, so a
 refit holds no second copy of the pools it learns from.
 
-The trainer computes bit for bit what it computed before its speed-ups (maps, loss curves and
+The torch steps compute bit for bit what they computed before their speed-ups (maps, loss curves and
 epochs, fresh and warm-started, float32 and float64). Measured alternatives (2 cores): storing
 layer 2 transposed makes its weight gradient the fast 3 x 16 product (43 vs 340 us at K = 30) and
 the whole fit another 1.2x faster, but it changes the rounding, and over a study's trainings and

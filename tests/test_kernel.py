@@ -74,7 +74,7 @@ def test_without_a_compiler_the_config_is_refused_before_any_work(cfg, monkeypat
         with pytest.raises(ConfigError, match=r"config key map.kernel: 'fused' compiles epoch.c with a C compiler, and "
                                               r"none was found .*'no-such-cc-g2p'.*set map.kernel=torch \(allowed: "
                                               r"\['fused', 'torch'\]\)"):
-            validate(cfg)
+            validate(dict(cfg, map=dict(cfg["map"], kernel="fused")))
         validate(dict(cfg, map=dict(cfg["map"], kernel="torch")))  # the torch kernel needs none
     finally:
         kernel.load.cache_clear()
@@ -91,5 +91,18 @@ def test_a_compiler_that_fails_is_reported_with_its_message(cfg, monkeypatch, tm
         with pytest.raises(kernel.KernelUnavailable, match=r"failed to compile .*epoch.c:\nbadcc: cannot compile today"):
             kernel.load("float32")
         assert not list((tmp_path / "cache").glob("*.so"))  # no half-built library left to load
+    finally:
+        kernel.load.cache_clear()
+
+
+def test_an_unwritable_cache_is_refused_with_the_variable_to_set(monkeypatch, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    monkeypatch.setenv(kernel.CACHE_ENV, str(blocker / "cache"))
+    kernel.load.cache_clear()
+    try:
+        with pytest.raises(kernel.KernelUnavailable, match=r"cannot be written .*set \$G2P_KERNEL_CACHE to a writable "
+                                                           r"directory or map.kernel=torch"):
+            kernel.load("float64")
     finally:
         kernel.load.cache_clear()

@@ -76,8 +76,12 @@ def load(dtype: str) -> ctypes.CDLL:
     key = hashlib.sha256("\n".join([SOURCE.read_text(), *flags, *version]).encode()).hexdigest()[:16]
     lib = cache_dir() / f"epoch_{dt}_{key}.so"
     if not lib.exists():
-        lib.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(suffix=".so", dir=lib.parent)  # built aside, then renamed: concurrent jobs never load half a file
+        try:
+            lib.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(suffix=".so", dir=lib.parent)  # built aside, then renamed: concurrent jobs never load half a file
+        except OSError as e:
+            raise KernelUnavailable(f"map.kernel: 'fused' builds its library in {lib.parent}, which cannot be written "
+                                    f"({e.strerror}); set ${CACHE_ENV} to a writable directory or map.kernel=torch") from None
         os.close(fd)
         try:
             done = subprocess.run([cc, *flags, "-o", tmp, str(SOURCE), "-lm"], capture_output=True, text=True)
