@@ -106,3 +106,22 @@ def test_an_unwritable_cache_is_refused_with_the_variable_to_set(monkeypatch, tm
             kernel.load("float64")
     finally:
         kernel.load.cache_clear()
+
+
+def test_a_damaged_library_in_the_cache_is_built_again_not_loaded(cfg, monkeypatch, tmp_path):
+    monkeypatch.setenv(kernel.CACHE_ENV, str(tmp_path))
+    kernel.load.cache_clear()
+    try:
+        kernel.load("float32")
+        (lib,) = tmp_path.glob("epoch_float32_*.so")
+        good = lib.read_bytes()
+        bad = tmp_path / "bad"
+        bad.write_bytes(good[: len(good) // 2])  # truncated, as by a full disk or an interrupted copy
+        bad.replace(lib)  # a new file in its place (the one this process mapped stays intact)
+        kernel.load.cache_clear()
+        data = problem([300], 3)
+        res = fit(cfg, "fused", "float32", data, epochs=2)
+        assert lib.read_bytes() == good  # rebuilt: the same bytes as the first build
+        assert np.isfinite(res.loss_curves[0]).all()
+    finally:
+        kernel.load.cache_clear()

@@ -4,8 +4,9 @@ Adam, in one C call per epoch (config `map.kernel: fused`; `torch` keeps the bat
 Its arithmetic is fixed by the source (explicit fused multiply-adds, no contraction or
 reassociation, sums in a fixed tree, its own exp), so every machine and instruction set computes
 the same bits. It is compiled on first use with the system's C compiler (`$CC`, else `cc`) into
-`$G2P_KERNEL_CACHE` (default `~/.cache/g2p/kernel`), one library per source, dtype and flags;
-later jobs load it in milliseconds.
+`$G2P_KERNEL_CACHE` (default `~/.cache/g2p/kernel`), one library per source, dtype, flags and
+compiler, with its sha256 beside it; later jobs load it in milliseconds, and a library whose digest
+no longer matches is built again, never loaded.
 """
 
 from __future__ import annotations
@@ -64,6 +65,37 @@ def cache_dir() -> Path:
     return Path(os.environ.get(CACHE_ENV) or Path.home() / ".cache" / "g2p" / "kernel")
 
 
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _intact(lib: Path) -> bool:
+    digest = lib.with_suffix(".sha256")
+    return lib.exists() and digest.exists() and digest.read_text().strip() == _sha256(lib)
+
+
+def _build(cc: str, flags: list[str], lib: Path) -> None:
+    try:
+        lib.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(suffix=".so", dir=lib.parent)  # built aside, then renamed: concurrent jobs never load half a file
+    except OSError as e:
+        raise KernelUnavailable(f"map.kernel: 'fused' builds its library in {lib.parent}, which cannot be written "
+                                f"({e.strerror}); set ${CACHE_ENV} to a writable directory or map.kernel=torch") from None
+    os.close(fd)
+    try:
+        done = subprocess.run([cc, *flags, "-o", tmp, str(SOURCE), "-lm"], capture_output=True, text=True)
+        if done.returncode != 0:
+            raise KernelUnavailable(f"map.kernel: 'fused': {cc} failed to compile {SOURCE}:\n{done.stderr.strip()}\n"
+                                    f"set map.kernel=torch to train without it")
+        digest = lib.with_suffix(".sha256")
+        digest.with_suffix(".tmp").write_text(_sha256(Path(tmp)))
+        os.replace(digest.with_suffix(".tmp"), digest)
+        os.replace(tmp, lib)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
 @functools.cache
 def load(dtype: str) -> ctypes.CDLL:
     """The kernel library for `dtype` (float32 or float64), built on first use."""
@@ -75,23 +107,8 @@ def load(dtype: str) -> ctypes.CDLL:
     version = subprocess.run([cc, "--version"], capture_output=True, text=True).stdout.splitlines()[:1]
     key = hashlib.sha256("\n".join([SOURCE.read_text(), *flags, *version]).encode()).hexdigest()[:16]
     lib = cache_dir() / f"epoch_{dt}_{key}.so"
-    if not lib.exists():
-        try:
-            lib.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(suffix=".so", dir=lib.parent)  # built aside, then renamed: concurrent jobs never load half a file
-        except OSError as e:
-            raise KernelUnavailable(f"map.kernel: 'fused' builds its library in {lib.parent}, which cannot be written "
-                                    f"({e.strerror}); set ${CACHE_ENV} to a writable directory or map.kernel=torch") from None
-        os.close(fd)
-        try:
-            done = subprocess.run([cc, *flags, "-o", tmp, str(SOURCE), "-lm"], capture_output=True, text=True)
-            if done.returncode != 0:
-                raise KernelUnavailable(f"map.kernel: 'fused': {cc} failed to compile {SOURCE}:\n{done.stderr.strip()}\n"
-                                        f"set map.kernel=torch to train without it")
-            os.replace(tmp, lib)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
+    if not _intact(lib):  # missing, or damaged since it was built (its digest no longer matches): built again
+        _build(cc, flags, lib)
     so = ctypes.CDLL(str(lib))
     p = ctypes.c_void_p
     so.g2p_epoch.argtypes = [ctypes.c_int64] * 4 + [p] * 9 + [ctypes.c_float if dt == np.float32 else ctypes.c_double, p, p]
