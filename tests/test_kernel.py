@@ -125,3 +125,13 @@ def test_a_damaged_library_in_the_cache_is_built_again_not_loaded(cfg, monkeypat
         assert np.isfinite(res.loss_curves[0]).all()
     finally:
         kernel.load.cache_clear()
+
+
+@pytest.mark.parametrize("kern", kernel.KERNELS)
+def test_a_diverging_fit_is_reported_not_returned(cfg, kern):
+    """Steps of 1e37 overflow float32 within an epoch: the fit raises, naming the maps."""
+    mc = dict(cfg["map"], kernel=kern, dtype="float32", max_epochs=5, learning_rate=1e37)
+    data = [(x.astype("float32"), y.astype("float32")) for x, y in problem([450, 300], 4)]
+    with pytest.raises(FloatingPointError, match=r"map training diverged \(non-finite loss\) for maps \[0, 1\]"):
+        train(init_maps(2, [np.random.default_rng(1), np.random.default_rng(2)], H, "float32"), data,
+              [np.random.default_rng(3), np.random.default_rng(4)], mc)
