@@ -32,7 +32,8 @@ from g2p import config, tasks
 from g2p.babbling import babble
 from g2p.experiments.spec import main_seed_key
 from g2p.inverse_map import N_IN, N_OUT, init_maps
-from g2p.kernel import KERNELS
+from g2p.kernel import KERNELS, KernelUnavailable
+from g2p.kernel import load as kernel_load
 from g2p.kinematics import kinematics
 from g2p.plant import Leg
 from g2p.simulate import Trial, simulate
@@ -111,8 +112,15 @@ def _training(cfg: dict, bc: dict, data, rng, out: dict) -> None:
     out["mm_gflops"] = peak
     print(f"baseline torch.mm ({N} x {N_IN + 1}) @ ({N_IN + 1} x {H}), {m['dtype']}: {peak:.1f} GFLOP/s "
           f"(torch threads {torch.get_num_threads()})")
-    # Both kernels on the same data, the configured one (map.kernel) first.
+    # Both kernels on the same data, the configured one (map.kernel) first; the fused one only where
+    # it builds (with map.kernel=torch a machine without a C compiler still benches torch).
     kernels = [str(m["kernel"]), *(k for k in KERNELS if k != str(m["kernel"]))]
+    if kernels[0] == "torch":
+        try:
+            kernel_load(str(m["dtype"]))
+        except KernelUnavailable as e:
+            print(f"training: kernel fused not benched: {e}")
+            kernels = ["torch"]
     for K in (int(k) for k in bc["train_maps"]):
         bank = init_maps(K, [cfg_rng(cfg, "bench_map", 0, k) for k in range(K)], H, m["dtype"])
         times = {}
@@ -126,6 +134,8 @@ def _training(cfg: dict, bc: dict, data, rng, out: dict) -> None:
             print(f"training K={K:>3} maps x {N} samples, {epochs} epochs, kernel {kern}: {el:.2f} s, "
                   f"{el / res.iterations * 1e3:.2f} ms per batched minibatch step, {gflops:.2f} GFLOP/s "
                   f"({gflops / peak:.0%} of the baseline mm), {el / (K * N * epochs) * 1e9:.0f} ns per sample")
+        if len(times) < 2:
+            continue
         out[f"train_K{K}_fused_speedup"] = times["torch"] / times["fused"]
         print(f"training K={K:>3}: kernel fused {times['torch'] / times['fused']:.2f} x the speed of kernel torch "
               f"(map.kernel={kernels[0]})")

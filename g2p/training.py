@@ -1,9 +1,9 @@
-"""Training K inverse maps as one batched computation, each map with its own data, shuffling
-generator and early-stopping state. `map.kernel` picks how an epoch is computed: `fused` (the
-default) is one call of the C kernel `g2p.kernel` per epoch (every map's minibatches gathered,
-stepped and Adam-updated in one pass, the same arithmetic on every CPU, no per-operation cost, so a
-refit of 1-3 maps costs per map what one of 100 does); `torch` runs the batched torch steps below.
-The two agree to float rounding (tests/test_kernel.py).
+"""Training K inverse maps as one batched computation, each map with its own data, shuffling generator
+and early-stopping state. `map.kernel` picks how an epoch is computed: `torch` (the default) runs
+the batched torch steps below; `fused` is one call of the C kernel `g2p.kernel` per epoch (every
+map's minibatches gathered, stepped and Adam-updated in one pass, the same arithmetic on every CPU,
+no per-operation cost, so a refit of 1-3 maps costs per map what one of 100 does). The two agree to
+float rounding (tests/test_kernel.py).
 
 Training follows scikit-learn's MLPRegressor (`solver="adam"`) step for step: squared-error loss
 with L2, Adam with bias correction, per-epoch shuffling, stopping after `n_iter_no_change` epochs
@@ -61,6 +61,12 @@ def _check_data(datasets: Sequence[tuple[np.ndarray, np.ndarray]]) -> None:
             raise ValueError(f"dataset {i} holds non-finite values")
 
 
+def _kernel(name: Any) -> str:
+    if name not in kernel.KERNELS:
+        raise ValueError(f"map.kernel: {name!r}; allowed: {list(kernel.KERNELS)}")
+    return str(name)
+
+
 @dataclass(frozen=True)
 class _Hyper:
     """The `map` config group as the trainer reads it."""
@@ -81,7 +87,7 @@ class _Hyper:
     def of(cls, cfg: Mapping[str, Any]) -> _Hyper:
         return cls(int(cfg["batch_size"]), float(cfg["alpha"]), float(cfg["tol"]), float(cfg["learning_rate"]),
                    float(cfg["beta1"]), float(cfg["beta2"]), float(cfg["epsilon"]), int(cfg["max_epochs"]),
-                   int(cfg["n_iter_no_change"]), getattr(torch, str(cfg["dtype"])), str(cfg["kernel"]))
+                   int(cfg["n_iter_no_change"]), getattr(torch, str(cfg["dtype"])), _kernel(cfg["kernel"]))
 
 
 # A sample is a column: its N_IN inputs, a 1 (the bias input), its N_OUT targets. A map's weights

@@ -29,3 +29,18 @@ def test_bench_prints_each_ratio_and_no_job_log_lines(capsys, in_tmp_dir):
     ev = re.search(r"evaluate cyclical, 2 trials \(([0-9]+) steps, log written\): ([0-9.]+) us per step end to end, "
                    r"([0-9.]+) x rollout", out)
     assert ev and int(ev.group(1)) > 0 and math.isfinite(float(ev.group(3))), out
+
+
+def test_bench_without_a_compiler_benches_the_torch_kernel_and_says_why_not_fused(capsys, in_tmp_dir, monkeypatch):
+    from g2p import kernel
+
+    monkeypatch.setenv(kernel.CC_ENV, "no-such-cc-g2p")
+    kernel.load.cache_clear()
+    try:
+        assert main(["bench", *TINY]) == 0
+    finally:
+        kernel.load.cache_clear()
+    out = capsys.readouterr().out
+    assert "training: kernel fused not benched: map.kernel: 'fused' compiles epoch.c with a C compiler" in out, out
+    assert re.search(r"training K=\s*3 maps x 2000 samples, 1 epochs, kernel torch: .* GFLOP/s", out), out
+    assert "kernel fused:" not in out and "x the speed of kernel torch" not in out, out

@@ -3,6 +3,10 @@ same bits whatever instructions it is built with, and a clear refusal where it c
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -135,3 +139,91 @@ def test_a_diverging_fit_is_reported_not_returned(cfg, kern):
     with pytest.raises(FloatingPointError, match=r"map training diverged \(non-finite loss\) for maps \[0, 1\]"):
         train(init_maps(2, [np.random.default_rng(1), np.random.default_rng(2)], H, "float32"), data,
               [np.random.default_rng(3), np.random.default_rng(4)], mc)
+
+
+def test_a_batch_size_beyond_every_pool_gives_one_batch_per_map_in_small_buffers(cfg):
+    """batch_size = 2^35 is valid config: each map's one batch is its whole pool (scikit-learn's
+    min(batch_size, n)), the same fit bit for bit as batch_size = the largest pool, in buffers of that size."""
+    data = problem([300, 450], 5)
+    huge = fit(cfg | {"map": dict(cfg["map"], batch_size=2**35)}, "fused", "float32", data, epochs=3)
+    exact = fit(cfg | {"map": dict(cfg["map"], batch_size=450)}, "fused", "float32", data, epochs=3)
+    for attr in ("W1", "b1", "W2", "b2", "best_loss"):
+        np.testing.assert_array_equal(getattr(huge.maps, attr), getattr(exact.maps, attr), err_msg=attr)
+    assert huge.iterations == exact.iterations == 3
+
+
+def test_a_map_of_one_sample_trains_beside_bigger_ones(cfg):
+    data = problem([1, 300], 6)
+    a, b = fit(cfg, "fused", "float64", data, epochs=4), fit(cfg, "torch", "float64", data, epochs=4)
+    for attr in ("W1", "b1", "W2", "b2"):
+        np.testing.assert_allclose(getattr(a.maps, attr), getattr(b.maps, attr), rtol=0, atol=1e-13, err_msg=attr)
+
+
+def test_jobs_building_the_kernel_at_once_build_it_once_and_all_load_it(tmp_path):
+    env = dict(os.environ, **{kernel.CACHE_ENV: str(tmp_path)})
+    code = "from g2p import kernel; kernel.load('float32'); print('ok')"
+    jobs = [subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             text=True) for _ in range(4)]
+    results = [j.communicate(timeout=300) for j in jobs]
+    assert [j.returncode for j in jobs] == [0] * 4, results
+    assert len(list(tmp_path.glob("*.so"))) == 1 and len(list(tmp_path.glob("*.sha256"))) == 1  # no temporaries left
+
+
+def test_a_library_that_does_not_load_is_refused_with_what_to_do(monkeypatch, tmp_path):
+    monkeypatch.setenv(kernel.CACHE_ENV, str(tmp_path))
+    kernel.load.cache_clear()
+    try:
+        # built by another process: this one has never loaded it (a loaded library is not read again)
+        subprocess.run([sys.executable, "-c", "from g2p import kernel; kernel.load('float64')"], check=True,
+                       env=dict(os.environ, **{kernel.CACHE_ENV: str(tmp_path)}))
+        (lib,) = tmp_path.glob("epoch_float64_*.so")
+        junk = tmp_path / "junk"
+        junk.write_bytes(b"not a shared object")  # its digest matches: as a library of another machine type would
+        junk.replace(lib)
+        lib.with_suffix(".sha256").write_text(kernel._sha256(lib))
+        kernel.load.cache_clear()
+        with pytest.raises(kernel.KernelUnavailable, match=r"the kernel library .*epoch_float64_.*\.so cannot be loaded "
+                                                           r"\(.*\); set \$G2P_KERNEL_CACHE .* or map.kernel=torch"):
+            kernel.load("float64")
+        # a compiler that succeeds without writing a library installs nothing
+        cc = tmp_path / "lazycc"
+        cc.write_text("#!/bin/sh\nexit 0\n")
+        cc.chmod(0o755)
+        monkeypatch.setenv(kernel.CC_ENV, str(cc))
+        monkeypatch.setenv(kernel.CACHE_ENV, str(tmp_path / "lazy"))
+        kernel.load.cache_clear()
+        with pytest.raises(kernel.KernelUnavailable, match=r"cannot be loaded"):
+            kernel.load("float64")
+        assert not list((tmp_path / "lazy").glob("*.so")) and not list((tmp_path / "lazy").glob("*.sha256"))
+    finally:
+        kernel.load.cache_clear()
+
+
+def test_a_compiler_command_with_arguments_is_used_whole(cfg, monkeypatch, tmp_path):
+    monkeypatch.setenv(kernel.CACHE_ENV, str(tmp_path))
+    monkeypatch.setenv(kernel.CC_ENV, "cc -Wall")
+    kernel.load.cache_clear()
+    try:
+        res = fit(cfg, "fused", "float32", problem([200], 7), epochs=2)
+        assert np.isfinite(res.loss_curves[0]).all() and list(tmp_path.glob("*.so"))
+    finally:
+        kernel.load.cache_clear()
+
+
+@pytest.mark.parametrize("bad, message", [
+    ({"batch_size": 0}, r"batch_size 0 .* must be >= 1"),
+    ({"act": [0, 0]}, r"2 maps \(distinct rows of the 2 weights\)"),
+    ({"hidden": 14}, r"not a map of 14 hidden units"),
+    ({"order": [0, 1, 2, 999]}, r"map 0: its order must be 4 indices in 0..3"),
+])
+def test_the_kernel_refuses_inconsistent_arguments_before_touching_memory(bad, message):
+    import torch
+
+    D = 7 * H + (H + 1) * 3
+    P = torch.zeros(2, D)
+    rows = [[torch.zeros(4) for _ in range(9)] for _ in range(2)]
+    order = np.asarray(bad.get("order", [3, 2, 1, 0]))
+    act = np.asarray(bad.get("act", [0, 1]))
+    with pytest.raises(ValueError, match=message):
+        kernel.epoch(rows, [order, np.arange(4)], act, np.array([4, 4]), P, torch.zeros_like(P), torch.zeros_like(P),
+                     torch.zeros(D), np.zeros((1, 4, 2)), bad.get("batch_size", 200), bad.get("hidden", H), 1e-8)

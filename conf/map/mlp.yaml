@@ -16,4 +16,4 @@ dtype: float32         # float32 is faster on CPU; float64 reproduces scikit-lea
 kernel: torch          # torch: the batched torch steps. fused: one C call per epoch (g2p/kernel/epoch.c,
                        # compiled on first use; needs a C compiler), the same bits on every CPU, refits
                        # 1.5-2.5x faster; it rounds differently, which moves the verdicts of claims 4 and
-                       # 11 (README, "What it costs"), so the default stays the published baseline's
+                       # 11 (README, "The training kernel"), so the default stays the published baseline's

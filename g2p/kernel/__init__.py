@@ -4,18 +4,21 @@ Adam, in one C call per epoch (config `map.kernel: fused`; `torch` keeps the bat
 Its arithmetic is fixed by the source (explicit fused multiply-adds, no contraction or
 reassociation, sums in a fixed tree, its own exp), so every machine and instruction set computes
 the same bits. It is compiled on first use with the system's C compiler (`$CC`, else `cc`) into
-`$G2P_KERNEL_CACHE` (default `~/.cache/g2p/kernel`), one library per source, dtype, flags and
-compiler, with its sha256 beside it; later jobs load it in milliseconds, and a library whose digest
-no longer matches is built again, never loaded.
+`$G2P_KERNEL_CACHE` (default `~/.cache/g2p/kernel`), one library per source, dtype, flags,
+compiler version line and machine type, with its sha256 beside it; later jobs load it in
+milliseconds, and a library whose digest no longer matches is built again, never loaded. Finding the
+library's name asks the compiler for its version, so a machine without a compiler cannot use it.
 """
 
 from __future__ import annotations
 
 import ctypes
+import fcntl
 import functools
 import hashlib
 import os
 import platform
+import shlex
 import shutil
 import subprocess
 import tempfile
@@ -50,15 +53,16 @@ def _x86_flags() -> list[str]:
     return ["-mavx2", "-mfma"] if {"avx2", "fma"} <= flags else []
 
 
-def _compiler() -> str:
-    cc = os.environ.get(CC_ENV, "cc")
-    path = shutil.which(cc)
+def _compiler() -> list[str]:
+    """The compiler command: `$CC` (a command with its own arguments, e.g. "ccache gcc"), else `cc`."""
+    cc = shlex.split(os.environ.get(CC_ENV) or "cc")
+    path = shutil.which(cc[0]) if cc else None
     if path is None:
         raise KernelUnavailable(
             f"map.kernel: 'fused' compiles {SOURCE.name} with a C compiler, and none was found "
-            f"(${CC_ENV}={os.environ.get(CC_ENV, '<unset>')}, tried {cc!r}); install one (e.g. `apt-get install gcc`) "
-            f"or set map.kernel=torch (allowed: {list(KERNELS)})")
-    return path
+            f"(${CC_ENV}={os.environ.get(CC_ENV, '<unset>')!r}, tried {' '.join(cc) or 'cc'!r}); install one (e.g. "
+            f"`apt-get install gcc`) or set map.kernel=torch (allowed: {list(KERNELS)})")
+    return [path, *cc[1:]]
 
 
 def cache_dir() -> Path:
@@ -71,29 +75,54 @@ def _sha256(path: Path) -> str:
 
 def _intact(lib: Path) -> bool:
     digest = lib.with_suffix(".sha256")
-    return lib.exists() and digest.exists() and digest.read_text().strip() == _sha256(lib)
+    try:
+        return lib.exists() and digest.exists() and digest.read_text().strip() == _sha256(lib)
+    except OSError:
+        return False
 
 
-def _build(cc: str, flags: list[str], lib: Path) -> None:
+def _unusable(lib: Path, why: str) -> KernelUnavailable:
+    return KernelUnavailable(f"map.kernel: 'fused': the kernel library {lib} cannot be loaded ({why}); set "
+                             f"${CACHE_ENV} to a directory libraries can be loaded from (not mounted noexec) or "
+                             f"map.kernel=torch")
+
+
+def _build(cc: list[str], flags: list[str], lib: Path) -> None:
+    """Compile into a temporary file, check that it loads and exports g2p_epoch, then install it
+    (digest first, then the library, each by rename) while holding the cache's lock for this
+    library, so concurrent jobs build it once and never see half of it."""
     try:
         lib.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(suffix=".so", dir=lib.parent)  # built aside, then renamed: concurrent jobs never load half a file
+        lock = open(lib.with_suffix(".lock"), "a")
     except OSError as e:
         raise KernelUnavailable(f"map.kernel: 'fused' builds its library in {lib.parent}, which cannot be written "
                                 f"({e.strerror}); set ${CACHE_ENV} to a writable directory or map.kernel=torch") from None
-    os.close(fd)
-    try:
-        done = subprocess.run([cc, *flags, "-o", tmp, str(SOURCE), "-lm"], capture_output=True, text=True)
-        if done.returncode != 0:
-            raise KernelUnavailable(f"map.kernel: 'fused': {cc} failed to compile {SOURCE}:\n{done.stderr.strip()}\n"
-                                    f"set map.kernel=torch to train without it")
-        digest = lib.with_suffix(".sha256")
-        digest.with_suffix(".tmp").write_text(_sha256(Path(tmp)))
-        os.replace(digest.with_suffix(".tmp"), digest)
-        os.replace(tmp, lib)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    with lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if _intact(lib):  # another job built it while this one waited
+            return
+        fd, tmp = tempfile.mkstemp(suffix=".so", dir=lib.parent)
+        os.close(fd)
+        dfd, dtmp = tempfile.mkstemp(suffix=".sha256", dir=lib.parent)
+        os.close(dfd)
+        try:
+            done = subprocess.run([*cc, *flags, "-o", tmp, str(SOURCE), "-lm"], capture_output=True, text=True)
+            if done.returncode != 0:
+                raise KernelUnavailable(f"map.kernel: 'fused': {' '.join(cc)} failed to compile {SOURCE}:\n"
+                                        f"{done.stderr.strip()}\nset map.kernel=torch to train without it")
+            try:
+                ctypes.CDLL(tmp).g2p_epoch  # noqa: B018 (the check: it loads and has the function)
+            except (OSError, AttributeError) as e:
+                raise _unusable(Path(tmp), str(e)) from None
+            os.chmod(tmp, 0o755)  # readable by the cache's other users (mkstemp makes it 0600)
+            Path(dtmp).write_text(_sha256(Path(tmp)))
+            os.chmod(dtmp, 0o644)
+            os.replace(dtmp, lib.with_suffix(".sha256"))
+            os.replace(tmp, lib)
+        finally:
+            for t in (tmp, dtmp):
+                if os.path.exists(t):
+                    os.unlink(t)
 
 
 @functools.cache
@@ -104,12 +133,15 @@ def load(dtype: str) -> ctypes.CDLL:
         raise ValueError(f"map.dtype: {dtype!r}; allowed: {[str(d) for d in _DTYPES]}")
     cc = _compiler()
     flags = _FLAGS + _DTYPES[dt] + _x86_flags()
-    version = subprocess.run([cc, "--version"], capture_output=True, text=True).stdout.splitlines()[:1]
-    key = hashlib.sha256("\n".join([SOURCE.read_text(), *flags, *version]).encode()).hexdigest()[:16]
+    version = subprocess.run([*cc, "--version"], capture_output=True, text=True).stdout.splitlines()[:1]
+    key = hashlib.sha256("\n".join([SOURCE.read_text(), *flags, *version, platform.machine()]).encode()).hexdigest()[:16]
     lib = cache_dir() / f"epoch_{dt}_{key}.so"
     if not _intact(lib):  # missing, or damaged since it was built (its digest no longer matches): built again
         _build(cc, flags, lib)
-    so = ctypes.CDLL(str(lib))
+    try:
+        so = ctypes.CDLL(str(lib))
+    except OSError as e:
+        raise _unusable(lib, str(e)) from None
     p = ctypes.c_void_p
     so.g2p_epoch.argtypes = [ctypes.c_int64] * 4 + [p] * 9 + [ctypes.c_float if dt == np.float32 else ctypes.c_double, p, p]
     so.g2p_epoch.restype = ctypes.c_int
@@ -127,12 +159,33 @@ def epoch(rows: list, perms: list[np.ndarray], act: np.ndarray, n: np.ndarray, P
     of n[a] samples each), minibatches in the order `perms[a]`; coef (steps, 4, len(act)) as
     `g2p.training._slot_coefficients`. Returns each map's sums of squared residuals and of L2 terms."""
     dt = np.dtype(str(P.dtype).removeprefix("torch."))
-    ka, D = len(act), int(P.shape[1])
+    ka, K, D = len(act), int(P.shape[0]), int(P.shape[1])
+    n = np.asarray(n, np.int64)
     if not (P.is_contiguous() and m.is_contiguous() and v.is_contiguous() and decay.is_contiguous()):
         raise ValueError("the kernel needs contiguous weight and moment rows")
-    for a, rs in enumerate(rows):
-        if len(rs) != N_IN + N_OUT or any(int(r.shape[0]) < n[a] or r.stride(0) != 1 or r.dtype != P.dtype for r in rs):
+    if m.shape != P.shape or v.shape != P.shape or tuple(decay.shape) != (D,):
+        raise ValueError(f"weights {tuple(P.shape)}, moments {tuple(m.shape)}, {tuple(v.shape)} and decay "
+                         f"{tuple(decay.shape)} do not match")
+    if D != (N_IN + 1) * hidden + (hidden + 1) * N_OUT:
+        raise ValueError(f"weight rows of {D} values are not a map of {hidden} hidden units")
+    if not (len(rows) == len(perms) == n.size == ka and np.all((0 <= act) & (act < K)) and np.unique(act).size == ka):
+        raise ValueError(f"{ka} maps (distinct rows of the {K} weights) need {ka} row sets, orders and sizes; got "
+                         f"{len(rows)}, {len(perms)}, {n.size}")
+    if batch_size < 1 or np.any(n < 1):
+        raise ValueError(f"batch_size {batch_size} and sample counts {n.tolist()} must be >= 1")
+    # A batch holds min(batch_size, n) samples (scikit-learn's rule): with batch_size above the largest
+    # map the batches are those of batch_size = that map's size, and the work buffers stay that small.
+    batch_size = int(min(int(batch_size), int(n.max())))
+    steps = int(-(-n.max() // batch_size))
+    if coef.shape != (steps, 4, ka):
+        raise ValueError(f"coefficients {coef.shape}; the epoch needs {(steps, 4, ka)}")
+    for a, (rs, order) in enumerate(zip(rows, perms)):
+        # rows of one sample count as contiguous whatever their stride
+        if len(rs) != N_IN + N_OUT or any(int(r.shape[0]) < n[a] or (r.shape[0] > 1 and r.stride(0) != 1)
+                                          or r.dtype != P.dtype for r in rs):
             raise ValueError(f"map {a}: the kernel needs {N_IN + N_OUT} contiguous rows of {n[a]} samples in {dt}")
+        if len(order) != n[a] or (n[a] and (np.min(order) < 0 or np.max(order) >= n[a])):
+            raise ValueError(f"map {a}: its order must be {n[a]} indices in 0..{n[a] - 1}")
     ptr = _addresses([r.data_ptr() for rs in rows for r in rs])
     pp = [np.ascontiguousarray(p, np.int64) for p in perms]
     perm_ptr = _addresses([p.ctypes.data for p in pp])
@@ -142,6 +195,9 @@ def epoch(rows: list, perms: list[np.ndarray], act: np.ndarray, n: np.ndarray, P
     rc = load(str(dt)).g2p_epoch(ka, int(batch_size), int(hidden), D, n64.ctypes.data, perm_ptr.ctypes.data,
                                  ptr.ctypes.data, act64.ctypes.data, P.data_ptr(), m.data_ptr(), v.data_ptr(),
                                  decay.data_ptr(), coef.ctypes.data, eps, acc_sq.ctypes.data, acc_l2.ctypes.data)
+    if rc == -2:
+        raise ValueError(f"a batch of {batch_size} samples with {hidden} hidden units is beyond the kernel's index "
+                         f"range; use map.kernel=torch or a smaller map.batch_size")
     if rc != 0:
         raise MemoryError("the training kernel could not allocate its work buffers")
     return acc_sq, acc_l2

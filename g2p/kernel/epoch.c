@@ -7,6 +7,7 @@
  * The results are therefore the same whichever instructions the compiler picks, on any CPU.
  * Compiled once per source and flags by g2p.kernel, with REAL float (this file) or double
  * (-DG2P_DOUBLE). */
+#include <limits.h>
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
@@ -194,11 +195,13 @@ static void step(int H, int nv, int size, const vec *X, const vec *Y, vec *Hd, v
  * Map a has n[a] samples in ROWS rows (N_IN inputs, N_OUT targets), each contiguous, at rows[ROWS a..];
  * perm[a] (n[a] indices) is its epoch's order; its minibatches of b samples run in order, the
  * last one short. coef (steps, 4, ka): step j's coefficients of map a. acc_sq, acc_l2 (ka): the
- * epoch's sums of squared residuals and of the L2 terms. Returns 0, or -1 without memory. */
+ * epoch's sums of squared residuals and of the L2 terms. Returns 0, -1 without memory, -2 for a
+ * batch too large for int indices (the caller passes min(b, max n)). */
 int g2p_epoch(int64_t ka, int64_t b, int64_t H, int64_t D, const int64_t *n,
               const int64_t *const *perm, const real *const *rows, const int64_t *act,
               real *P, real *m, real *v, const real *decay, const real *coef, real eps,
               real *acc_sq, real *acc_l2) {
+    if (b < 1 || H < 1 || (b + LANES - 1) / LANES > INT_MAX / (H + ROWS + N_OUT + 1)) return -2; /* int indices */
     const int nv = (int)((b + LANES - 1) / LANES);
     vec *work = aligned_alloc(sizeof(vec), sizeof(vec) * (size_t)nv * (N_IN + N_OUT + H + N_OUT) + sizeof(vec) * D);
     if (!work) return -1;
