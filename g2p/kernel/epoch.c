@@ -203,7 +203,8 @@ int g2p_epoch(int64_t ka, int64_t b, int64_t H, int64_t D, const int64_t *n,
               real *acc_sq, real *acc_l2) {
     if (b < 1 || H < 1 || (b + LANES - 1) / LANES > INT_MAX / (H + ROWS + N_OUT + 1)) return -2; /* int indices */
     const int nv = (int)((b + LANES - 1) / LANES);
-    vec *work = aligned_alloc(sizeof(vec), sizeof(vec) * (size_t)nv * (N_IN + N_OUT + H + N_OUT) + sizeof(vec) * D);
+    /* X, Y, the hidden units and the residuals in vectors, then the gradient's D values (whole vectors) */
+    vec *work = aligned_alloc(sizeof(vec), sizeof(vec) * ((size_t)nv * (N_IN + N_OUT + H + N_OUT) + (D + LANES - 1) / LANES));
     if (!work) return -1;
     vec *X = work, *Y = X + N_IN * nv, *Hd = Y + N_OUT * nv, *R = Hd + H * nv;
     real *g = (real *)(R + N_OUT * nv);
