@@ -23,15 +23,22 @@ CONTROLLERS = (OPEN, CLOSED)  # the two controllers every run is one of
 
 @dataclass
 class ClosedLoopState:
-    """C closed-loop trials that share one sensory delay (a lockstep group), stacked and padded
-    to the longest run: a row past a run's end is NaN, and so is everything computed from it."""
+    """C closed-loop trials (a lockstep group), stacked and padded to the longest run: a row past
+    a run's end is NaN, and so is everything computed from it. Each trial has its own sensory
+    delay, so a sweep over delays steps as one group."""
 
     refs: np.ndarray  # (C, N, 6) desired rows
     P: np.ndarray  # (C, 2)
     I: np.ndarray  # (C, 2)
-    delay: int  # steps
+    delay: np.ndarray  # (C,) steps
     integral: np.ndarray  # (C, 2) running sum of e (not yet times dt)
     dt: float
+
+    def __post_init__(self) -> None:
+        self.delay = np.asarray(self.delay, dtype=np.int64).reshape(-1)
+        self.max_delay = int(self.delay.max(initial=0))
+        self.uniform = bool(np.all(self.delay == self.max_delay))  # one delay: the sensed rows are a slice
+        self.trial_ids = np.arange(self.delay.size)
 
     def step(self, n: int, q: np.ndarray, hinge: int, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The law at step n for all C trials at once (the simulator's hot path).
@@ -41,28 +48,44 @@ class ClosedLoopState:
         Same arithmetic as `pi_row`, on whole-array slices. Returns (rows, qd_in (C, 2)).
         """
         ref_n = self.refs[:, n]
-        if n < self.delay + 1:
-            rows[:] = ref_n
-            return rows, ref_n[:, 1::3]
+        if n >= self.max_delay + 1:  # every trial senses: the law on the whole arrays
+            if self.uniform:
+                sensed = q[:, n - 1 - self.max_delay, hinge : hinge + 2]
+            else:
+                sensed = q[self.trial_ids, n - 1 - self.delay, hinge : hinge + 2]
+            return self._law(n, ref_n, sensed, self.integral, self.P, self.I, self.refs[:, n - 1], rows)
+        # The first max_delay + 1 steps: the trials still within their delay are fed the desired row.
+        rows[:] = ref_n
+        qd_in = ref_n[:, 1::3].copy()
+        on = np.flatnonzero(n >= self.delay + 1)
+        if on.size:
+            sensed = q[on, n - 1 - self.delay[on], hinge : hinge + 2]
+            integral = self.integral[on]
+            r_on, qd_on = self._law(n, ref_n[on], sensed, integral, self.P[on], self.I[on], self.refs[on, n - 1],
+                                    np.empty((on.size, 6)))
+            self.integral[on] = integral
+            rows[on], qd_in[on] = r_on, qd_on
+        return rows, qd_in
+
+    def _law(self, n: int, ref_n: np.ndarray, sensed: np.ndarray, integral: np.ndarray, P: np.ndarray,
+             I: np.ndarray, ref_prev: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The PI correction of trials that sense (`integral` is updated in place)."""
         q_d, qd_d = ref_n[:, 0::3], ref_n[:, 1::3]
-        e = q_d - q[:, n - 1 - self.delay, hinge : hinge + 2]
-        self.integral += e
-        qd_in = qd_d + self.P * e + self.I * (self.dt * self.integral)
+        e = q_d - sensed
+        integral += e
+        qd_in = qd_d + P * e + I * (self.dt * integral)
         rows[:, 0::3] = q_d
         rows[:, 1::3] = qd_in
-        rows[:, 2::3] = (qd_d - self.refs[:, n - 1, 1::3]) / self.dt
+        rows[:, 2::3] = (qd_d - ref_prev[:, 1::3]) / self.dt
         return rows, qd_in
 
     @classmethod
     def for_trials(cls, trials: Sequence, refs: np.ndarray, dt: float) -> ClosedLoopState:
-        delays = sorted({int(t.delay) for t in trials})
-        if len(delays) > 1:
-            raise ValueError(f"the closed-loop trials of one lockstep group must share one delay, got {delays}")
         return cls(
             refs=refs,
             P=np.array([t.P for t in trials], float).reshape(-1, 2),
             I=np.array([t.I for t in trials], float).reshape(-1, 2),
-            delay=delays[0] if delays else 0,
+            delay=np.array([int(t.delay) for t in trials], dtype=np.int64),
             integral=np.zeros((len(trials), 2)),
             dt=dt,
         )

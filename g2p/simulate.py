@@ -122,8 +122,8 @@ def simulate(
     """Simulate all trials from the rest state. Returns a `Result` (see above).
 
     The closed loops are stepped in lockstep groups of at most `group_size` trials that share one
-    model and delay (`pipeline.lockstep_group`), a group through its whole run before the next:
-    each group's per-step law is a few whole-array operations and one `Batch.step`, and its
+    model (`pipeline.lockstep_group`; each trial has its own delay and gains), a group through its
+    whole run before the next: each group's per-step law is a few whole-array operations and one `Batch.step`, and its
     state stays in the cache between steps.
     Trials are independent, so the grouping changes no number (tested).
     joint_range_margin: rad a hinge angle may exceed its joint range before the run is invalid
@@ -140,9 +140,9 @@ def simulate(
     # Internally the closed-loop trials come first (the per-step law works on slices), grouped.
     models = list(dict.fromkeys(id(t.leg.model) for t in trials))  # in order of first use
 
-    def key(b: int) -> tuple[bool, int, int]:
+    def key(b: int) -> tuple[bool, int]:
         t = trials[b]
-        return (True, 0, 0) if t.controller == "open" else (False, models.index(id(t.leg.model)), int(t.delay))
+        return (True, 0) if t.controller == "open" else (False, models.index(id(t.leg.model)))
 
     perm = sorted(range(len(trials)), key=key)
     groups: list[list[int]] = []

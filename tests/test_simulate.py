@@ -242,10 +242,11 @@ def test_simulation_is_deterministic_and_trials_are_independent(cfg, legs, train
 
 
 def test_lockstep_groups_change_no_number(cfg, legs, trained_maps):
-    # Closed loops run in lockstep groups (same delay, at most group_size); however a batch is cut
-    # into groups, every run is what it is alone: here groups of 1, 2 and all, lengths differing.
+    # Closed loops run in lockstep groups (one model, at most group_size, any delays); however a
+    # batch is cut into groups, every run is what it is alone: here groups of 1, 2 and all, lengths
+    # and delays differing (in one group some trials still feed their desired row while others sense).
     trials = [Trial(reference(cfg, seed=10 + k, n=500 + 60 * k), legs["in_air"], "closed", map_index=k % 2,
-                    **GAINS, delay=2, label=f"c{k}") for k in range(5)] + mixed_batch(cfg, legs)
+                    **GAINS, delay=2 * k, label=f"c{k}") for k in range(5)] + mixed_batch(cfg, legs)
     whole = simulate(trials, trained_maps, group_size=64).check_finite()
     for g in (1, 2):
         cut = simulate(trials, trained_maps, group_size=g)
