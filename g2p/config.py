@@ -14,11 +14,13 @@ import json
 import re
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from hydra import compose, initialize_config_dir
-from omegaconf import DictConfig, OmegaConf
-from omegaconf.errors import OmegaConfBaseException
+if TYPE_CHECKING:
+    from omegaconf import DictConfig
+
+# Hydra and OmegaConf are imported where a config is composed, not here: a pipeline job gets its
+# config as a plain dict, and importing Hydra costs it a third of a second.
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF_DIR = ROOT / "conf"
@@ -106,6 +108,8 @@ def compose_config(overrides: Iterable[str] = (), conf_dir: Path = CONF_DIR) -> 
 
     A last override `seed=<integer>` (how each robustness seed's module differs from the study)
     is applied to the composition of the others, which is composed once per process."""
+    from omegaconf import OmegaConf
+
     overrides = _override_list(overrides)
     seed = _SEED.fullmatch(overrides[-1]) if overrides else None
     key = (tuple(overrides[:-1] if seed else overrides), str(Path(conf_dir).resolve()), _conf_signature(conf_dir))
@@ -118,6 +122,8 @@ def compose_config(overrides: Iterable[str] = (), conf_dir: Path = CONF_DIR) -> 
 
 
 def _compose(overrides: list[str], conf_dir: Path) -> DictConfig:
+    from hydra import compose, initialize_config_dir
+
     presets = [o.split("=", 1)[1] for o in overrides if o.split("=", 1)[0].lstrip("+") == "preset"]
     rest = [o for o in overrides if o.split("=", 1)[0].lstrip("+") != "preset"]
     known = _discover("preset", conf_dir)
@@ -155,6 +161,10 @@ def _check_deletions(overrides: list[str]) -> None:
 
 
 def to_dict(cfg: Any) -> dict:
+    if isinstance(cfg, dict):
+        return cfg
+    from omegaconf import OmegaConf
+
     return OmegaConf.to_container(cfg, resolve=True) if OmegaConf.is_config(cfg) else cfg
 
 
@@ -167,6 +177,8 @@ def load(overrides: Iterable[str] = (), conf_dir: Path | str | None = None) -> d
     conf_dir = Path(conf_dir) if conf_dir else CONF_DIR
     if not (conf_dir / "config.yaml").is_file():
         raise ConfigError(f"conf_dir {str(conf_dir)!r} has no config.yaml")
+    from omegaconf.errors import OmegaConfBaseException
+
     _check_deletions(_override_list(overrides))
     try:
         cfg = to_dict(compose_config(overrides, conf_dir))

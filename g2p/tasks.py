@@ -81,6 +81,38 @@ def samples_per_side(period: float, dt: float, n_features: int) -> int:
     return L
 
 
+def moving_average_filtfilt(x: np.ndarray, L: int) -> np.ndarray:
+    """x (M, k) smoothed forward and backward along axis 0 by an L-sample moving average: the
+    zero-phase filter of `scipy.signal.filtfilt(np.ones(L) / L, [1.0], x, axis=0)` (odd extension
+    by 3 L samples at both ends, each pass started at the steady state of its first sample), on the
+    same numpy primitives, so it gives scipy's bits (tested) without importing scipy.signal, which
+    takes about a second of every job that builds a cyclical task."""
+    x = np.asarray(x, dtype=float)
+    edge = 3 * L
+    if x.ndim != 2 or L < 2 or x.shape[0] <= edge:
+        raise ValueError(f"moving_average_filtfilt: need x of shape (M, k) with M > 3 L = {edge} and L >= 2, "
+                         f"got shape {x.shape}, L={L}")
+    b = np.ones(L) / L
+    ext = np.concatenate((2 * x[:1] - x[edge:0:-1], x, 2 * x[-1:] - x[-2 : -(edge + 2) : -1]), axis=0)
+    # The initial state of a pass: the step response's steady state z, (I - companion(a)^T) z =
+    # b[1:] - a[1:] b[0], for a = (1, 0, ..., 0) (the FIR's denominator padded to L).
+    a = np.zeros(L)
+    a[0] = 1.0
+    companion = np.zeros((L - 1, L - 1))
+    companion[0] = -a[1:] / a[0]
+    companion[np.arange(1, L - 1), np.arange(L - 2)] = 1.0
+    z = np.linalg.solve(np.eye(L - 1) - companion.T, b[1:] - a[1:] * b[0]).reshape(L - 1, 1)
+
+    def one_pass(sig: np.ndarray, z0: np.ndarray) -> np.ndarray:
+        out = np.apply_along_axis(lambda col: np.convolve(b, col), 0, sig)
+        out[: L - 1] += z0
+        return out[: out.shape[0] - L + 1]
+
+    y = one_pass(ext, z * ext[:1])
+    y = one_pass(y[::-1], z * y[-1:])[::-1]
+    return y[edge:-edge]
+
+
 def cycle_from_features(
     features: np.ndarray, period: float, dt: float, hip_amplitude: float, knee_amplitude: float
 ) -> np.ndarray:
@@ -100,9 +132,7 @@ def cycle_from_features(
     # Three copies end to end, the first two without their last sample (it repeats the next
     # copy's first), so no sample is skipped where cycles join.
     tiled = np.vstack([cycle[:-1], cycle[:-1], cycle])
-    from scipy.signal import filtfilt  # here, not at import: scipy.signal takes a second to import
-
-    smooth = filtfilt(np.ones(L) / L, [1.0], tiled, axis=0)
+    smooth = moving_average_filtfilt(tiled, L)
     m = cycle.shape[0]
     return smooth[m : 2 * m - 1]  # n*L - 1 samples: one period of the smoothed, seamless cycle
 

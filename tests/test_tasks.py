@@ -81,6 +81,30 @@ def test_cyclical_equals_an_independent_construction(cfg, features):
     np.testing.assert_allclose(q, circular_reference_cycle(f, 50), rtol=0, atol=1e-12)
 
 
+def test_moving_average_filtfilt_gives_scipys_bits(cfg):
+    # The cyclical task's smoothing is scipy.signal.filtfilt's moving average, bit for bit (so the
+    # tasks and every run on them are what they were when scipy computed them), on random signals
+    # of many lengths, widths and scales and on the task's own tiled cycles.
+    from scipy.signal import filtfilt
+
+    rng = np.random.default_rng(3)
+    for _ in range(60):
+        L = int(rng.integers(2, 120))
+        x = rng.normal(size=(int(rng.integers(3 * L + 1, 3 * L + 2000)), int(rng.integers(1, 4))))
+        x *= rng.uniform(1e-3, 1e3)
+        np.testing.assert_array_equal(tasks.moving_average_filtfilt(x, L), filtfilt(np.ones(L) / L, [1.0], x, axis=0))
+    params = task_params(cfg, "cyclical")
+    L = tasks.samples_per_side(params["period"], DT, 10)
+    for seed in range(5):
+        cycle = tasks.cycle_from_features(np.random.default_rng(seed).uniform(0, 1, 10), params["period"], DT,
+                                          np.pi / 3, np.pi / 2)
+        tiled = np.vstack([cycle, cycle, cycle])
+        np.testing.assert_array_equal(tasks.moving_average_filtfilt(tiled, L), filtfilt(np.ones(L) / L, [1.0], tiled, axis=0))
+    for shape, L in (((30, 2), 10), ((100,), 5), ((100, 2), 1)):
+        with pytest.raises(ValueError, match=r"moving_average_filtfilt: need x of shape \(M, k\) with M > 3 L"):
+            tasks.moving_average_filtfilt(np.zeros(shape), L)
+
+
 def test_cyclical_features_from_the_generator_and_from_a_list(cfg):
     params = task_params(cfg, "cyclical") | {"cycles": 1}
     a = tasks.load("cyclical", rng=np.random.default_rng(1), dt=DT, **params)
