@@ -53,7 +53,7 @@ class ClosedLoopState:
                 sensed = q[:, n - 1 - self.max_delay, hinge : hinge + 2]
             else:
                 sensed = q[self.trial_ids, n - 1 - self.delay, hinge : hinge + 2]
-            return self._law(n, ref_n, sensed, self.integral, self.P, self.I, self.refs[:, n - 1], rows)
+            return self._law(ref_n, sensed, self.integral, self.P, self.I, self.refs[:, n - 1], rows)
         # The first max_delay + 1 steps: the trials still within their delay are fed the desired row.
         rows[:] = ref_n
         qd_in = ref_n[:, 1::3].copy()
@@ -61,14 +61,14 @@ class ClosedLoopState:
         if on.size:
             sensed = q[on, n - 1 - self.delay[on], hinge : hinge + 2]
             integral = self.integral[on]
-            r_on, qd_on = self._law(n, ref_n[on], sensed, integral, self.P[on], self.I[on], self.refs[on, n - 1],
+            r_on, qd_on = self._law(ref_n[on], sensed, integral, self.P[on], self.I[on], self.refs[on, n - 1],
                                     np.empty((on.size, 6)))
             self.integral[on] = integral
             rows[on], qd_in[on] = r_on, qd_on
         return rows, qd_in
 
-    def _law(self, n: int, ref_n: np.ndarray, sensed: np.ndarray, integral: np.ndarray, P: np.ndarray,
-             I: np.ndarray, ref_prev: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _law(self, ref_n: np.ndarray, sensed: np.ndarray, integral: np.ndarray, P: np.ndarray, I: np.ndarray,
+             ref_prev: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The PI correction of trials that sense (`integral` is updated in place)."""
         q_d, qd_d = ref_n[:, 0::3], ref_n[:, 1::3]
         e = q_d - sensed

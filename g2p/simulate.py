@@ -123,8 +123,8 @@ def simulate(
 
     The closed loops are stepped in lockstep groups of at most `group_size` trials that share one
     model (`pipeline.lockstep_group`; each trial has its own delay and gains), a group through its
-    whole run before the next: each group's per-step law is a few whole-array operations and one `Batch.step`, and its
-    state stays in the cache between steps.
+    whole run before the next: each group's per-step law is a few whole-array operations and one
+    `Batch.step`, and its state stays in the cache between steps.
     Trials are independent, so the grouping changes no number (tested).
     joint_range_margin: rad a hinge angle may exceed its joint range before the run is invalid
     (`plant.joint_range_margin`); None skips that check."""

@@ -94,14 +94,10 @@ def moving_average_filtfilt(x: np.ndarray, L: int) -> np.ndarray:
                          f"got shape {x.shape}, L={L}")
     b = np.ones(L) / L
     ext = np.concatenate((2 * x[:1] - x[edge:0:-1], x, 2 * x[-1:] - x[-2 : -(edge + 2) : -1]), axis=0)
-    # The initial state of a pass: the step response's steady state z, (I - companion(a)^T) z =
-    # b[1:] - a[1:] b[0], for a = (1, 0, ..., 0) (the FIR's denominator padded to L).
-    a = np.zeros(L)
-    a[0] = 1.0
-    companion = np.zeros((L - 1, L - 1))
-    companion[0] = -a[1:] / a[0]
-    companion[np.arange(1, L - 1), np.arange(L - 2)] = 1.0
-    z = np.linalg.solve(np.eye(L - 1) - companion.T, b[1:] - a[1:] * b[0]).reshape(L - 1, 1)
+    # The initial state of a pass: the step response's steady state z, (I - S) z = b[1:] with S the
+    # shift (ones above the diagonal): the FIR's (I - companion(a)^T) z = b[1:] - a[1:] b[0] for
+    # a = (1, 0, ..., 0), the same values solved by the same LAPACK call.
+    z = np.linalg.solve(np.eye(L - 1) - np.eye(L - 1, k=1), b[1:]).reshape(L - 1, 1)
 
     def one_pass(sig: np.ndarray, z0: np.ndarray) -> np.ndarray:
         out = np.apply_along_axis(lambda col: np.convolve(b, col), 0, sig)
