@@ -72,7 +72,7 @@ def stage_params(cfg: Mapping[str, Any], keys: Iterable[str], extra: Mapping[str
         from g2p.experiments.spec import borrowed_conditions
 
         name = extra["experiment"]
-        # and the experiments whose runs it copies (they decide which ones: spec.borrowed_conditions)
+        # and the experiments whose runs it shares (they decide which ones: spec.borrowed_conditions)
         sources = sorted({src for src, _ in borrowed_conditions(cfg, name).values()})
         out["experiment"] = {name: cfg["experiment"][name], **{s: cfg["experiment"][s] for s in sources}}
         out["experiment_name"] = name

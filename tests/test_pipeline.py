@@ -27,6 +27,7 @@ import pytest
 from g2p.analysis.tables import metrics_from_files
 from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import read_meta
+from g2p.artifacts.runs import read_runs
 from g2p.inverse_map import MapBank
 from g2p.pipeline import MALLOC_MMAP_THRESHOLD_ENV, NUMERICS_ISAS, malloc_environment, numerics_environment
 
@@ -172,8 +173,9 @@ def test_metrics_recomputed_from_raw_logs_equal_written(run_dir):
         assert again.num_rows == written.num_rows
         for col in (S.RMSE_HIP, S.RMSE_KNEE, S.ERROR):
             np.testing.assert_array_equal(again[col].to_numpy(), written[col].to_numpy())
-        # and the error is the RMSE of the logged angles, recomputed by hand for the first run
-        t = pq.read_table(shards[0])
+        # and the error is the RMSE of the logged angles, recomputed by hand for the first run (in a
+        # shard that shares runs with another experiment's, read from there: delay's open loop)
+        t = read_runs(shards[0])
         n = int(written[S.N_FRAMES][0].as_py())
         qd = np.column_stack([t[c].to_numpy()[:n].astype(float) for c in S.Q_DES])
         q = np.column_stack([t[c].to_numpy()[:n].astype(float) for c in S.Q])
@@ -216,7 +218,7 @@ def test_parameter_change_reruns_only_dependents(run_dir):
     assert "evaluate" in out and "compute_metrics" in out
     assert "babble" not in out and "train_map" not in out and "refine" not in out
     # the evaluate jobs that rerun are those of the changed experiment and of the experiments that
-    # copied runs from it (delay, pi_sensitivity: those runs are no longer cyclical's, so they
+    # share runs with it (delay, pi_sensitivity: those runs are no longer cyclical's, so they
     # simulate them now), none of the others
     res = smk(run_dir["dir"], "all", "-n", overrides=QUICK + ["+experiment.cyclical.task_params.period=3.0"])
     jobs = [line for line in (res.stdout + res.stderr).splitlines() if line.strip().startswith("wildcards:")]

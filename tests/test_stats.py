@@ -312,7 +312,7 @@ def test_population_summary_per_group():
 
 
 def test_the_same_runs_get_the_same_interval_under_any_name():
-    # delay 0 copies cyclical's closed loop, and at refinement 1 a CL-map run and an OL-map run are
+    # delay 0 shares cyclical's closed loop, and at refinement 1 a CL-map run and an OL-map run are
     # the same computation: each table names them apart, yet one sample draws one interval.
     # A different sample draws another.
     rng = np.random.default_rng(3)

@@ -138,7 +138,7 @@ def sample_key(v: Values) -> str:
     """The name of a population interval's generator (`group_rngs`): a digest of its sample, the
     (learner, task) units and their values. The same runs then draw the same interval wherever
     they are summarised: in every table (summary.md, the report's side-by-side and link-inertia
-    tables, the learners figure), in every experiment that copies them (delay 0 is cyclical's
+    tables, the learners figure), in every experiment that shares them (delay 0 is cyclical's
     closed loop) and for runs that are the same computation under two names (refinement 1's
     runs of two maps that are still one map)."""
     h = hashlib.sha256()

@@ -18,6 +18,7 @@ import pyarrow.compute as pc
 
 from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import read_meta, read_row_groups, read_table, write_text
+from g2p.artifacts.runs import RUN_ID, iter_shared, layout
 
 # The raw-log columns the metrics read (activations and commands are not needed).
 METRIC_INPUTS = list(S.RUN_KEYS) + [S.FRAME_INDEX, *S.Q_DES, *S.Q, *S.CHASSIS, S.QD_CMD_OUTSIDE, S.DIVERGED,
@@ -197,6 +198,12 @@ def metrics_from_files(paths: Sequence[str | Path], cfg: dict | None = None, nam
                 carry = frames.slice(last)
             if carry is not None and carry.num_rows:
                 parts.append(metrics_from_frames(carry, cfg, name))
+            lay = layout(p)
+            if lay is not None:  # the runs it shares with another experiment's shard, in the shard's run order
+                parts += [metrics_from_frames(t, cfg, name) for t in iter_shared(p, METRIC_INPUTS)]
+                mine = pa.concat_tables(parts[n0:])
+                pos = lay.positions(Path(p), list(zip(*(mine[c].to_pylist() for c in RUN_ID))))
+                parts[n0:] = [mine.take(pa.array(np.argsort(pos, kind="stable")))]
             _check_unique(parts[n0:], p, seen)
         except BadFrames as exc:
             raise corrupt(p, str(exc)) from exc

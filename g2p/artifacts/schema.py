@@ -1,6 +1,8 @@
 """Column names of every Parquet artifact, defined once.
 
-Raw run logs (one row per simulated frame, `RUN_KEYS + FRAME_KEYS + SIGNALS`):
+Raw run logs (one row per simulated frame, `RUN_KEYS + FRAME_KEYS + SIGNALS`; a run two experiments
+share is stored once, in the shard of the experiment that computes it, and read as the other's
+too through `g2p.artifacts.runs.read_runs`):
     experiment   str    experiment name (conf/experiment/<name>.yaml)
     trial        int    task index within the experiment (the same task for every learner)
     learner      int    which learner's map ran: 0..main_map.learners-1 in evaluation experiments

@@ -10,11 +10,10 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
-import pyarrow.parquet as pq
 
-from g2p.analysis.tables import run_boundaries
 from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import ParquetSink, provenance, read_table
+from g2p.artifacts.runs import RUN_ID, Shared, footer_digest, shared_meta
 from g2p.config import config_hash
 from g2p.experiments.spec import (
     RunSpec,
@@ -103,41 +102,14 @@ def write_frames(sink: ParquetSink, runs: Sequence[RunSpec], result: Result, dt:
                                 refinement=refs[list(idx)]))
 
 
-def write_in_order(sink: ParquetSink, every: Sequence[RunSpec], runs: Sequence[RunSpec], result: Result | None,
-                   copies: Sequence[pa.Table], dt: float, runs_per_group: int = 50) -> None:
-    """Append the runs `every` in their order, a row group per `runs_per_group` runs, each run's
-    frames from the simulation (`runs`, `result`) or from the copied frames (`copied_frames`): the
-    shard is laid out as a job that simulated every run writes it (`write_frames`), row group for
-    row group, so nothing that reads it in order (a recording's sweep conditions, say) can tell."""
-    key = lambda r: (r.trial, r.learner, r.controller, r.condition)  # noqa: E731
-    simulated = {key(r): i for i, r in enumerate(runs)}
-    copied = {}
-    for t in copies:  # one (controller, condition) each, its runs whole and one after another
-        trial, learner = (t[c].to_numpy() for c in (S.TRIAL, S.LEARNER))
-        ctrl, cond = t[S.CONTROLLER][0].as_py(), t[S.CONDITION][0].as_py()
-        bounds = run_boundaries(t)
-        for a, b in zip(bounds[:-1], bounds[1:]):
-            copied[(int(trial[a]), int(learner[a]), ctrl, cond)] = t.slice(int(a), int(b - a))
-    for s in range(0, len(every), runs_per_group):
-        pieces, pending = [], []
-        for r in [*every[s : s + runs_per_group], None]:
-            if r is not None and key(r) in simulated:
-                pending.append(simulated[key(r)])
-                continue
-            if pending:  # the simulated runs before this copied one (or the block's end), as one table
-                pieces.append(frames_table([runs[i] for i in pending], subset(result, pending), dt, ["main"] * len(pending)))
-                pending = []
-            if r is not None:
-                pieces.append(copied.pop(key(r)))
-        sink.write(pa.concat_tables(pieces))
-
-
-def copied_frames(cfg: dict, name: str, runs: Sequence[RunSpec], sources: dict[str, Sequence[str | Path]]) -> list[pa.Table]:
-    """The frames of those of experiment `name`'s `runs` that another experiment computes
-    (`spec.borrowed_conditions`), read from that experiment's raw shards `sources[experiment]` and
-    labelled as this experiment's runs (experiment, condition, condition value)."""
+def shared_sources(cfg: dict, name: str, runs: Sequence[RunSpec], sources: dict[str, Sequence[str | Path]]
+                   ) -> tuple[list[Shared], list[list]]:
+    """Where those of experiment `name`'s `runs` that another experiment computes
+    (`spec.borrowed_conditions`) are stored: one `Shared` per source shard of `sources[experiment]`
+    that holds some, checked to hold every one; and their divergences ([run label, why]),
+    labelled as this experiment's runs. Only the key columns of the sources are read."""
     borrowed = borrowed_conditions(cfg, name)
-    wanted = {}  # source experiment -> [(controller, this experiment's condition, the source's condition, runs)]
+    wanted = {}  # source experiment -> [(controller, the source's condition, this condition, its value, runs)]
     for (ctrl, cond), (src, src_cond) in sorted(borrowed.items()):
         group = [r for r in runs if (r.controller, r.condition) == (ctrl, cond)]
         if not group:
@@ -145,39 +117,48 @@ def copied_frames(cfg: dict, name: str, runs: Sequence[RunSpec], sources: dict[s
         if src not in sources:
             raise ValueError(f"experiment {name}: its {ctrl} loop runs ({cond or 'default'}) are experiment {src}'s; "
                              f"give {src}'s raw shards")
-        wanted.setdefault(src, []).append((ctrl, cond, src_cond, group))
-    pieces = {}  # (controller, this experiment's condition, shard index) -> its frames
+        wanted.setdefault(src, []).append((ctrl, src_cond, cond, float(group[0].condition_value), group))
+    by_key = {(r.trial, r.learner, r.controller, r.condition): r for r in runs}
+    shared, diverged, found = [], [], set()
+    cols = [*RUN_ID, S.EXPERIMENT, S.DIVERGED, S.DIVERGENCE_REASON]
     for src, borrows in sorted(wanted.items()):
-        # One read of each shard for everything it gives (a read decodes every row group: see read_table).
+        labels = {(ctrl, sc): (cond, value) for ctrl, sc, cond, value, _ in borrows}
+        back = {(ctrl, sc): cond for ctrl, sc, cond, _, _ in borrows}
+        # One read of each shard's key columns for everything it gives, one row per run.
         filters = [[(S.TRIAL, "in", sorted({r.trial for r in group})), (S.LEARNER, "in", sorted({r.learner for r in group})),
-                    (S.CONTROLLER, "=", ctrl), (S.CONDITION, "=", src_cond)] for ctrl, _, src_cond, group in borrows]
-        for i, path in enumerate(sources[src]):
-            read = read_table(path, filters=filters)
+                    (S.CONTROLLER, "=", ctrl), (S.CONDITION, "=", sc), (S.FRAME_INDEX, "=", 0)]
+                   for ctrl, sc, _, _, group in borrows]  # a run's first frame: its keys and divergence
+        for path in sources[src]:
+            read = read_table(path, columns=cols, filters=filters)
             foreign = sorted(set(pc.unique(read[S.EXPERIMENT]).to_pylist()) - {src})
             if foreign:  # a shard of another experiment put in its place: its runs are not these
                 from g2p.artifacts.parquet import corrupt
 
                 raise corrupt(path, f"it holds runs of experiments {foreign}, where experiment {src}'s runs were due "
-                                    f"(experiment {name} copies them)")
-            for (ctrl, cond, _, group), keep in zip(borrows, filters):
-                t = read.filter(pq.filters_to_expression([keep]))
-                if not t.num_rows:
-                    continue
-                for col, v, typ in ((S.EXPERIMENT, name, pa.string()), (S.CONDITION, cond, pa.string()),
-                                    (S.CONDITION_VALUE, float(group[0].condition_value), pa.float64())):
-                    t = t.set_column(t.schema.get_field_index(col), S.RAW_SCHEMA.field(col),
-                                     pa.repeat(pa.scalar(v, typ), t.num_rows))
-                pieces[(ctrl, cond, i)] = t
-    out = [pieces[k] for k in sorted(pieces)]  # by (controller, condition), then shard
-    keys = (S.TRIAL, S.LEARNER, S.CONTROLLER, S.CONDITION)
-    want = {(r.trial, r.learner, r.controller, r.condition) for r in runs if (r.controller, r.condition) in borrowed}
-    found = {k for t in out for k in zip(*(t[c].to_pylist() for c in keys))}
+                                    f"(experiment {name} shares them)")
+            here = {(t, m, c, back[(c, sc)]) for t, m, c, sc in zip(*(read[c].to_pylist() for c in RUN_ID))} & set(by_key)
+            if not here:
+                continue
+            pairs = frozenset((t, m) for t, m, _, _ in here)
+            whole = {(t, m, c, cond) for t, m in pairs for (c, _), (cond, _) in labels.items()}
+            if here != whole:  # a reader takes each (trial, learner) of a source whole
+                from g2p.artifacts.parquet import corrupt
+
+                raise corrupt(path, f"it holds only some of the runs of experiment {src} that experiment {name} shares, "
+                                    f"e.g. not {sorted(whole - here)[:3]} (trial, learner, controller, condition)")
+            found |= here
+            shared.append(Shared(Path(path), footer_digest(path), src, labels, pairs))
+            bad = read.filter(read[S.DIVERGED])
+            for t, m, c, sc, why in set(zip(*(bad[k].to_pylist() for k in (*RUN_ID, S.DIVERGENCE_REASON)))):
+                if (t, m, c, back[(c, sc)]) in by_key:
+                    diverged.append([run_label(by_key[(t, m, c, back[(c, sc)])]), why])
+    want = {k for k, r in by_key.items() if (r.controller, r.condition) in borrowed}
     if found != want:
         missing = sorted(want - found)[:3]
-        raise ValueError(f"experiment {name}: {len(want)} runs are copied from other experiments' raw shards "
+        raise ValueError(f"experiment {name}: {len(want)} runs are shared with other experiments' raw shards "
                          f"{sorted(sources)}, {len(want - found)} are not there (e.g. trial, learner, controller, "
                          f"condition {missing}); rerun their evaluate jobs")
-    return out
+    return shared, sorted(diverged)
 
 
 def learner_map(cfg: dict, learner: int, path: str | Path) -> MapBank:
@@ -201,12 +182,13 @@ def run_evaluate(cfg: dict, name: str, shard_learners: Sequence[int], trials: Se
                  sources: dict[str, Sequence[str | Path]] | None = None) -> Path:
     """Simulate `trials` of experiment `name` under each learner of the shard (all runs in one
     lockstep batch); `map_paths[i]` is learner `shard_learners[i]`'s map. The runs another
-    experiment computes are copied from its raw shards `sources` (`copied_frames`), not simulated."""
+    experiment computes are neither simulated nor stored again: the shard names them in its raw
+    shards `sources` (`shared_sources`, read back by `g2p.artifacts.runs`)."""
     if len(map_paths) != len(shard_learners):
         raise ValueError(f"{len(map_paths)} map files for {len(shard_learners)} learners {list(shard_learners)}")
     every = list(experiment_runs(cfg, name, trials, learner_ids=shard_learners))
     runs = computed(cfg, name, every)
-    copies = copied_frames(cfg, name, every, sources or {})
+    shared, shared_diverged = shared_sources(cfg, name, every, sources or {})
     maps = MapBank.concat([learner_map(cfg, int(m), p) for m, p in zip(shard_learners, map_paths)])
     slot = {int(m): i for i, m in enumerate(shard_learners)}
     plant = plant_cfg(cfg, link_inertia(cfg, name))
@@ -219,20 +201,16 @@ def run_evaluate(cfg: dict, name: str, shard_learners: Sequence[int], trials: Se
     for label, why in diverged:
         prog.note(f"DIVERGED {label}: {why}")
     steps = 0 if result is None else result.steps
-    prog.note(f"{steps} physics steps" + (f"; {sum(t.num_rows for t in copies)} frames of {len(copies)} run groups "
-                                          f"copied from {sorted(sources or {})}" if copies else ""))
+    n_shared = len(every) - len(runs)
+    prog.note(f"{steps} physics steps" + (f"; {n_shared} runs shared with {sorted({s.experiment for s in shared})} "
+                                          f"(stored there)" if shared else ""))
     # In a pipeline job `cfg` holds exactly the sections the job depends on (its rule's params).
     meta = provenance(config_hash(cfg), cfg["seed"], {"experiment": name, "trials": list(trials), "learners": list(shard_learners),
-                                    "maps": [str(p) for p in map_paths],
-                                    "copied_from": {k: [str(p) for p in v] for k, v in sorted((sources or {}).items())}})
-    by_key = {(r.trial, r.learner, r.controller, r.condition): r for r in every}
-    for t in copies:  # the copied runs' divergences, labelled as this experiment's
-        bad = t.filter(t[S.DIVERGED])
-        for *key, why in set(zip(*(bad[col].to_pylist() for col in
-                                   (S.TRIAL, S.LEARNER, S.CONTROLLER, S.CONDITION, S.DIVERGENCE_REASON)))):
-            diverged.append([run_label(by_key[tuple(key)]), why])
+                                    "maps": [str(p) for p in map_paths]})
+    order = [(r.trial, r.learner, r.controller, r.condition) for r in every]
     with ParquetSink(out, S.RAW_SCHEMA, meta, **S.RAW_WRITE_OPTIONS) as sink:
-        write_in_order(sink, every, runs, result, copies, float(cfg["plant"]["timestep"]))
-        if result is not None:  # the machine's rollout speed in this job, for the report's floor (not in the artifact)
-            log_rollout(result.timing["rollout"], result.timing["rollout_steps"])
-        return sink.close({"g2p.physics_steps": str(steps), "g2p.diverged": json.dumps(diverged)})
+        if result is not None:
+            write_frames(sink, runs, result, float(cfg["plant"]["timestep"]), ["main"] * len(runs))
+            log_rollout(result.timing["rollout"], result.timing["rollout_steps"])  # for the report's floor (not in the artifact)
+        return sink.close({"g2p.physics_steps": str(steps), "g2p.diverged": json.dumps(diverged + shared_diverged),
+                           **shared_meta(out, name, shared, order)})

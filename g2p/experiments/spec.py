@@ -212,7 +212,8 @@ def borrowed_conditions(cfg: dict, name: str) -> dict[tuple[str, str], tuple[str
     link inertia, trial and learner are equal and so are their controller and (closed loop) gains
     and delay: e.g. experiment 8's open loop and zero delay, and experiment 11's open loop and unit
     gain, are experiment 2's two runs. Each is computed by the lowest-numbered experiment that has
-    it for at least as many trials (which then computes it itself); the others copy its frames."""
+    it for at least as many trials (which then computes and stores it); the others' shards name it
+    there (g2p.artifacts.runs reads it back as theirs)."""
     ident = _task_identity(cfg, name)
     if ident is None:
         return {}
@@ -232,14 +233,14 @@ def borrowed_conditions(cfg: dict, name: str) -> dict[tuple[str, str], tuple[str
 
 
 def computed(cfg: dict, name: str, runs: Iterable[RunSpec]) -> list[RunSpec]:
-    """The runs experiment `name` simulates itself (the others it copies: `borrowed_conditions`)."""
+    """The runs experiment `name` simulates itself (the others it shares: `borrowed_conditions`)."""
     borrowed = borrowed_conditions(cfg, name)
     return [r for r in runs if (r.controller, r.condition) not in borrowed]
 
 
 def source_shards(cfg: dict, name: str, shard: int) -> dict[str, list[int]]:
     """For evaluate shard `shard` of experiment `name`: the shards of each source experiment that
-    hold the runs it copies (same learners and trials)."""
+    hold the runs it shares (same learners and trials)."""
     sh = shards(cfg, name)[int(shard)]
     out: dict[str, set[int]] = {}
     for src, _ in borrowed_conditions(cfg, name).values():

@@ -17,6 +17,7 @@ from matplotlib.figure import Figure
 
 from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import read_table
+from g2p.artifacts.runs import read_runs
 from g2p.experiments.spec import task_params
 from g2p.figures import evaluation, population, posture, refinement
 from g2p.figures.common import LEARNER, FigureError, Style, need, select, unique
@@ -34,7 +35,8 @@ def _paths(inputs: Mapping[str, Paths], key: str) -> list[Path]:
 def _read(inputs: Mapping[str, Paths], key: str, trial: int | None = None) -> pa.Table:
     """One table from all files of an input (a sample trial's rows only, if `trial` is set)."""
     filters = [(S.TRIAL, "==", int(trial))] if trial is not None else None
-    parts = [read_table(p, filters=filters) for p in _paths(inputs, key)]
+    read = read_runs if key == "raw" else read_table  # a raw shard's runs with those it shares (g2p.artifacts.runs)
+    parts = [read(p, filters=filters) for p in _paths(inputs, key)]
     return pa.concat_tables(parts)
 
 

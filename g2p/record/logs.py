@@ -18,7 +18,8 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from g2p.artifacts import schema as S
-from g2p.artifacts.parquet import read_meta, read_table
+from g2p.artifacts.parquet import read_meta
+from g2p.artifacts.runs import read_runs
 from g2p.record.settings import RecordError
 
 
@@ -102,14 +103,14 @@ def _read(paths: Sequence[Path], trial: int, refinements: Sequence[int] | None, 
         filters.append((LEARNER, "=", int(learner)))
     if refinements is not None:
         filters.append((S.REFINEMENT, "in", [int(r) for r in refinements]))
-    parts = [read_table(p, filters=filters) for p in paths]
+    parts = [read_runs(p, filters=filters) for p in paths]
     return pa.concat_tables(parts) if parts else pa.table({})
 
 
 def _logged(paths: Sequence[Path], column: str, trial: int | None = None) -> list:
     vals: set = set()
     for p in paths:
-        t = read_table(p, columns=list(dict.fromkeys([S.TRIAL, column])))
+        t = read_runs(p, columns=list(dict.fromkeys([S.TRIAL, column])))
         if trial is not None:
             t = t.filter(pc.equal(t[S.TRIAL], trial))
         vals |= set(pc.unique(t[column]).to_pylist())

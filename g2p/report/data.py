@@ -20,6 +20,7 @@ import pyarrow as pa
 from g2p import paths
 from g2p.analysis.paired import Paired, Values, pair, select, values
 from g2p.artifacts.parquet import read_meta, read_table
+from g2p.artifacts.runs import read_runs
 
 __all__ = ["NotEvaluable", "Paired", "Study", "Values", "mean_sd", "pair", "select", "values"]
 
@@ -94,7 +95,7 @@ class Study:
             for p in paths:
                 if not p.is_file():
                     raise _missing(p, f"raw-log shard of experiment {name!r}")
-            self._cache[key] = pa.concat_tables([read_table(p) for p in paths])
+            self._cache[key] = pa.concat_tables([read_runs(p) for p in paths])
         return self._cache[key]
 
     @property

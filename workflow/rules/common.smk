@@ -49,9 +49,23 @@ def shard_files(wildcards):
 
 
 def shard_sources(wildcards):
-    """The raw shards of other experiments holding the runs an evaluate shard copies (spec.borrowed_conditions)."""
-    srcs = g2p_spec.source_shards(CFG, wildcards.experiment, int(wildcards.shard))
+    """The raw shards of other experiments holding the runs an evaluate shard shares
+    (spec.borrowed_conditions): stored there once, read from there (g2p.artifacts.runs)."""
+    return sources_of(wildcards.experiment, int(wildcards.shard))
+
+
+def sources_of(name, shard):
+    srcs = g2p_spec.source_shards(CFG, name, shard) if name in EVALUATION else {}
     return {src: [g2p_paths.run_shard(src, i) for i in idx] for src, idx in srcs.items()}
+
+
+def with_sources(name, shards):
+    """Raw shards `shards` of experiment `name` and the shards they read shared runs from: what a
+    reader of those shards needs (metrics, figures, recordings)."""
+    out = [g2p_paths.run_shard(name, i) for i in shards]
+    for i in shards:
+        out += [p for ps in sources_of(name, i).values() for p in ps if p not in out]
+    return out
 
 
 def shard_maps(wildcards):
@@ -135,6 +149,12 @@ def sample_shard(name):
     return g2p_paths.run_shard(name, g2p_spec.shard_of(CFG, name, trial, int(FIG["sample_learner"])))
 
 
+def sample_shared(name):
+    """The shards the sample shard reads its shared runs from (g2p.artifacts.runs)."""
+    trial = int(CFG["experiment"][name].get("sample_trial", 0))
+    return with_sources(name, [g2p_spec.shard_of(CFG, name, trial, int(FIG["sample_learner"]))])[1:]
+
+
 @dataclass
 class Figure:
     """One figure: the g2p.figures function that draws it (`kind`), the experiments whose metrics
@@ -167,10 +187,11 @@ def _figure_table():
         t[kind] = Figure(kind, label, group, [e], {"metrics": (lambda e=e: metrics_file(e))}, sections, e)
     e = FIG_SINGLE["posture"]
     t["posture"] = Figure("posture", "posture under a weight", "Evaluation", [e], {"raw": lambda e=e: sample_shard(e),
-                          "metrics": lambda e=e: metrics_file(e)}, ("task",), e)
+                          "shared": lambda e=e: sample_shared(e), "metrics": lambda e=e: metrics_file(e)}, ("task",), e)
     for e, spec in FIG["sample_runs"].items():
         t[f"sample_run_{e}"] = Figure("sample_run", f"sample run: {e}", "Evaluation", [e],
-                                      {"raw": lambda e=e: sample_shard(e)}, ("plant", "task"), e,
+                                      {"raw": lambda e=e: sample_shard(e), "shared": lambda e=e: sample_shared(e)},
+                                      ("plant", "task"), e,
                                       str(spec["paper_figure"]))
     tasks = [e for e, _ in FIG["across_tasks"]["experiments"]]
     ref = FIG["across_tasks"]["refinement"]["experiment"]
@@ -234,7 +255,7 @@ def record_inputs(wildcards):
     """The raw-log shard holding the sample learner's trial, and a learning study's loss shards."""
     e, trial = wildcards.experiment, int(wildcards.trial)
     shard = g2p_spec.shard_of(CFG, e, trial, SAMPLE_LEARNER)
-    out = {"runs": g2p_paths.run_shard(e, shard)}
+    out = {"runs": g2p_paths.run_shard(e, shard), "shared": with_sources(e, [shard])[1:]}
     if CFG["experiment"][e]["kind"] == "refinement":
         out["loss"] = g2p_paths.loss_shard(e, shard)
     return out

@@ -29,7 +29,9 @@ rule evaluate:
 
 rule compute_metrics:
     input:
-        shard_files,
+        shards=shard_files,
+        # the other experiments' shards holding the runs these share (read from there)
+        shared=lambda w: with_sources(w.experiment, range(n_shards(w.experiment)))[n_shards(w.experiment):],
     wildcard_constraints:
         experiment="|".join(EXPERIMENTS),
     output:
