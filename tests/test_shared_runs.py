@@ -129,6 +129,10 @@ def test_shared_runs_are_stored_once_and_read_as_the_experiments_own(cfg, map_fi
         with pytest.raises(CorruptArtifactError, match=r"shard_0.parquet: the runs it shares with .*shard_1.parquet "
                                                        r"\(experiment cyclical\) were read from another version"):
             reader(moved / "delay" / "shard_0.parquet")
+    src.write_bytes(b"PAR1")  # truncated to nothing
+    with pytest.raises(CorruptArtifactError, match=r"shard_1.parquet: its footer cannot be read .*shard_0.parquet "
+                                                   r"shares runs stored in it"):
+        read_runs(moved / "delay" / "shard_0.parquet")
     src.unlink()
     with pytest.raises(CorruptArtifactError, match=r"shard_1.parquet \(experiment cyclical\) cannot be read: that "
                                                    r"file does not exist"):

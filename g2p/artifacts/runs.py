@@ -67,7 +67,7 @@ class Shared:
 def _relpath(path: Path, start: Path) -> str:
     import os
 
-    return os.path.relpath(Path(path).resolve(), Path(start).resolve())
+    return os.path.relpath(os.path.abspath(path), os.path.abspath(start))  # lexical, as the reader joins it
 
 
 def shared_meta(shard: str | Path, experiment: str, shared: Sequence[Shared], order: Sequence[tuple]) -> dict[str, str]:
@@ -120,7 +120,11 @@ def _source_table(path: Path, s: Shared, columns: list[str]) -> pa.Table:
     if not s.file.is_file():
         raise corrupt(path, f"the runs it shares with {s.file} (experiment {s.experiment}) cannot be read: that file "
                             f"does not exist")
-    if footer_digest(s.file) != s.digest:
+    try:
+        digest = footer_digest(s.file)
+    except (OSError, ValueError) as exc:
+        raise corrupt(s.file, f"its footer cannot be read ({exc}); {path} shares runs stored in it") from exc
+    if digest != s.digest:
         raise corrupt(path, f"the runs it shares with {s.file} (experiment {s.experiment}) were read from another "
                             f"version of that file (it was rewritten after this shard)")
     trials = sorted({t for t, _ in s.runs})
