@@ -97,6 +97,16 @@ def test_shared_runs_are_stored_once_and_read_as_the_experiments_own(cfg, map_fi
         assert_tables_equal(read_runs(shared, filters=filters), read_table(full, filters=filters))
     cols = [S.TRIAL, S.CONDITION, S.Q[1]]
     assert_tables_equal(read_runs(shared, columns=cols), read_table(full, columns=cols))
+    # A filter on columns not read, or on a frame's values (the kept frames of two runs may then
+    # rise across them: the runs still come apart, each in its place).
+    mid = float(np.median(read_table(full, columns=[S.Q[0]])[S.Q[0]].to_numpy()))
+    for filters in ([(S.MAP, "=", "main"), (S.REFINEMENT, "=", 0)], [(S.Q[0], ">", mid)],
+                    [[(S.TRIAL, "=", 0)], [(S.QD_CMD_OUTSIDE, "=", True)]]):
+        assert_tables_equal(read_runs(shared, columns=cols, filters=filters), read_table(full, columns=cols, filters=filters))
+    # A source shard given twice is refused: its runs would be read twice.
+    with pytest.raises(ValueError, match=r"are in two of the shards given for experiment cyclical.*give each shard once"):
+        run_evaluate(cfg, "delay", learners, trials, map_files, tmp_path / "delay3.parquet",
+                     sources={"cyclical": [cyc[0], *cyc]})
     # Its metrics too, row for row in the same order, as the experiment's own keys.
     a = metrics_from_files([shared], cfg, "delay")
     b = metrics_from_files([full], alone, "delay")

@@ -17,7 +17,7 @@ import hashlib
 import json
 import math
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +26,7 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from g2p.artifacts import schema as S
-from g2p.artifacts.parquet import corrupt, read_meta, read_table
+from g2p.artifacts.parquet import _filter_columns, corrupt, read_meta, read_table
 
 SHARED_KEY = "g2p.shared_runs"
 # A run of an evaluation shard is one (trial, learner, controller, condition).
@@ -114,6 +114,21 @@ def layout(path: str | Path) -> Layout | None:
         raise corrupt(path, f"its {SHARED_KEY} entry cannot be read ({exc})") from exc
 
 
+def _narrowed(runs: frozenset[tuple[int, int]], filters) -> frozenset[tuple[int, int]]:
+    """The (trial, learner) pairs of `runs` that a conjunction `filters` can keep, by its terms on
+    trial and learner (the columns a shared run keeps under its new labels): so that a read of
+    one trial decodes that trial's shared runs only."""
+    if not (isinstance(filters, list) and all(isinstance(f, tuple) and len(f) == 3 for f in filters)):
+        return runs  # a disjunction, or an expression: narrowed by nothing here, filtered after reading
+    out = set(runs)
+    for col, op, val in filters:
+        if col in (S.TRIAL, S.LEARNER) and op in ("=", "==", "in"):
+            allowed = set(val) if op == "in" else {val}
+            i = 0 if col == S.TRIAL else 1
+            out = {r for r in out if r[i] in allowed}
+    return frozenset(out)
+
+
 def _source_table(path: Path, s: Shared, columns: list[str]) -> pa.Table:
     """Shared `s`'s frames (`columns` and what places them) as its source holds them; refused when
     the source changed since the shard at `path` was written, or lacks some of the runs."""
@@ -168,8 +183,12 @@ def iter_shared(path: str | Path, columns: list[str], filters=None) -> Iterator[
     if lay is None:
         return
     keep = pq.filters_to_expression(filters) if filters is not None else None
+    read = list(dict.fromkeys(list(columns) + (_filter_columns(filters) or [] if filters is not None else [])))
     for s in lay.shared:
-        t = _relabel(_source_table(path, s, list(columns)), s, lay.experiment)
+        runs = _narrowed(s.runs, filters)
+        if not runs:
+            continue
+        t = _relabel(_source_table(path, replace(s, runs=runs), read), s, lay.experiment)
         yield (t if keep is None else t.filter(keep)).select(list(dict.fromkeys(columns)))
 
 
@@ -182,13 +201,18 @@ def read_runs(path: str | Path, columns: list[str] | None = None, filters=None) 
     if lay is None:
         return read_table(path, columns=columns, filters=filters)
     want = list(columns) if columns is not None else list(S.RAW_SCHEMA.names)
-    need = list(dict.fromkeys(want + list(_PLACING)))
+    need = list(dict.fromkeys(want + list(_PLACING) + (_filter_columns(filters) or [] if filters is not None else [])))
     parts = [read_table(path, columns=need, filters=filters), *iter_shared(path, need, filters)]
     table = pa.concat_tables(parts)
     if not table.num_rows:
         return table.select(want)
-    fi = table[S.FRAME_INDEX].to_numpy()
-    starts = np.flatnonzero(np.r_[True, np.diff(fi) <= 0])  # each run's frames are contiguous and ascending
+    # A run's frames are contiguous and ascending: a run starts where the frame index stops rising
+    # or a key changes (a filter on a frame's values may keep frames of two runs that rise across).
+    new = np.diff(table[S.FRAME_INDEX].to_numpy()) <= 0
+    for c in RUN_ID:
+        col = table[c]
+        new |= pc.not_equal(col.slice(1), col.slice(0, table.num_rows - 1)).to_numpy(zero_copy_only=False)
+    starts = np.flatnonzero(np.r_[True, new])
     keys = list(zip(*(table[c].take(pa.array(starts)).to_pylist() for c in RUN_ID)))
     ends = np.append(starts[1:], table.num_rows)
     rows = np.concatenate([np.arange(starts[i], ends[i]) for i in np.argsort(lay.positions(path, keys), kind="stable")])

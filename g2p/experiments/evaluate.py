@@ -139,6 +139,10 @@ def shared_sources(cfg: dict, name: str, runs: Sequence[RunSpec], sources: dict[
             here = {(t, m, c, back[(c, sc)]) for t, m, c, sc in zip(*(read[c].to_pylist() for c in RUN_ID))} & set(by_key)
             if not here:
                 continue
+            if here & found:  # one source shard given twice, or two holding the same run
+                raise ValueError(f"experiment {name}: the runs {sorted(here & found)[:3]} (trial, learner, controller, "
+                                 f"condition) are in two of the shards given for experiment {src}: {path} and another; "
+                                 f"give each shard once")
             pairs = frozenset((t, m) for t, m, _, _ in here)
             whole = {(t, m, c, cond) for t, m in pairs for (c, _), (cond, _) in labels.items()}
             if here != whole:  # a reader takes each (trial, learner) of a source whole

@@ -90,7 +90,13 @@ def raw_inputs(cfg: Mapping[str, Any], settings: Settings | None = None) -> list
         key = REGISTRY[cc.id].raw_key
         name = cc.params.get(key) if key else None
         if name and name in cfg.get("experiment", {}):
-            out += [str(p) for p in Study(cfg, Path(".")).raw_paths(name) if str(p) not in out]
+            from g2p.experiments.spec import source_shards
+
+            own = Study(cfg, Path(".")).raw_paths(name)
+            out += [str(p) for p in own if str(p) not in out]
+            for i in range(len(own)):  # and the shards holding the runs it shares (g2p.artifacts.runs)
+                for src, idx in source_shards(dict(cfg), name, i).items():
+                    out += [p for p in (paths.run_shard(src, j) for j in idx) if p not in out]
     return out
 
 
