@@ -13,6 +13,7 @@ condition value), so that a shard reads exactly as if it had simulated and store
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -129,9 +130,20 @@ def _narrowed(runs: frozenset[tuple[int, int]], filters) -> frozenset[tuple[int,
     return frozenset(out)
 
 
-def _source_table(path: Path, s: Shared, columns: list[str]) -> pa.Table:
-    """Shared `s`'s frames (`columns` and what places them) as its source holds them; refused when
-    the source changed since the shard at `path` was written, or lacks some of the runs."""
+@functools.lru_cache(maxsize=1)
+def _source_runs(file: Path, digest: str, labels: tuple, columns: tuple) -> pa.Table:
+    """The frames of a source shard's runs of these (controller, condition) `labels`, every trial
+    and learner: the shards of one experiment that share runs with one source (a sweep's five,
+    say) decode it once between them (a read decodes every row group), in a job that reads them
+    all (compute_metrics). Keyed by the source's footer digest, so a rewritten source is read again."""
+    pick = [[(S.CONTROLLER, "=", c), (S.CONDITION, "=", sc)] for c, sc in labels]
+    return read_table(file, columns=list(columns), filters=pick)
+
+
+def _source_table(path: Path, s: Shared, columns: list[str], whole: bool = True) -> pa.Table:
+    """Shared `s`'s frames (`columns` and what places them) as its source holds them (`whole`:
+    they are all the runs the shard shares with that source); refused when the source changed
+    since the shard at `path` was written, or lacks some of the runs."""
     if not s.file.is_file():
         raise corrupt(path, f"the runs it shares with {s.file} (experiment {s.experiment}) cannot be read: that file "
                             f"does not exist")
@@ -142,16 +154,22 @@ def _source_table(path: Path, s: Shared, columns: list[str]) -> pa.Table:
     if digest != s.digest:
         raise corrupt(path, f"the runs it shares with {s.file} (experiment {s.experiment}) were read from another "
                             f"version of that file (it was rewritten after this shard)")
-    trials = sorted({t for t, _ in s.runs})
-    learners = sorted({m for _, m in s.runs})
-    pick = [[(S.TRIAL, "in", trials), (S.LEARNER, "in", learners), (S.CONTROLLER, "=", c), (S.CONDITION, "=", sc)]
-            for c, sc in sorted(s.labels)]
-    table = read_table(s.file, columns=list(dict.fromkeys(columns + list(_PLACING))), filters=pick)
+    trials, learners = sorted({t for t, _ in s.runs}), sorted({m for _, m in s.runs})
+    columns = list(dict.fromkeys(columns + list(_PLACING)))
+    if whole:  # every run the shard shares: shards of one experiment decode the source once between them
+        table = _source_runs(s.file, digest, tuple(sorted(s.labels)), tuple(columns))
+        table = table.filter(pc.and_(pc.is_in(table[S.TRIAL], pa.array(trials, pa.int32())),
+                                     pc.is_in(table[S.LEARNER], pa.array(learners, pa.int32()))))
+    else:  # a few runs (one trial's, say): only theirs are kept
+        pick = [[(S.TRIAL, "in", trials), (S.LEARNER, "in", learners), (S.CONTROLLER, "=", c), (S.CONDITION, "=", sc)]
+                for c, sc in sorted(s.labels)]
+        table = read_table(s.file, columns=columns, filters=pick)
     found_exps = sorted(set(pc.unique(table[S.EXPERIMENT]).to_pylist()))
     if found_exps and found_exps != [s.experiment]:
         raise corrupt(s.file, f"it holds runs of experiments {found_exps}, where experiment {s.experiment}'s runs "
                               f"were due ({path} shares them)")
-    found = set(zip(*(table[c].to_pylist() for c in RUN_ID)))
+    firsts = table.filter(pc.equal(table[S.FRAME_INDEX], 0))  # one row per run
+    found = set(zip(*(firsts[c].to_pylist() for c in RUN_ID)))
     want = {(t, m, c, sc) for t, m in s.runs for c, sc in s.labels}
     if found != want:
         raise corrupt(path, f"{len(want - found)} of the {len(want)} runs it shares with {s.file} are not there "
@@ -161,15 +179,15 @@ def _source_table(path: Path, s: Shared, columns: list[str]) -> pa.Table:
 
 def _relabel(table: pa.Table, s: Shared, experiment: str) -> pa.Table:
     """The source's frames labelled as `experiment`'s runs (its experiment, condition and value)."""
-    ctrl = table[S.CONTROLLER].to_numpy(zero_copy_only=False).astype(str)
-    cond = table[S.CONDITION].to_numpy(zero_copy_only=False).astype(str)
-    new_cond = np.empty(table.num_rows, dtype=object)
-    new_value = np.empty(table.num_rows, dtype=float)
+    n = table.num_rows
+    cond = pa.nulls(n, pa.string())
+    value = pa.nulls(n, pa.float64())
     for (c, sc), (nc, v) in s.labels.items():
-        rows = (ctrl == c) & (cond == sc)
-        new_cond[rows], new_value[rows] = nc, v
-    for col, values in ((S.EXPERIMENT, pa.array(np.full(table.num_rows, experiment, dtype=object), pa.string())),
-                        (S.CONDITION, pa.array(new_cond, pa.string())), (S.CONDITION_VALUE, pa.array(new_value))):
+        rows = pc.and_(pc.equal(table[S.CONTROLLER], c), pc.equal(table[S.CONDITION], sc))
+        cond = pc.if_else(rows, pa.scalar(nc, pa.string()), cond)
+        value = pc.if_else(rows, pa.scalar(v, pa.float64()), value)
+    for col, values in ((S.EXPERIMENT, pa.repeat(pa.scalar(experiment, pa.string()), n)), (S.CONDITION, cond),
+                        (S.CONDITION_VALUE, value)):
         table = table.set_column(table.schema.get_field_index(col), S.RAW_SCHEMA.field(col), values)
     return table
 
@@ -188,7 +206,7 @@ def iter_shared(path: str | Path, columns: list[str], filters=None) -> Iterator[
         runs = _narrowed(s.runs, filters)
         if not runs:
             continue
-        t = _relabel(_source_table(path, replace(s, runs=runs), read), s, lay.experiment)
+        t = _relabel(_source_table(path, replace(s, runs=runs), read, whole=runs == s.runs), s, lay.experiment)
         yield (t if keep is None else t.filter(keep)).select(list(dict.fromkeys(columns)))
 
 
