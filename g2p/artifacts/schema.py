@@ -97,12 +97,13 @@ RAW_SCHEMA = pa.schema(
 
 # How raw logs are encoded (Parquet's own encodings; nothing is dropped): float signals split
 # by byte stream (their exponent bytes then compress well under zstd), run keys dictionary
-# encoded (one value per run), frame indices delta encoded, zstd at level 3 (-1 % against
-# Arrow's default 1 for +4 % write time; level 4: -0.7 % more for +6 %; level 6: +40 %): with the
-# runs two experiments share stored once (g2p.artifacts.runs), 14.0 bytes per frame over the default
-# study before level 3 (27 with plain zstd). Measured, not taken: bigger row groups or data pages, no
-# gain; Parquet has no delta encoding for floats, which is what the rest would take (a bit-pattern
-# delta of the float32 signals: -13 %, but columns no reader sees as floats).
+# encoded (one value per run), frame indices delta encoded, zstd at level 3 (-0.9 to -1.7 %
+# against Arrow's default 1 for +4 % write time; level 4: -0.4 to -0.7 % more for +6 %; level 6:
+# +40 % write time). With the runs two experiments share stored once (g2p.artifacts.runs): 13.8
+# bytes per frame over the default study (14.0 at level 1; 27 with plain zstd). Measured, not
+# taken: bigger row groups or data pages, no gain; Parquet has no delta encoding for floats, which
+# is what the rest would take (a bit-pattern delta of the float32 signals: -13 %, but columns no
+# reader sees as floats).
 RAW_WRITE_OPTIONS = {
     "compression": "zstd",
     "compression_level": 3,
