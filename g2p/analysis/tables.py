@@ -17,7 +17,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 from g2p.artifacts import schema as S
-from g2p.artifacts.parquet import read_meta, read_row_groups, read_table, write_text
+from g2p.artifacts.parquet import corrupt, read_meta, read_row_groups, read_table, write_text
 from g2p.artifacts.runs import RUN_ID, iter_shared, layout
 
 # The raw-log columns the metrics read (activations and commands are not needed).
@@ -179,9 +179,9 @@ def _check_unique(new: Sequence[pa.Table], path: str | Path, seen: dict[tuple, s
 def metrics_from_files(paths: Sequence[str | Path], cfg: dict | None = None, name: str | None = None) -> pa.Table:
     """Metrics of every run in the given raw-log files, in file order (`cfg`, `name`: the
     experiment's config, for the metrics that need it). Files are read a row group at a time, a
-    run that spans two groups carried over whole, so memory is bounded by a row group and a run."""
-    from g2p.artifacts.parquet import corrupt
-
+    run that spans two groups carried over whole, so memory is bounded by a row group and a run;
+    the runs a file shares with another experiment's shard (g2p.artifacts.runs) are read from
+    there, one source shard's share at a time."""
     parts: list[pa.Table] = []
     seen: dict[tuple, str] = {}
     for p in paths:
@@ -200,7 +200,7 @@ def metrics_from_files(paths: Sequence[str | Path], cfg: dict | None = None, nam
                 parts.append(metrics_from_frames(carry, cfg, name))
             lay = layout(p)
             if lay is not None:  # the runs it shares with another experiment's shard, in the shard's run order
-                parts += [metrics_from_frames(t, cfg, name) for t in iter_shared(p, METRIC_INPUTS)]
+                parts += [metrics_from_frames(t, cfg, name) for t in iter_shared(p, METRIC_INPUTS, lay=lay)]
                 mine = pa.concat_tables(parts[n0:])
                 pos = lay.positions(Path(p), list(zip(*(mine[c].to_pylist() for c in RUN_ID))))
                 parts[n0:] = [mine.take(pa.array(np.argsort(pos, kind="stable")))]
@@ -217,8 +217,6 @@ def read_metrics(path: str | Path, name: str | None = None) -> pa.Table:
     (CorruptArtifactError naming the file) when it is not one: columns of METRICS_SCHEMA, runs of
     experiment `name` only (if given), and a finite error in every run not marked diverged (a NaN
     there would be dropped from a mean without being counted)."""
-    from g2p.artifacts.parquet import corrupt
-
     table = read_table(path)
     lacking = [f.name for f in S.METRICS_SCHEMA if f.name not in table.column_names and f.name != S.LEARNER]
     if lacking:

@@ -184,7 +184,7 @@ def _open_verified(path: str | Path) -> tuple[pq.ParquetFile, dict[str, str], in
     return pf, meta, rows
 
 
-def _filter_columns(filters: Any) -> list[str] | None:
+def filter_columns(filters: Any) -> list[str] | None:
     """Columns named by DNF `filters` ([(col, op, val), ...] or [[...], ...]); None: unknown."""
     if isinstance(filters, list):
         terms = [t for f in filters for t in (f if isinstance(f, list) else [f])]
@@ -200,7 +200,7 @@ def read_table(path: str | Path, columns: list[str] | None = None, filters=None)
     pf, _, rows = _open_verified(path)
     names = pf.schema_arrow.names
     want = list(columns) if columns is not None else names
-    by = _filter_columns(filters) if filters is not None else []
+    by = filter_columns(filters) if filters is not None else []
     need = names if by is None else list(dict.fromkeys(want + by))
     unknown = [c for c in need if c not in names]
     if unknown:

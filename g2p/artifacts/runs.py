@@ -17,6 +17,7 @@ import functools
 import hashlib
 import json
 import math
+import os
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -27,7 +28,7 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from g2p.artifacts import schema as S
-from g2p.artifacts.parquet import _filter_columns, corrupt, read_meta, read_table
+from g2p.artifacts.parquet import corrupt, filter_columns, read_meta, read_table
 
 SHARED_KEY = "g2p.shared_runs"
 # A run of an evaluation shard is one (trial, learner, controller, condition).
@@ -66,8 +67,6 @@ class Shared:
 
 
 def _relpath(path: Path, start: Path) -> str:
-    import os
-
     return os.path.relpath(os.path.abspath(path), os.path.abspath(start))  # lexical, as the reader joins it
 
 
@@ -192,16 +191,16 @@ def _relabel(table: pa.Table, s: Shared, experiment: str) -> pa.Table:
     return table
 
 
-def iter_shared(path: str | Path, columns: list[str], filters=None) -> Iterator[pa.Table]:
+def iter_shared(path: str | Path, columns: list[str], filters=None, lay: Layout | None = None) -> Iterator[pa.Table]:
     """`columns` of the runs the shard at `path` shares, one table per source shard, each run whole
     and labelled as the shard's experiment's, `filters` applied after relabelling (nothing for a
-    shard that shares none)."""
+    shard that shares none). `lay`: the shard's `layout`, if the caller has read it already."""
     path = Path(path)
-    lay = layout(path)
+    lay = lay or layout(path)
     if lay is None:
         return
     keep = pq.filters_to_expression(filters) if filters is not None else None
-    read = list(dict.fromkeys(list(columns) + (_filter_columns(filters) or [] if filters is not None else [])))
+    read = list(dict.fromkeys(list(columns) + ((filter_columns(filters) or []) if filters is not None else [])))
     for s in lay.shared:
         runs = _narrowed(s.runs, filters)
         if not runs:
@@ -219,8 +218,8 @@ def read_runs(path: str | Path, columns: list[str] | None = None, filters=None) 
     if lay is None:
         return read_table(path, columns=columns, filters=filters)
     want = list(columns) if columns is not None else list(S.RAW_SCHEMA.names)
-    need = list(dict.fromkeys(want + list(_PLACING) + (_filter_columns(filters) or [] if filters is not None else [])))
-    parts = [read_table(path, columns=need, filters=filters), *iter_shared(path, need, filters)]
+    need = list(dict.fromkeys(want + list(_PLACING)))  # (both reads add the columns the filters name themselves)
+    parts = [read_table(path, columns=need, filters=filters), *iter_shared(path, need, filters, lay)]
     table = pa.concat_tables(parts)
     if not table.num_rows:
         return table.select(want)

@@ -12,7 +12,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 from g2p.artifacts import schema as S
-from g2p.artifacts.parquet import ParquetSink, provenance, read_table
+from g2p.artifacts.parquet import ParquetSink, corrupt, provenance, read_table
 from g2p.artifacts.runs import RUN_ID, Shared, footer_digest, shared_meta
 from g2p.config import config_hash
 from g2p.experiments.spec import (
@@ -132,8 +132,6 @@ def shared_sources(cfg: dict, name: str, runs: Sequence[RunSpec], sources: dict[
             read = read_table(path, columns=cols, filters=filters)
             foreign = sorted(set(pc.unique(read[S.EXPERIMENT]).to_pylist()) - {src})
             if foreign:  # a shard of another experiment put in its place: its runs are not these
-                from g2p.artifacts.parquet import corrupt
-
                 raise corrupt(path, f"it holds runs of experiments {foreign}, where experiment {src}'s runs were due "
                                     f"(experiment {name} shares them)")
             here = {(t, m, c, back[(c, sc)]) for t, m, c, sc in zip(*(read[c].to_pylist() for c in RUN_ID))} & set(by_key)
@@ -146,8 +144,6 @@ def shared_sources(cfg: dict, name: str, runs: Sequence[RunSpec], sources: dict[
             pairs = frozenset((t, m) for t, m, _, _ in here)
             whole = {(t, m, c, cond) for t, m in pairs for (c, _), (cond, _) in labels.items()}
             if here != whole:  # a reader takes each (trial, learner) of a source whole
-                from g2p.artifacts.parquet import corrupt
-
                 raise corrupt(path, f"it holds only some of the runs of experiment {src} that experiment {name} shares, "
                                     f"e.g. not {sorted(whole - here)[:3]} (trial, learner, controller, condition)")
             found |= here
@@ -168,7 +164,6 @@ def shared_sources(cfg: dict, name: str, runs: Sequence[RunSpec], sources: dict[
 def learner_map(cfg: dict, learner: int, path: str | Path) -> MapBank:
     """Learner `learner`'s main map from `path`, refused (CorruptArtifactError naming the file) when
     the file says it is another learner's: a map trained under another seed key or study seed."""
-    from g2p.artifacts.parquet import corrupt
     from g2p.experiments.spec import main_seed_key
 
     bank = MapBank.load(path)
