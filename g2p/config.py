@@ -189,7 +189,8 @@ def load(overrides: Iterable[str] = (), conf_dir: Path | str | None = None) -> d
                           f"{str(exc).splitlines()[0]})" + (f", after the overrides {culprits}" if culprits else "")
                           + "; allowed: a value, or an interpolation of an existing key such as ${seed}") from exc
     import_task_modules(cfg)
-    validate(cfg)
+    validate(cfg, deleted=[o.split("=", 1)[0][len("~experiment."):] for o in _override_list(overrides)
+                           if o.startswith("~experiment.")])
     return cfg
 
 
@@ -215,8 +216,9 @@ def config_hash(cfg: Any) -> str:
     return hashlib.sha256(blob).hexdigest()[:16]
 
 
-def validate(cfg: dict) -> None:
-    """Raise ConfigError for the first bad value (g2p.validate: the closed schema, then semantics)."""
+def validate(cfg: dict, deleted: Iterable[str] = ()) -> None:
+    """Raise ConfigError for the first bad value (g2p.validate: the closed schema, then semantics);
+    `deleted`: the experiments the overrides removed (`~experiment.NAME`)."""
     from g2p import validate as checks
 
-    checks.validate(cfg)
+    checks.validate(cfg, deleted)

@@ -13,7 +13,7 @@ from __future__ import annotations
 import functools
 import inspect
 import math
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from typing import Any
 
 import jsonschema
@@ -72,16 +72,68 @@ def allowed_keys(dotted: str) -> list[str] | None:
     return sorted(node["properties"]) if node.get("additionalProperties") is False else None
 
 
-def validate(cfg: dict) -> None:
-    """Raise ConfigError for the first bad value, naming its key and what is allowed."""
+def validate(cfg: dict, deleted: Iterable[str] = ()) -> None:
+    """Raise ConfigError for the first bad value, naming its key and what is allowed. `deleted`:
+    the experiments the overrides removed (`~experiment.NAME`), which other sections may still
+    name (their figures, claims and tables are then left out)."""
     # The first error in the schema's section order (sources such as babbling before main_map,
     # which interpolates them), narrowed to its most specific part.
     _finite_everywhere(cfg)
     first = next(jsonschema.Draft202012Validator(schema()).iter_errors(cfg), None)
     if first is not None:
         raise _schema_error(jsonschema.exceptions.best_match([first]))
+    _experiment_names(cfg, set(deleted))
     _semantic_checks(cfg)
     _section_checks(cfg)
+
+
+def experiment_refs(cfg: Mapping[str, Any]) -> list[tuple[str, Any]]:
+    """(config key, value) of every setting outside `experiment` that names an experiment: the
+    figures', the report's claims and side-by-side tables, the statistics' and the recordings'."""
+    refs: list[tuple[str, Any]] = []
+
+    def listed(key: str, v: Any, first: bool = False) -> None:
+        if isinstance(v, (list, tuple)):
+            refs.extend((f"{key}.{i}", x[0] if first and isinstance(x, (list, tuple)) and x else x)
+                        for i, x in enumerate(v))
+
+    fig = cfg.get("figures") or {}
+    refs += [(f"figures.experiments.{f}", n) for f, n in (fig.get("experiments") or {}).items()]
+    for key in ("refinement_curves", "last_refinement_box"):
+        listed(f"figures.{key}", fig.get(key))
+    across = (fig.get("across_tasks") or {}).get("refinement") or {}
+    if "experiment" in across:
+        refs.append(("figures.across_tasks.refinement.experiment", across["experiment"]))
+    for group in ("across_tasks", "learners"):
+        listed(f"figures.{group}.experiments", (fig.get(group) or {}).get("experiments"), first=True)
+    rep = cfg.get("report") or {}
+    for cid, entry in (rep.get("claims") or {}).items():
+        if isinstance(entry, Mapping):
+            if "experiment" in entry:
+                refs.append((f"report.claims.{cid}.experiment", entry["experiment"]))
+            listed(f"report.claims.{cid}.experiments", entry.get("experiments"))
+    side = rep.get("side_by_side") or {}
+    listed("report.side_by_side.tasks", side.get("tasks"))
+    if "cycle_period" in side:
+        refs.append(("report.side_by_side.cycle_period", side["cycle_period"]))
+    if "experiment" in (cfg.get("stats") or {}):
+        refs.append(("stats.experiment", cfg["stats"]["experiment"]))
+    sample = (cfg.get("record") or {}).get("sample") or {}
+    for key in ("evaluation", "refinement", "summaries"):
+        listed(f"record.sample.{key}", sample.get(key))
+    return refs
+
+
+def _experiment_names(cfg: dict, deleted: set[str]) -> None:
+    """Every experiment another section names is one of this study's, or one the overrides deleted
+    (whose figures, claims and tables are then left out): a misspelt name is refused here, not
+    silently dropped from the report after the whole run."""
+    exps = cfg["experiment"]
+    for key, name in experiment_refs(cfg):
+        if not isinstance(name, str) or (name not in exps and name not in deleted):
+            gone = f", or one deleted by ~experiment.NAME ({sorted(deleted)})" if deleted else ""
+            raise ConfigError(f"config key {key}: {name!r} is not an experiment of this study; allowed: "
+                              f"{sorted(exps)}{gone}")
 
 
 # ------------------------------------------------------------------ tasks and run lengths
@@ -412,9 +464,10 @@ def _section_checks(cfg: dict) -> None:
                     raise ConfigError(f"config key stats.pairs[{i}].{side}: ({arm.controller}, {arm.map}) is not a row of "
                                       f"experiment {st.experiment}; allowed: {sorted(rows)}")
     if "record" in cfg:
-        from g2p.record.settings import RecordError, sample_set
+        from g2p.record.settings import RecordError, region, sample_set
 
         try:
             sample_set(cfg)
+            region(cfg)
         except RecordError as exc:
             raise ConfigError(str(exc)) from exc

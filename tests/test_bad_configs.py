@@ -175,6 +175,16 @@ BAD = [
     ("stats.alpha=2", "stats.alpha"),
     ("stats.experiment=nothing", "stats.experiment"),
     ("figures.sample_learner=99", "figures.sample_learner"),   # quick: 2 learners
+    # a misspelt experiment, map or task name elsewhere would drop a figure, claim or outline silently
+    ("figures.experiments.error_vs_delay=dealy", "figures.experiments.error_vs_delay"),
+    ("figures.learners.experiments=[[cyclcal,label]]", "figures.learners.experiments.0"),
+    ("report.side_by_side.tasks=[cyclical,gantri]", "report.side_by_side.tasks.1"),
+    ("report.claims.delay_robust.experiment=delays", "report.claims.delay_robust.experiment"),
+    ("report.claims.closed_beats_open.experiments=[cyclical,p2p]", "report.claims.closed_beats_open.experiments.1"),
+    ("report.claims.cl_map_better.cl_map=closed_map", "report.claims.cl_map_better.cl_map"),
+    ("record.sample.summaries=[cyclical,delai]", "record.sample"),
+    ("record.babbling.region_task=cyclical", "record.babbling.region_task"),
+    ("babbling.switch_probability=0", "babbling.switch_probability"),
     # gains, amplitudes, seeds: the physically or numerically allowed ranges
     ("controller.P=[-1,1]", "controller.P.0"),
     ("controller.I=[2,-6]", "controller.I.1"),
@@ -205,6 +215,32 @@ def test_bad_value_is_refused_naming_its_key(override, key, in_tmp_dir):
     assert f"config key {key}" in msg or (key == "walking" and "'walking' is unknown" in msg), msg
     assert any(w in msg for w in ("allowed", "(schema:", "need")), msg  # and what is allowed
     assert not (in_tmp_dir / "data").exists() and not (in_tmp_dir / "reports").exists()
+
+
+def test_every_key_naming_an_experiment_refuses_a_misspelt_name_and_tolerates_a_deleted_one(in_tmp_dir):
+    """The whole class: each setting outside `experiment` that names an experiment (figures, claims,
+    side-by-side tables, statistics, recordings) refuses a name the study does not have, and accepts
+    the name of an experiment the overrides deleted (its figure, claim or table is left out)."""
+    cfg = g2p.config.load(["preset=quick"])
+    refs = g2p.validate.experiment_refs(cfg)
+    assert len(refs) >= 30 and {k.split(".")[0] for k, _ in refs} == {"figures", "report", "stats", "record"}
+    for key, name in refs:
+        bad = json.loads(json.dumps(cfg))
+        node, parts = bad, key.split(".")
+        for part in parts[:-1]:
+            node = node[int(part)] if isinstance(node, list) else node[part]
+        last = int(parts[-1]) if isinstance(node, list) else parts[-1]
+        if isinstance(node[last], list):  # a [name, label] pair
+            node[last][0] = "no_such_experiment"
+        else:
+            node[last] = "no_such_experiment"
+        with pytest.raises(ConfigError, match=rf"config key {key}: 'no_such_experiment' is not an experiment"):
+            g2p.validate.validate(bad)
+    deleted = g2p.config.load(["preset=quick", "~experiment.delay"])
+    assert "delay" not in deleted["experiment"]
+    assert ("figures.experiments.error_vs_delay", "delay") in g2p.validate.experiment_refs(deleted)
+    with pytest.raises(ConfigError, match=r"or one deleted by ~experiment.NAME \(\['delay'\]\)"):
+        g2p.config.load(["preset=quick", "~experiment.delay", "figures.experiments.error_vs_delay=dealy"])
 
 
 def test_there_are_at_least_60_refused_configurations():

@@ -6,7 +6,7 @@ summaries to record, so the default set is defined in one place: conf/record/def
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -106,6 +106,18 @@ def _check(rc: Mapping[str, Any]) -> None:
     mc = rc["max_conditions"]
     if mc is not None and (not isinstance(mc, int) or isinstance(mc, bool) or mc < 1):
         raise RecordError(f"config key record.max_conditions: {mc!r}; allowed: null (all) or an integer >= 1")
+
+
+def region(cfg: Mapping[str, Any]) -> tuple[Sequence[float], Sequence[float]]:
+    """The (hip_range, knee_range) of `record.babbling.region_task`, the task outlined on the
+    babbling recording's coverage view."""
+    name = cfg["record"]["babbling"]["region_task"]
+    task = cfg["task"].get(name) if isinstance(name, str) else None
+    if not task or "hip_range" not in task or "knee_range" not in task:
+        have = sorted(n for n, t in cfg["task"].items() if "hip_range" in t and "knee_range" in t)
+        raise RecordError(f"config key record.babbling.region_task: {name!r} is not a task with a hip_range and a "
+                          f"knee_range; allowed: {have}")
+    return task["hip_range"], task["knee_range"]
 
 
 @dataclass(frozen=True)

@@ -54,7 +54,7 @@ from g2p.record.run import (
     palette_rgb,
     rrd_stream,
 )
-from g2p.record.settings import RecordError
+from g2p.record.settings import RecordError, region
 
 COVERAGE = "coverage"
 LOSS = "loss"
@@ -90,13 +90,7 @@ def _rest_chassis(leg: Leg) -> np.ndarray:
 
 def _region(cfg: Mapping[str, Any]) -> np.ndarray:
     """The outlined task region: the configured task's hip_range x knee_range, as a closed strip."""
-    name = cfg["record"]["babbling"]["region_task"]
-    task = cfg["task"].get(name, {})
-    if "hip_range" not in task or "knee_range" not in task:
-        have = sorted(n for n, t in cfg["task"].items() if "hip_range" in t and "knee_range" in t)
-        raise RecordError(f"config key record.babbling.region_task: {name!r} has no hip_range and knee_range; "
-                          f"allowed: {have}")
-    (h0, h1), (k0, k1) = task["hip_range"], task["knee_range"]
+    (h0, h1), (k0, k1) = region(cfg)
     return np.array([[h0, k0], [h1, k0], [h1, k1], [h0, k1], [h0, k0]], float)
 
 

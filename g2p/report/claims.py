@@ -589,6 +589,12 @@ def _check_cl_map(cfg: Mapping[str, Any], p: Mapping[str, Any], where: str) -> N
         raise ConfigError(f"config key {where}.test: {p['test']!r} is not a test the statistics stage runs; "
                           f"allowed: one of stats.tests {list(tests)}")
     conf.controllers(p["sd_controllers"], f"{where}.sd_controllers")
+    study = (cfg.get("experiment") or {}).get((cfg.get("stats") or {}).get("experiment"))
+    if study is not None and study.get("rows"):  # the maps the statistics compare (stats.experiment is checked on its own)
+        maps = sorted({str(r[1]) for r in study.get("rows") or []})
+        if p["cl_map"] not in maps:
+            raise ConfigError(f"config key {where}.cl_map: {p['cl_map']!r} is not a map of experiment "
+                              f"{cfg['stats']['experiment']}'s rows; allowed: {maps}")
 
 
 def _sd_check(ctx: Context, r: Mapping[str, Any], cl_map: str, who: str) -> Check:

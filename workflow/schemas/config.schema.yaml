@@ -162,7 +162,8 @@ properties:
     required: [duration, switch_probability, initial_level, drop_samples, plant]
     properties:
       duration: {$ref: "#/$defs/positive", description: "s of babbling"}
-      switch_probability: {$ref: "#/$defs/fraction", description: "per step, per muscle"}
+      switch_probability: {type: number, exclusiveMinimum: 0, maximum: 1,
+                           description: "a probability per step and muscle in (0, 1]: 0 would hold initial_level for the whole babbling, no motion to learn from"}
       initial_level: {$ref: "#/$defs/fraction", description: "activation before the first switch"}
       drop_samples: {$ref: "#/$defs/index"}
       plant: {$ref: "#/$defs/name"}
