@@ -5,7 +5,9 @@ Register new ones with `@register("name")`; `load(name, rng=..., dt=..., **param
 The pipeline reads `experiment.<name>.task` and `task_params` from conf/ and calls `load`.
 `length(name, dt=..., rng=..., **params)` is a run's number of samples, the one place the
 pipeline asks it (sizing jobs, validating delays): from the task's own `length=` function when
-it registered one (no reference built), else by building the reference.
+it registered one (no reference built), else by building the reference. `extent(name, **params)`
+bounds the desired angles the same way, from the task's `extent=` function (the config's
+validation refuses a task asking for angles beyond the plant's joint range).
 """
 
 from __future__ import annotations
@@ -16,15 +18,22 @@ import numpy as np
 
 TaskFn = Callable[..., np.ndarray]
 LengthFn = Callable[..., int]
+# (the parameter that sets it, joint 0 hip / 1 knee, lowest, highest desired angle in rad)
+Extent = tuple[str, int, float, float]
+ExtentFn = Callable[..., list[Extent]]
 _REGISTRY: dict[str, TaskFn] = {}
 _LENGTHS: dict[str, LengthFn] = {}
+_EXTENTS: dict[str, ExtentFn] = {}
 
 
-def register(name: str, length: LengthFn | None = None) -> Callable[[TaskFn], TaskFn]:
+def register(name: str, length: LengthFn | None = None, extent: ExtentFn | None = None) -> Callable[[TaskFn], TaskFn]:
     """Decorator: make a trajectory function available to `load` and the pipeline.
 
     `length(dt=..., **params) -> int`, optional: the number of samples the task returns for these
-    parameters, computed without building it (a test checks it against the built reference)."""
+    parameters, computed without building it (a test checks it against the built reference).
+    `extent(**params) -> [(param, joint, low, high), ...]`, optional: bounds of the desired angles
+    of every reference these parameters can give, each with the parameter that sets it (a test
+    checks the built references lie within them)."""
 
     def wrap(fn: TaskFn) -> TaskFn:
         if name in _REGISTRY and _REGISTRY[name] is not fn:
@@ -32,9 +41,17 @@ def register(name: str, length: LengthFn | None = None) -> Callable[[TaskFn], Ta
         _REGISTRY[name] = fn
         if length is not None:
             _LENGTHS[name] = length
+        if extent is not None:
+            _EXTENTS[name] = extent
         return fn
 
     return wrap
+
+
+def extent(name: str, **params) -> list[Extent] | None:
+    """Bounds of task `name`'s desired angles for `params` (`register`'s `extent`), or None when
+    the task registered none (its references are then only checked as the runs play them)."""
+    return _EXTENTS[name](**params) if name in _EXTENTS else None
 
 
 def names() -> tuple[str, ...]:
@@ -139,7 +156,14 @@ def _cyclical_length(*, dt: float, period: float, cycles: int, n_features: int, 
     return (n * samples_per_side(float(period), dt, n) - 1) * int(cycles)
 
 
-@register("cyclical", length=_cyclical_length)
+def _cyclical_extent(*, features: str | list[float], hip_amplitude: float, knee_amplitude: float, **_) -> list[Extent]:
+    # hip = f sin(theta) A_hip, knee = -(1 - f cos(theta)) / 2 A_knee, f in [0, 1] (random: up to 1)
+    top = 1.0 if isinstance(features, str) else float(max(features, default=0.0))
+    h, k = abs(float(hip_amplitude)) * top, abs(float(knee_amplitude))
+    return [("hip_amplitude", 0, -h, h), ("knee_amplitude", 1, -k * (1.0 + top) / 2.0, -k * (1.0 - top) / 2.0)]
+
+
+@register("cyclical", length=_cyclical_length, extent=_cyclical_extent)
 def cyclical(
     *,
     rng: np.random.Generator,
@@ -178,7 +202,12 @@ def _p2p_length(*, dt: float, n_targets: int, hold: float, **_) -> int:
     return int(n_targets) * _hold_steps(hold, dt)
 
 
-@register("point_to_point", length=_p2p_length)
+def _p2p_extent(*, hip_range: list[float], knee_range: list[float], **_) -> list[Extent]:
+    return [("hip_range", 0, float(min(hip_range)), float(max(hip_range))),
+            ("knee_range", 1, float(min(knee_range)), float(max(knee_range)))]
+
+
+@register("point_to_point", length=_p2p_length, extent=_p2p_extent)
 def point_to_point(
     *,
     rng: np.random.Generator,
@@ -210,7 +239,11 @@ def _posture_length(*, dt: float, phases: list[dict], **_) -> int:
     return sum(_phase_steps(phases, dt))
 
 
-@register("posture", length=_posture_length)
+def _posture_extent(*, phases: list[dict], **_) -> list[Extent]:
+    return [(f"phases.{i}.angles", j, float(a), float(a)) for i, ph in enumerate(phases) for j, a in enumerate(ph["angles"])]
+
+
+@register("posture", length=_posture_length, extent=_posture_extent)
 def posture(*, rng: np.random.Generator, dt: float, phases: list[dict]) -> np.ndarray:
     """Piecewise-constant postures: each phase holds `angles` (hip, knee) for `duration` s."""
     del rng  # deterministic task

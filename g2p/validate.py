@@ -441,6 +441,31 @@ def _check_experiment(cfg: dict, name: str, exp: dict, variants, registered) -> 
             key = swept if sw and sw["param"] == "delay" else "controller.delay"
             raise ConfigError(f"config key {key}: delay {delay} steps is beyond the run of {n} steps of {where} "
                               f"trial {trial} (allowed: 0..{n - 2})")
+        _check_extent(cfg, name, trial)
+
+
+def _check_extent(cfg: dict, name: str, trial: int) -> None:
+    """The desired angles of trial `trial` lie within the joint ranges of the experiment's plant: a
+    reference the leg cannot reach measures the joint stop, not the controller (tasks that register
+    no `extent` are checked only as their runs play)."""
+    from g2p.plant import Leg
+    from g2p.plant.model import JOINTS
+
+    exp = cfg["experiment"][name]
+    params = task_params(cfg, name, trial)
+    try:
+        bounds = tasks.extent(exp["task"], **params)
+    except (ValueError, TypeError, KeyError) as exc:
+        raise ConfigError(f"config key {_where(cfg, name, _blame(exc, params), trial)}: {exc}") from exc
+    limits = Leg.load(exp["plant"], cfg["plant"]).joint_limits
+    for param, j, low, high in bounds or []:
+        lo, hi = limits[j]
+        if low < lo or high > hi:
+            key = _where(cfg, name, param.split(".")[0], trial) + param[len(param.split(".")[0]):]
+            raise ConfigError(f"config key {key}: experiment {name} trial {trial} asks the {JOINTS[j]} for desired "
+                              f"angles in [{low + 0.0:.6g}, {high + 0.0:.6g}] rad, beyond its joint range [{lo:.6g}, {hi:.6g}] "
+                              f"rad on plant {exp['plant']}; allowed: task parameters whose desired angles stay "
+                              f"within the joint range")
 
 
 def _section_checks(cfg: dict) -> None:

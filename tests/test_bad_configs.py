@@ -289,6 +289,44 @@ def test_arithmetic_run_lengths_equal_the_built_references(quick_cfg, name, tria
         assert g2p.validate.run_length(quick_cfg, name, trial) == reference(quick_cfg, name, trial)[0].shape[0]
 
 
+@pytest.mark.parametrize("task, params", [
+    ("cyclical", {}), ("cyclical", {"features": "ones"}), ("cyclical", {"features": [0.2, 0.9, 0.0, 0.5]}),
+    ("cyclical", {"hip_amplitude": 0.3, "knee_amplitude": 1.0, "period": 1.0}),
+    ("point_to_point", {}), ("point_to_point", {"hip_range": [-0.2, 0.4], "knee_range": [-1.0, -0.5]}),
+    ("posture", {})])
+def test_task_extents_bound_the_built_references(cfg, task, params):
+    """Each built-in task's `extent` (what the validation compares with the joint ranges) holds
+    every reference the task builds, on many generators, and is attained up to the cycle's spokes."""
+    p = {**cfg["task"][task], **params}
+    bounds = tasks.extent(task, **p)
+    assert {j for _, j, _, _ in bounds} == {0, 1}
+    spans = {j: (min(b[2] for b in bounds if b[1] == j), max(b[3] for b in bounds if b[1] == j)) for j in (0, 1)}
+    for seed in range(20):
+        q = tasks.load(task, rng=np.random.default_rng(seed), dt=cfg["plant"]["timestep"], **p)
+        for j, (low, high) in spans.items():
+            assert low - 1e-12 <= q[:, j].min() and q[:, j].max() <= high + 1e-12, (task, j, low, high)
+    if task != "cyclical" or params.get("features") == "ones":  # random spokes reach their bound only as f -> 1
+        for j, (low, high) in spans.items():
+            reached = max(q[:, j].max() - q[:, j].min(), 1e-12) / max(high - low, 1e-12)
+            assert reached > 0.8 or task == "point_to_point", (task, j, reached)
+
+
+@pytest.mark.parametrize("override, key, joint", [
+    ("task.cyclical.hip_amplitude=1.2", "task.cyclical.hip_amplitude", "hip"),
+    ("task.cyclical.knee_amplitude=1.6", "task.cyclical.knee_amplitude", "knee"),
+    ("task.point_to_point.hip_range=[-1.0,1.1]", "task.point_to_point.hip_range", "hip"),
+    ("+experiment.point_to_point.task_params.knee_range=[-1.0,0.2]", "experiment.point_to_point.task_params.knee_range", "knee"),
+    ("task.posture.phases=[{duration:1.0,angles:[0.5,0.3]}]", "task.posture.phases.0.angles", "knee"),
+    ("experiment.cycle_period.trial_sweep={param:hip_amplitude,start:0.5,stop:1.5}", "experiment.cycle_period.trial_sweep.stop", "hip"),
+])
+def test_desired_angles_beyond_the_joint_range_are_refused(override, key, joint, in_tmp_dir):
+    with pytest.raises(ConfigError) as err:
+        g2p.config.load(["preset=quick", override])
+    msg = str(err.value)
+    assert msg.startswith(f"config key {key}"), msg
+    assert f"asks the {joint} for desired angles" in msg and "beyond its joint range" in msg, msg
+
+
 def test_user_task_parameters_are_checked_against_its_signature(cfg):
     name = "toy_line_for_validation"
     if name not in tasks.names():

@@ -4,7 +4,8 @@ description: >
   unknown key is an error wherever it is and whatever its `+` prefix. Every `number` is finite
   (g2p.validate refuses NaN and infinities). g2p.validate adds the checks a schema cannot
   express: registered tasks and their signatures, plant variants, run lengths against delays,
-  sampleable cycle periods, and each section's own settings (report, stats, record).
+  desired angles against the joint ranges, the experiments other sections name, sampleable cycle
+  periods, and each section's own settings (report, stats, record).
   A new key is one entry here (and its value in conf/).
 type: object
 additionalProperties: false
