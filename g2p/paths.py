@@ -70,6 +70,12 @@ def recording_summary(experiment: str) -> str:
     return f"{RECORDINGS}/{experiment}/summary.rrd"
 
 
+def recording_digest(recording: str | Path) -> str:
+    """The SHA-256 of a recording, written beside it (`sha256sum -c` reads it): a Rerun file has
+    no checksum over its data, so this is what finds a damaged one."""
+    return f"{recording}.sha256"
+
+
 def robustness_root(seed: int | str) -> str:
     """The working directory of seed `seed`'s study in `snakemake robustness` (every path above, under it)."""
     return f"{DATA}/robustness/seed_{seed}"

@@ -48,9 +48,14 @@ def register(name: str, length: LengthFn | None = None, extent: ExtentFn | None 
     return wrap
 
 
+def has_extent(name: str) -> bool:
+    """Whether task `name` registered an `extent` function."""
+    return name in _EXTENTS
+
+
 def extent(name: str, **params) -> list[Extent] | None:
     """Bounds of task `name`'s desired angles for `params` (`register`'s `extent`), or None when
-    the task registered none (its references are then only checked as the runs play them)."""
+    the task registered none (the validation then measures the references it builds)."""
     return _EXTENTS[name](**params) if name in _EXTENTS else None
 
 
@@ -240,7 +245,7 @@ def _posture_length(*, dt: float, phases: list[dict], **_) -> int:
 
 
 def _posture_extent(*, phases: list[dict], **_) -> list[Extent]:
-    return [(f"phases.{i}.angles", j, float(a), float(a)) for i, ph in enumerate(phases) for j, a in enumerate(ph["angles"])]
+    return [(f"phases.{i}.angles.{j}", j, float(a), float(a)) for i, ph in enumerate(phases) for j, a in enumerate(ph["angles"])]
 
 
 @register("posture", length=_posture_length, extent=_posture_extent)

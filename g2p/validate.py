@@ -94,11 +94,12 @@ def experiment_refs(cfg: Mapping[str, Any]) -> list[tuple[str, Any]]:
 
     def listed(key: str, v: Any, first: bool = False) -> None:
         if isinstance(v, (list, tuple)):
-            refs.extend((f"{key}.{i}", x[0] if first and isinstance(x, (list, tuple)) and x else x)
+            refs.extend((f"{key}.{i}.0", x[0]) if first and isinstance(x, (list, tuple)) and x else (f"{key}.{i}", x)
                         for i, x in enumerate(v))
 
     fig = cfg.get("figures") or {}
     refs += [(f"figures.experiments.{f}", n) for f, n in (fig.get("experiments") or {}).items()]
+    refs += [(f"figures.sample_runs.{n}", n) for n in (fig.get("sample_runs") or {})]  # keyed by experiment
     for key in ("refinement_curves", "last_refinement_box"):
         listed(f"figures.{key}", fig.get(key))
     across = (fig.get("across_tasks") or {}).get("refinement") or {}
@@ -441,31 +442,42 @@ def _check_experiment(cfg: dict, name: str, exp: dict, variants, registered) -> 
             key = swept if sw and sw["param"] == "delay" else "controller.delay"
             raise ConfigError(f"config key {key}: delay {delay} steps is beyond the run of {n} steps of {where} "
                               f"trial {trial} (allowed: 0..{n - 2})")
-        _check_extent(cfg, name, trial)
+    _check_extent(cfg, name)
 
 
-def _check_extent(cfg: dict, name: str, trial: int) -> None:
-    """The desired angles of trial `trial` lie within the joint ranges of the experiment's plant: a
-    reference the leg cannot reach measures the joint stop, not the controller (tasks that register
-    no `extent` are checked only as their runs play)."""
+def _check_extent(cfg: dict, name: str) -> None:
+    """The desired angles of every trial lie within the joint ranges of the experiment's plant: a
+    reference the leg cannot reach measures the joint stop, not the controller. From the task's
+    `extent` for each trial (trials differ only by the sweep); a task that registered none has
+    the references of its first and last trial built and measured."""
+    from g2p.experiments.spec import reference
     from g2p.plant import Leg
     from g2p.plant.model import JOINTS
 
     exp = cfg["experiment"][name]
-    params = task_params(cfg, name, trial)
-    try:
-        bounds = tasks.extent(exp["task"], **params)
-    except (ValueError, TypeError, KeyError) as exc:
-        raise ConfigError(f"config key {_where(cfg, name, _blame(exc, params), trial)}: {exc}") from exc
     limits = Leg.load(exp["plant"], cfg["plant"]).joint_limits
-    for param, j, low, high in bounds or []:
-        lo, hi = limits[j]
-        if low < lo or high > hi:
-            key = _where(cfg, name, param.split(".")[0], trial) + param[len(param.split(".")[0]):]
-            raise ConfigError(f"config key {key}: experiment {name} trial {trial} asks the {JOINTS[j]} for desired "
-                              f"angles in [{low + 0.0:.6g}, {high + 0.0:.6g}] rad, beyond its joint range [{lo:.6g}, {hi:.6g}] "
-                              f"rad on plant {exp['plant']}; allowed: task parameters whose desired angles stay "
-                              f"within the joint range")
+    if tasks.has_extent(exp["task"]):  # arithmetic: every trial (they differ only by the sweep)
+        trials = range(int(exp["trials"])) if exp["trial_sweep"] else [0]
+    else:  # built: the two ends of the sweep
+        trials = sorted({0, int(exp["trials"]) - 1})
+    for trial in trials:
+        params = task_params(cfg, name, trial)
+        try:
+            bounds = tasks.extent(exp["task"], **params)
+            if bounds is None:  # measured on the built reference: blamed on the experiment
+                q = reference(cfg, name, trial)[0][:, [0, 3]]
+                bounds = [(None, j, float(q[:, j].min()), float(q[:, j].max())) for j in range(len(JOINTS))]
+        except (ValueError, TypeError, KeyError) as exc:
+            raise ConfigError(f"config key {_where(cfg, name, _blame(exc, params), trial)}: {exc}") from exc
+        for param, j, low, high in bounds:
+            lo, hi = limits[j]
+            if low < lo or high > hi:
+                head = None if param is None else param.split(".")[0]
+                key = _where(cfg, name, head, trial) + ("" if param is None else param[len(head):])
+                raise ConfigError(f"config key {key}: experiment {name} trial {trial} asks the {JOINTS[j]} for "
+                                  f"desired angles in [{low + 0.0:.6g}, {high + 0.0:.6g}] rad, beyond its joint range "
+                                  f"[{lo:.6g}, {hi:.6g}] rad on plant {exp['plant']}; allowed: task parameters whose "
+                                  f"desired angles stay within [{lo:.6g}, {hi:.6g}]")
 
 
 def _section_checks(cfg: dict) -> None:
@@ -475,10 +487,22 @@ def _section_checks(cfg: dict) -> None:
 
         load_settings(cfg)
     if "stats" in cfg:
-        from g2p.analysis.stats_settings import load_settings as stats_settings
+        _stats_checks(cfg)
+    if "record" in cfg:
+        from g2p.record.settings import RecordError, region, sample_set
 
-        st = stats_settings(cfg)
-        _one_of(st.experiment, cfg["experiment"], "stats.experiment", "a configured experiment")
+        try:
+            sample_set(cfg)
+            region(cfg)
+        except RecordError as exc:
+            raise ConfigError(str(exc)) from exc
+
+
+def _stats_checks(cfg: dict) -> None:
+    from g2p.analysis.stats_settings import load_settings as stats_settings
+
+    st = stats_settings(cfg)
+    if st.experiment in cfg["experiment"]:  # else deleted by ~experiment.NAME (_experiment_names): no statistics
         # The statistics compare (controller, map) rows at each refinement: a refinement study's.
         studies = sorted(n for n, e in cfg["experiment"].items() if e.get("kind") == "refinement")
         _one_of(st.experiment, studies, "stats.experiment", "a refinement experiment (the pairs compare its rows)")
@@ -488,11 +512,3 @@ def _section_checks(cfg: dict) -> None:
                 if (arm.controller, arm.map) not in rows:
                     raise ConfigError(f"config key stats.pairs[{i}].{side}: ({arm.controller}, {arm.map}) is not a row of "
                                       f"experiment {st.experiment}; allowed: {sorted(rows)}")
-    if "record" in cfg:
-        from g2p.record.settings import RecordError, region, sample_set
-
-        try:
-            sample_set(cfg)
-            region(cfg)
-        except RecordError as exc:
-            raise ConfigError(str(exc)) from exc

@@ -4,6 +4,7 @@ is written only by a run that holds the lock; the library refuses bad arguments 
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -177,12 +178,12 @@ BAD = [
     ("figures.sample_learner=99", "figures.sample_learner"),   # quick: 2 learners
     # a misspelt experiment, map or task name elsewhere would drop a figure, claim or outline silently
     ("figures.experiments.error_vs_delay=dealy", "figures.experiments.error_vs_delay"),
-    ("figures.learners.experiments=[[cyclcal,label]]", "figures.learners.experiments.0"),
+    ("figures.learners.experiments=[[cyclcal,label]]", "figures.learners.experiments.0.0"),
     ("report.side_by_side.tasks=[cyclical,gantri]", "report.side_by_side.tasks.1"),
     ("report.claims.delay_robust.experiment=delays", "report.claims.delay_robust.experiment"),
     ("report.claims.closed_beats_open.experiments=[cyclical,p2p]", "report.claims.closed_beats_open.experiments.1"),
     ("report.claims.cl_map_better.cl_map=closed_map", "report.claims.cl_map_better.cl_map"),
-    ("record.sample.summaries=[cyclical,delai]", "record.sample"),
+    ("record.sample.summaries=[cyclical,delai]", "record.sample.summaries.1"),
     ("record.babbling.region_task=cyclical", "record.babbling.region_task"),
     ("babbling.switch_probability=0", "babbling.switch_probability"),
     # gains, amplitudes, seeds: the physically or numerically allowed ranges
@@ -223,15 +224,23 @@ def test_every_key_naming_an_experiment_refuses_a_misspelt_name_and_tolerates_a_
     the name of an experiment the overrides deleted (its figure, claim or table is left out)."""
     cfg = g2p.config.load(["preset=quick"])
     refs = g2p.validate.experiment_refs(cfg)
-    assert len(refs) >= 30 and {k.split(".")[0] for k, _ in refs} == {"figures", "report", "stats", "record"}
+    # every kind of such setting the config has (list positions as #, claim ids and figure names as *)
+    kinds = {re.sub(r"\.\d+", ".#", re.sub(r"^(report\.claims|figures\.experiments|figures\.sample_runs)\.[a-z_]+",
+                                           r"\1.*", k)) for k, _ in refs}
+    assert kinds == {"figures.experiments.*", "figures.sample_runs.*", "figures.refinement_curves.#",
+                     "figures.last_refinement_box.#", "figures.across_tasks.refinement.experiment",
+                     "figures.across_tasks.experiments.#.#", "figures.learners.experiments.#.#",
+                     "report.claims.*.experiment", "report.claims.*.experiments.#", "report.side_by_side.tasks.#",
+                     "report.side_by_side.cycle_period", "stats.experiment", "record.sample.refinement.#"}, kinds
     for key, name in refs:
         bad = json.loads(json.dumps(cfg))
         node, parts = bad, key.split(".")
         for part in parts[:-1]:
             node = node[int(part)] if isinstance(node, list) else node[part]
         last = int(parts[-1]) if isinstance(node, list) else parts[-1]
-        if isinstance(node[last], list):  # a [name, label] pair
-            node[last][0] = "no_such_experiment"
+        if key.startswith("figures.sample_runs."):  # keyed by the experiment's name
+            node["no_such_experiment"] = node.pop(last)
+            key = "figures.sample_runs.no_such_experiment"
         else:
             node[last] = "no_such_experiment"
         with pytest.raises(ConfigError, match=rf"config key {key}: 'no_such_experiment' is not an experiment"):
@@ -241,6 +250,16 @@ def test_every_key_naming_an_experiment_refuses_a_misspelt_name_and_tolerates_a_
     assert ("figures.experiments.error_vs_delay", "delay") in g2p.validate.experiment_refs(deleted)
     with pytest.raises(ConfigError, match=r"or one deleted by ~experiment.NAME \(\['delay'\]\)"):
         g2p.config.load(["preset=quick", "~experiment.delay", "figures.experiments.error_vs_delay=dealy"])
+    # the statistics' own experiment deleted: no statistics (the workflow skips them), no error
+    assert "switched_maps" not in g2p.config.load(["preset=quick", "~experiment.switched_maps"])["experiment"]
+    # a deleted experiment in the recordings' lists is left out of the recordings
+    from g2p.record.settings import sample_set
+
+    kept = g2p.config.load(["preset=quick", "~experiment.delay", "record.sample.evaluation=[cyclical,delay]",
+                            "record.sample.summaries=[delay,gantry]"])
+    sample = sample_set(kept)
+    assert [n for n, _, _ in sample.runs if n in ("cyclical", "delay")] == ["cyclical"]
+    assert sample.summaries == ("gantry",)
 
 
 def test_there_are_at_least_60_refused_configurations():
@@ -316,7 +335,7 @@ def test_task_extents_bound_the_built_references(cfg, task, params):
     ("task.cyclical.knee_amplitude=1.6", "task.cyclical.knee_amplitude", "knee"),
     ("task.point_to_point.hip_range=[-1.0,1.1]", "task.point_to_point.hip_range", "hip"),
     ("+experiment.point_to_point.task_params.knee_range=[-1.0,0.2]", "experiment.point_to_point.task_params.knee_range", "knee"),
-    ("task.posture.phases=[{duration:1.0,angles:[0.5,0.3]}]", "task.posture.phases.0.angles", "knee"),
+    ("task.posture.phases=[{duration:1.0,angles:[0.5,0.3]}]", "task.posture.phases.0.angles.1", "knee"),
     ("experiment.cycle_period.trial_sweep={param:hip_amplitude,start:0.5,stop:1.5}", "experiment.cycle_period.trial_sweep.stop", "hip"),
 ])
 def test_desired_angles_beyond_the_joint_range_are_refused(override, key, joint, in_tmp_dir):
@@ -331,9 +350,9 @@ def test_user_task_parameters_are_checked_against_its_signature(cfg):
     name = "toy_line_for_validation"
     if name not in tasks.names():
         @tasks.register(name)
-        def toy(*, rng, dt, duration, slope=1.0):
+        def toy(*, rng, dt, duration, slope=0.25):
             t = np.arange(int(round(duration / dt))) * dt
-            return np.stack([slope * t, -t], axis=1)
+            return np.stack([slope * t, -0.5 * t], axis=1)
 
     exp = dict(cfg["experiment"]["cyclical"], task=name, task_params={"duration": 2.0}, task_stream=None)
     cfg["experiment"] = {"toy": exp}
@@ -342,6 +361,11 @@ def test_user_task_parameters_are_checked_against_its_signature(cfg):
     cfg["task"][name] = {}
     g2p.validate._semantic_checks(cfg)  # the toy task is built (trial 0 and the last) and fits
     assert g2p.validate.run_length(cfg, "toy", 0) == 400
+    # A task without an `extent` has its references built and measured against the joint range.
+    exp["task_params"] = {"duration": 2.0, "slope": 1.0}
+    with pytest.raises(ConfigError, match=r"config key experiment\.toy: experiment toy trial 0 asks the hip for desired "
+                                          r"angles in \[0, 1\.995\] rad, beyond its joint range"):
+        g2p.validate._semantic_checks(cfg)
     exp["task_params"] = {"duration": 2.0, "slop": 3}
     with pytest.raises(ConfigError, match=r"config key experiment\.toy\.task_params\.slop is not a parameter of task "
                                           r"'toy_line_for_validation'; allowed: \['duration', 'slope'\]"):

@@ -7,6 +7,7 @@ forward kinematics written out from shared/spec/plant.md, independent of MuJoCo.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -432,6 +433,46 @@ def test_cli_records_from_a_data_folder(quick_cfg, tmp_path, capsys, monkeypatch
     out = tmp_path / "reports" / "recordings" / "posture" / "trial_0.rrd"
     assert out.exists() and str(out.relative_to(tmp_path)) in capsys.readouterr().out
     assert resolve_target(str(out), data) == out
+    # A damaged recording is refused by `g2p view` and the screenshot before any viewer starts,
+    # naming the file, and is left as it is: cut short anywhere (Rerun's own check misses the last
+    # 32 bytes), emptied, another file under its name, or one byte changed anywhere (which Rerun's
+    # decoding does not always notice: its SHA-256, written beside it, does).
+    from g2p import paths
+    from g2p.artifacts.parquet import CorruptArtifactError
+    from g2p.cli import main as g2p_main
+    from g2p.record.screenshot import main as screenshot_main
+
+    whole = out.read_bytes()
+    digest = Path(paths.recording_digest(out))
+    assert digest.read_text().split() == [hashlib.sha256(whole).hexdigest(), out.name]
+
+    def flipped(at: int) -> bytes:
+        b = bytearray(whole)
+        b[at] ^= 0x01
+        return bytes(b)
+
+    cases = [(whole[: len(whole) // 2], "it does not end in a Rerun footer"), (whole[:-2], "it does not end in a Rerun footer"),
+             (whole[:-40], "it does not end in a Rerun footer"), (b"", "it does not end in a Rerun footer"),
+             (b"not a recording at all" * 10, "it does not end in a Rerun footer")]
+    cases += [(flipped(at), "its SHA-256 is not the one written beside it") for at in (0, len(whole) // 3, len(whole) - 1)]
+    for i, (damaged, why) in enumerate(cases):
+        bad = tmp_path / f"damaged_{i}.rrd"
+        bad.write_bytes(damaged)
+        if why.startswith("its SHA-256"):
+            Path(paths.recording_digest(bad)).write_text(digest.read_text())
+        with pytest.raises(CorruptArtifactError, match=rf"{bad}: {why}"):
+            resolve_target(str(bad), data)
+        assert g2p_main(["view", str(bad), "--data", str(data)]) == 2
+        assert screenshot_main([str(bad), str(tmp_path / "shot.png"), "--data", str(data)]) == 2
+        err = capsys.readouterr().err
+        assert err.count(f"{bad}: {why}") == 2 and "Traceback" not in err, err
+        assert bad.read_bytes() == damaged and not (tmp_path / "shot.png").exists()
+    # Without a digest beside it (a recording from elsewhere), Rerun's decoding is the check.
+    bad = tmp_path / "foreign.rrd"
+    bad.write_bytes(flipped(100))
+    with pytest.raises(CorruptArtifactError, match=rf"{bad}: it is not a whole Rerun recording \(`rerun rrd verify`"):
+        resolve_target(str(bad), data)
+    assert out.read_bytes() == whole and resolve_target(str(out), data) == out
     # --out must name a recording: never another file (the report, say) nor a directory
     report = tmp_path / "report.md"
     report.write_text("the report")
@@ -636,7 +677,7 @@ def test_babbling_recording_poses_the_leg_and_shows_coverage(rcfg, babbling_data
     with pytest.raises(RecordError, match="babbling file .* does not exist"):
         record_babbling(rcfg, tmp_path / "none.parquet", tmp_path / "x.rrd")
     rcfg["record"]["babbling"]["region_task"] = "posture"
-    with pytest.raises(RecordError, match=r"record.babbling.region_task: 'posture' has no hip_range"):
+    with pytest.raises(RecordError, match=r"record.babbling.region_task: 'posture' is not a task with a hip_range and a knee_range"):
         record_babbling(rcfg, path, tmp_path / "x.rrd")
 
 
@@ -727,6 +768,7 @@ def test_a_browser_that_dies_is_an_error_quoting_it_not_a_hang(quick_cfg, tmp_pa
     rec.save(rrd)
     rec.log("x", rr.Scalars(1.0))
     rec.flush()
+    rec.disconnect()  # writes the footer: a whole recording (the screenshot checks it first)
     fake = tmp_path / "fake-browser"
     fake.write_text("#!/bin/sh\necho 'no pipe for me' >&2\nexit 13\n")
     fake.chmod(0o755)

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import copy
 import json
+import os
+from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
@@ -12,7 +14,7 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 import pytest
 
-from g2p.analysis.tables import metrics_from_files
+from g2p.analysis.tables import metrics_from_files, write_metrics
 from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import CorruptArtifactError, read_meta, read_table, write_table
 from g2p.artifacts.runs import SHARED_KEY, read_runs
@@ -113,6 +115,11 @@ def test_shared_runs_are_stored_once_and_read_as_the_experiments_own(cfg, map_fi
     assert_tables_equal(a, b)
     assert set(a[S.EXPERIMENT].to_pylist()) == {"delay"}
     assert sorted(set(a[S.CONDITION].to_pylist())) == ["", "delay=0", "delay=10", "delay=20"]
+    # The metrics file names the shards its runs came from: its own, and those it shares runs of.
+    meta = read_meta(write_metrics([shared], tmp_path / "delay_metrics.parquet", cfg, "delay"))
+    assert json.loads(meta["g2p.sources"]) == [str(shared)]
+    assert json.loads(meta["g2p.shared_sources"]) == [Path(os.path.normpath(c)).as_posix() for c in cyc]
+    assert json.loads(read_meta(write_metrics(cyc, tmp_path / "cyc_metrics.parquet", cfg, "cyclical"))["g2p.shared_sources"]) == []
     # A recording of a trial holds the same legs in the same order (open loop first).
     sel = [[(t.label, [r.n_frames for r in t.runs]) for t in load_tracks([p], "delay", 1, learner=1).tracks]
            for p in (shared, full)]

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -253,9 +254,12 @@ def write_metrics(raw_paths: Sequence[str | Path], out: str | Path, cfg: dict | 
     metrics = metrics_from_files(raw_paths, cfg, name)
     metas = [read_meta(p) for p in raw_paths]
     steps = sum(int(m.get("g2p.physics_steps", 0)) for m in metas)
+    # The other experiments' shards its shared runs were read from (their steps are counted there).
+    layouts = [layout(p) for p in raw_paths]
+    shared = list(dict.fromkeys(Path(os.path.normpath(s.file)).as_posix() for lay in layouts if lay for s in lay.shared))
     meta = {"g2p.config_hash": metas[0].get("g2p.config_hash", ""), "g2p.seed": metas[0].get("g2p.seed", ""),
             "g2p.versions": metas[0].get("g2p.versions", "{}"), "g2p.physics_steps": str(steps),
-            "g2p.sources": json.dumps([str(p) for p in raw_paths])}
+            "g2p.sources": json.dumps([str(p) for p in raw_paths]), "g2p.shared_sources": json.dumps(shared)}
     n_div = int(pc.sum(metrics[S.DIVERGED]).as_py() or 0)
     print(f"{metrics.num_rows} runs, {n_div} diverged, {steps} physics steps")
     return write_table(metrics, out, meta)

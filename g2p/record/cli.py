@@ -12,10 +12,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+from g2p.artifacts.parquet import CorruptArtifactError
 from g2p.record.logs import shard_paths
 from g2p.record.run import record_run
 from g2p.record.screenshot import serve_command, stop_group, stopped_on_signals, viewer_url
-from g2p.record.settings import RecordError, load_config, run_path, sample_refinements
+from g2p.record.settings import RecordError, load_config, run_path, sample_refinements, verified_recording
 
 
 def record(experiment: str, trial: int, refinement: int | None = None, data_dir: str | Path = "data",
@@ -39,7 +40,7 @@ def record(experiment: str, trial: int, refinement: int | None = None, data_dir:
         out = run_path(experiment, trial, refinement, learner=learner)
     elif Path(out).suffix != ".rrd" or Path(out).is_dir():
         raise RecordError(f"--out {str(out)!r}: allowed: a file path ending in .rrd (a recording; an existing "
-                          f".rrd is replaced, nothing else is)")
+                          f".rrd and its .rrd.sha256 are replaced, nothing else is)")
     if refinement is not None:
         refs: list[int] | None = [refinement]
     elif learning:
@@ -73,9 +74,7 @@ def resolve_target(target: str, data_dir: str | Path) -> Path:
     """An existing .rrd as is; EXPERIMENT or EXPERIMENT/TRIAL is recorded first (trial 0 by default)."""
     p = Path(target)
     if p.suffix == ".rrd":
-        if not p.exists():
-            raise RecordError(f"recording {p} does not exist")
-        return p
+        return verified_recording(p)
     name, _, trial = target.partition("/")
     if trial and not trial.isdigit():
         raise RecordError(f"view target {target!r}: the trial after '/' must be an integer, e.g. cyclical/0")
@@ -87,7 +86,7 @@ def view_command(args: argparse.Namespace) -> int:
     try:
         path = resolve_target(args.target, args.data)
         cfg = load_config(args.data)
-    except RecordError as exc:
+    except (RecordError, CorruptArtifactError) as exc:
         print(f"g2p view: {exc}", file=sys.stderr)
         return 2
     cmd = _viewer_command(path, cfg["record"]["view"])

@@ -47,9 +47,9 @@ import pyarrow.compute as pc
 import rerun as rr
 import rerun.blueprint as rrb
 
-from g2p import palette
+from g2p import palette, paths
 from g2p.artifacts import schema as S
-from g2p.artifacts.parquet import read_table, temp_path
+from g2p.artifacts.parquet import read_table, temp_path, write_text
 from g2p.experiments import spec
 from g2p.kinematics import kinematics, velocities_of
 from g2p.metrics import rmse_per_joint
@@ -66,7 +66,8 @@ APP_ID = "g2p"
 @contextlib.contextmanager
 def rrd_stream(out: Path, rec_id: str) -> Iterator[rr.RecordingStream]:
     """A recording saved to a temporary file and renamed to `out` only when the body succeeds,
-    so a failed recording never leaves an empty or partial .rrd behind."""
+    so a failed recording never leaves an empty or partial .rrd behind; then its SHA-256 beside
+    it (`paths.recording_digest`, checked by `settings.verified_recording`)."""
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = temp_path(out)
     rec = rr.RecordingStream(APP_ID, recording_id=rec_id, send_properties=False)
@@ -75,7 +76,10 @@ def rrd_stream(out: Path, rec_id: str) -> Iterator[rr.RecordingStream]:
         yield rec
         rec.flush()
         rec.disconnect()
+        digest, sidecar = settings.file_sha256(tmp), Path(paths.recording_digest(out))
+        sidecar.unlink(missing_ok=True)  # never the old digest beside the new file, were this stopped here
         os.replace(tmp, out)
+        write_text(f"{digest}  {out.name}\n", sidecar)
     finally:
         rec.disconnect()
         if tmp.exists():

@@ -30,7 +30,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from g2p.record.settings import RecordError
+from g2p.record.settings import RecordError, verified_recording
 
 # Chromium flags for a quiet, sandbox-free headless run that talks to nothing but the local viewer.
 _CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
@@ -122,8 +122,7 @@ def screenshot(rrd: str | Path, png: str | Path, cfg: Mapping[str, Any]) -> Path
 
 
 def _screenshot(rrd: Path, png: Path, cfg: Mapping[str, Any]) -> Path:
-    if not rrd.exists():
-        raise RecordError(f"recording {rrd} does not exist")
+    verified_recording(rrd)
     vc = cfg["record"]["view"]
     sc = vc["screenshot"]
     browser = shutil.which(sc["browser"])
@@ -237,9 +236,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     from g2p.record.settings import load_config
 
+    from g2p.artifacts.parquet import CorruptArtifactError
+
     try:
         out = screenshot(args.rrd, args.png, load_config(args.data))
-    except RecordError as exc:
+    except (RecordError, CorruptArtifactError) as exc:
         print(f"screenshot: {exc}", file=sys.stderr)
         return 2
     print(out)

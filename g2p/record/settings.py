@@ -6,6 +6,9 @@ summaries to record, so the default set is defined in one place: conf/record/def
 
 from __future__ import annotations
 
+import hashlib
+import subprocess
+import sys
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,6 +25,52 @@ RECORDINGS_DIR = Path(paths.RECORDINGS)
 
 class RecordError(ValueError):
     """A recording cannot be made (missing or diverged log, bad selection); the message says why."""
+
+
+# A Rerun file ends in a 32-byte trailer: the footer's offset and length, a checksum, this magic
+# and a version. `rerun rrd verify` reads the footer but not its last bytes.
+RRD_TRAILER, RRD_FOOTER_MAGIC = 32, b"RRF2FOOT"
+
+
+def file_sha256(path: str | Path) -> str:
+    with open(path, "rb") as f:
+        return hashlib.file_digest(f, "sha256").hexdigest()
+
+
+def verified_recording(path: str | Path) -> Path:
+    """`path`, an existing .rrd checked whole before any viewer opens it, else CorruptArtifactError
+    naming it: its SHA-256 against the one written beside it (g2p's recordings), its trailer (a
+    file cut short has none) and Rerun's own `rerun rrd verify` (every message decodes)."""
+    from g2p.artifacts.parquet import CorruptArtifactError
+
+    def corrupt(path: Path, what: str) -> CorruptArtifactError:
+        return CorruptArtifactError(f"{path}: {what}. The recording is damaged: make it again (`snakemake --cores all "
+                                    f"all --forcerun {path}` for one of the pipeline's, `g2p record ... --out {path}` "
+                                    f"for one of your own), or copy it again from where it came from")
+
+    path = Path(path)
+    if not path.is_file():
+        raise RecordError(f"recording {path} does not exist")
+    digest = Path(paths.recording_digest(path))
+    if digest.is_file():
+        want = digest.read_text().split()[:1]
+        if want != [file_sha256(path)]:
+            raise corrupt(path, f"its SHA-256 is not the one written beside it in {digest} when it was recorded")
+    size = path.stat().st_size
+    with open(path, "rb") as f:
+        f.seek(max(size - RRD_TRAILER, 0))
+        tail = f.read()
+    offset, length = (int.from_bytes(tail[i:i + 8], "little") for i in (0, 8))
+    if size < RRD_TRAILER or tail[-12:-4] != RRD_FOOTER_MAGIC or offset + length + RRD_TRAILER != size:
+        raise corrupt(path, "it does not end in a Rerun footer (cut short, or not a Rerun recording)")
+    # The `rerun` entry point, which exits non-zero on a failed check (`python -m rerun_cli` does not).
+    cmd = [sys.executable, "-c", "import sys; from rerun_cli.__main__ import main; sys.exit(main())",
+           "rrd", "verify", str(path)]
+    out = subprocess.run(cmd, capture_output=True, encoding="utf-8", errors="replace")
+    if out.returncode != 0:
+        said = " ".join((out.stdout + out.stderr).split())
+        raise corrupt(path, f"it is not a whole Rerun recording (`rerun rrd verify`, exit status {out.returncode}: {said})")
+    return path
 
 
 def _colour(value: Any, where: str, channels: tuple[int, ...] = (3, 4)) -> None:
@@ -47,13 +96,15 @@ def _positive(value: Any, where: str) -> None:
         raise RecordError(f"config key record.{where}: {value!r}; allowed: a number > 0")
 
 
-def _names(value: Any, where: str, allowed: Iterable[str]) -> list[str]:
-    allowed = sorted(allowed)
+def _names(value: Any, where: str, allowed: Iterable[str], configured: Iterable[str]) -> list[str]:
+    """The names of `value` (ALL: every allowed one) that are configured: a name the config does
+    not have is one deleted by ~experiment.NAME (g2p.validate refuses any other), left out."""
+    allowed, configured = sorted(allowed), set(configured)
     if value == ALL:
         return allowed
-    if not isinstance(value, (list, tuple)) or any(v not in allowed for v in value):
+    if not isinstance(value, (list, tuple)) or any(v not in allowed for v in value if v in configured):
         raise RecordError(f"config key record.{where}: {value!r}; allowed: {ALL!r} or a list of {allowed}")
-    return list(value)
+    return [v for v in value if v in configured]
 
 
 def check(cfg: Mapping[str, Any]) -> None:
@@ -159,10 +210,11 @@ def sample_set(cfg: Mapping[str, Any]) -> Sample:
     if s["diverged"] not in ("fail", "skip"):
         raise RecordError(f"config key record.sample.diverged: {s['diverged']!r}; allowed: ['fail', 'skip']")
     sample_learner(cfg)
-    runs = [(n, sample_trial(cfg, n), None) for n in _names(s["evaluation"], "sample.evaluation", _kind(cfg, "evaluation"))]
+    exps = cfg["experiment"]
+    runs = [(n, sample_trial(cfg, n), None) for n in _names(s["evaluation"], "sample.evaluation", _kind(cfg, "evaluation"), exps)]
     runs += [(n, sample_trial(cfg, n), sample_refinements(cfg, n))
-             for n in _names(s["refinement"], "sample.refinement", _kind(cfg, "refinement"))]
-    summaries = _names(s["summaries"], "sample.summaries", cfg["experiment"])
+             for n in _names(s["refinement"], "sample.refinement", _kind(cfg, "refinement"), exps)]
+    summaries = _names(s["summaries"], "sample.summaries", exps, exps)
     return Sample(tuple(runs), tuple(summaries))
 
 

@@ -8,6 +8,7 @@ rule record_run:
         unpack(record_inputs),
     output:
         report(g2p_paths.recording_run("{experiment}", "{trial}"), caption="../report/recording.rst", category="Recordings"),
+        g2p_paths.recording_digest(g2p_paths.recording_run("{experiment}", "{trial}")),
     log:
         "logs/record_run/{experiment}_trial_{trial}.log",
     params:
@@ -30,6 +31,7 @@ rule record_summary:
         g2p_paths.metrics("{experiment}"),
     output:
         report(g2p_paths.recording_summary("{experiment}"), caption="../report/recording.rst", category="Recordings"),
+        g2p_paths.recording_digest(g2p_paths.recording_summary("{experiment}")),
     log:
         "logs/record_summary/{experiment}.log",
     params:
@@ -49,6 +51,7 @@ rule record_babbling:
         g2p_paths.babbling("{duration}", "{seed}", "{inertia}"),
     output:
         report(g2p_paths.recording_babbling("{duration}", "{seed}", "{inertia}"), caption="../report/recording.rst", category="Recordings"),
+        g2p_paths.recording_digest(g2p_paths.recording_babbling("{duration}", "{seed}", "{inertia}")),
     log:
         "logs/record_babbling/babble_{duration}s_{inertia}_seed{seed}.log",
     params:
@@ -70,6 +73,7 @@ rule record_training:
         babbling=main_learner_files("babbling"),
     output:
         report(g2p_paths.recording_training(MAIN_DURATION, MAIN_INERTIA), caption="../report/recording.rst", category="Recordings"),
+        g2p_paths.recording_digest(g2p_paths.recording_training(MAIN_DURATION, MAIN_INERTIA)),
     log:
         "logs/record_training/maps.log",
     params:
