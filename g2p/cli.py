@@ -61,10 +61,9 @@ def _run(args: argparse.Namespace) -> int:
 
         return record_command(args)
     elif args.command == "compare":
-        from g2p import config
-        from g2p.analysis.external import compare_file, format_comparison
+        from g2p.analysis.external import compare_config, compare_file, format_comparison
 
-        cfg = config.load(args.overrides)
+        cfg = compare_config(args.overrides)
         print(format_comparison(compare_file(args.file, cfg), cfg))
     elif args.command == "view":
         from g2p.record.cli import view_command

@@ -87,6 +87,19 @@ def validate(cfg: dict, deleted: Iterable[str] = ()) -> None:
     _section_checks(cfg)
 
 
+def validate_section(cfg: dict, name: str) -> None:
+    """Raise ConfigError for the first value of section `name` the schema refuses (that section
+    alone, for a command that reads nothing else, e.g. `g2p compare` and `stats`)."""
+    full = schema()
+    _finite_everywhere(cfg[name], (name,))
+    sub = {**full["properties"][name], "$defs": full["$defs"]}
+    first = next(jsonschema.Draft202012Validator(sub).iter_errors(cfg[name]), None)
+    if first is not None:
+        first = jsonschema.exceptions.best_match([first])
+        first.path.appendleft(name)
+        raise _schema_error(first)
+
+
 def experiment_refs(cfg: Mapping[str, Any]) -> list[tuple[str, Any]]:
     """(config key, value) of every setting outside `experiment` that names an experiment: the
     figures', the report's claims and side-by-side tables, the statistics' and the recordings'."""

@@ -218,3 +218,70 @@ def test_names_are_trimmed_in_both_layouts_and_the_printout_counts_what_was_left
     assert out[0].split()[1:3] == ["n", "left"]
     closed = [ln.split() for ln in out if ln.startswith("closed") and "anova" in ln]
     assert closed and closed[0][1:3] == ["9", "1"], closed  # 9 paired tasks, 1 with one input only
+
+
+def test_what_a_researcher_hands_it_is_read_or_refused_by_name(cfg, tmp_path, capsys):
+    """The whole class of files a user has: padded headers are trimmed; a spreadsheet, UTF-16 text, a
+    device, a Parquet file whose page checksums fail are refused by name; an input no pair compares
+    is named in the printout, never dropped silently; a NaN in the wide layout names its column."""
+    errs = errors(n=12, seed=3)
+    path = write_csv(tmp_path / "e.csv", errs)
+    text = path.read_text()
+    padded = tmp_path / "padded.csv"
+    padded.write_text(" trial , controller,map , error \n" + text.split("\n", 1)[1])
+    assert compare_file(padded, cfg).equals(compare_file(path, cfg))
+    for name, data, message in [("book.csv", b"PK\x03\x04\x14\x00\x00\x00" + bytes(40), r"holds NUL bytes: a binary file"),
+                                ("utf16.csv", text.encode("utf-16"), r"holds NUL bytes: .* or UTF-16 text"),
+                                ("latin.csv", (text + "0,caf\xe9,ol_map,0.1\n").encode("latin-1"),
+                                 r"byte \d+ is not UTF-8 .*save it as UTF-8")]:
+        (tmp_path / name).write_bytes(data)
+        with pytest.raises(ConfigError, match=rf"{name}: {message}"):
+            compare_file(tmp_path / name, cfg)
+    with pytest.raises(ConfigError, match=r"/dev/null: is not a regular file"):
+        compare_file("/dev/null", cfg)
+    # A Parquet file written with page checksums, one byte of its data changed: refused, not read.
+    t = pa.table({"trial": np.repeat(np.arange(12), 4), "controller": [c for _ in range(12) for c, _, _ in ROWS],
+                  "map": [m for _ in range(12) for _, m, _ in ROWS],
+                  "error": np.stack([errs[(c, m)] for c, m, _ in ROWS], 1).ravel()})
+    pq.write_table(t, tmp_path / "e.parquet", write_page_checksum=True, compression="none")
+    assert compare_file(tmp_path / "e.parquet", cfg).equals(compare_file(path, cfg))
+    raw = bytearray((tmp_path / "e.parquet").read_bytes())
+    at = raw.find(np.float64(t["error"][5].as_py()).tobytes())
+    raw[at] ^= 0x01
+    (tmp_path / "flip.parquet").write_bytes(bytes(raw))
+    with pytest.raises(ConfigError, match=r"flip.parquet: not a readable Parquet table: .*CRC checksum verification failed"):
+        compare_file(tmp_path / "flip.parquet", cfg)
+    # A misspelt input is compared by no pair: the printout names it and its rows.
+    (tmp_path / "typo.csv").write_text(text + "3,closd,ol_map,0.2\n")
+    assert cli_main(["compare", str(tmp_path / "typo.csv"), "stats.n_boot=200"]) == 0
+    assert capsys.readouterr().out.splitlines()[-1] == "left out, compared by no pair (stats.pairs): (closd, ol_map) 1 row(s)"
+    wide = tmp_path / "wide.csv"
+    wide.write_text("trial,open/ol_map,closed/cl_map\n0,0.3,0.1\n1,0.2,nan\n")
+    with pytest.raises(ConfigError, match=r"error is nan at row 1 \(counted from 0 below the header\), column 'closed/cl_map'"):
+        compare_file(wide, cfg)
+
+
+def test_compare_reads_only_the_stats_section_and_bounds_its_bootstrap(tmp_path, capsys):
+    from g2p.analysis.bootstrap import mean_diff, one_level
+    from g2p.analysis.external import compare_config
+
+    path = write_csv(tmp_path / "e.csv", errors(n=15, seed=2))
+    # The pipeline ties stats.tests to the figures and claims; a file's comparison does not.
+    assert cli_main(["compare", str(path), "stats.tests=[paired_t]", "stats.n_boot=200"]) == 0
+    out = capsys.readouterr().out
+    assert "paired_t" in out and "anova" not in out
+    for override, message in [("figures.dpi=3", r"g2p compare reads only the stats section; allowed: stats\.\* overrides"),
+                              ("stats.n_boot=10", r"config key stats\.n_boot: 10; allowed: an integer >= 40"),
+                              ("+stats.nboot=100", r"config key stats\.nboot is not a known key"),
+                              ("stats.n_boot=${nope}", r"config key stats\.n_boot: cannot be resolved")]:
+        with pytest.raises(ConfigError, match=message):
+            compare_config([override])
+        assert cli_main(["compare", str(path), override]) == 2
+        assert "Traceback" not in capsys.readouterr().err
+    # A bootstrap bigger than stats.bootstrap_max_values runs in batches, with the same draws, and says so.
+    rng = np.random.default_rng(0)
+    a, b = rng.random(300), rng.random(300)
+    whole = one_level([a, b], mean_diff, 2000, 0.95, np.random.default_rng(5))
+    assert one_level([a, b], mean_diff, 2000, 0.95, np.random.default_rng(5), max_values=600 * 7) == whole
+    assert cli_main(["compare", str(path), "stats.n_boot=200", "stats.bootstrap_max_values=1000"]) == 0
+    assert "15 trials x 200 resamples, in batches of 1,000 values" in capsys.readouterr().err

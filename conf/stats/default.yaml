@@ -6,6 +6,7 @@ alpha: 0.05                  # significance level the report marks
 ci_level: 0.95               # confidence level of the bootstrap interval of the mean difference
 n_boot: 10000                # bootstrap resamples per pair and refinement (scipy.stats.bootstrap, percentile)
 bootstrap_seed: ${seed}      # one generator per (pair, refinement) is derived from it
+bootstrap_max_values: 20000000  # resampled values one bootstrap holds at once (8 bytes each: 160 MB); a bigger one runs in batches
 tests: [anova_f_oneway, wilcoxon_signed_rank, paired_t]
 wilcoxon:
   zero_method: wilcox        # scipy.stats.wilcoxon: wilcox | pratt | zsplit

@@ -81,12 +81,13 @@ def _percentiles(values: np.ndarray, level: float) -> Interval | None:
 
 
 def one_level(samples: Sequence[np.ndarray], stat: Stat, n_boot: int, level: float, rng: np.random.Generator,
-              paired: bool = True) -> Interval | None:
+              paired: bool = True, max_values: int | None = None) -> Interval | None:
     """Percentile interval of `stat(*samples)` from scipy.stats.bootstrap over the samples' units.
 
     Paired samples (equal lengths, entry i of each the same unit) share one set of indices;
     unpaired samples are resampled independently. None when a sample has fewer than MIN_BOOT
-    units or the interval is not finite.
+    units or the interval is not finite. At most `max_values` resampled values are held at
+    once (scipy's `batch`; None: every resample in one call, as below that size).
     """
     samples = tuple(np.asarray(s, dtype=float) for s in samples)
     if any(s.ndim != 1 for s in samples):
@@ -97,8 +98,10 @@ def one_level(samples: Sequence[np.ndarray], stat: Stat, n_boot: int, level: flo
         raise ValueError(f"paired samples must have equal lengths, got {[s.size for s in samples]}")
     from scipy import stats as sps  # lazily: the workflow's parse imports this module
 
+    per_resample = sum(s.size for s in samples)
+    batch = None if max_values is None or int(n_boot) * per_resample <= max_values else max(1, int(max_values) // per_resample)
     res = sps.bootstrap(samples, stat, n_resamples=int(n_boot), confidence_level=float(level), method=METHOD,
-                        paired=paired and len(samples) > 1, vectorized=True, axis=-1, rng=rng)
+                        paired=paired and len(samples) > 1, vectorized=True, axis=-1, rng=rng, batch=batch)
     lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
     return (lo, hi) if np.isfinite(lo) and np.isfinite(hi) else None
 

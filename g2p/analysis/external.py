@@ -20,8 +20,10 @@ e.g. the 50 last-refinement errors of each row of experiment 10. Every configure
 
 from __future__ import annotations
 
+import json
 import math
-from collections.abc import Mapping
+import sys
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -42,6 +44,7 @@ LAYOUTS = (f"long: columns {list(COLUMNS)} (and optionally {REFINEMENT!r}); wide
            f"'controller/map', e.g. 'closed/cl_map', and optionally {TRIAL!r} and {REFINEMENT!r}")
 
 
+UNUSED_KEY = "g2p.unused_inputs"  # compare_file's table: the file's inputs no pair compares, with their row counts
 MAX_ERROR = 2 * math.pi  # rad: no joint-angle RMSE exceeds a full turn (a larger value is degrees, or not an error)
 
 
@@ -52,11 +55,23 @@ def _row(i: int) -> str:
 def _read(path: Path) -> pa.Table:
     if path.is_dir():
         raise ConfigError(f"{path}: is a directory; allowed: a .csv or .parquet table of per-trial errors")
-    if not path.is_file():
+    if not path.exists():
         raise ConfigError(f"{path}: no such file; allowed: a .csv or .parquet table of per-trial errors")
+    if not path.is_file():
+        raise ConfigError(f"{path}: is not a regular file (a device, pipe or socket); allowed: a .csv or .parquet "
+                          f"table of per-trial errors")
     if path.suffix.lower() == ".csv":
         from pyarrow import csv
 
+        raw = path.read_bytes()
+        if b"\0" in raw:
+            raise ConfigError(f"{path}: holds NUL bytes: a binary file (a spreadsheet, an archive) or UTF-16 text, not "
+                              f"a CSV; allowed: a UTF-8 CSV table (a spreadsheet saves one as 'CSV UTF-8')")
+        try:
+            raw.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise ConfigError(f"{path}: byte {exc.start} is not UTF-8 ({raw[max(exc.start - 10, 0):exc.start + 10]!r}); "
+                              f"allowed: a UTF-8 CSV table (save it as UTF-8, not Latin-1 or a code page)") from None
         try:
             # Only an empty cell is missing: 'nan', 'NaN' and 'inf' stay numbers (refused below as not
             # finite), so a NaN-marked run is never taken for a run that is absent.
@@ -69,15 +84,16 @@ def _read(path: Path) -> pa.Table:
         import pyarrow.parquet as pq
 
         try:
-            table = pq.read_table(path)
+            table = pq.read_table(path, page_checksum_verification=True)  # a file written with checksums is checked
         except (pa.ArrowInvalid, OSError) as exc:
             raise ConfigError(f"{path}: not a readable Parquet table: {exc}") from None
     else:
         raise ConfigError(f"{path}: suffix {path.suffix!r}; allowed: .csv or .parquet")
     try:
-        names = list(table.column_names)
+        names = [c.strip() for c in table.column_names]  # ' trial ' is trial, as ' open' is open in a cell
     except UnicodeDecodeError:
         raise ConfigError(f"{path}: its column names are not UTF-8; allowed: UTF-8 names") from None
+    table = table.rename_columns(names)
     twice = sorted({c for c in names if names.count(c) > 1})
     if twice:
         raise ConfigError(f"{path}: columns {twice} appear more than once; allowed: each column once")
@@ -136,7 +152,7 @@ def _wide(path: Path, table: pa.Table, inputs: list[str]) -> dict[str, pa.Array]
         trial = trial.to_numpy()
     else:
         trial = np.arange(n, dtype=np.int64)
-    trials, controllers, maps, errors, rows = [], [], [], [], []
+    trials, controllers, maps, errors, rows, columns = [], [], [], [], [], []
     for name in inputs:
         controller, map_ = (part.strip() for part in name.split("/"))
         col = _column(path, table, name, pa.float64())
@@ -148,9 +164,11 @@ def _wide(path: Path, table: pa.Table, inputs: list[str]) -> dict[str, pa.Array]
         maps += [map_] * int(keep.sum())
         errors.append(col.to_numpy(zero_copy_only=False)[keep])
         rows.append(np.flatnonzero(keep))
+        columns += [name] * int(keep.sum())
     out = {TRIAL: pa.array(np.concatenate(trials), pa.int64()), CONTROLLER: pa.array(controllers, pa.string()),
            MAP: pa.array(maps, pa.string()), ERROR: pa.array(np.concatenate(errors), pa.float64())}
     out["_row"] = pa.array(np.concatenate(rows), pa.int64())
+    out["_column"] = pa.array(columns, pa.string())
     return out
 
 
@@ -168,8 +186,12 @@ def read_errors(path: str | Path) -> pa.Table:
     if unknown:
         raise ConfigError(f"{path}: columns {unknown} are not part of a layout (has {names}); allowed layouts: {LAYOUTS}")
     out = _wide(path, table, inputs) if inputs else _long(path, table)
-    row = out.pop("_row", None)
+    row, column = out.pop("_row", None), out.pop("_column", None)
     row = np.arange(len(out[ERROR])) if row is None else row.to_numpy()  # the file's row of each error
+
+    def at(i: int) -> str:  # where error i is in the file
+        return _row(int(row[i])) + ("" if column is None else f", column {column[i].as_py()!r}")
+
     if REFINEMENT in names:
         ref = _column(path, table, REFINEMENT, pa.int64())
         _no_nulls(path, ref, REFINEMENT)
@@ -186,11 +208,11 @@ def read_errors(path: str | Path) -> pa.Table:
     err = t[ERROR].to_numpy()
     bad = np.flatnonzero(~np.isfinite(err))
     if bad.size:
-        raise ConfigError(f"{path}: error is {err[bad[0]]} at {_row(int(row[bad[0]]))}; allowed: finite errors in rad "
+        raise ConfigError(f"{path}: error is {err[bad[0]]} at {at(bad[0])}; allowed: finite errors in rad "
                           "(leave out a run that diverged: an empty cell in the wide layout)")
     bad = np.flatnonzero((err < 0) | (err > MAX_ERROR))
     if bad.size:
-        raise ConfigError(f"{path}: error is {err[bad[0]]} at {_row(int(row[bad[0]]))}; allowed: a tracking error "
+        raise ConfigError(f"{path}: error is {err[bad[0]]} at {at(bad[0])}; allowed: a tracking error "
                           f"(an RMSE of joint angles) in rad, 0..{MAX_ERROR:.4g} (values in degrees must be converted)")
     keys = list(zip(*(t[c].to_pylist() for c in (REFINEMENT, TRIAL, CONTROLLER, MAP))))
     seen: set = set()
@@ -201,6 +223,30 @@ def read_errors(path: str | Path) -> pa.Table:
             raise ConfigError(f"{path}: {_row(int(row[i]))} repeats {what} {shown}; allowed: one error per task and input")
         seen.add(k)
     return t
+
+
+def compare_config(overrides: Sequence[str] = ()) -> dict:
+    """The config `g2p compare` reads: conf/'s with the overrides, which may set only `stats.*`
+    keys, and only the `stats` section checked (schema and its own rules): the pipeline's checks
+    that tie it to an experiment's rows, the figures or the claims do not apply to a file."""
+    from g2p import config
+    from g2p import validate as checks
+
+    for o in overrides:
+        key = o.lstrip("+~").split("=", 1)[0]
+        if not key.startswith("stats."):
+            raise ConfigError(f"override {o!r}: g2p compare reads only the stats section; allowed: stats.* overrides "
+                              f"(e.g. stats.n_boot=2000, stats.tests=[paired_t])")
+    from omegaconf.errors import OmegaConfBaseException
+
+    try:
+        cfg = config.to_dict(config.compose_config(list(overrides)))
+    except OmegaConfBaseException as exc:  # an interpolation that cannot be resolved
+        raise ConfigError(f"config key {getattr(exc, 'full_key', None) or '?'}: cannot be resolved "
+                          f"({str(exc).splitlines()[0]}); allowed: a value, or an interpolation of an existing key") from exc
+    checks.validate_section(cfg, "stats")
+    load_settings(cfg)
+    return cfg
 
 
 def compare_file(path: str | Path, cfg: Mapping[str, Any]) -> pa.Table:
@@ -232,6 +278,10 @@ def compare_file(path: str | Path, cfg: Mapping[str, Any]) -> pa.Table:
             b = np.array([err[(r, tr, *need[1])] for tr in trials])
             only = len(has[0] | has[1]) - len(trials)
             rng = streams.rng(settings.bootstrap_seed, "compare_bootstrap", i, r)
+            if 2 * len(trials) * settings.n_boot > settings.bootstrap_max_values:  # long work: say what runs
+                print(f"compare: pair {pair.id}" + (f", refinement {r}" if len(refinements) > 1 else "") +
+                      f": {len(trials)} trials x {settings.n_boot} resamples, in batches of "
+                      f"{settings.bootstrap_max_values:,} values", file=sys.stderr, flush=True)
             rows += compare_paired(a, b, pair.a, pair.b, settings, rng, pair_id=pair.id, refinement=r,
                                    last_refinement=r == refinements[-1], n_dropped=only,
                                    dropped=f"{only} trial(s) with only one of the two inputs" if only else "")
@@ -239,7 +289,10 @@ def compare_file(path: str | Path, cfg: Mapping[str, Any]) -> pa.Table:
         if not done:
             raise ConfigError(f"{path}: pair {pair.id!r}: no trial has an error under both {need[0]} and {need[1]}"
                               + (" at the same refinement" if len(refinements) > 1 else ""))
-    return pa.Table.from_pylist(rows, schema=S.STATS_SCHEMA)
+    used = {(a.controller, a.map) for p in settings.pairs for a in (p.a, p.b)}
+    unused = {x: sum(1 for _, _, c, m in err if (c, m) == x) for x in inputs if x not in used}
+    out = pa.Table.from_pylist(rows, schema=S.STATS_SCHEMA)
+    return out.replace_schema_metadata({UNUSED_KEY: json.dumps([[c, m, n] for (c, m), n in unused.items()])})
 
 
 def format_comparison(table: pa.Table, cfg: Mapping[str, Any]) -> str:
@@ -262,4 +315,8 @@ def format_comparison(table: pa.Table, cfg: Mapping[str, Any]) -> str:
         lines.append(f"{r[S.PAIR_ID]:<34} {ref}{r[S.N_PAIRS]:>5} {r[S.N_DROPPED]:>8} {r[S.MEAN_A]:>8.4f} {r[S.MEAN_B]:>8.4f} {diff:>28} "
                      f"{r[S.TEST]:<20} {r[S.STATISTIC]:>10.4g} {r[S.P_VALUE]:>11.4e} "
                      f"{'' if pub is None else f'{pub:.4e}':>11}  {r[S.EFFECT_SIZE_NAME]} {r[S.EFFECT_SIZE]:.3g}{note}")
+    unused = json.loads((table.schema.metadata or {}).get(UNUSED_KEY.encode(), b"[]"))
+    if unused:  # a misspelt input, or one the configured pairs do not compare
+        lines.append("left out, compared by no pair (stats.pairs): " + ", ".join(
+            f"({c}, {m}) {n} row(s)" for c, m, n in unused))
     return "\n".join(lines)

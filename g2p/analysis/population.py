@@ -55,10 +55,11 @@ class Estimate:
 
 
 def estimate(stat: Stat, learners: np.ndarray, trials: np.ndarray, arrays: Sequence[np.ndarray], n_boot: int,
-             level: float, rng: np.random.Generator) -> Estimate:
+             level: float, rng: np.random.Generator, max_values: int | None = None) -> Estimate:
     """`stat` of per-unit arrays (one entry per (learner, trial) unit, all aligned), with its interval.
 
-    Crossed units get `crossed_bootstrap`; otherwise a one-level (paired) bootstrap over units.
+    Crossed units get `crossed_bootstrap`; otherwise a one-level (paired) bootstrap over units,
+    holding at most `max_values` resampled values at once (None: all).
     """
     learners, trials = np.asarray(learners, dtype=int), np.asarray(trials, dtype=int)
     arrays = [np.asarray(a, dtype=float) for a in arrays]
@@ -69,7 +70,8 @@ def estimate(stat: Stat, learners: np.ndarray, trials: np.ndarray, arrays: Seque
         g = grid(learners, trials, arrays)
         return Estimate(crossed_point(g, stat), crossed_bootstrap(g, stat, n_boot, level, rng), CROSSED, n_l, n_t)
     value = float(stat(*(a[None, :] for a in arrays), axis=-1)[0])
-    return Estimate(value, one_level(arrays, stat, n_boot, level, rng, paired=True), NESTED, n_l, n_t)
+    return Estimate(value, one_level(arrays, stat, n_boot, level, rng, paired=True, max_values=max_values),
+                    NESTED, n_l, n_t)
 
 
 @dataclass(frozen=True)

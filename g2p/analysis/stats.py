@@ -155,7 +155,8 @@ def compare_paired(a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndar
     d = a - b
     mean_a, mean_b = (float(a.mean()), float(b.mean())) if n else (math.nan, math.nan)
     learners, trials = units if units is not None else (np.zeros(n, dtype=int), np.arange(n))
-    est = estimate(mean_diff, learners, trials, [a, b], settings.n_boot, settings.ci_level, rng)
+    est = estimate(mean_diff, learners, trials, [a, b], settings.n_boot, settings.ci_level, rng,
+                   max_values=settings.bootstrap_max_values)
     ci = est.ci or (math.nan, math.nan)
     if n == 0:
         lower = ""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -38,6 +39,11 @@ class Pair:
     published_anova_p: float | None = None   # the authors' stored results
 
 
+def tail_resamples(level: Any) -> int:
+    """The fewest resamples whose percentile interval at `level` has a resample beyond each end."""
+    return math.ceil(2.0 / (1.0 - float(level))) if isinstance(level, (int, float)) and 0 < level < 1 else 1
+
+
 @dataclass(frozen=True)
 class Settings:
     """conf/stats, validated."""
@@ -47,6 +53,7 @@ class Settings:
     alpha: float
     ci_level: float
     n_boot: int
+    bootstrap_max_values: int
     bootstrap_seed: int
     tests: tuple[str, ...]
     zero_method: str
@@ -58,8 +65,8 @@ class Settings:
     @classmethod
     def from_config(cls, stats: Mapping[str, Any]) -> Settings:
         """Validate the `stats` config section; ConfigError names the key and what is allowed."""
-        need = ("experiment", "metric", "alpha", "ci_level", "n_boot", "bootstrap_seed", "tests", "wilcoxon",
-                "labels", "pairs")
+        need = ("experiment", "metric", "alpha", "ci_level", "n_boot", "bootstrap_seed", "bootstrap_max_values", "tests",
+                "wilcoxon", "labels", "pairs")
         missing = [k for k in need if k not in stats]
         if missing:
             raise ConfigError(f"config keys {['stats.' + k for k in missing]} are missing (conf/stats/default.yaml)")
@@ -67,10 +74,12 @@ class Settings:
             v = stats[key]
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v < 1:
                 raise ConfigError(f"config key stats.{key}: {v!r}; allowed: a number strictly between 0 and 1")
-        for key, low in (("n_boot", 1), ("bootstrap_seed", 0)):
+        # A percentile interval needs a resample in each tail: n_boot >= 2 / (1 - ci_level).
+        for key, low in (("n_boot", tail_resamples(stats["ci_level"])), ("bootstrap_seed", 0), ("bootstrap_max_values", 1)):
             v = stats[key]
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
-                raise ConfigError(f"config key stats.{key}: {v!r}; allowed: an integer >= {low}")
+                why = f" (a {stats['ci_level']:g} percentile interval needs a resample beyond each end)" if key == "n_boot" else ""
+                raise ConfigError(f"config key stats.{key}: {v!r}; allowed: an integer >= {low}{why}")
         if stats["metric"] not in METRIC_COLUMNS:
             raise ConfigError(f"config key stats.metric: {stats['metric']!r}; allowed: {list(METRIC_COLUMNS)}")
         tests = tuple(stats["tests"])
@@ -106,6 +115,7 @@ class Settings:
             pairs.append(Pair(str(p["id"]), arms[0], arms[1], None if pub is None else float(pub)))
         settings = cls(experiment=str(stats["experiment"]), metric=str(stats["metric"]), alpha=float(stats["alpha"]),
                        ci_level=float(stats["ci_level"]), n_boot=int(stats["n_boot"]),
+                       bootstrap_max_values=int(stats["bootstrap_max_values"]),
                        bootstrap_seed=int(stats["bootstrap_seed"]), tests=tests, zero_method=w["zero_method"],
                        wilcoxon_method=w["method"], controller_labels=dict(labels["controller"]),
                        map_labels=dict(labels["map"]), pairs=tuple(pairs))

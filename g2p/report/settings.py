@@ -11,6 +11,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from g2p.analysis.stats_settings import tail_resamples
 from g2p.config import ConfigError
 from g2p.report.checks import Bootstrap
 
@@ -121,8 +122,10 @@ def load_settings(cfg: Mapping[str, Any]) -> Settings:
         raise ConfigError("config has no `report` section; add `- report: claims` to conf/config.yaml defaults")
     rep = cfg["report"]
     boot = _need(rep, "bootstrap", "report")
-    bootstrap = Bootstrap(integer(_need(boot, "n_boot", "report.bootstrap"), "report.bootstrap.n_boot", 1),
-                          _level(_need(boot, "ci_level", "report.bootstrap"), "report.bootstrap.ci_level"))
+    level = _level(_need(boot, "ci_level", "report.bootstrap"), "report.bootstrap.ci_level")
+    # A percentile interval needs a resample beyond each end: n_boot >= 2 / (1 - ci_level).
+    bootstrap = Bootstrap(integer(_need(boot, "n_boot", "report.bootstrap"), "report.bootstrap.n_boot",
+                                  tail_resamples(level)), level)
     seed = integer(_need(boot, "seed", "report.bootstrap"), "report.bootstrap.seed", 0)
     entries = _need(rep, "claims", "report")
     if not isinstance(entries, Mapping) or not entries:

@@ -366,6 +366,7 @@ properties:
       ci_level: {$ref: "#/$defs/level"}
       n_boot: {$ref: "#/$defs/n_boot"}
       bootstrap_seed: {$ref: "#/$defs/seed_word"}
+      bootstrap_max_values: {$ref: "#/$defs/count", description: "resampled values a bootstrap holds at once"}
       tests: {$ref: "#/$defs/names"}
       wilcoxon:
         type: object
