@@ -232,7 +232,7 @@ def test_every_key_naming_an_experiment_refuses_a_misspelt_name_and_tolerates_a_
                      "figures.across_tasks.experiments.#.#", "figures.learners.experiments.#.#",
                      "report.claims.*.experiment", "report.claims.*.experiments.#", "report.side_by_side.tasks.#",
                      "report.side_by_side.cycle_period", "stats.experiment", "record.sample.refinement.#"}, kinds
-    for key, name in refs:
+    for key, _ in refs:
         bad = json.loads(json.dumps(cfg))
         node, parts = bad, key.split(".")
         for part in parts[:-1]:

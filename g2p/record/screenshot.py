@@ -234,9 +234,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("png")
     parser.add_argument("--data", default="data", help="pipeline data folder (for its config snapshot)")
     args = parser.parse_args(argv)
-    from g2p.record.settings import load_config
-
     from g2p.artifacts.parquet import CorruptArtifactError
+    from g2p.record.settings import load_config
 
     try:
         out = screenshot(args.rrd, args.png, load_config(args.data))
