@@ -168,12 +168,9 @@ def to_dict(cfg: Any) -> dict:
     return OmegaConf.to_container(cfg, resolve=True) if OmegaConf.is_config(cfg) else cfg
 
 
-def load(overrides: Iterable[str] = (), conf_dir: Path | str | None = None) -> dict:
-    """The resolved, validated configuration as a plain dict.
-
-    `conf_dir` replaces conf/ (a project of your own with extra experiments); the modules in
-    `task_modules` are imported first, so tasks they register are known to the validation.
-    """
+def resolved(overrides: Iterable[str] = (), conf_dir: Path | str | None = None) -> dict:
+    """conf/ (or `conf_dir`) composed with the overrides and resolved to a plain dict, not yet
+    validated (`load` validates it whole; a command reading one section checks only that)."""
     conf_dir = Path(conf_dir) if conf_dir else CONF_DIR
     if not (conf_dir / "config.yaml").is_file():
         raise ConfigError(f"conf_dir {str(conf_dir)!r} has no config.yaml")
@@ -181,13 +178,22 @@ def load(overrides: Iterable[str] = (), conf_dir: Path | str | None = None) -> d
 
     _check_deletions(_override_list(overrides))
     try:
-        cfg = to_dict(compose_config(overrides, conf_dir))
+        return to_dict(compose_config(overrides, conf_dir))
     except OmegaConfBaseException as exc:  # e.g. an interpolation that cannot be resolved
         key = getattr(exc, "full_key", None) or "?"
         culprits = [o for o in _override_list(overrides) if "${" in o]
         raise ConfigError(f"config key {key}: cannot be resolved ({type(exc).__name__}: "
                           f"{str(exc).splitlines()[0]})" + (f", after the overrides {culprits}" if culprits else "")
                           + "; allowed: a value, or an interpolation of an existing key such as ${seed}") from exc
+
+
+def load(overrides: Iterable[str] = (), conf_dir: Path | str | None = None) -> dict:
+    """The resolved, validated configuration as a plain dict.
+
+    `conf_dir` replaces conf/ (a project of your own with extra experiments); the modules in
+    `task_modules` are imported first, so tasks they register are known to the validation.
+    """
+    cfg = resolved(overrides, conf_dir)
     import_task_modules(cfg)
     validate(cfg, deleted=[o.split("=", 1)[0][len("~experiment."):] for o in _override_list(overrides)
                            if o.startswith("~experiment.")])

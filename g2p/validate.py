@@ -76,12 +76,7 @@ def validate(cfg: dict, deleted: Iterable[str] = ()) -> None:
     """Raise ConfigError for the first bad value, naming its key and what is allowed. `deleted`:
     the experiments the overrides removed (`~experiment.NAME`), which other sections may still
     name (their figures, claims and tables are then left out)."""
-    # The first error in the schema's section order (sources such as babbling before main_map,
-    # which interpolates them), narrowed to its most specific part.
-    _finite_everywhere(cfg)
-    first = next(jsonschema.Draft202012Validator(schema()).iter_errors(cfg), None)
-    if first is not None:
-        raise _schema_error(jsonschema.exceptions.best_match([first]))
+    _schema_check(cfg, schema())
     _experiment_names(cfg, set(deleted))
     _semantic_checks(cfg)
     _section_checks(cfg)
@@ -91,12 +86,18 @@ def validate_section(cfg: dict, name: str) -> None:
     """Raise ConfigError for the first value of section `name` the schema refuses (that section
     alone, for a command that reads nothing else, e.g. `g2p compare` and `stats`)."""
     full = schema()
-    _finite_everywhere(cfg[name], (name,))
-    sub = {**full["properties"][name], "$defs": full["$defs"]}
-    first = next(jsonschema.Draft202012Validator(sub).iter_errors(cfg[name]), None)
+    _schema_check(cfg[name], {**full["properties"][name], "$defs": full["$defs"]}, (name,))
+
+
+def _schema_check(node: Any, sub: dict, path: tuple = ()) -> None:
+    """The first value of `node` (at `path` in the config) that is not finite or that schema
+    `sub` refuses: the first error in the schema's section order (sources such as babbling before
+    main_map, which interpolates them), narrowed to its most specific part."""
+    _finite_everywhere(node, path)
+    first = next(jsonschema.Draft202012Validator(sub).iter_errors(node), None)
     if first is not None:
         first = jsonschema.exceptions.best_match([first])
-        first.path.appendleft(name)
+        first.path.extendleft(reversed(path))
         raise _schema_error(first)
 
 
@@ -469,15 +470,17 @@ def _check_extent(cfg: dict, name: str) -> None:
 
     exp = cfg["experiment"][name]
     limits = Leg.load(exp["plant"], cfg["plant"]).joint_limits
-    if tasks.has_extent(exp["task"]):  # arithmetic: every trial (they differ only by the sweep)
+    arithmetic = tasks.has_extent(exp["task"])
+    if arithmetic:  # every trial (they differ only by the sweep)
         trials = range(int(exp["trials"])) if exp["trial_sweep"] else [0]
     else:  # built: the two ends of the sweep
         trials = sorted({0, int(exp["trials"]) - 1})
     for trial in trials:
         params = task_params(cfg, name, trial)
         try:
-            bounds = tasks.extent(exp["task"], **params)
-            if bounds is None:  # measured on the built reference: blamed on the experiment
+            if arithmetic:
+                bounds = tasks.extent(exp["task"], **params)
+            else:  # measured on the built reference: blamed on the experiment
                 q = reference(cfg, name, trial)[0][:, [0, 3]]
                 bounds = [(None, j, float(q[:, j].min()), float(q[:, j].max())) for j in range(len(JOINTS))]
         except (ValueError, TypeError, KeyError) as exc:

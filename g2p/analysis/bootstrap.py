@@ -80,6 +80,14 @@ def _percentiles(values: np.ndarray, level: float) -> Interval | None:
     return float(lo), float(hi)
 
 
+def batch_size(per_resample: int, n_boot: int, max_values: int | None) -> int | None:
+    """Resamples per batch so that at most `max_values` resampled values are held at once; None
+    (all in one call) when they fit, or without a bound."""
+    if max_values is None or int(n_boot) * per_resample <= max_values:
+        return None
+    return max(1, int(max_values) // per_resample)
+
+
 def one_level(samples: Sequence[np.ndarray], stat: Stat, n_boot: int, level: float, rng: np.random.Generator,
               paired: bool = True, max_values: int | None = None) -> Interval | None:
     """Percentile interval of `stat(*samples)` from scipy.stats.bootstrap over the samples' units.
@@ -98,8 +106,7 @@ def one_level(samples: Sequence[np.ndarray], stat: Stat, n_boot: int, level: flo
         raise ValueError(f"paired samples must have equal lengths, got {[s.size for s in samples]}")
     from scipy import stats as sps  # lazily: the workflow's parse imports this module
 
-    per_resample = sum(s.size for s in samples)
-    batch = None if max_values is None or int(n_boot) * per_resample <= max_values else max(1, int(max_values) // per_resample)
+    batch = batch_size(sum(s.size for s in samples), n_boot, max_values)
     res = sps.bootstrap(samples, stat, n_resamples=int(n_boot), confidence_level=float(level), method=METHOD,
                         paired=paired and len(samples) > 1, vectorized=True, axis=-1, rng=rng, batch=batch)
     lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)

@@ -23,6 +23,7 @@ from __future__ import annotations
 import json
 import math
 import sys
+from collections import Counter
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -32,6 +33,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 from g2p import streams
+from g2p.analysis.bootstrap import batch_size
 from g2p.analysis.stats import OK, compare_paired
 from g2p.analysis.stats_settings import ANOVA, load_settings
 from g2p.artifacts import schema as S
@@ -237,13 +239,7 @@ def compare_config(overrides: Sequence[str] = ()) -> dict:
         if not key.startswith("stats."):
             raise ConfigError(f"override {o!r}: g2p compare reads only the stats section; allowed: stats.* overrides "
                               f"(e.g. stats.n_boot=2000, stats.tests=[paired_t])")
-    from omegaconf.errors import OmegaConfBaseException
-
-    try:
-        cfg = config.to_dict(config.compose_config(list(overrides)))
-    except OmegaConfBaseException as exc:  # an interpolation that cannot be resolved
-        raise ConfigError(f"config key {getattr(exc, 'full_key', None) or '?'}: cannot be resolved "
-                          f"({str(exc).splitlines()[0]}); allowed: a value, or an interpolation of an existing key") from exc
+    cfg = config.resolved(list(overrides))
     checks.validate_section(cfg, "stats")
     load_settings(cfg)
     return cfg
@@ -278,7 +274,7 @@ def compare_file(path: str | Path, cfg: Mapping[str, Any]) -> pa.Table:
             b = np.array([err[(r, tr, *need[1])] for tr in trials])
             only = len(has[0] | has[1]) - len(trials)
             rng = streams.rng(settings.bootstrap_seed, "compare_bootstrap", i, r)
-            if 2 * len(trials) * settings.n_boot > settings.bootstrap_max_values:  # long work: say what runs
+            if batch_size(2 * len(trials), settings.n_boot, settings.bootstrap_max_values):  # long work: say so
                 print(f"compare: pair {pair.id}" + (f", refinement {r}" if len(refinements) > 1 else "") +
                       f": {len(trials)} trials x {settings.n_boot} resamples, in batches of "
                       f"{settings.bootstrap_max_values:,} values", file=sys.stderr, flush=True)
@@ -290,7 +286,8 @@ def compare_file(path: str | Path, cfg: Mapping[str, Any]) -> pa.Table:
             raise ConfigError(f"{path}: pair {pair.id!r}: no trial has an error under both {need[0]} and {need[1]}"
                               + (" at the same refinement" if len(refinements) > 1 else ""))
     used = {(a.controller, a.map) for p in settings.pairs for a in (p.a, p.b)}
-    unused = {x: sum(1 for _, _, c, m in err if (c, m) == x) for x in inputs if x not in used}
+    rows_of = Counter((c, m) for _, _, c, m in err)
+    unused = {x: rows_of[x] for x in inputs if x not in used}
     out = pa.Table.from_pylist(rows, schema=S.STATS_SCHEMA)
     return out.replace_schema_metadata({UNUSED_KEY: json.dumps([[c, m, n] for (c, m), n in unused.items()])})
 

@@ -79,11 +79,13 @@ class CorruptArtifactError(ValueError):
     """An artifact that fails its integrity checks (the message names the file)."""
 
 
-def corrupt(path: str | Path, what: str) -> CorruptArtifactError:
-    return CorruptArtifactError(
-        f"{path}: {what}. The file is damaged (or was not written by this version of g2p): rebuild it and "
-        f"everything computed from it with `snakemake --cores all all --forcerun {path}` (and the run's own "
-        f"--config overrides, if any)")
+def corrupt(path: str | Path, what: str, remedy: str | None = None) -> CorruptArtifactError:
+    """The error for a damaged artifact: `what` is wrong with it, then how to make it again
+    (`remedy`; by default the pipeline's --forcerun)."""
+    remedy = remedy or (f"The file is damaged (or was not written by this version of g2p): rebuild it and everything "
+                        f"computed from it with `snakemake --cores all all --forcerun {path}` (and the run's own "
+                        f"--config overrides, if any)")
+    return CorruptArtifactError(f"{path}: {what}. {remedy}")
 
 
 def _integrity(schema: pa.Schema, meta: Mapping[str, str], rows: int) -> str:

@@ -41,35 +41,34 @@ def verified_recording(path: str | Path) -> Path:
     """`path`, an existing .rrd checked whole before any viewer opens it, else CorruptArtifactError
     naming it: its SHA-256 against the one written beside it (g2p's recordings), its trailer (a
     file cut short has none) and Rerun's own `rerun rrd verify` (every message decodes)."""
-    from g2p.artifacts.parquet import CorruptArtifactError
-
-    def corrupt(path: Path, what: str) -> CorruptArtifactError:
-        return CorruptArtifactError(f"{path}: {what}. The recording is damaged: make it again (`snakemake --cores all "
-                                    f"all --forcerun {path}` for one of the pipeline's, `g2p record ... --out {path}` "
-                                    f"for one of your own), or copy it again from where it came from")
+    from g2p.artifacts.parquet import corrupt
 
     path = Path(path)
     if not path.is_file():
         raise RecordError(f"recording {path} does not exist")
+    remedy = (f"The recording is damaged: make it again (`snakemake --cores all all --forcerun {path}` for one of "
+              f"the pipeline's, `g2p record ... --out {path}` for one of your own), or copy it again from where it "
+              f"came from")
     digest = Path(paths.recording_digest(path))
     if digest.is_file():
         want = digest.read_text().split()[:1]
         if want != [file_sha256(path)]:
-            raise corrupt(path, f"its SHA-256 is not the one written beside it in {digest} when it was recorded")
+            raise corrupt(path, f"its SHA-256 is not the one written beside it in {digest} when it was recorded", remedy)
     size = path.stat().st_size
     with open(path, "rb") as f:
         f.seek(max(size - RRD_TRAILER, 0))
         tail = f.read()
     offset, length = (int.from_bytes(tail[i:i + 8], "little") for i in (0, 8))
     if size < RRD_TRAILER or tail[-12:-4] != RRD_FOOTER_MAGIC or offset + length + RRD_TRAILER != size:
-        raise corrupt(path, "it does not end in a Rerun footer (cut short, or not a Rerun recording)")
+        raise corrupt(path, "it does not end in a Rerun footer (cut short, or not a Rerun recording)", remedy)
     # The `rerun` entry point, which exits non-zero on a failed check (`python -m rerun_cli` does not).
     cmd = [sys.executable, "-c", "import sys; from rerun_cli.__main__ import main; sys.exit(main())",
            "rrd", "verify", str(path)]
     out = subprocess.run(cmd, capture_output=True, encoding="utf-8", errors="replace")
     if out.returncode != 0:
         said = " ".join((out.stdout + out.stderr).split())
-        raise corrupt(path, f"it is not a whole Rerun recording (`rerun rrd verify`, exit status {out.returncode}: {said})")
+        raise corrupt(path, f"it is not a whole Rerun recording (`rerun rrd verify`, exit status {out.returncode}: {said})",
+                      remedy)
     return path
 
 
