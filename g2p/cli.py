@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 
@@ -10,33 +11,44 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="g2p", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
 
-    p = sub.add_parser("demo", help="babble, train a map, run random cyclical tasks open- and closed-loop")
+    p = sub.add_parser("demo", help="babble, train a map, run random cyclical tasks open- and closed-loop "
+                                    "(conf/demo; about half a minute)")
     p.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. seed=3 demo.tasks=10")
 
-    p = sub.add_parser("bench", help="physics and training throughput against mujoco.rollout")
-    p.add_argument("overrides", nargs="*", help="Hydra overrides")
+    p = sub.add_parser("bench", help="physics, evaluation and training throughput against mujoco.rollout and "
+                                     "the FLOP count (conf/bench)")
+    p.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. bench.trials=10")
 
     p = sub.add_parser("record", help="rebuild a Rerun recording (.rrd) of a run from the Parquet logs")
-    p.add_argument("experiment")
-    p.add_argument("--trial", type=int, default=0)
+    p.add_argument("experiment", help="an experiment of the run (conf/experiment), e.g. cyclical")
+    p.add_argument("--trial", type=int, default=0, help="the task (trial) to record; a refinement study's learner "
+                                                         "(default 0)")
     p.add_argument("--learner", type=int, default=None,
                    help="evaluation experiments: which learner's map (default record.sample.learner)")
-    p.add_argument("--refinement", type=int, default=None)
-    p.add_argument("--data", default="data", help="pipeline data folder")
-    p.add_argument("--out", default=None, help="output .rrd path")
+    p.add_argument("--refinement", type=int, default=None,
+                   help="refinement studies: that refinement only (default the sampled ones, record.sample)")
+    p.add_argument("--data", default="data", help="the pipeline's data folder (default data)")
+    p.add_argument("--out", default=None, help="output .rrd path (default the pipeline's, "
+                                               "reports/recordings/EXPERIMENT/trial_N.rrd)")
 
     p = sub.add_parser("compare", help="the paper's statistics (ANOVA, Wilcoxon, paired t) on per-trial errors "
                                        "from a CSV or Parquet file: long (columns trial, controller, map, "
                                        "error) or wide (a column per input, e.g. closed/cl_map), optionally "
                                        "with a refinement column")
-    p.add_argument("file")
+    p.add_argument("file", help="a .csv or .parquet table of per-trial errors (README: the two layouts)")
+    p.add_argument("--unit", default="rad", help="the unit of the file's errors: rad (default) or deg; the "
+                                                 "printout's means and intervals are in it")
     p.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. stats.n_boot=2000")
 
     p = sub.add_parser("view", help="open a recording (or record a run first) in the Rerun viewer")
     p.add_argument("target", help="an .rrd file, or EXPERIMENT[/TRIAL] to record first")
-    p.add_argument("--data", default="data")
+    p.add_argument("--data", default="data", help="the pipeline's data folder, for EXPERIMENT[/TRIAL] (default data)")
 
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra and hasattr(args, "overrides") and not any(x.startswith("-") for x in extra):
+        args.overrides += extra  # overrides after an option: `g2p compare FILE --unit deg stats.n_boot=2000`
+    elif extra:
+        parser.error(f"unrecognized arguments: {' '.join(extra)}")
     from g2p.artifacts.parquet import CorruptArtifactError
     from g2p.config import ConfigError
 
@@ -45,6 +57,9 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigError, CorruptArtifactError) as exc:  # a bad value or a damaged file: say which, no traceback
         print(f"g2p {args.command}: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # the reader stopped early (`g2p compare F | head`): no traceback
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # Python's recipe: nothing left to flush
+        return 1
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -64,7 +79,7 @@ def _run(args: argparse.Namespace) -> int:
         from g2p.analysis.external import compare_config, compare_file, format_comparison
 
         cfg = compare_config(args.overrides)
-        print(format_comparison(compare_file(args.file, cfg), cfg))
+        print(format_comparison(compare_file(args.file, cfg, args.unit), cfg, args.unit))
     elif args.command == "view":
         from g2p.record.cli import view_command
 

@@ -12,7 +12,7 @@ import copy
 import hashlib
 import json
 import re
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -74,19 +74,30 @@ def check_snakemake_config(config: Mapping[str, Any], argv: Sequence[str] = ()) 
                           f"--config overrides='[\"seed=7\", \"preset=quick\"]'")
 
 
-def _unknown_key(exc: Exception) -> ConfigError | None:
-    """Hydra's error for an override of a key that is not in the composed config, restated."""
+TASK_PARAMS = re.compile(r"experiment\.([A-Za-z0-9_]+)\.task_params|task\.([A-Za-z0-9_]+)")  # keys holding a task's parameters
+
+
+def _unknown_key(exc: Exception, task_of: Callable[[str], str | None]) -> ConfigError | None:
+    """Hydra's error for an override of a key that is not in the composed config, restated.
+    `task_of(experiment)`: the task an experiment runs, to tell a misspelt task parameter (refused
+    with the task's parameters) from one that conf/ leaves at the task's default (set it with +)."""
     m = re.search(r"full_key: (\S+)", str(exc.__cause__)) if "To append to your config" in str(exc) else None
     if not m:
         return None
-    from g2p.validate import allowed_keys
+    from g2p.validate import allowed_keys, task_parameters
 
     key = m.group(1)
     parent, _, leaf = key.rpartition(".")
     allowed = allowed_keys(parent)
     if allowed is not None and leaf not in allowed:
         return ConfigError(f"config key {key} is not a known key; allowed keys of {parent or '<root>'}: {allowed}")
-    return ConfigError(f"config key {key} is not set in conf/; to add it, prefix the override with + (+{key}=...)")
+    params = TASK_PARAMS.fullmatch(parent)
+    task = params and (params.group(2) or task_of(params.group(1)))
+    named = task_parameters(task) if task else None
+    if named is not None and leaf not in named:
+        return ConfigError(f"config key {key} is not a parameter of task {task!r}; allowed: {sorted(named)}")
+    why = f" (a parameter of task {task!r}, left at the task's default)" if named is not None else ""
+    return ConfigError(f"config key {key} is not set in conf/{why}; to add it, prefix the override with + (+{key}=...)")
 
 
 def _discover(group: str, conf_dir: Path) -> list[str]:
@@ -142,7 +153,14 @@ def _compose(overrides: list[str], conf_dir: Path) -> DictConfig:
         try:
             cfg = compose("config", overrides=mounts + rest)
         except Exception as exc:  # hydra's own errors name the override
-            raise _unknown_key(exc) or ConfigError(f"cannot apply overrides {rest}: {exc}") from exc
+            def task_of(name: str) -> str | None:  # the experiment's task, composed without the failing override
+                try:
+                    keep = [o for o in rest if not o.lstrip("+~").startswith(f"experiment.{name}.task_params.")]
+                    return str(compose("config", overrides=mounts + keep).experiment[name].task)
+                except Exception:
+                    return None
+
+            raise _unknown_key(exc, task_of) or ConfigError(f"cannot apply overrides {rest}: {exc}") from exc
     return cfg
 
 

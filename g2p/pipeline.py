@@ -30,6 +30,37 @@ def snapshot_config(cfg: Mapping[str, Any], path: str | Path) -> Path:
     return write_text(yaml.safe_dump(dict(cfg), sort_keys=True), Path(path))
 
 
+def changed_keys(a: Any, b: Any, prefix: str = "") -> list[str]:
+    """The dotted keys at which two resolved configs differ (a list or a leaf compared whole)."""
+    if isinstance(a, Mapping) and isinstance(b, Mapping):
+        return [k for key in sorted(set(a) | set(b), key=str)
+                for k in changed_keys(a.get(key), b.get(key), f"{prefix}{key}.")]
+    return [] if a == b else [prefix.rstrip(".") or "<root>"]
+
+
+def earlier_run_note(cfg: Mapping[str, Any], path: str | Path) -> str | None:
+    """What the Snakefile says when the working directory's config snapshot (`path`) is another
+    config's: its outputs are that run's, so a target (a report of it included) needs the same
+    overrides. None when there is no snapshot or it is this config."""
+    path = Path(path)
+    if not path.is_file():
+        return None
+    try:
+        old = yaml.safe_load(path.read_text())
+    except (yaml.YAMLError, UnicodeDecodeError):
+        return f"g2p note: {path} is not readable YAML; the rule config_snapshot writes it again"
+    keys = changed_keys(old, dict(cfg))
+    if not keys:
+        return None
+    by_section: dict[str, list[str]] = {}
+    for k in keys:
+        by_section.setdefault(k.split(".", 1)[0], []).append(k)
+    where = ", ".join(ks[0] if len(ks) == 1 else f"{s} ({len(ks)} keys)" for s, ks in by_section.items())
+    return (f"g2p note: this working directory's outputs were made with another config ({path} differs from this "
+            f"invocation's in {where}). Jobs whose parameters changed will run again; to "
+            f"build on that run or report it (snakemake --report), pass the --config overrides it was run with.")
+
+
 # `pipeline` keys that decide how the work is cut into jobs or run, never what a job writes: left
 # out of every job's params, so that a change reruns no job for them. max_jobs is a guard checked
 # at config load (raising it reruns only the config snapshot and the report); malloc_mmap_threshold

@@ -69,6 +69,8 @@ def allowed_keys(dotted: str) -> list[str] | None:
             return None
         while "$ref" in node:
             node = schema()["$defs"][node["$ref"].rsplit("/", 1)[1]]
+        # null or an object (trial_sweep, closed_sweep): the object's keys
+        node = next((b for b in node.get("oneOf", node.get("anyOf", [])) if "properties" in b), node)
     return sorted(node["properties"]) if node.get("additionalProperties") is False else None
 
 
@@ -161,6 +163,14 @@ def _signature(name: str) -> tuple[set[str], set[str], bool]:
     var = any(p.kind is p.VAR_KEYWORD for p in ps.values())
     named = {k for k, p in ps.items() if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)}
     return named, {k for k in named if ps[k].default is inspect.Parameter.empty}, var
+
+
+def task_parameters(task: str) -> set[str] | None:
+    """The parameters task `task` takes, or None for a task this study lacks or one taking **kwargs."""
+    if task not in tasks._REGISTRY:
+        return None
+    named, _, var = _signature(task)
+    return None if var else named
 
 
 def _check_params(task: str, keys, where: str, sweep: bool = False) -> None:

@@ -163,12 +163,45 @@ def test_the_printed_table_gives_the_published_p_at_the_last_refinement_only(cfg
     assert all(published & set(ln) for ln in anova if ln[1] == "2")
 
 
+def test_errors_in_degrees_give_the_same_statistics_and_print_in_degrees(cfg, tmp_path, capsys):
+    errs = errors(n=12)
+    rad = compare_file(write_csv(tmp_path / "rad.csv", errs), cfg)
+    deg = compare_file(write_csv(tmp_path / "deg.csv", {k: np.degrees(v) for k, v in errs.items()}), cfg, "deg")
+    for a, b in zip(rad.to_pylist(), deg.to_pylist()):  # the rows are in rad either way
+        assert a.keys() == b.keys()
+        for k, v in a.items():
+            assert v == (pytest.approx(b[k], rel=1e-9, abs=1e-15) if isinstance(v, float) else b[k]), k
+    # the option may come before or after the file, the overrides after either
+    assert cli_main(["compare", str(tmp_path / "deg.csv"), "--unit", "deg", "stats.n_boot=200"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].startswith("errors in deg;")
+    row = next(ln.split() for ln in out if "anova_f_oneway" in ln)
+    first = next(r for r in rad.to_pylist() if r["test"] == "anova_f_oneway")
+    assert float(row[3]) == pytest.approx(np.degrees(first["mean_a"]), abs=1e-4)  # the means are printed in degrees
+    # the bound follows the unit: 16.2 is refused in rad, read in degrees; 361 degrees is refused
+    path = tmp_path / "w.csv"
+    for value, unit, ok in (("16.2", "rad", False), ("16.2", "deg", True), ("361", "deg", False)):
+        with open(path, "w", newline="") as f:
+            csv.writer(f).writerows([["open/ol_map", "closed/cl_map", "open/cl_map", "closed/ol_map"]]
+                                    + [[value, "9.1", "12", "10"], ["14", "8", "11", "9.5"], ["15", "8.5", "12.5", "9"]])
+        if ok:
+            assert compare_file(path, cfg, unit).num_rows
+        else:
+            with pytest.raises(ConfigError, match=rf"error is {float(value)} at row 0 .*in {unit}, 0..{360 if unit == 'deg' else 6.283}"):
+                compare_file(path, cfg, unit)
+    assert cli_main(["compare", "--unit", "grad", str(path)]) == 2
+    assert "unit 'grad'; allowed: ['deg', 'rad']" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_:
+        cli_main(["compare", str(path), "--unit", "deg", "stats.n_boot=200", "--bogus"])
+    assert exit_.value.code == 2 and "unrecognized arguments: stats.n_boot=200 --bogus" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("header, row, message", [
     (["trial", "open/ol_map", "speed"], ["0", "0.1", "3"], r"columns \['speed'\] are not part of a layout"),
     (["trial", "open/ol_map", "error"], ["0", "0.1", "0.2"], r"mixes the long layout's columns with input columns"),
     (["trial", "open/ol_map", "closed/cl_map"], ["0", "x", "0.2"], r"column 'open/ol_map' is 'x' at row 0 .*allowed: double"),
     (["trial", "open/ol_map", "closed/cl_map"], ["0", "NaN", "0.2"], r"error is nan at row 0 .*an empty cell in the wide"),
-    (["trial", "open/ol_map", "closed/cl_map"], ["0", "16.2", "9.1"], r"error is 16.2 at row 0 .*in degrees must be converted"),
+    (["trial", "open/ol_map", "closed/cl_map"], ["0", "16.2", "9.1"], r"error is 16.2 at row 0 .*in rad, 0..6.283 \(errors in degrees: --unit deg\)"),
     (["trial", "open/ol_map", "closed/cl_map"], ["0", "", "0.2"], r"column 'open/ol_map' has no value"),
     (["trial", "open/ol_map", "open/ol_map"], ["0", "0.1", "0.2"], r"columns \['open/ol_map'\] appear more than once"),
     (["trial", "open/ol_map", "closed/cl_map"], ["0", "inf", "0.2"], r"error is inf at row 0"),
@@ -215,7 +248,9 @@ def test_names_are_trimmed_in_both_layouts_and_the_printout_counts_what_was_left
     assert compare_file(tmp_path / "spaced.csv", cfg).equals(compare_file(path, cfg))
     assert cli_main(["compare", str(path), "stats.n_boot=200"]) == 0
     out = capsys.readouterr().out.splitlines()
-    assert out[0].split()[1:3] == ["n", "left"]
+    assert out[0].startswith("errors in rad; * p < alpha = 0.05") and out[3].split()[1:3] == ["n", "unpaired"]
+    assert out[1:3] == ["closed_loop_cl_map_vs_ol_map: A = closed loop + CL map, B = closed loop + OL map",
+                        "open_loop_ol_map_vs_cl_map: A = open loop + OL map, B = open loop + CL map"]
     closed = [ln.split() for ln in out if ln.startswith("closed") and "anova" in ln]
     assert closed and closed[0][1:3] == ["9", "1"], closed  # 9 paired tasks, 1 with one input only
 
@@ -273,11 +308,24 @@ def test_compare_reads_only_the_stats_section_and_bounds_its_bootstrap(tmp_path,
     for override, message in [("figures.dpi=3", r"g2p compare reads only the stats section; allowed: stats\.\* overrides"),
                               ("stats.n_boot=10", r"config key stats\.n_boot: 10; allowed: an integer >= 40"),
                               ("+stats.nboot=100", r"config key stats\.nboot is not a known key"),
-                              ("stats.n_boot=${nope}", r"config key stats\.n_boot: cannot be resolved")]:
+                              ("stats.n_boot=${nope}", r"config key stats\.n_boot: cannot be resolved"),
+                              # what names the pipeline's metrics would change nothing here
+                              ("stats.experiment=nosuch", r"stats\.experiment names what the statistics stage reads "
+                                                          r"from the pipeline's metrics; g2p compare reads FILE instead"),
+                              ("stats.metric=forward_travel", r"stats\.metric names what")]:
         with pytest.raises(ConfigError, match=message):
             compare_config([override])
         assert cli_main(["compare", str(path), override]) == 2
         assert "Traceback" not in capsys.readouterr().err
+    # every stats key is either read or refused (a new key has to be decided on)
+    from g2p.analysis.external import NOT_READ, READ
+    assert sorted(READ + NOT_READ) == sorted(config.load([])["stats"])
+    # alpha and the labels change the printout: the * and the legend
+    assert cli_main(["compare", str(path), "stats.n_boot=200", "stats.alpha=1e-300",
+                     "stats.labels.controller.closed=CL"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].startswith("errors in rad; * p < alpha = 1e-300") and not any("*" in ln for ln in out[4:])
+    assert out[1] == "closed_loop_cl_map_vs_ol_map: A = CL + CL map, B = CL + OL map"
     # A bootstrap bigger than stats.bootstrap_max_values runs in batches, with the same draws, and says so.
     rng = np.random.default_rng(0)
     a, b = rng.random(300), rng.random(300)

@@ -134,6 +134,9 @@ BAD_VALUES = [
     ("babbling.duration=4", r"config key babbling\.duration: 4\.0 s is too short to keep any sample after dropping "
                             r"babbling\.drop_samples=1000"),
     ("+experiment.walking.trials=3", r"experiment 'walking' is unknown; allowed: \['babbling_duration', 'cycle_period'"),
+    # one floor for the resamples, whatever the value below it: the level's
+    ("stats.n_boot=-5", r"config key stats\.n_boot: -5; allowed: an integer >= 40 \(a 0\.95 percentile interval"),
+    ("report.bootstrap.n_boot=0", r"config key report\.bootstrap\.n_boot: 0; allowed: an integer >= 40"),
 ]
 
 
@@ -150,6 +153,26 @@ def test_unknown_preset_and_unknown_keys_are_refused():
         g2p.config.load(["preset=quick", "colour=3"])
     with pytest.raises(ConfigError, match=r"conf_dir '/nonexistent/conf' has no config\.yaml"):
         g2p.config.load([], conf_dir="/nonexistent/conf")
+
+
+@pytest.mark.parametrize("overrides, message", [
+    # a misspelt task parameter is named with the task's parameters, not sent to add it with +
+    (["experiment.cyclical.task_params.perod=2"], r"config key experiment\.cyclical\.task_params\.perod is not a "
+     r"parameter of task 'cyclical'; allowed: \['cycles', 'features', 'hip_amplitude', 'knee_amplitude', 'n_features', 'period'\]"),
+    (["task.point_to_point.holdd=2"], r"config key task\.point_to_point\.holdd is not a parameter of task 'point_to_point'"),
+    # the experiment's task as the other overrides set it
+    (["experiment.cyclical.task=point_to_point", "experiment.cyclical.task_params.period=2"],
+     r"task_params\.period is not a parameter of task 'point_to_point'"),
+    # a real parameter conf/ leaves at the task's default: + adds it
+    (["experiment.cyclical.task_params.period=2"], r"experiment\.cyclical\.task_params\.period is not set in conf/ \(a "
+     r"parameter of task 'cyclical', left at the task's default\); to add it, prefix the override with \+"),
+    # a sweep (null or an object) lists its keys
+    (["experiment.cycle_period.trial_sweep.strat=2"], r"config key experiment\.cycle_period\.trial_sweep\.strat is not a "
+     r"known key; allowed keys of experiment\.cycle_period\.trial_sweep: \['param', 'start', 'stop'\]"),
+])
+def test_a_key_conf_does_not_have_is_told_from_a_typo(overrides, message):
+    with pytest.raises(ConfigError, match=message):
+        g2p.config.load(["preset=quick", *overrides])
 
 
 @pytest.mark.parametrize("overrides", [["seed=7"], ["preset=quick", "seed=-3"], ["preset=quick", "map.hidden=8", "seed=0"],

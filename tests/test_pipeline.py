@@ -226,6 +226,30 @@ def test_parameter_change_reruns_only_dependents(run_dir):
     assert evaluated == {"cyclical", "delay", "pi_sensitivity"}
 
 
+def test_a_working_directory_of_another_config_is_named_before_anything_runs(run_dir, tmp_path):
+    """`snakemake --report` (or a target) without the overrides the directory was run with: the
+    Snakefile says so, naming where the configs differ, before Snakemake's own error."""
+    res = smk(run_dir["dir"], "--report", str(tmp_path / "r.html"), overrides=[])
+    note = [line for line in res.stderr.splitlines() if line.startswith("g2p note:")]
+    assert len(note) == 1 and "outputs were made with another config" in note[0], res.stderr[-2000:]
+    assert "main_map (2 keys)" in note[0] and "experiment (" in note[0] and "--config overrides" in note[0]
+    assert "g2p note" not in smk(run_dir["dir"], "all", "-n", "--quiet").stderr  # the run's own overrides: none
+
+
+def test_the_earlier_run_note_reads_a_snapshot_or_says_it_cannot(tmp_path):
+    from g2p import config
+    from g2p.pipeline import earlier_run_note, snapshot_config
+
+    cfg = config.load(["preset=quick"])
+    assert earlier_run_note(cfg, tmp_path / "none.yaml") is None
+    snap = snapshot_config(cfg, tmp_path / "config.yaml")
+    assert earlier_run_note(cfg, snap) is None
+    note = earlier_run_note(config.load(["preset=quick", "seed=5"]), snap)
+    assert "differs from this invocation's in report.bootstrap.seed, seed, stats.bootstrap_seed)" in note  # ${seed}
+    snap.write_bytes(b"\xff\xfe: [")
+    assert "is not readable YAML" in earlier_run_note(cfg, snap)
+
+
 def test_a_lost_intermediate_file_is_made_again(run_dir, tmp_path):
     """A raw shard (and loss table) lost after its metrics were made, as when a job is killed after
     Snakemake removed its old outputs: `all` makes it again and what reads it, not "nothing to do"."""

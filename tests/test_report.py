@@ -220,6 +220,21 @@ def test_every_claim_holds_on_paper_like_data(baseline):
     assert v == {k: ck.HOLDS for k in v}, v
 
 
+def test_the_cl_map_claims_cell_gives_each_controllers_advantage(base_cfg, baseline):
+    # The cell's number per controller is that controller's advantage check (the sd check beside the
+    # closed loop's once put its one-sided p there, labelled rad).
+    res = {r.id: r for r in evaluate_claims(base_cfg, baseline[0])}["cl_map_better"]
+    cells = res.outcome.value_text.split("; ")
+    advantages = [c for c in res.outcome.checks if "error with the other map" in c.label]
+    assert len(cells) == len(advantages) == 2 and any("sd of the error" in c.label for c in res.outcome.checks)
+    for cell, check in zip(cells, advantages):
+        who, rest = cell.split(": ", 1)
+        assert check.label.startswith(who + ": ")
+        lo, hi = check.ci
+        assert rest.startswith(f"{check.estimate:+.3g} [{lo:+.3g}, {hi:+.3g}] rad, p = "), (cell, check)
+        assert lo <= check.estimate <= hi
+
+
 def _edit(rows: dict[str, list[dict]], name: str, where: Callable[[dict], bool], **changes) -> None:
     hit = 0
     for r in rows[name]:

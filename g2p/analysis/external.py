@@ -10,8 +10,11 @@ difference). FILE is a CSV or Parquet table in one of two layouts:
 - wide: one row per task, one column per input named `controller/map` (e.g. `closed/cl_map`),
   and a `trial` column (without one, row i is task i); an empty cell: that task lacks that input.
 
-Errors are tracking errors in rad: finite, 0..2π (`MAX_ERROR`); a NaN is refused, never read as a
-missing run. Names are trimmed of spaces in both layouts. Rows in messages count from 0 below the
+Errors are tracking errors, in rad unless the file is read with `unit="deg"` (`g2p compare --unit
+deg`; nothing in a CSV says its unit, so the caller says it): finite, 0..2π rad (`MAX_ERROR`, 360 in
+degrees); a NaN is refused, never read as a missing run. Degrees are converted to rad on reading, so the
+statistics are the same either way (the tests and effect sizes do not depend on the unit); the printout
+gives means and intervals in the file's unit. Names are trimmed of spaces in both layouts. Rows in messages count from 0 below the
 header. Either layout may carry a `refinement` column (an integer): each refinement is then compared on its own
 and the last one is flagged, as the statistics stage does; without it the file is one comparison,
 e.g. the 50 last-refinement errors of each row of experiment 10. Every configured pair
@@ -46,8 +49,19 @@ LAYOUTS = (f"long: columns {list(COLUMNS)} (and optionally {REFINEMENT!r}); wide
            f"'controller/map', e.g. 'closed/cl_map', and optionally {TRIAL!r} and {REFINEMENT!r}")
 
 
+# The stats keys g2p compare reads, and those naming the pipeline's metrics (experiment, column),
+# which it does not: FILE takes their place.
+READ = ("alpha", "ci_level", "n_boot", "bootstrap_seed", "bootstrap_max_values", "tests", "wilcoxon", "labels", "pairs")
+NOT_READ = ("experiment", "metric")
 UNUSED_KEY = "g2p.unused_inputs"  # compare_file's table: the file's inputs no pair compares, with their row counts
 MAX_ERROR = 2 * math.pi  # rad: no joint-angle RMSE exceeds a full turn (a larger value is degrees, or not an error)
+UNITS = {"rad": 1.0, "deg": math.pi / 180}  # rad per unit of a file's errors
+
+
+def _unit(unit: str) -> float:
+    if unit not in UNITS:
+        raise ConfigError(f"unit {unit!r}; allowed: {sorted(UNITS)} (the unit of the file's errors)")
+    return UNITS[unit]
 
 
 def _row(i: int) -> str:
@@ -160,7 +174,7 @@ def _wide(path: Path, table: pa.Table, inputs: list[str]) -> dict[str, pa.Array]
         col = _column(path, table, name, pa.float64())
         keep = ~pc.is_null(col).to_numpy(zero_copy_only=False)
         if not keep.any():
-            raise ConfigError(f"{path}: column {name!r} has no value; allowed: an error (rad) for at least one task")
+            raise ConfigError(f"{path}: column {name!r} has no value; allowed: an error for at least one task")
         trials.append(trial[keep])
         controllers += [controller] * int(keep.sum())
         maps += [map_] * int(keep.sum())
@@ -174,9 +188,11 @@ def _wide(path: Path, table: pa.Table, inputs: list[str]) -> dict[str, pa.Array]
     return out
 
 
-def read_errors(path: str | Path) -> pa.Table:
-    """FILE as the long layout (trial, controller, map, error, refinement), checked: a known layout,
-    every column of its type, finite errors, one error per (refinement, trial, input)."""
+def read_errors(path: str | Path, unit: str = "rad") -> pa.Table:
+    """FILE as the long layout (trial, controller, map, error in rad, refinement), checked: a known
+    layout, every column of its type, finite errors within a full turn in `unit`, one error per
+    (refinement, trial, input)."""
+    scale = _unit(unit)
     path = Path(path)
     table = _read(path)
     names = table.column_names
@@ -210,12 +226,15 @@ def read_errors(path: str | Path) -> pa.Table:
     err = t[ERROR].to_numpy()
     bad = np.flatnonzero(~np.isfinite(err))
     if bad.size:
-        raise ConfigError(f"{path}: error is {err[bad[0]]} at {at(bad[0])}; allowed: finite errors in rad "
+        raise ConfigError(f"{path}: error is {err[bad[0]]} at {at(bad[0])}; allowed: finite errors in {unit} "
                           "(leave out a run that diverged: an empty cell in the wide layout)")
-    bad = np.flatnonzero((err < 0) | (err > MAX_ERROR))
+    bad = np.flatnonzero((err < 0) | (err > MAX_ERROR / scale))
     if bad.size:
+        other = "" if unit == "deg" else " (errors in degrees: --unit deg)"
         raise ConfigError(f"{path}: error is {err[bad[0]]} at {at(bad[0])}; allowed: a tracking error "
-                          f"(an RMSE of joint angles) in rad, 0..{MAX_ERROR:.4g} (values in degrees must be converted)")
+                          f"(an RMSE of joint angles) in {unit}, 0..{MAX_ERROR / scale:.4g}{other}")
+    if scale != 1.0:
+        t = t.set_column(t.column_names.index(ERROR), ERROR, pa.array(err * scale, pa.float64()))
     keys = list(zip(*(t[c].to_pylist() for c in (REFINEMENT, TRIAL, CONTROLLER, MAP))))
     seen: set = set()
     for i, k in enumerate(keys):
@@ -239,18 +258,22 @@ def compare_config(overrides: Sequence[str] = ()) -> dict:
         if not key.startswith("stats."):
             raise ConfigError(f"override {o!r}: g2p compare reads only the stats section; allowed: stats.* overrides "
                               f"(e.g. stats.n_boot=2000, stats.tests=[paired_t])")
+        if key.split(".")[1] in NOT_READ:
+            raise ConfigError(f"override {o!r}: {key} names what the statistics stage reads from the pipeline's "
+                              f"metrics; g2p compare reads FILE instead, so it would change nothing. Allowed: the "
+                              f"other stats.* keys ({', '.join(sorted(READ))})")
     cfg = config.resolved(list(overrides))
     checks.validate_section(cfg, "stats")
     load_settings(cfg)
     return cfg
 
 
-def compare_file(path: str | Path, cfg: Mapping[str, Any]) -> pa.Table:
-    """STATS_SCHEMA rows: every configured pair compared on FILE's errors (see the module doc),
-    per refinement when the file has them. The bootstrap draws from its own stream
+def compare_file(path: str | Path, cfg: Mapping[str, Any], unit: str = "rad") -> pa.Table:
+    """STATS_SCHEMA rows (errors in rad): every configured pair compared on FILE's errors (see the
+    module doc), per refinement when the file has them. The bootstrap draws from its own stream
     (`compare_bootstrap`), never one of the study's."""
     settings = load_settings(cfg)
-    t = read_errors(path)
+    t = read_errors(path, unit)
     err = {(r, tr, c, m): e for r, tr, c, m, e in zip(*(t[k].to_pylist() for k in (REFINEMENT, TRIAL, CONTROLLER, MAP, ERROR)))}
     inputs = sorted({(c, m) for _, _, c, m in err})
     refinements = sorted({r for r, *_ in err})
@@ -292,25 +315,31 @@ def compare_file(path: str | Path, cfg: Mapping[str, Any]) -> pa.Table:
     return out.replace_schema_metadata({UNUSED_KEY: json.dumps([[c, m, n] for (c, m), n in unused.items()])})
 
 
-def format_comparison(table: pa.Table, cfg: Mapping[str, Any]) -> str:
-    """A plain-text table of `compare_file`'s rows, the published ANOVA p-value beside the ANOVA of
-    the last refinement (the paper's test is on the last-refinement errors). "left out": trials
-    with an error under only one of the pair's inputs."""
+def format_comparison(table: pa.Table, cfg: Mapping[str, Any], unit: str = "rad") -> str:
+    """A plain-text table of `compare_file`'s rows, means and intervals in `unit`, the published ANOVA
+    p-value beside the ANOVA of the last refinement (the paper's test is on the last-refinement
+    errors), * where p < alpha. "unpaired": tasks with an error under only one of the pair's inputs."""
+    per_unit = 1.0 / _unit(unit)
     settings = load_settings(cfg)
     published = {p.id: p.published_anova_p for p in settings.pairs}
     level = f"{100 * settings.ci_level:g} %"
     per_ref = len(set(table[S.REFINEMENT].to_pylist())) > 1
     ref_head = f"{'ref':>4} " if per_ref else ""
-    lines = [f"{'pair':<34} {ref_head}{'n':>5} {'left out':>8} {'mean A':>8} {'mean B':>8} "
-             f"{'A - B [' + level + ' interval]':>28} {'test':<20} {'statistic':>10} {'p':>11} {'published p':>11}  "
+    rows = table.to_pylist()
+    legend = {r[S.PAIR_ID]: f"{r[S.PAIR_ID]}: A = {r[S.INPUT_A]}, B = {r[S.INPUT_B]}" for r in rows}
+    lines = [f"errors in {unit}; * p < alpha = {settings.alpha:g}; unpaired: tasks with only one of the pair's inputs",
+             *legend.values(),
+             f"{'pair':<34} {ref_head}{'n':>5} {'unpaired':>8} {'mean A':>8} {'mean B':>8} "
+             f"{'A - B [' + level + ' interval]':>28} {'test':<20} {'statistic':>10} {'p':>12} {'published p':>11}  "
              "effect size"]
-    for r in table.to_pylist():
+    for r in rows:
         pub = published.get(r[S.PAIR_ID]) if r[S.TEST] == ANOVA and r[S.LAST_REFINEMENT] else None
         note = "" if r[S.OUTCOME] == OK else f"  ({r[S.OUTCOME]})"
-        diff = f"{r[S.MEAN_DIFFERENCE]:+.4f} [{r[S.CI_LOW]:+.4f}, {r[S.CI_HIGH]:+.4f}]"
+        mean_a, mean_b, d, lo, hi = (per_unit * r[k] for k in (S.MEAN_A, S.MEAN_B, S.MEAN_DIFFERENCE, S.CI_LOW, S.CI_HIGH))
+        diff = f"{d:+.4f} [{lo:+.4f}, {hi:+.4f}]"
         ref = f"{r[S.REFINEMENT]:>4} " if per_ref else ""
-        lines.append(f"{r[S.PAIR_ID]:<34} {ref}{r[S.N_PAIRS]:>5} {r[S.N_DROPPED]:>8} {r[S.MEAN_A]:>8.4f} {r[S.MEAN_B]:>8.4f} {diff:>28} "
-                     f"{r[S.TEST]:<20} {r[S.STATISTIC]:>10.4g} {r[S.P_VALUE]:>11.4e} "
+        lines.append(f"{r[S.PAIR_ID]:<34} {ref}{r[S.N_PAIRS]:>5} {r[S.N_DROPPED]:>8} {mean_a:>8.4f} {mean_b:>8.4f} {diff:>28} "
+                     f"{r[S.TEST]:<20} {r[S.STATISTIC]:>10.4g} {r[S.P_VALUE]:>11.4e}{'*' if r[S.SIGNIFICANT] else ' '} "
                      f"{'' if pub is None else f'{pub:.4e}':>11}  {r[S.EFFECT_SIZE_NAME]} {r[S.EFFECT_SIZE]:.3g}{note}")
     unused = json.loads((table.schema.metadata or {}).get(UNUSED_KEY.encode(), b"[]"))
     if unused:  # a misspelt input, or one the configured pairs do not compare

@@ -646,11 +646,12 @@ def cl_map_better(ctx: Context, p: Mapping[str, Any]) -> Outcome:
             why += f"; published p = {pub:.4e} (the authors' stored results)"
         checks.append(Check(f"{who}: one-sided p of {p['test']}, the {cl_map} lower", one, "<", alpha / 2.0, None, "",
                             int(r[S.N_DROPPED]), why, ci_expected=False))
-        adv.append(checks[-2])
+        advantage = checks[-2]
+        adv.append(advantage)
         if r[S.CONTROLLER_A] in p["sd_controllers"] and r[S.CONTROLLER_A] == r[S.CONTROLLER_B]:
             checks.append(_sd_check(ctx, r, cl_map, who))
-        texts.append(f"{who}: {checks[-2].estimate:+.3g} rad"
-                     + (f" [{ci[0]:+.3g}, {ci[1]:+.3g}]" if ci else "") + f", p = {r[S.P_VALUE]:.3g}")
+        texts.append(f"{who}: {advantage.estimate:+.3g}" + (f" [{ci[0]:+.3g}, {ci[1]:+.3g}]" if ci else "")
+                     + f" rad, p = {r[S.P_VALUE]:.3g}")
     if not checks:
         raise ValueError(f"no statistics pair compares the {cl_map!r} map (report.claims.cl_map_better.cl_map) "
                          f"with another; pairs present: {sorted(set(table[S.PAIR_ID].to_pylist()))}")
@@ -751,7 +752,7 @@ def _complete(units: list, refs: np.ndarray, e: np.ndarray) -> tuple[np.ndarray,
     u, good = np.asarray(units, int).reshape(-1, 2)[ok], e[ok]
     why = (None if refs.size >= 3 and good.shape[0] else
            f"{refs.size} refinements and {good.shape[0]} learners without a diverged run; need 3 and 1")
-    note = f"{good.shape[0]} learners" + ("; learners with a diverged run left out" if n_div else "")
+    note = "learners with a diverged run left out" if n_div else ""  # the count is the estimate's (_n_text)
     return u, good, n_div, why, note
 
 
@@ -765,7 +766,7 @@ def _late_rise(ctx: Context, row: Sequence[str], units: list, refs: np.ndarray, 
         return _na(lab, why, "<=", rise_max)
     late = refs[refs.size // 2:]
     est = ctx.estimate(nanmean, u[:, 0], u[:, 1], [_slopes(good[:, refs.size // 2:], late) * float(late[-1] - late[0])])
-    return Check(lab, est.value, "<=", rise_max, est.ci, "rad", n_div, f"{note}; {_n_text(est)}",
+    return Check(lab, est.value, "<=", rise_max, est.ci, "rad", n_div, _n_text(est) + (f"; {note}" if note else ""),
                  ci_expected=good.shape[0] > 1)
 
 
@@ -826,8 +827,8 @@ def new_task_generalizes(ctx: Context, p: Mapping[str, Any]) -> Outcome:
             checks += [_na(lab, why, "<", 0.0, "rad/refinement"), _late_rise(ctx, row, units, refs, e, rise_max)]
             continue
         est = ctx.estimate(nanmean, u[:, 0], u[:, 1], [_slopes(good, refs)])
-        checks.append(Check(lab, est.value, "<", 0.0, est.ci, "rad/refinement", n_div, f"{note}; {_n_text(est)}",
-                            ci_expected=good.shape[0] > 1))
+        checks.append(Check(lab, est.value, "<", 0.0, est.ci, "rad/refinement", n_div,
+                            _n_text(est) + (f"; {note}" if note else ""), ci_expected=good.shape[0] > 1))
         checks.append(_late_rise(ctx, row, units, refs, e, rise_max))
     worst = _worst(checks[0::2], largest=True)
     return Outcome(worst.estimate if worst else math.nan, worst.ci if worst else None, "rad/refinement",

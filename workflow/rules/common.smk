@@ -11,6 +11,7 @@ sys.path.insert(0, str(Path(workflow.basedir)))
 from g2p import config as g2p_config
 from g2p import paths as g2p_paths
 from g2p.experiments import spec as g2p_spec
+from g2p import pipeline as g2p_pipeline
 from g2p.pipeline import JobConfig
 from g2p.pipeline import malloc_environment, numerics_environment, snapshot_config, stage_params
 from g2p.record import settings as g2p_record
@@ -25,6 +26,11 @@ try:  # a bad value stops here, before any job: only the message (key, allowed v
 except g2p_config.ConfigError as exc:
     print(f"g2p config error: {exc}", file=sys.stderr)
     raise SystemExit(2)
+
+# A working directory run with other overrides: say so before Snakemake reruns or reports anything.
+_note = g2p_pipeline.earlier_run_note(CFG, g2p_paths.CONFIG_SNAPSHOT)
+if _note:
+    print(_note, file=sys.stderr)
 
 # Rerun recordings are binary: `snakemake --report` embeds them as downloads of this type (without
 # it, it warns once per .rrd and labels them text/plain).

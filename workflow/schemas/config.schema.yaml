@@ -31,7 +31,7 @@ $defs:
   # Seeds and seed keys are numpy SeedSequence words: 0 .. 2**32 - 1.
   seed_word: {type: integer, minimum: 0, maximum: 4294967295}
   range: {type: array, items: {type: number}, minItems: 2, maxItems: 2, description: "[low, high]"}
-  n_boot: {type: integer, minimum: 1, maximum: 100000, description: "bootstrap resamples (each holds every resampled unit: memory grows with it)"}
+  n_boot: {type: integer, maximum: 100000, description: "bootstrap resamples (each holds every resampled unit: memory grows with it); at least 2 / (1 - ci_level), checked beside the level (40 at 0.95)"}
   row: {type: array, prefixItems: [{enum: [open, closed]}, {enum: [ol_map, cl_map]}], minItems: 2, maxItems: 2,
         description: "(controller, map)"}
   vec3: {type: array, items: {type: number}, minItems: 3, maxItems: 3}
