@@ -45,6 +45,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--data", default="data", help="the pipeline's data folder, for EXPERIMENT[/TRIAL] (default data)")
 
     args, extra = parser.parse_known_args(argv)
+    extra = [x for x in extra if x != "--"]  # `--` ends the options; what follows are overrides
     if extra and hasattr(args, "overrides") and not any(x.startswith("-") for x in extra):
         args.overrides += extra  # overrides after an option: `g2p compare FILE --unit deg stats.n_boot=2000`
     elif extra:
@@ -76,8 +77,9 @@ def _run(args: argparse.Namespace) -> int:
 
         return record_command(args)
     elif args.command == "compare":
-        from g2p.analysis.external import compare_config, compare_file, format_comparison
+        from g2p.analysis.external import check_unit, compare_config, compare_file, format_comparison
 
+        check_unit(args.unit)  # before composing the config
         cfg = compare_config(args.overrides)
         print(format_comparison(compare_file(args.file, cfg, args.unit), cfg, args.unit))
     elif args.command == "view":

@@ -91,6 +91,10 @@ def _unknown_key(exc: Exception, task_of: Callable[[str], str | None]) -> Config
     allowed = allowed_keys(parent)
     if allowed is not None and leaf not in allowed:
         return ConfigError(f"config key {key} is not a known key; allowed keys of {parent or '<root>'}: {allowed}")
+    if allowed is not None:  # a known key under a null (e.g. a sweep left out): set the whole of it
+        whole = ", ".join(f"{k}: ..." for k in allowed)
+        return ConfigError(f"config key {key}: {parent} is null in conf/, so it has no {leaf}; allowed: set {parent} "
+                           f"whole ({parent}={{{whole}}}; the schema says which keys it needs)")
     params = TASK_PARAMS.fullmatch(parent)
     task = params and (params.group(2) or task_of(params.group(1)))
     named = task_parameters(task) if task else None
@@ -153,9 +157,10 @@ def _compose(overrides: list[str], conf_dir: Path) -> DictConfig:
         try:
             cfg = compose("config", overrides=mounts + rest)
         except Exception as exc:  # hydra's own errors name the override
-            def task_of(name: str) -> str | None:  # the experiment's task, composed without the failing override
+            def task_of(name: str) -> str | None:  # the experiment's task, as the overrides that can set it do
+                keep = [o for o in rest if o.lstrip("+~").split("=", 1)[0] in (f"experiment.{name}",
+                                                                              f"experiment.{name}.task")]
                 try:
-                    keep = [o for o in rest if not o.lstrip("+~").startswith(f"experiment.{name}.task_params.")]
                     return str(compose("config", overrides=mounts + keep).experiment[name].task)
                 except Exception:
                     return None

@@ -57,8 +57,9 @@ def earlier_run_note(cfg: Mapping[str, Any], path: str | Path) -> str | None:
         by_section.setdefault(k.split(".", 1)[0], []).append(k)
     where = ", ".join(ks[0] if len(ks) == 1 else f"{s} ({len(ks)} keys)" for s, ks in by_section.items())
     return (f"g2p note: this working directory's outputs were made with another config ({path} differs from this "
-            f"invocation's in {where}). Jobs whose parameters changed will run again; to "
-            f"build on that run or report it (snakemake --report), pass the --config overrides it was run with.")
+            f"invocation's in {where}: other overrides, an edited conf/, or another g2p version). Jobs whose "
+            f"parameters changed will run again; to build on that run or report it (snakemake --report), pass the "
+            f"--config overrides it was run with.")
 
 
 # `pipeline` keys that decide how the work is cut into jobs or run, never what a job writes: left

@@ -171,7 +171,9 @@ def test_errors_in_degrees_give_the_same_statistics_and_print_in_degrees(cfg, tm
         assert a.keys() == b.keys()
         for k, v in a.items():
             assert v == (pytest.approx(b[k], rel=1e-9, abs=1e-15) if isinstance(v, float) else b[k]), k
-    # the option may come before or after the file, the overrides after either
+    # the option may come before or after the file, the overrides after either, or after --
+    assert cli_main(["compare", str(tmp_path / "deg.csv"), "--unit", "deg", "--", "stats.n_boot=200"]) == 0
+    capsys.readouterr()
     assert cli_main(["compare", str(tmp_path / "deg.csv"), "--unit", "deg", "stats.n_boot=200"]) == 0
     out = capsys.readouterr().out.splitlines()
     assert out[0].startswith("errors in deg;")

@@ -169,6 +169,14 @@ def test_unknown_preset_and_unknown_keys_are_refused():
     # a sweep (null or an object) lists its keys
     (["experiment.cycle_period.trial_sweep.strat=2"], r"config key experiment\.cycle_period\.trial_sweep\.strat is not a "
      r"known key; allowed keys of experiment\.cycle_period\.trial_sweep: \['param', 'start', 'stop'\]"),
+    # a sweep conf/ leaves null is set whole
+    (["experiment.cyclical.trial_sweep.param=period"], r"experiment\.cyclical\.trial_sweep is null in conf/, so it has no "
+     r"param; allowed: set experiment\.cyclical\.trial_sweep whole \(experiment\.cyclical\.trial_sweep=\{param: \.\.\., "),
+    # the typo found whatever else is wrong, and in a whole mapping
+    (["experiment.cyclical.task_params.perod=2", "stats.nboot=3"], r"task_params\.perod is not a parameter of task 'cyclical'"),
+    (["experiment.cyclical.task_params={perod: 2}"], r"task_params\.perod is not a parameter of task 'cyclical'"),
+    (["experiment.cyclical={task: posture}", "experiment.cyclical.task_params.perod=2"],
+     r"task_params\.perod is not a parameter of task 'posture'; allowed: \['phases'\]"),
 ])
 def test_a_key_conf_does_not_have_is_told_from_a_typo(overrides, message):
     with pytest.raises(ConfigError, match=message):

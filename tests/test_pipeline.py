@@ -245,7 +245,7 @@ def test_the_earlier_run_note_reads_a_snapshot_or_says_it_cannot(tmp_path):
     snap = snapshot_config(cfg, tmp_path / "config.yaml")
     assert earlier_run_note(cfg, snap) is None
     note = earlier_run_note(config.load(["preset=quick", "seed=5"]), snap)
-    assert "differs from this invocation's in report.bootstrap.seed, seed, stats.bootstrap_seed)" in note  # ${seed}
+    assert "differs from this invocation's in report.bootstrap.seed, seed, stats.bootstrap_seed: other overrides" in note
     snap.write_bytes(b"\xff\xfe: [")
     assert "is not readable YAML" in earlier_run_note(cfg, snap)
 

@@ -38,7 +38,7 @@ import pyarrow.compute as pc
 from g2p import streams
 from g2p.analysis.bootstrap import batch_size
 from g2p.analysis.stats import OK, compare_paired
-from g2p.analysis.stats_settings import ANOVA, load_settings
+from g2p.analysis.stats_settings import ANOVA, STATS_KEYS, load_settings
 from g2p.artifacts import schema as S
 from g2p.config import ConfigError
 
@@ -51,14 +51,14 @@ LAYOUTS = (f"long: columns {list(COLUMNS)} (and optionally {REFINEMENT!r}); wide
 
 # The stats keys g2p compare reads, and those naming the pipeline's metrics (experiment, column),
 # which it does not: FILE takes their place.
-READ = ("alpha", "ci_level", "n_boot", "bootstrap_seed", "bootstrap_max_values", "tests", "wilcoxon", "labels", "pairs")
 NOT_READ = ("experiment", "metric")
+READ = tuple(k for k in STATS_KEYS if k not in NOT_READ)
 UNUSED_KEY = "g2p.unused_inputs"  # compare_file's table: the file's inputs no pair compares, with their row counts
 MAX_ERROR = 2 * math.pi  # rad: no joint-angle RMSE exceeds a full turn (a larger value is degrees, or not an error)
 UNITS = {"rad": 1.0, "deg": math.pi / 180}  # rad per unit of a file's errors
 
 
-def _unit(unit: str) -> float:
+def check_unit(unit: str) -> float:
     if unit not in UNITS:
         raise ConfigError(f"unit {unit!r}; allowed: {sorted(UNITS)} (the unit of the file's errors)")
     return UNITS[unit]
@@ -192,7 +192,7 @@ def read_errors(path: str | Path, unit: str = "rad") -> pa.Table:
     """FILE as the long layout (trial, controller, map, error in rad, refinement), checked: a known
     layout, every column of its type, finite errors within a full turn in `unit`, one error per
     (refinement, trial, input)."""
-    scale = _unit(unit)
+    scale = check_unit(unit)
     path = Path(path)
     table = _read(path)
     names = table.column_names
@@ -319,7 +319,7 @@ def format_comparison(table: pa.Table, cfg: Mapping[str, Any], unit: str = "rad"
     """A plain-text table of `compare_file`'s rows, means and intervals in `unit`, the published ANOVA
     p-value beside the ANOVA of the last refinement (the paper's test is on the last-refinement
     errors), * where p < alpha. "unpaired": tasks with an error under only one of the pair's inputs."""
-    per_unit = 1.0 / _unit(unit)
+    per_unit = 1.0 / check_unit(unit)
     settings = load_settings(cfg)
     published = {p.id: p.published_anova_p for p in settings.pairs}
     level = f"{100 * settings.ci_level:g} %"

@@ -39,6 +39,11 @@ class Pair:
     published_anova_p: float | None = None   # the authors' stored results
 
 
+# The keys of the `stats` section (conf/stats/default.yaml), each read by from_config.
+STATS_KEYS = ("experiment", "metric", "alpha", "ci_level", "n_boot", "bootstrap_seed", "bootstrap_max_values", "tests",
+              "wilcoxon", "labels", "pairs")
+
+
 def tail_resamples(level: Any) -> int:
     """The fewest resamples whose percentile interval at `level` has a resample beyond each end."""
     return math.ceil(2.0 / (1.0 - float(level))) if isinstance(level, (int, float)) and 0 < level < 1 else 1
@@ -65,9 +70,7 @@ class Settings:
     @classmethod
     def from_config(cls, stats: Mapping[str, Any]) -> Settings:
         """Validate the `stats` config section; ConfigError names the key and what is allowed."""
-        need = ("experiment", "metric", "alpha", "ci_level", "n_boot", "bootstrap_seed", "bootstrap_max_values", "tests",
-                "wilcoxon", "labels", "pairs")
-        missing = [k for k in need if k not in stats]
+        missing = [k for k in STATS_KEYS if k not in stats]
         if missing:
             raise ConfigError(f"config keys {['stats.' + k for k in missing]} are missing (conf/stats/default.yaml)")
         for key in ("alpha", "ci_level"):

@@ -118,10 +118,13 @@ def _na(label: str, why: str, op: str = ">", bound: float | Interval = 0.0, unit
     return Check(label, math.nan, op, bound, units=units, note=why)
 
 
-def _n_text(e: Estimate) -> str:
+def _n_text(e: Estimate, note: str = "") -> str:
+    """The estimate's sample size, and `note` after it when there is one."""
     if e.design == CROSSED:
-        return f"{e.n_learners} maps × {e.n_tasks} tasks, crossed"
-    return f"n={e.n_tasks}" if e.n_learners <= 1 else f"n={e.n_learners} learners"
+        n = f"{e.n_learners} maps × {e.n_tasks} tasks, crossed"
+    else:
+        n = f"n={e.n_tasks}" if e.n_learners <= 1 else f"n={e.n_learners} learners"
+    return n + (f"; {note}" if note else "")
 
 
 def _paired_check(ctx: Context, label: str, a: Values, b: Values, op: str, bound: float | Interval,
@@ -143,7 +146,7 @@ def _mean_check(ctx: Context, label: str, v: Values, op: str, bound: float | Int
     if not f.trials.size:
         return _na(label, "no run finished", op, bound, units)
     e = ctx.estimate(nanmean, f.learners, f.trials, [f.values])
-    extra = _n_text(e) + (f"; {note}" if note else "")
+    extra = _n_text(e, note)
     return Check(label, e.value, op, bound, e.ci, units, v.n_diverged, extra, ci_expected=f.trials.size > 1)
 
 
@@ -766,8 +769,7 @@ def _late_rise(ctx: Context, row: Sequence[str], units: list, refs: np.ndarray, 
         return _na(lab, why, "<=", rise_max)
     late = refs[refs.size // 2:]
     est = ctx.estimate(nanmean, u[:, 0], u[:, 1], [_slopes(good[:, refs.size // 2:], late) * float(late[-1] - late[0])])
-    return Check(lab, est.value, "<=", rise_max, est.ci, "rad", n_div, _n_text(est) + (f"; {note}" if note else ""),
-                 ci_expected=good.shape[0] > 1)
+    return Check(lab, est.value, "<=", rise_max, est.ci, "rad", n_div, _n_text(est, note), ci_expected=good.shape[0] > 1)
 
 
 @register("same_task_improves", params=("experiment", "rows", "margin", "late_rise_max"), published=_pub_none,
@@ -827,8 +829,8 @@ def new_task_generalizes(ctx: Context, p: Mapping[str, Any]) -> Outcome:
             checks += [_na(lab, why, "<", 0.0, "rad/refinement"), _late_rise(ctx, row, units, refs, e, rise_max)]
             continue
         est = ctx.estimate(nanmean, u[:, 0], u[:, 1], [_slopes(good, refs)])
-        checks.append(Check(lab, est.value, "<", 0.0, est.ci, "rad/refinement", n_div,
-                            _n_text(est) + (f"; {note}" if note else ""), ci_expected=good.shape[0] > 1))
+        checks.append(Check(lab, est.value, "<", 0.0, est.ci, "rad/refinement", n_div, _n_text(est, note),
+                            ci_expected=good.shape[0] > 1))
         checks.append(_late_rise(ctx, row, units, refs, e, rise_max))
     worst = _worst(checks[0::2], largest=True)
     return Outcome(worst.estimate if worst else math.nan, worst.ci if worst else None, "rad/refinement",

@@ -27,10 +27,13 @@ except g2p_config.ConfigError as exc:
     print(f"g2p config error: {exc}", file=sys.stderr)
     raise SystemExit(2)
 
-# A working directory run with other overrides: say so before Snakemake reruns or reports anything.
-_note = g2p_pipeline.earlier_run_note(CFG, g2p_paths.CONFIG_SNAPSHOT)
-if _note:
-    print(_note, file=sys.stderr)
+# A working directory run with another config: say so before Snakemake reruns or reports anything
+# (once, in the process the user started: not in a job's, nor in a robustness member's, whose
+# seed differs from the snapshot's by design).
+if workflow.is_main_process and not config.get(g2p_robustness.MEMBER_KEY):
+    _note = g2p_pipeline.earlier_run_note(CFG, g2p_paths.CONFIG_SNAPSHOT)
+    if _note:
+        print(_note, file=sys.stderr)
 
 # Rerun recordings are binary: `snakemake --report` embeds them as downloads of this type (without
 # it, it warns once per .rrd and labels them text/plain).
