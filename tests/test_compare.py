@@ -309,7 +309,9 @@ def test_compare_reads_only_the_stats_section_and_bounds_its_bootstrap(tmp_path,
     assert "paired_t" in out and "anova" not in out
     for override, message in [("figures.dpi=3", r"g2p compare reads only the stats section; allowed: stats\.\* overrides"),
                               ("stats.n_boot=10", r"config key stats\.n_boot: 10; allowed: an integer >= 40"),
-                              ("+stats.nboot=100", r"config key stats\.nboot is not a known key"),
+                              ("+stats.nboot=100", r"config key stats\.nboot is not a known key; allowed keys of stats "
+                                                   r"for g2p compare: \['alpha', 'bootstrap_max_values', 'bootstrap_seed', "
+                                                   r"'ci_level', 'labels', 'n_boot', 'pairs', 'tests', 'wilcoxon'\]"),
                               ("stats.n_boot=${nope}", r"config key stats\.n_boot: cannot be resolved"),
                               # what names the pipeline's metrics would change nothing here
                               ("stats.experiment=nosuch", r"stats\.experiment names what the statistics stage reads "

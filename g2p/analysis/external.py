@@ -258,7 +258,11 @@ def compare_config(overrides: Sequence[str] = ()) -> dict:
         if not key.startswith("stats."):
             raise ConfigError(f"override {o!r}: g2p compare reads only the stats section; allowed: stats.* overrides "
                               f"(e.g. stats.n_boot=2000, stats.tests=[paired_t])")
-        if key.split(".")[1] in NOT_READ:
+        section_key = key.split(".")[1]
+        if section_key not in READ + NOT_READ:
+            raise ConfigError(f"override {o!r}: config key stats.{section_key} is not a known key; allowed keys of stats "
+                              f"for g2p compare: {sorted(READ)}")
+        if section_key in NOT_READ:
             raise ConfigError(f"override {o!r}: {key} names what the statistics stage reads from the pipeline's "
                               f"metrics; g2p compare reads FILE instead, so it would change nothing. Allowed: the "
                               f"other stats.* keys ({', '.join(sorted(READ))})")
