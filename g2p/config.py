@@ -84,7 +84,7 @@ def _unknown_key(exc: Exception, task_of: Callable[[str], str | None]) -> Config
     m = re.search(r"full_key: (\S+)", str(exc.__cause__)) if "To append to your config" in str(exc) else None
     if not m:
         return None
-    from g2p.validate import allowed_keys, task_parameters
+    from g2p.validate import allowed_keys, check_task_params, task_parameters
 
     key = m.group(1)
     parent, _, leaf = key.rpartition(".")
@@ -98,8 +98,11 @@ def _unknown_key(exc: Exception, task_of: Callable[[str], str | None]) -> Config
     params = TASK_PARAMS.fullmatch(parent)
     task = params and (params.group(2) or task_of(params.group(1)))
     named = task_parameters(task) if task else None
-    if named is not None and leaf not in named:
-        return ConfigError(f"config key {key} is not a parameter of task {task!r}; allowed: {sorted(named)}")
+    if named is not None:
+        try:
+            check_task_params(task, [leaf], parent)  # a misspelt parameter: the check validation runs
+        except ConfigError as exc:
+            return exc
     why = f" (a parameter of task {task!r}, left at the task's default)" if named is not None else ""
     return ConfigError(f"config key {key} is not set in conf/{why}; to add it, prefix the override with + (+{key}=...)")
 

@@ -173,9 +173,9 @@ def task_parameters(task: str) -> set[str] | None:
     return None if var else named
 
 
-def _check_params(task: str, keys, where: str, sweep: bool = False) -> None:
-    named, _, var = _signature(task)
-    unknown = sorted(set(keys) - named) if not var else []
+def check_task_params(task: str, keys, where: str, sweep: bool = False) -> None:
+    named = task_parameters(task)  # a registered task (checked first); None: it takes **kwargs
+    unknown = sorted(set(keys) - named) if named is not None else []
     if unknown:
         key, value = (where, f": {unknown[0]!r}") if sweep else (f"{where}.{unknown[0]}", "")
         raise ConfigError(f"config key {key}{value} is not a parameter of task {task!r}; allowed: {sorted(named)}")
@@ -299,7 +299,7 @@ def _semantic_checks(cfg: dict) -> None:
             _babbling_steps(float(cfg[section]["babbling_duration"]), cfg, f"{section}.babbling_duration")
     for task, defaults in cfg["task"].items():
         _one_of(task, registered, f"task.{task}", "a registered task (conf/task/<name>.yaml names one)")
-        _check_params(task, defaults, f"task.{task}")
+        check_task_params(task, defaults, f"task.{task}")
     _babbling_steps(float(mm["babbling_duration"]), cfg, "main_map.babbling_duration")
     _plant_checks(cfg)
     _range_checks(cfg)
@@ -425,10 +425,10 @@ def _check_experiment(cfg: dict, name: str, exp: dict, variants, registered) -> 
                           f"{where}.trials={exp['trials']} (allowed: 0..{exp['trials'] - 1})")
     for i, d in enumerate(exp.get("babbling_durations") or []):
         _babbling_steps(float(d), cfg, f"{where}.babbling_durations.{i}")
-    _check_params(exp["task"], exp["task_params"] or {}, f"{where}.task_params")
+    check_task_params(exp["task"], exp["task_params"] or {}, f"{where}.task_params")
     sweep = exp["trial_sweep"]
     if sweep:
-        _check_params(exp["task"], [sweep["param"]], f"{where}.trial_sweep.param", sweep=True)
+        check_task_params(exp["task"], [sweep["param"]], f"{where}.trial_sweep.param", sweep=True)
     _, required, _ = _signature(exp["task"])
     missing = sorted(required - set(task_params(cfg, name, 0)))
     if missing:
