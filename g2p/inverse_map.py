@@ -101,7 +101,9 @@ class MapBank:
         if x.ndim != 2 or x.shape[1] != N_IN:
             raise ValueError(f"x must have shape (N, {N_IN}), got {x.shape}")
         self._check_which(np.array([i]), "predict_one")
-        return self.rows_forward(np.full(x.shape[0], int(i)))(x)
+        idx = np.array([int(i)])
+        mu, sc, W1, b1, W2, b2 = (a[0] for a in self._float64(idx))  # one map's weights, not one copy per row
+        return np.ascontiguousarray(_forward(x, None if self.unscaled(idx) else mu, sc, W1, b1, W2, b2))
 
     def rows_forward(self, which: np.ndarray) -> Callable[..., np.ndarray]:
         """A forward pass for batches of one row per map in `which` (B,): x (B, 6) -> (B, 3),
@@ -244,17 +246,40 @@ def _digests(arrays: Mapping[str, np.ndarray], meta_json: str) -> dict[str, str]
 def _forward(x: np.ndarray, mu: np.ndarray | None, sc: np.ndarray, W1: np.ndarray, b1: np.ndarray, W2: np.ndarray,
              b2: np.ndarray, hidden: np.ndarray | None = None, out: np.ndarray | None = None) -> np.ndarray:
     """The maps' forward pass, the only one (open loop, closed loop, recordings), in float64: one
-    map per row (x (B, 6), W1 (B, 6, H), ...), standardised (skipped when `mu` is None), logistic
-    hidden layer, linear output; the hidden layer and output go to the buffers `hidden` (B, H)
-    and `out` (B, 3) when given. einsum over per-row weights: numpy's batched matmul is slow for
-    many 6x15 matrices."""
+    map per row (x (B, 6), W1 (B, 6, H), ...) or one map for every row (W1 (6, H), ...),
+    standardised (skipped when `mu` is None), logistic hidden layer, linear output; the hidden
+    layer and output go to the buffers `hidden` (B, H) and `out` (B, 3) when given. The two
+    weight layouts give the same bits (`_dot`)."""
     xs = x if mu is None else (x - mu) / sc
-    h = np.einsum("bi,bih->bh", xs, W1, out=hidden)
+    h = _dot(xs, W1, hidden)
     h += b1
     expit(h, out=h)
-    o = np.einsum("bh,bho->bo", h, W2, out=out)
+    o = _dot(h, W2, out)
     o += b2
     return o
+
+
+def _dot(x: np.ndarray, W: np.ndarray, out: np.ndarray | None) -> np.ndarray:
+    """x (B, I) times each row's weights W (B, I, J), or one matrix W (I, J) for every row.
+
+    Per-row weights: einsum (numpy's batched matmul is slow for many 6x15 matrices), which sums
+    the I products of each output in index order, one multiply and one add at a time. One matrix
+    (an open-loop run): that same sum written out, on the transposed (J, B) result so that every
+    operation runs along the B rows, and without a copy of the weights per row. So both layouts
+    round alike, bit for bit (a BLAS matmul would not: it sums in its own order);
+    `test_one_forward_pass_in_float64_for_open_and_closed_loop` holds them equal. The result is
+    (B, J), a transposed view unless `out` is given."""
+    if W.ndim == 3:
+        return np.einsum("bi,bih->bh", x, W, out=out)
+    xt = x.T
+    acc = np.multiply(W[0][:, None], xt[0])
+    term = np.empty_like(acc)
+    for i in range(1, W.shape[0]):
+        acc += np.multiply(W[i][:, None], xt[i], out=term)
+    if out is None:
+        return acc.T
+    out[...] = acc.T
+    return out
 
 
 def init_maps(k: int, rngs: Sequence[np.random.Generator], hidden: int, dtype: str = "float64") -> MapBank:

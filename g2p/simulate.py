@@ -222,13 +222,14 @@ class _Lockstep:
         if C:
             self.batch.reset()  # the default state and mj_forward, as a new MjData
             self.b_ctrl, self.b_qpos, self.b_qvel = (self.batch.bind(f) for f in ("ctrl", "qpos", "qvel"))
-        self.datas = [None if b < C else mujoco.MjData(m) for b, m in enumerate(self.models)]
-        for m, d in zip(self.models[C:], self.datas[C:]):
-            mujoco.mj_forward(m, d)
-        # An open loop the loop steps (see `_rollout`) costs three Python operations per step: set
-        # ctrl, mj_step, copy qpos; the numpy views of ctrl and qpos are taken once.
-        self.ctrl_views = [None if d is None else d.ctrl for d in self.datas]
-        self.qpos_views = [None if d is None else d.qpos for d in self.datas]
+        # An open loop is played by `_rollout` on one scratch MjData per model, reset before each
+        # run (a reset MjData is a new one: mj_makeData resets it); only one the loop steps gets
+        # its own, with the numpy views of ctrl and qpos taken once (three Python operations per
+        # step: set ctrl, mj_step, copy qpos).
+        self.datas: list[mujoco.MjData | None] = [None] * B
+        self.scratch: dict[int, mujoco.MjData] = {}
+        self.ctrl_views: list[np.ndarray | None] = [None] * B
+        self.qpos_views: list[np.ndarray | None] = [None] * B
         self.nq = [int(m.nq) for m in self.models]
         self.ref = np.full((B, n_max, 6), np.nan)
         for b, t in enumerate(trials):
@@ -266,7 +267,13 @@ class _Lockstep:
         repeats that state to the end: a divergence warning (or a non-finite state) is reported as
         `check` would report it, in the check window of its step; after any other warning the run
         is not taken (False) and the trial is stepped by the loop instead, which keeps going."""
-        m, d, L = self.models[b], self.datas[b], int(self.lengths[b])
+        m, L = self.models[b], int(self.lengths[b])
+        d = self.scratch.get(id(m))
+        if d is None:
+            d = self.scratch[id(m)] = mujoco.MjData(m)
+        else:
+            mujoco.mj_resetData(m, d)
+        mujoco.mj_forward(m, d)
         spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
         s0 = np.empty((1, mujoco.mj_stateSize(m, spec)))
         mujoco.mj_getState(m, d, s0[0], spec)

@@ -293,22 +293,24 @@ def test_predict_batched_equals_per_map_and_by_hand(cfg):
     np.testing.assert_array_equal(MapBank.concat([bank.select([1]), bank.select([0])]).W1, bank.W1[::-1])
 
 
-@pytest.mark.parametrize("dtype", ["float32", "float64"])
-def test_one_forward_pass_in_float64_for_open_and_closed_loop(cfg, dtype):
-    """predict (stacked and per row), predict_one (an open-loop run) and rows_forward (the closed
-    loop's per-step pass) are the same float64 computation, bit for bit, whatever the maps' dtype."""
-    mc = map_cfg(cfg, dtype=dtype, max_epochs=2, standardize=True)
+@pytest.mark.parametrize("dtype, standardize", [("float32", True), ("float64", True), ("float64", False)])
+def test_one_forward_pass_in_float64_for_open_and_closed_loop(cfg, dtype, standardize):
+    """predict (stacked and per row), predict_one (an open-loop run: one map's weights for every
+    row) and rows_forward (the closed loop's per-step pass: each row its map's weights) are the
+    same float64 computation, bit for bit, whatever the maps' dtype, standardised or not."""
+    mc = map_cfg(cfg, dtype=dtype, max_epochs=2, standardize=standardize)
     bank = train(init_maps(2, gens(80, 81), H, dtype=dtype), [synthetic(200, 1), synthetic(200, 2)],
                  gens(82, 83), mc).maps
     assert bank.W1.dtype == np.dtype(dtype)
-    x = np.random.default_rng(9).normal(size=(2, 30, 6))
+    assert bank.unscaled([0, 1]) is not standardize
+    x = np.random.default_rng(9).normal(size=(2, 3000, 6))
     stacked = bank.predict(x)
     assert stacked.dtype == np.float64
     step = bank.rows_forward(np.array([0, 1]))
     for k in range(2):
         np.testing.assert_array_equal(bank.predict_one(k, x[k]), stacked[k])
-    log = np.full((2, 30, 3), np.nan)  # the closed loop writes each step into its log's row
-    for n in range(30):
+    log = np.full((2, 3000, 3), np.nan)  # the closed loop writes each step into its log's row
+    for n in range(3000):
         np.testing.assert_array_equal(step(x[:, n]), stacked[:, n])
         assert np.shares_memory(step(x[:, n], out=log[:, n]), log)
     np.testing.assert_array_equal(log, stacked)
@@ -316,7 +318,7 @@ def test_one_forward_pass_in_float64_for_open_and_closed_loop(cfg, dtype):
     xs = (x[1] - bank.x_mean[1].astype(float)) / bank.x_scale[1].astype(float)
     _, p = forward(bank.W1[1].astype(float), bank.b1[1].astype(float), bank.W2[1].astype(float),
                    bank.b2[1].astype(float), xs)
-    np.testing.assert_allclose(stacked[1], p, rtol=1e-12)
+    np.testing.assert_allclose(stacked[1], p, rtol=1e-12, atol=1e-15)  # a BLAS matmul sums in its own order
 
 
 @pytest.mark.parametrize("args, message", [
