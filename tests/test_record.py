@@ -171,6 +171,7 @@ def test_posed_leg_matches_the_logged_angles(rcfg, cyclical_log, tmp_path):
     ents = read_entities(record_run(rcfg, [path], "cyclical", 0, tmp_path / "rec.rrd"))
     keep = np.arange(0, N, POSE_EVERY)
     spacing = rcfg["record"]["layout"]["run_spacing"]
+    names_z = []
     for i, (name, run) in enumerate((("open", runs[0]), ("closed", runs[1]))):
         q = np.column_stack([run[c] for c in S.Q])[keep]
         q_des = np.column_stack([run[c] for c in S.Q_DES])[keep]
@@ -191,6 +192,15 @@ def test_posed_leg_matches_the_logged_angles(rcfg, cyclical_log, tmp_path):
         # Legs stand side by side along y.
         offset = ents[f"/world/{name}"].static["Transform3D:translation"][0]
         np.testing.assert_allclose(offset, [0.0, i * spacing, 0.0])
+        # Each leg's name rides above its chassis on a dot of its plot colour, each further leg's
+        # higher by the stagger (the camera looks along the row: one height would overlap them).
+        label = ents[f"/world/{name}/chassis/name"].static
+        assert label["Points3D:labels"] == [name] and label["Points3D:show_labels"] in (True, [True])
+        names_z.append(label["Points3D:positions"][0][2])
+    lc = rcfg["record"]["layout"]
+    assert lc["label_stagger"] > 0
+    np.testing.assert_allclose(np.diff(names_z), lc["label_stagger"], atol=FLOAT32_TOL)
+    assert names_z[0] > lc["label_lift"]  # above the chassis box's top, not at its centre
 
 
 def test_tendon_paths_run_through_wrap_points_coloured_by_activation(rcfg, cyclical_log, tmp_path):

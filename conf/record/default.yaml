@@ -23,11 +23,15 @@ layout:
   run_spacing: 1.6          # m between the legs drawn side by side (along y, the hinge axis)
   floor_margin: 1.0         # m of floor drawn beyond where the legs reach
   floor_thickness: 0.02     # m
+  label_lift: 0.15          # m above a leg's chassis box, where its name is drawn
+  label_stagger: 0.5        # m higher for each further leg: the camera looks along the row of legs,
+                            # and names at one height would overlap
 pose_tolerance: 1.0e-6      # m; a logged chassis position the plant cannot reach this closely is an error
 style:
   tendon_radius: 0.012      # m
   tendon_idle: [90, 90, 90] # a tendon at zero activation; at full activation it has its muscle's colour
   foot_radius: 0.025        # m
+  label_dot_radius: 0.03    # m, the dot in the leg's colour under its name
   # The viewer follows the system's light or dark theme: the palette's desired colour (black, for
   # the figures' white paper) is mixed this far toward white, a mid grey that reads on both.
   desired_lift: 0.5

@@ -7,6 +7,8 @@ Entity paths (one leg per track, `<run>` its slug such as `open`, `closed`, `clo
     world/floor                    the floor plane, drawn as a thin box under the legs' reach
     world/<run>                    static offset of the leg (legs side by side along y)
     world/<run>/<body>             body pose from the logged angles (mj_fwdPosition); its geoms below
+    world/<run>/chassis/name       the run's name on a dot of its colour, above the chassis (each
+                                   further leg's higher, so that names one behind another do not overlap)
     world/<run>/tendons/<T>        tendon path through its wrap points, grey at rest and its muscle's
                                    palette colour at full activation (the first leg's are labelled)
     world/<run>/foot               foot site position
@@ -193,16 +195,12 @@ def _rotate(quat_wxyz: np.ndarray, v: np.ndarray) -> np.ndarray:
     return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)
 
 
-def _shape_archetype(g: GeomShape, colour: list[int], *, label: str | None = None,
-                     fill: rr.components.FillMode | None = None) -> Any:
+def _shape_archetype(g: GeomShape, colour: list[int], *, fill: rr.components.FillMode | None = None) -> Any:
     """The Rerun archetype drawing geom `g` in its body's frame."""
     q = [_quat_xyzw(g.quat_wxyz)]
     common: dict[str, Any] = {"colors": [colour]}
     if fill is not None:
         common["fill_mode"] = fill
-    if label is not None:
-        common["labels"] = [label]
-        common["show_labels"] = True
     if g.kind == "box":
         return rr.Boxes3D(half_sizes=[g.size], centers=[g.pos], quaternions=q, **common)
     if g.kind == "capsule":
@@ -221,11 +219,17 @@ def _shape_archetype(g: GeomShape, colour: list[int], *, label: str | None = Non
 class Layout:
     offset: np.ndarray  # (3,) of the leg in the scene
     colour: list[int]
+    label_lift: float  # m above its chassis box, where its name is drawn
 
 
 def _layouts(tracks: Sequence[Track], cfg: Mapping[str, Any]) -> list[Layout]:
-    spacing = float(cfg["record"]["layout"]["run_spacing"])
-    return [Layout(np.array([0.0, i * spacing, 0.0]), c) for i, c in enumerate(row_colours(cfg, tracks))]
+    """Legs side by side along y. The camera looks along that row, so each further leg's name
+    is drawn `label_stagger` higher than the one before: names of legs one behind another would
+    overlap at one height."""
+    lc = cfg["record"]["layout"]
+    spacing, lift, stagger = (float(lc[k]) for k in ("run_spacing", "label_lift", "label_stagger"))
+    return [Layout(np.array([0.0, i * spacing, 0.0]), c, lift + i * stagger)
+            for i, c in enumerate(row_colours(cfg, tracks))]
 
 
 def _pose_track(leg: Leg, track: Track, tm: Timing, bodies: list[str], tol: float, desired: bool) -> Poses:
@@ -251,18 +255,26 @@ def log_tendons(rec: rr.RecordingStream, base: str, strips: list[list[np.ndarray
 
 
 def log_geoms(rec: rr.RecordingStream, base: str, shapes: list[GeomShape], bodies: list[str],
-              ghost_bodies: list[str], cfg: Mapping[str, Any], label: str | None) -> None:
+              ghost_bodies: list[str], cfg: Mapping[str, Any]) -> None:
     """The static geoms of a leg in their bodies' frames, and of its desired-pose ghost."""
     ghost = desired_rgba(cfg, int(cfg["record"]["style"]["ghost_alpha"]))
     for g in shapes:
         if g.body in bodies:
-            rec.log(f"{base}/{g.body}/{g.name}",
-                    _shape_archetype(g, _rgba(np.round(g.rgba * 255).astype(int)),
-                                     label=label if g.body == CHASSIS and g.kind == "box" else None),
+            rec.log(f"{base}/{g.body}/{g.name}", _shape_archetype(g, _rgba(np.round(g.rgba * 255).astype(int))),
                     static=True)
         if g.body in ghost_bodies:
             rec.log(f"{base}/ghost/{g.body}/{g.name}",
                     _shape_archetype(g, ghost, fill=rr.components.FillMode.MajorWireframe), static=True)
+
+
+def log_name(rec: rr.RecordingStream, base: str, shapes: list[GeomShape], name: str, colour: list[int], lift: float,
+             cfg: Mapping[str, Any]) -> None:
+    """A leg's name on a dot of its colour (its lines' colour in the plots), `lift` m above its
+    chassis box; it moves with the chassis."""
+    top = max(g.pos[2] + g.size[2] for g in shapes if g.body == CHASSIS and g.kind == "box")
+    radius = float(cfg["record"]["style"]["label_dot_radius"])
+    rec.log(f"{base}/{CHASSIS}/name", rr.Points3D([[0.0, 0.0, top + lift]], colors=[colour], radii=[radius],
+                                                  labels=[name], show_labels=True), static=True)
 
 
 def log_bodies(rec: rr.RecordingStream, prefix: str, poses: Poses, names: Sequence[str], idx: list) -> None:
@@ -282,7 +294,8 @@ def _log_leg(rec: rr.RecordingStream, leg: Leg, track: Track, lay: Layout, cfg: 
     poses = _pose_track(leg, track, tm, bodies, tol, desired=False)
     ghost = _pose_track(leg, track, tm, ghost_bodies, tol, desired=True)
     rec.log(base, rr.Transform3D(translation=lay.offset), static=True)
-    log_geoms(rec, base, shapes, bodies, ghost_bodies, cfg, track.label)
+    log_geoms(rec, base, shapes, bodies, ghost_bodies, cfg)
+    log_name(rec, base, shapes, track.label, lay.colour, lay.label_lift, cfg)
     idx = tm.columns()
     log_bodies(rec, base, poses, bodies, idx)
     log_bodies(rec, f"{base}/ghost", ghost, ghost_bodies, idx)

@@ -121,7 +121,7 @@ def check(cfg: Mapping[str, Any]) -> None:
 def _check(rc: Mapping[str, Any]) -> None:
     for key in ("pose_every", "signal_every", "across_refinements"):
         _positive_int(rc["decimate"][key], f"decimate.{key}")
-    for key in ("run_spacing", "floor_margin", "floor_thickness"):
+    for key in ("run_spacing", "floor_margin", "floor_thickness", "label_lift", "label_stagger"):
         v = rc["layout"][key]
         if not isinstance(v, (int, float)) or v < 0:
             raise RecordError(f"config key record.layout.{key}: {v!r}; allowed: a number >= 0")
@@ -134,7 +134,7 @@ def _check(rc: Mapping[str, Any]) -> None:
     for key in ("desired_alpha", "ghost_alpha"):
         if not isinstance(st[key], int) or not 0 <= st[key] <= 255:
             raise RecordError(f"config key record.style.{key}: {st[key]!r}; allowed: an integer 0..255")
-    for key in ("desired_width", "run_width", "joint_path_radius", "coverage_radius"):
+    for key in ("desired_width", "run_width", "joint_path_radius", "coverage_radius", "label_dot_radius"):
         _positive(st[key], f"style.{key}")
     for ctrl in ("open", "closed"):
         _fraction(st["activation"]["shade"][ctrl], f"style.activation.shade.{ctrl}")

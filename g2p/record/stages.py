@@ -49,6 +49,7 @@ from g2p.record.run import (
     layout,
     log_bodies,
     log_geoms,
+    log_name,
     log_tendons,
     muscle_rgb,
     palette_rgb,
@@ -118,10 +119,11 @@ def record_babbling(cfg: Mapping[str, Any], babbling_path: str | Path, out: str 
     with rrd_stream(out, f"g2p:babbling:{src.stem}") as rec:
         rec.log(WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         base = f"{WORLD}/{LEG}"
-        log_geoms(rec, base, shapes, bodies, [], cfg, "babbling")
+        log_geoms(rec, base, shapes, bodies, [], cfg)
         log_bodies(rec, base, poses, bodies, pose_idx)
         log_tendons(rec, base, poses.tendons, act[pose_keep], pose_idx, cfg, key=True)
         open_rgb = palette_rgb(cfg, "open") + [255]
+        log_name(rec, base, shapes, "babbling", open_rgb, float(rc["layout"]["label_lift"]), cfg)
         rec.log(f"{base}/foot", rr.Points3D.from_fields(radii=[float(st["foot_radius"])], colors=[open_rgb]), static=True)
         rec.send_columns(f"{base}/foot", pose_idx, rr.Points3D.columns(positions=poses.foot))
         pts = np.concatenate([poses.foot, *poses.body_pos.values()])

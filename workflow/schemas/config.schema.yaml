@@ -505,6 +505,8 @@ properties:
           run_spacing: {$ref: "#/$defs/nonnegative"}
           floor_margin: {$ref: "#/$defs/nonnegative"}
           floor_thickness: {$ref: "#/$defs/nonnegative"}
+          label_lift: {$ref: "#/$defs/nonnegative"}
+          label_stagger: {$ref: "#/$defs/nonnegative"}
       pose_tolerance: {$ref: "#/$defs/positive"}
       style:
         type: object
@@ -513,6 +515,7 @@ properties:
           tendon_radius: {$ref: "#/$defs/positive"}
           tendon_idle: {$ref: "#/$defs/rgb"}
           foot_radius: {$ref: "#/$defs/positive"}
+          label_dot_radius: {$ref: "#/$defs/positive"}
           coverage_radius: {$ref: "#/$defs/positive", description: "rad"}
           joint_path_radius: {$ref: "#/$defs/positive", description: "rad"}
           desired_lift: {$ref: "#/$defs/fraction"}
