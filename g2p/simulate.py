@@ -205,7 +205,8 @@ class _Lockstep:
     """The state of B trials (closed loops first, all on one model) stepped together: padded
     (B, n_max, .) logs whose rows past a trial's length stay NaN, the closed loops as one
     `mujoco.batch.Batch` (one C call steps them all, bit for bit a loop of mj_step over one
-    MjData each) with the closed-loop law, the open loops one MjData each.
+    MjData each) with the closed-loop law, the open loops one `mujoco.rollout` each (an open loop
+    that rollout cannot finish is stepped by the loop on an MjData of its own).
     A step is `control(n)`, `physics(n)`, `check(n)`; `result()` cuts the logs to each run."""
 
     def __init__(self, trials: Sequence[Trial], maps: MapBank, divergence_warnings: Sequence[str], check_every: int):
