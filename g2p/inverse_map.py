@@ -103,7 +103,7 @@ class MapBank:
         self._check_which(np.array([i]), "predict_one")
         idx = np.array([int(i)])
         mu, sc, W1, b1, W2, b2 = (a[0] for a in self._float64(idx))  # one map's weights, not one copy per row
-        return np.ascontiguousarray(_forward(x, None if self.unscaled(idx) else mu, sc, W1, b1, W2, b2))
+        return _forward(x, None if self.unscaled(idx) else mu, sc, W1, b1, W2, b2)
 
     def rows_forward(self, which: np.ndarray) -> Callable[..., np.ndarray]:
         """A forward pass for batches of one row per map in `which` (B,): x (B, 6) -> (B, 3),
@@ -262,24 +262,15 @@ def _forward(x: np.ndarray, mu: np.ndarray | None, sc: np.ndarray, W1: np.ndarra
 def _dot(x: np.ndarray, W: np.ndarray, out: np.ndarray | None) -> np.ndarray:
     """x (B, I) times each row's weights W (B, I, J), or one matrix W (I, J) for every row.
 
-    Per-row weights: einsum (numpy's batched matmul is slow for many 6x15 matrices), which sums
-    the I products of each output in index order, one multiply and one add at a time. One matrix
-    (an open-loop run): that same sum written out, on the transposed (J, B) result so that every
-    operation runs along the B rows, and without a copy of the weights per row. So both layouts
-    round alike, bit for bit (a BLAS matmul would not: it sums in its own order);
-    `test_one_forward_pass_in_float64_for_open_and_closed_loop` holds them equal. The result is
-    (B, J), a transposed view unless `out` is given."""
-    if W.ndim == 3:
-        return np.einsum("bi,bih->bh", x, W, out=out)
-    xt = x.T
-    acc = np.multiply(W[0][:, None], xt[0])
-    term = np.empty_like(acc)
-    for i in range(1, W.shape[0]):
-        acc += np.multiply(W[i][:, None], xt[i], out=term)
-    if out is None:
-        return acc.T
-    out[...] = acc.T
-    return out
+    einsum over per-row weights (numpy's batched matmul is slow for many 6x15 matrices). One
+    matrix (an open-loop run) goes through the same einsum on a broadcast view of it, not a copy
+    per row, so both layouts take numpy's one kernel and round alike, bit for bit (a BLAS matmul
+    would not: it sums in its own order, and a sum written out in numpy would differ where einsum
+    fuses a multiply-add or sums in SIMD lanes);
+    `test_one_forward_pass_in_float64_for_open_and_closed_loop` holds them equal."""
+    if W.ndim == 2:
+        W = np.broadcast_to(W, (x.shape[0], *W.shape))
+    return np.einsum("bi,bih->bh", x, W, out=out)
 
 
 def init_maps(k: int, rngs: Sequence[np.random.Generator], hidden: int, dtype: str = "float64") -> MapBank:

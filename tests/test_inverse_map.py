@@ -293,13 +293,15 @@ def test_predict_batched_equals_per_map_and_by_hand(cfg):
     np.testing.assert_array_equal(MapBank.concat([bank.select([1]), bank.select([0])]).W1, bank.W1[::-1])
 
 
-@pytest.mark.parametrize("dtype, standardize", [("float32", True), ("float64", True), ("float64", False)])
-def test_one_forward_pass_in_float64_for_open_and_closed_loop(cfg, dtype, standardize):
+@pytest.mark.parametrize("dtype, standardize, hidden", [("float32", True, H), ("float64", True, H), ("float64", False, H),
+                                                       ("float64", False, 1)])
+def test_one_forward_pass_in_float64_for_open_and_closed_loop(cfg, dtype, standardize, hidden):
     """predict (stacked and per row), predict_one (an open-loop run: one map's weights for every
     row) and rows_forward (the closed loop's per-step pass: each row its map's weights) are the
-    same float64 computation, bit for bit, whatever the maps' dtype, standardised or not."""
+    same float64 computation, bit for bit, whatever the maps' dtype, standardised or not, and for
+    a one-unit hidden layer too (where einsum takes its reduction kernel)."""
     mc = map_cfg(cfg, dtype=dtype, max_epochs=2, standardize=standardize)
-    bank = train(init_maps(2, gens(80, 81), H, dtype=dtype), [synthetic(200, 1), synthetic(200, 2)],
+    bank = train(init_maps(2, gens(80, 81), hidden, dtype=dtype), [synthetic(200, 1), synthetic(200, 2)],
                  gens(82, 83), mc).maps
     assert bank.W1.dtype == np.dtype(dtype)
     assert bank.unscaled([0, 1]) is not standardize
@@ -307,13 +309,14 @@ def test_one_forward_pass_in_float64_for_open_and_closed_loop(cfg, dtype, standa
     stacked = bank.predict(x)
     assert stacked.dtype == np.float64
     step = bank.rows_forward(np.array([0, 1]))
+    bits = lambda a: np.ascontiguousarray(a).view(np.int64)  # noqa: E731  (-0.0 and +0.0 differ here)
     for k in range(2):
-        np.testing.assert_array_equal(bank.predict_one(k, x[k]), stacked[k])
+        np.testing.assert_array_equal(bits(bank.predict_one(k, x[k])), bits(stacked[k]))
     log = np.full((2, 3000, 3), np.nan)  # the closed loop writes each step into its log's row
     for n in range(3000):
-        np.testing.assert_array_equal(step(x[:, n]), stacked[:, n])
+        np.testing.assert_array_equal(bits(step(x[:, n])), bits(stacked[:, n]))
         assert np.shares_memory(step(x[:, n], out=log[:, n]), log)
-    np.testing.assert_array_equal(log, stacked)
+    np.testing.assert_array_equal(bits(log), bits(stacked))
     # and it is the float64 network by hand, on the stored weights
     xs = (x[1] - bank.x_mean[1].astype(float)) / bank.x_scale[1].astype(float)
     _, p = forward(bank.W1[1].astype(float), bank.b1[1].astype(float), bank.W2[1].astype(float),

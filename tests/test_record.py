@@ -203,6 +203,21 @@ def test_posed_leg_matches_the_logged_angles(rcfg, cyclical_log, tmp_path):
     assert names_z[0] > lc["label_lift"]  # above the chassis box's top, not at its centre
 
 
+@pytest.mark.parametrize("key", ["layout.run_spacing", "layout.label_lift", "layout.label_stagger",
+                                 "style.label_dot_radius"])
+@pytest.mark.parametrize("value", [-0.1, True, float("nan"), float("inf"), "0.3"])
+def test_record_layout_numbers_refused_by_key(cfg, key, value):
+    """The record settings check (run by `g2p record` before anything is read) refuses a bad
+    length with its key and what is allowed; a radius must be > 0, a lift or spacing >= 0."""
+    from g2p.record import settings
+
+    section, name = key.split(".")
+    cfg["record"][section][name] = value
+    allowed = "> 0" if section == "style" else ">= 0"
+    with pytest.raises(RecordError, match=rf"config key record\.{key}: .*allowed: a finite number {allowed}"):
+        settings.check(cfg)
+
+
 def test_tendon_paths_run_through_wrap_points_coloured_by_activation(rcfg, cyclical_log, tmp_path):
     path, runs = cyclical_log
     ents = read_entities(record_run(rcfg, [path], "cyclical", 0, tmp_path / "rec.rrd"))

@@ -270,8 +270,9 @@ def log_geoms(rec: rr.RecordingStream, base: str, shapes: list[GeomShape], bodie
 def log_name(rec: rr.RecordingStream, base: str, shapes: list[GeomShape], name: str, colour: list[int], lift: float,
              cfg: Mapping[str, Any]) -> None:
     """A leg's name on a dot of its colour (its lines' colour in the plots), `lift` m above its
-    chassis box; it moves with the chassis."""
-    top = max(g.pos[2] + g.size[2] for g in shapes if g.body == CHASSIS and g.kind == "box")
+    chassis box (its top as drawn unrotated; the chassis origin on a plant without one); it moves
+    with the chassis."""
+    top = max((g.pos[2] + g.size[2] for g in shapes if g.body == CHASSIS and g.kind == "box"), default=0.0)
     radius = float(cfg["record"]["style"]["label_dot_radius"])
     rec.log(f"{base}/{CHASSIS}/name", rr.Points3D([[0.0, 0.0, top + lift]], colors=[colour], radii=[radius],
                                                   labels=[name], show_labels=True), static=True)

@@ -7,6 +7,7 @@ summaries to record, so the default set is defined in one place: conf/record/def
 from __future__ import annotations
 
 import hashlib
+import math
 import subprocess
 import sys
 from collections.abc import Iterable, Mapping, Sequence
@@ -90,9 +91,18 @@ def _fraction(value: Any, where: str) -> None:
         raise RecordError(f"config key record.{where}: {value!r}; allowed: a number in [0, 1]")
 
 
+def _number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
 def _positive(value: Any, where: str) -> None:
-    if not isinstance(value, (int, float)) or isinstance(value, bool) or not value > 0:
-        raise RecordError(f"config key record.{where}: {value!r}; allowed: a number > 0")
+    if not _number(value) or not value > 0:
+        raise RecordError(f"config key record.{where}: {value!r}; allowed: a finite number > 0")
+
+
+def _nonnegative(value: Any, where: str) -> None:
+    if not _number(value) or not value >= 0:
+        raise RecordError(f"config key record.{where}: {value!r}; allowed: a finite number >= 0")
 
 
 def _names(value: Any, where: str, allowed: Iterable[str], configured: Iterable[str]) -> list[str]:
@@ -122,9 +132,7 @@ def _check(rc: Mapping[str, Any]) -> None:
     for key in ("pose_every", "signal_every", "across_refinements"):
         _positive_int(rc["decimate"][key], f"decimate.{key}")
     for key in ("run_spacing", "floor_margin", "floor_thickness", "label_lift", "label_stagger"):
-        v = rc["layout"][key]
-        if not isinstance(v, (int, float)) or v < 0:
-            raise RecordError(f"config key record.layout.{key}: {v!r}; allowed: a number >= 0")
+        _nonnegative(rc["layout"][key], f"layout.{key}")
     if not isinstance(rc["pose_tolerance"], (int, float)) or rc["pose_tolerance"] <= 0:
         raise RecordError(f"config key record.pose_tolerance: {rc['pose_tolerance']!r}; allowed: a number > 0")
     st = rc["style"]
