@@ -204,16 +204,17 @@ def test_posed_leg_matches_the_logged_angles(rcfg, cyclical_log, tmp_path):
 
 
 @pytest.mark.parametrize("key", ["layout.run_spacing", "layout.label_lift", "layout.label_stagger",
-                                 "style.label_dot_radius"])
+                                 "style.label_dot_radius", "pose_tolerance", "camera.distance"])
 @pytest.mark.parametrize("value", [-0.1, True, float("nan"), float("inf"), "0.3"])
 def test_record_layout_numbers_refused_by_key(cfg, key, value):
     """The record settings check (run by `g2p record` before anything is read) refuses a bad
-    length with its key and what is allowed; a radius must be > 0, a lift or spacing >= 0."""
+    length with its key and what is allowed; a radius or tolerance must be > 0, a lift, spacing or
+    camera distance >= 0."""
     from g2p.record import settings
 
-    section, name = key.split(".")
-    cfg["record"][section][name] = value
-    allowed = "> 0" if section == "style" else ">= 0"
+    *section, name = key.split(".")
+    (cfg["record"][section[0]] if section else cfg["record"])[name] = value
+    allowed = "> 0" if key.startswith("style.") or key == "pose_tolerance" else ">= 0"
     with pytest.raises(RecordError, match=rf"config key record\.{key}: .*allowed: a finite number {allowed}"):
         settings.check(cfg)
 

@@ -100,9 +100,9 @@ def _positive(value: Any, where: str) -> None:
         raise RecordError(f"config key record.{where}: {value!r}; allowed: a finite number > 0")
 
 
-def _nonnegative(value: Any, where: str) -> None:
+def _nonnegative(value: Any, where: str, unit: str = "") -> None:
     if not _number(value) or not value >= 0:
-        raise RecordError(f"config key record.{where}: {value!r}; allowed: a finite number >= 0")
+        raise RecordError(f"config key record.{where}: {value!r}; allowed: a finite number >= 0{unit and f' ({unit})'}")
 
 
 def _names(value: Any, where: str, allowed: Iterable[str], configured: Iterable[str]) -> list[str]:
@@ -133,8 +133,7 @@ def _check(rc: Mapping[str, Any]) -> None:
         _positive_int(rc["decimate"][key], f"decimate.{key}")
     for key in ("run_spacing", "floor_margin", "floor_thickness", "label_lift", "label_stagger"):
         _nonnegative(rc["layout"][key], f"layout.{key}")
-    if not isinstance(rc["pose_tolerance"], (int, float)) or rc["pose_tolerance"] <= 0:
-        raise RecordError(f"config key record.pose_tolerance: {rc['pose_tolerance']!r}; allowed: a number > 0")
+    _positive(rc["pose_tolerance"], "pose_tolerance")
     st = rc["style"]
     _colour(st["tendon_idle"], "style.tendon_idle")
     for key in ("desired_lift", "condition_tint", "second_series_shade"):
@@ -158,9 +157,7 @@ def _check(rc: Mapping[str, Any]) -> None:
         raise RecordError(f"config key record.camera.direction: {rc['camera']['direction']!r}; allowed: 3 numbers, "
                           f"not all zero")
     for key in ("distance", "distance_per_leg"):
-        v = rc["camera"][key]
-        if not isinstance(v, (int, float)) or v < 0:
-            raise RecordError(f"config key record.camera.{key}: {v!r}; allowed: a number >= 0 (m)")
+        _nonnegative(rc["camera"][key], f"camera.{key}", "m")
     mc = rc["max_conditions"]
     if mc is not None and (not isinstance(mc, int) or isinstance(mc, bool) or mc < 1):
         raise RecordError(f"config key record.max_conditions: {mc!r}; allowed: null (all) or an integer >= 1")
