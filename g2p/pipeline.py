@@ -38,10 +38,12 @@ def changed_keys(a: Any, b: Any, prefix: str = "") -> list[str]:
     return [] if a == b else [prefix.rstrip(".") or "<root>"]
 
 
-def earlier_run_note(cfg: Mapping[str, Any], path: str | Path) -> str | None:
+def earlier_run_note(cfg: Mapping[str, Any], path: str | Path, report: bool = False) -> str | None:
     """What the Snakefile says when the working directory's config snapshot (`path`) is another
     config's: its outputs are that run's, so a target (a report of it included) needs the same
-    overrides. None when there is no snapshot or it is this config."""
+    overrides. None when there is no snapshot or it is this config. `report`: the invocation is
+    `snakemake --report`, which the Snakefile then refuses (the report would describe a run this
+    directory does not hold)."""
     path = Path(path)
     if not path.is_file():
         return None
@@ -56,6 +58,11 @@ def earlier_run_note(cfg: Mapping[str, Any], path: str | Path) -> str | None:
     for k in keys:
         by_section.setdefault(k.split(".", 1)[0], []).append(k)
     where = ", ".join(ks[0] if len(ks) == 1 else f"{s} ({len(ks)} keys)" for s, ks in by_section.items())
+    if report:
+        return (f"g2p error: snakemake --report describes this working directory's run, which was made with another "
+                f"config ({path} differs from this invocation's in {where}). Pass the --config overrides the run "
+                f"had (after the quick first look: --config overrides='[\"preset=quick\"]'), or run `all` with this "
+                f"config first. No report written.")
     return (f"g2p note: this working directory's outputs were made with another config ({path} differs from this "
             f"invocation's in {where}: other overrides, an edited conf/, or another g2p version). Jobs whose "
             f"parameters changed will run again; to build on that run or report it (snakemake --report), pass the "

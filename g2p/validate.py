@@ -219,6 +219,11 @@ def run_length(cfg: dict, name: str, trial: int) -> int:
 # ------------------------------------------------------------------ semantic checks
 
 
+def _own_task_hint(cfg: dict) -> str:
+    """A task of one's own registers when its module is imported (README, "Adding a task")."""
+    return f"a task of your own needs its module in task_modules, now {list(cfg.get('task_modules') or [])}"
+
+
 def _one_of(value: Any, allowed, where: str, what: str) -> None:
     if value not in allowed:
         raise ConfigError(f"config key {where}: {value!r} is not {what}; allowed: {sorted(allowed)}")
@@ -283,6 +288,8 @@ def _semantic_checks(cfg: dict) -> None:
                           f"main_map.learners={mm['learners']}; allowed: 0..{int(mm['learners']) - 1}")
     variants = list(cfg["plant"]["variants"])
     registered = tasks.names()
+    # a task of one's own registers when its module is imported (README, "Adding a task")
+    a_task = f"a registered task ({_own_task_hint(cfg)})"
     for where, plant in (("babbling.plant", cfg["babbling"]["plant"]), ("demo.plant", cfg.get("demo", {}).get("plant")),
                          ("calibration.plant", cfg.get("calibration", {}).get("plant"))):
         if plant is not None:
@@ -291,14 +298,14 @@ def _semantic_checks(cfg: dict) -> None:
     for section in ("demo", "bench"):
         if section in cfg:
             task = cfg[section]["task"]
-            _one_of(task, registered, f"{section}.task", "a registered task")
+            _one_of(task, registered, f"{section}.task", a_task)
             missing = sorted(_signature(task)[1] - set(cfg["task"].get(task) or {}))
             if missing:
                 raise ConfigError(f"config key {section}.task: task {task!r} has no defaults for {missing}; "
                                   f"allowed: a task whose conf/task/{task}.yaml sets every parameter")
             _babbling_steps(float(cfg[section]["babbling_duration"]), cfg, f"{section}.babbling_duration")
     for task, defaults in cfg["task"].items():
-        _one_of(task, registered, f"task.{task}", "a registered task (conf/task/<name>.yaml names one)")
+        _one_of(task, registered, f"task.{task}", f"a registered task (conf/task/<name>.yaml names one; {_own_task_hint(cfg)})")
         check_task_params(task, defaults, f"task.{task}")
     _babbling_steps(float(mm["babbling_duration"]), cfg, "main_map.babbling_duration")
     _plant_checks(cfg)
@@ -419,7 +426,7 @@ def _check_experiment(cfg: dict, name: str, exp: dict, variants, registered) -> 
         if missing:
             raise ConfigError(f"config key {where}.{missing[0]}: a refinement experiment needs {missing}")
     _one_of(exp["plant"], variants, f"{where}.plant", "a plant variant")
-    _one_of(exp["task"], registered, f"{where}.task", "a registered task")
+    _one_of(exp["task"], registered, f"{where}.task", f"a registered task ({_own_task_hint(cfg)})")
     if exp["sample_trial"] >= exp["trials"]:
         raise ConfigError(f"config key {where}.sample_trial: {exp['sample_trial']} must be below "
                           f"{where}.trials={exp['trials']} (allowed: 0..{exp['trials'] - 1})")

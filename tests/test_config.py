@@ -122,7 +122,8 @@ BAD_VALUES = [
      r"config key task\.cyclical\.period: cycle period 0\.05 s is too short to sample.*need a period of at least 0\.1 s"),
     ("experiment.cycle_period.trial_sweep.start=0.05",
      r"config key experiment\.cycle_period\.trial_sweep\.start: cycle period 0\.05 s is too short"),
-    ("experiment.cyclical.task=walk", r"config key experiment\.cyclical\.task: 'walk' is not a registered task; allowed: \["),
+    ("experiment.cyclical.task=walk", r"config key experiment\.cyclical\.task: 'walk' is not a registered task \(a task of your own needs its "
+                                  r"module in task_modules, now \[\]\); allowed: \["),
     ("experiment.cyclical.kind=dance", r"config key experiment\.cyclical\.kind: 'dance' is not one of \['evaluation', 'refinement'\]"),
     ("controller.P=[nan,15]", r"config key controller\.P\.0: nan is not allowed; allowed: a finite number"),
     ("experiment.cyclical.sample_trial=3",

@@ -53,17 +53,19 @@ def test_fused_and_torch_steps_agree_to_rounding(cfg, dtype, atol):
         np.testing.assert_allclose(ca, cb, rtol=100 * atol)
 
 
-def test_the_kernel_computes_the_same_bits_with_or_without_vector_instructions(cfg, monkeypatch, tmp_path):
+@pytest.mark.parametrize("dtype", ["float32", "float64"])
+def test_the_kernel_computes_the_same_bits_with_or_without_vector_instructions(cfg, monkeypatch, tmp_path, dtype):
     """Its arithmetic is fixed by the source: a build without AVX2/FMA instructions (plain x86-64
-    or whatever the CPU's baseline is) trains the same maps bit for bit as the default build."""
+    or whatever the CPU's baseline is; its multiply-adds are each lane's fma) trains the same maps
+    bit for bit as the default build (its multiply-adds are the AVX2 instruction)."""
     data = problem([450, 700], 2)
-    default = fit(cfg, "fused", "float32", data, epochs=3)
+    default = fit(cfg, "fused", dtype, data, epochs=3)
     monkeypatch.setenv(kernel.CACHE_ENV, str(tmp_path))
     monkeypatch.setattr(kernel, "_x86_flags", lambda: ["-mno-avx", "-mno-fma"] if kernel.platform.machine() == "x86_64" else [])
     kernel.load.cache_clear()
     try:
-        plain = fit(cfg, "fused", "float32", data, epochs=3)
-        assert list(tmp_path.glob("epoch_float32_*.so")), "the plain build was not made"
+        plain = fit(cfg, "fused", dtype, data, epochs=3)
+        assert list(tmp_path.glob(f"epoch_{dtype}_*.so")), "the plain build was not made"
     finally:
         kernel.load.cache_clear()
     for attr in ("W1", "b1", "W2", "b2", "best_loss"):

@@ -227,13 +227,33 @@ def test_parameter_change_reruns_only_dependents(run_dir):
 
 
 def test_a_working_directory_of_another_config_is_named_before_anything_runs(run_dir, tmp_path):
-    """`snakemake --report` (or a target) without the overrides the directory was run with: the
-    Snakefile says so, naming where the configs differ, before Snakemake's own error."""
-    res = smk(run_dir["dir"], "--report", str(tmp_path / "r.html"), overrides=[])
+    """A target without the overrides the directory was run with: the Snakefile says so, naming
+    where the configs differ; `snakemake --report` of that run is refused with the remedy, before
+    Snakemake reads an output."""
+    res = smk(run_dir["dir"], "all", "-n", "--quiet", overrides=[])
     note = [line for line in res.stderr.splitlines() if line.startswith("g2p note:")]
     assert len(note) == 1 and "outputs were made with another config" in note[0], res.stderr[-2000:]
     assert "main_map (2 keys)" in note[0] and "experiment (" in note[0] and "--config overrides" in note[0]
+    report = tmp_path / "r.html"
+    res = smk(run_dir["dir"], "--report", str(report), overrides=[])
+    err = [line for line in res.stderr.splitlines() if line.startswith("g2p ")]
+    assert res.returncode == 2 and len(err) == 1 and err[0].startswith("g2p error: snakemake --report describes"), res.stderr[-2000:]
+    assert "main_map (2 keys)" in err[0] and "preset=quick" in err[0] and "No report written" in err[0]
+    assert "Missing metadata" not in res.stderr and not report.exists()
     assert "g2p note" not in smk(run_dir["dir"], "all", "-n", "--quiet").stderr  # the run's own overrides: none
+
+
+def test_the_html_report_lists_every_recording(run_dir, tmp_path):
+    """The front page names each recording with its `g2p view` command, the 12 experiments'
+    same-named summary.rrd files included (Snakemake's own file list keeps one per name)."""
+    report = tmp_path / "r.html"
+    res = smk(run_dir["dir"], "--report", str(report))
+    assert res.returncode == 0, res.stderr[-2000:]
+    recordings = sorted(p.relative_to(run_dir["dir"]).as_posix() for p in (run_dir["dir"] / "reports").rglob("*.rrd"))
+    assert len([r for r in recordings if r.endswith("/summary.rrd")]) > 1, recordings
+    text = report.read_text()
+    listed = sorted(set(re.findall(r"g2p view (reports/[^<\s\\\"']+\.rrd)", text)))
+    assert listed == recordings
 
 
 def test_the_earlier_run_note_reads_a_snapshot_or_says_it_cannot(tmp_path):

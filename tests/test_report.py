@@ -357,13 +357,14 @@ def test_learning_plateau_headline_is_na_when_the_run_ends_by_plateau_by(base_cf
     rows["switched_maps"] = [r for r in rows["switched_maps"] if r[S.REFINEMENT] <= by]
     res = {r.id: r for r in evaluate_claims(cfg, write_study(tmp_path, cfg, rows))}
     lp = res["learning_plateau"]
-    plateau_checks = [c for c in lp.checks if "plateaus early" in c.label]
-    assert len(plateau_checks) == 2 and all(c.status == ck.NA for c in plateau_checks)
+    plateau_checks = [c for c in lp.checks if "plateaus early" in c.label or "accelerates" in c.label]
+    assert len(plateau_checks) == 3 and all(c.status == ck.NA for c in plateau_checks)
     cell = value_cell(lp)
     assert cell.startswith("n/a") and f"refinement {by:g}" in cell, cell
     # The full-length run keeps its number in the headline.
     full = {r.id: r for r in evaluate_claims(base_cfg, write_study(tmp_path / "full", base_cfg, paper_like(base_cfg)))}
     assert not value_cell(full["learning_plateau"]).startswith("n/a")
+    assert [c.status for c in full["learning_plateau"].checks if "accelerates" in c.label] != [ck.NA]
 
 
 @pytest.mark.parametrize("experiment, claim, main", [

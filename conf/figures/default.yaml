@@ -32,11 +32,15 @@ labels:
   desired: desired
 # The experiment each single-experiment figure draws (conf/experiment names).
 experiments:
-  error_vs_period: cycle_period     # paper fig. 6
-  error_vs_delay: delay             # paper fig. 10
+  error_vs_period: cycle_period
+  error_vs_delay: delay
   pi_sensitivity: pi_sensitivity
   posture: posture
   babbling_duration: babbling_duration
+# The paper figure a single-experiment figure reproduces (its title names it).
+paper_figures:
+  error_vs_period: 6
+  error_vs_delay: 10
 # (controller, map) rows of the refinement experiments; colours from the palette (paper fig. 9).
 rows:
   - {controller: open, map: ol_map, label: "OL, OL-trained map"}

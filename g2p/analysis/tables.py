@@ -309,7 +309,10 @@ def write_summary(cfg: dict, metric_paths: Sequence[str | Path], out: str | Path
     lines = [f"# Tracking error per experiment (rad): population mean [{level:.0%} interval]", "",
              "Evaluation experiments run every task under each learner (an independently babbled map): the "
              "interval resamples learners and tasks independently (crossed). Refinement experiments give each "
-             "task its own learner: one level over learners. Diverged runs are counted, never averaged.", "",
+             "task its own learner: one level over learners. Diverged runs are counted, never averaged. The error "
+             "is the joint-angle RMSE over the whole run (the posture claim of the report reads only the hold "
+             "phase at its end). Refinement r is the run after r − 1 refits of its map (refinement 1: the "
+             "babbled map itself; 0: an evaluation experiment, which does not refine).", "",
              "| experiment | controller | condition | map | refinement | error [interval] | per-map sd (min..max) "
              "| learners x tasks | diverged |",
              "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]

@@ -45,8 +45,10 @@ def _experiment(cfg: Mapping[str, Any]) -> tuple[str, Mapping[str, Any]]:
     return name, need(need(cfg, "experiment", "params"), name, "experiment")
 
 
-def _title(exp: Mapping[str, Any]) -> str:
-    return f"{exp['number']}. {exp['title']}"
+def _title(exp: Mapping[str, Any], cfg: Mapping[str, Any] | None = None, kind: str = "") -> str:
+    """The experiment's number and title, and the paper figure `kind` reproduces (figures.paper_figures)."""
+    fig = (cfg or {}).get("figures", {}).get("paper_figures", {}).get(kind)
+    return f"{exp['number']}. {exp['title']}" + (f" (paper fig. {fig})" if fig else "")
 
 
 def _style(cfg: Mapping[str, Any]) -> Style:
@@ -73,7 +75,7 @@ def plot_error_vs_period(cfg: Mapping[str, Any], inputs: Mapping[str, Paths], ou
     metrics = _read(inputs, "metrics")
     periods = dict(zip(metrics[S.TRIAL].to_pylist(), metrics[S.TASK_PERIOD].to_pylist()))  # compute_metrics' column
     return evaluation.error_vs_period(metrics, periods, cfg.get("reference"), _style(cfg), outputs,
-                                      _title(exp))
+                                      _title(exp, cfg, "error_vs_period"))
 
 
 SWEEP_UNITS = {"period": "s"}  # a trial sweep's parameter as the title states it
@@ -142,7 +144,7 @@ def plot_error_vs_delay(cfg: Mapping[str, Any], inputs: Mapping[str, Paths], out
     _, exp = _experiment(cfg)
     dt = float(need(need(cfg, "plant", "params"), "timestep", "plant"))
     return evaluation.error_vs_delay(_read(inputs, "metrics"), dt, _style(cfg), outputs,
-                                     f"{_title(exp)} (paper fig. 10)", mark_above=_mark(cfg))
+                                     _title(exp, cfg, "error_vs_delay"), mark_above=_mark(cfg))
 
 
 def plot_pi_sensitivity(cfg: Mapping[str, Any], inputs: Mapping[str, Paths], outputs: Sequence[str | Path]) -> Figure:

@@ -12,6 +12,9 @@
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
+#if defined(__FMA__) && defined(__AVX__)
+#include <immintrin.h>
+#endif
 
 /* the map's inputs and outputs, given by the build (g2p.inverse_map.N_IN, N_OUT) */
 #ifndef N_IN
@@ -59,12 +62,29 @@ static inline vec splat(real w) {
     return r;
 }
 
-static inline vec vfma(vec a, vec b, vec c) { /* compiles to one fused multiply-add per register */
+/* A lane's fma is the same correctly rounded value whether the vector instruction or the C function
+ * computes it. GCC 12 compiled some of the per-lane loops below into scalar fma instructions (117
+ * of them in the float build, the training 1.1-1.3 x slower), so with AVX2 and FMA each vector
+ * multiply-add is the vector instruction itself. */
+#if defined(__FMA__) && defined(__AVX__)
+#ifdef G2P_DOUBLE /* LANES doubles: two 4-lane registers (the __m256 types may alias any data) */
+static inline vec vfma(vec a, vec b, vec c) {
+    __m256d r[2];
+    for (int h = 0; h < 2; h++)
+        r[h] = _mm256_fmadd_pd(((__m256d *)&a)[h], ((__m256d *)&b)[h], ((__m256d *)&c)[h]);
+    return *(vec *)r;
+}
+#else
+static inline vec vfma(vec a, vec b, vec c) { return (vec)_mm256_fmadd_ps((__m256)a, (__m256)b, (__m256)c); }
+#endif
+#else
+static inline vec vfma(vec a, vec b, vec c) { /* each lane's fused multiply-add */
     vec r;
     UNROLL
     for (int l = 0; l < LANES; l++) r[l] = FMA(a[l], b[l], c[l]);
     return r;
 }
+#endif
 
 static inline vec vselect(ivec mask, vec a, vec b) { return (vec)(((ivec)a & mask) | ((ivec)b & ~mask)); }
 

@@ -528,7 +528,11 @@ def learning_plateau(ctx: Context, p: Mapping[str, Any]) -> Outcome:
         else:
             checks.append(Check(lab, est, "<=", by, ci, "refinements", n_div, note))
     lab = "feedback accelerates learning: OL plateau refinement − CL plateau refinement (mean curves)"
-    if b.shape[0]:
+    if b.shape[0] and refs[-1] <= by:
+        # As the CL checks above: in so short a run neither plateau can be told from the end of the run.
+        checks.append(_na(lab, f"the run has refinements up to {refs[-1]} only, so neither curve's plateau can be "
+                               f"told from the end of the run", ">", 0.0, "refinements"))
+    elif b.shape[0]:
         both = np.concatenate([a, b], axis=1)
         k = a.shape[1]
         checks.append(Check(lab, plateau(a, mean_curve) - plateau(b, mean_curve), ">", 0.0,
@@ -536,8 +540,9 @@ def learning_plateau(ctx: Context, p: Mapping[str, Any]) -> Outcome:
                             "refinements", n_div, note))
     else:
         checks.append(_na(lab, "no learner finished", ">", 0.0, "refinements"))
-    notes = ["the plateau rule (plateau_fraction, plateau_abs) and plateau_by apply to both the CL mean curve and "
-             "the CL sd curve, as the paper says both plateau"]
+    notes = [f"a curve has plateaued from the first refinement after which it stays within max(plateau_fraction = "
+             f"{frac:g} × its range, plateau_abs = {floor:g} rad) of its value at the last refinement; the rule and "
+             f"plateau_by = {by:g} apply to both the CL mean curve and the CL sd curve, as the paper says both plateau"]
     # A run that ends by plateau_by cannot show where the curve flattens: its headline says so
     # rather than print a number its own checks call "no data".
     short = bool(b.shape[0]) and refs[-1] <= by

@@ -30,10 +30,15 @@ except g2p_config.ConfigError as exc:
 # A working directory run with another config: say so before Snakemake reruns or reports anything
 # (once, in the process the user started: not in a job's, nor in a robustness member's, whose
 # seed differs from the snapshot's by design).
+# `snakemake --report` of another config's run is refused: Snakemake would fail on the first output
+# that run did not make, after dozens of warnings, or describe that run under this config.
+_REPORTING = any(a == "--report" or a.startswith("--report=") for a in sys.argv)
 if workflow.is_main_process and not config.get(g2p_robustness.MEMBER_KEY):
-    _note = g2p_pipeline.earlier_run_note(CFG, g2p_paths.CONFIG_SNAPSHOT)
+    _note = g2p_pipeline.earlier_run_note(CFG, g2p_paths.CONFIG_SNAPSHOT, report=_REPORTING)
     if _note:
         print(_note, file=sys.stderr)
+        if _REPORTING:
+            raise SystemExit(2)
 
 # Rerun recordings are binary: `snakemake --report` embeds them as downloads of this type (without
 # it, it warns once per .rrd and labels them text/plain).

@@ -414,6 +414,7 @@ properties:
       colors: {type: object, additionalProperties: {$ref: "#/$defs/colour"}}
       labels: {type: object, additionalProperties: {type: string}}
       experiments: {type: object, additionalProperties: {$ref: "#/$defs/name"}}
+      paper_figures: {type: object, additionalProperties: {type: integer, minimum: 1}, description: "figure kind -> the paper figure it reproduces (its title says so)"}
       rows:
         type: array
         items:
