@@ -144,10 +144,7 @@ def _training(cfg: dict, bc: dict, data, rng, out: dict) -> None:
 def _evaluation(cfg: dict, bc: dict, maps, out: dict) -> None:
     from g2p.experiments.evaluate import run_evaluate
 
-    name = str(bc["task"])
-    if name not in cfg["experiment"]:
-        raise ValueError(f"bench.task {name!r} must also name an experiment for the evaluation benchmark; "
-                         f"experiments: {sorted(cfg['experiment'])}")
+    name = _bench_experiment(cfg)
     trials = list(range(int(bc["trials"])))
     with tempfile.TemporaryDirectory() as tmp:
         path = maps.save(Path(tmp) / "map.safetensors")
@@ -161,8 +158,18 @@ def _evaluation(cfg: dict, bc: dict, maps, out: dict) -> None:
           f"end to end, {out['evaluate_us_per_step'] / out['rollout_us_per_step']:.2f} x rollout")
 
 
+def _bench_experiment(cfg: dict) -> str:
+    """bench.task, which the evaluation benchmark runs as the experiment of that name."""
+    name = str(cfg["bench"]["task"])
+    if name not in cfg["experiment"]:
+        raise config.ConfigError(f"config key bench.task: {name!r} must also name an experiment for the evaluation "
+                                 f"benchmark; allowed: {sorted(cfg['experiment'])}")
+    return name
+
+
 def run_bench(overrides: list[str] | None = None) -> dict:
     cfg = config.load(overrides or [])
+    _bench_experiment(cfg)  # before any benchmark runs
     bc, b, m = cfg["bench"], cfg["babbling"], cfg["map"]
     torch.set_num_threads(int(cfg["pipeline"]["torch_threads"]))  # as a pipeline job runs
     rng = cfg_rng(cfg, "bench", 0)  # babbling, tasks and the training benchmark's data, in turn

@@ -38,7 +38,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("file", help="a .csv or .parquet table of per-trial errors (README: the two layouts)")
     p.add_argument("--unit", default="rad", help="the unit of the file's errors: rad (default) or deg; the "
                                                  "printout's means and intervals are in it")
-    p.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. stats.n_boot=2000")
+    p.add_argument("overrides", nargs="*", default=[],  # a default: argparse then lists it as optional
+                   help="optional stats.* overrides, e.g. stats.n_boot=2000")
 
     p = sub.add_parser("view", help="open a recording (or record a run first) in the Rerun viewer")
     p.add_argument("target", help="an .rrd file, or EXPERIMENT[/TRIAL] to record first")

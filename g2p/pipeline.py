@@ -21,7 +21,10 @@ from typing import Any
 
 import yaml
 
-from g2p.artifacts.parquet import write_text
+from g2p.artifacts.parquet import corrupt, write_text
+
+# Sections every resolved config has: a snapshot without one is cut short or not a snapshot.
+SNAPSHOT_SECTIONS = ("experiment", "main_map", "map", "plant", "seed")
 
 
 def snapshot_config(cfg: Mapping[str, Any], path: str | Path) -> Path:
@@ -38,6 +41,22 @@ def changed_keys(a: Any, b: Any, prefix: str = "") -> list[str]:
     return [] if a == b else [prefix.rstrip(".") or "<root>"]
 
 
+def read_snapshot(path: str | Path) -> dict[str, Any]:
+    """The config snapshot at `path` (rule config_snapshot's output); a damaged one (not UTF-8, not
+    YAML, not a mapping, a section missing) raises CorruptArtifactError naming it and its remedy."""
+    path = Path(path)
+    try:
+        cfg = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except (yaml.YAMLError, UnicodeDecodeError) as e:
+        raise corrupt(path, f"not readable YAML ({type(e).__name__})") from None
+    if not isinstance(cfg, dict):
+        raise corrupt(path, f"holds a {type(cfg).__name__}, not a config")
+    missing = [k for k in SNAPSHOT_SECTIONS if k not in cfg]
+    if missing:
+        raise corrupt(path, f"has no {missing} (cut short?)")
+    return cfg
+
+
 def earlier_run_note(cfg: Mapping[str, Any], path: str | Path, report: bool = False) -> str | None:
     """What the Snakefile says when the working directory's config snapshot (`path`) is another
     config's: its outputs are that run's, so a target (a report of it included) needs the same
@@ -48,9 +67,9 @@ def earlier_run_note(cfg: Mapping[str, Any], path: str | Path, report: bool = Fa
     if not path.is_file():
         return None
     try:
-        old = yaml.safe_load(path.read_text())
-    except (yaml.YAMLError, UnicodeDecodeError):
-        return f"g2p note: {path} is not readable YAML; the rule config_snapshot writes it again"
+        old = read_snapshot(path)
+    except ValueError as e:  # CorruptArtifactError: the note names the file and the command that rewrites it
+        return f"g2p note: {e}"
     keys = changed_keys(old, dict(cfg))
     if not keys:
         return None

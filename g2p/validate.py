@@ -316,8 +316,8 @@ def _semantic_checks(cfg: dict) -> None:
         _check_experiment(cfg, name, exp, variants, registered)
         other = numbered.setdefault(int(exp["number"]), name)
         if other != name:  # the number names the experiment in the report, summary and figure titles
-            raise ConfigError(f"config key experiment.{name}.number: {exp['number']} is experiment {other!r}'s number "
-                              f"too; allowed: a number no other experiment has (taken: {sorted(numbered)})")
+            raise ConfigError(f"config keys experiment.{other}.number and experiment.{name}.number: both are "
+                              f"{exp['number']}; allowed: a number no other experiment has (taken: {sorted(numbered)})")
     _figure_checks(cfg)  # after the experiments': a figure's complaint about one assumes the experiment is sound
 
 
@@ -330,11 +330,24 @@ def _plant_checks(cfg: dict) -> None:
     for i, w in enumerate(plant["divergence_warnings"]):
         _one_of(w, warnings, f"plant.divergence_warnings.{i}", "a MuJoCo warning (mujoco.mjtWarning)")
     for link, spec in (plant.get("published_inertia") or {}).items():
+        if not any(float(v) for v in spec["iquat"]):
+            raise ConfigError(f"config key plant.published_inertia.{link}.iquat: {spec['iquat']} is no rotation; "
+                              f"allowed: a non-zero quaternion (w, x, y, z), e.g. [1, 0, 0, 0]")
         d = sorted(float(v) for v in spec["inertia"])
         if d[0] + d[1] < d[2]:  # the principal moments of a real body satisfy the triangle inequality
             raise ConfigError(f"config key plant.published_inertia.{link}.inertia: {spec['inertia']} has "
                               f"{d[0]:g} + {d[1]:g} < {d[2]:g}; allowed: principal moments A, B, C with A + B >= C "
                               f"for each ordering (MuJoCo refuses others)")
+    # Every variant compiled here, as each job will: what MuJoCo refuses is named now, not in a job.
+    from g2p.plant.model import build_model
+
+    for variant in plant["variants"]:
+        try:
+            build_model(variant, plant)
+        except ValueError as e:
+            raise ConfigError(f"config key plant: MuJoCo cannot compile the leg's {variant!r} variant with this "
+                              f"config ({' '.join(str(e).split())}); allowed: values MuJoCo accepts, e.g. conf/plant/leg.yaml's "
+                              f"(check the plant keys overridden: masses, inertias, solver_tolerance, variants.*)") from None
 
 
 def _kernel_check(cfg: dict) -> None:
@@ -407,6 +420,9 @@ def _figure_checks(cfg: dict) -> None:
             _one_of(c, list(S.CHASSIS), f"figures.sample_runs.{name}.chassis.{i}", "a chassis signal")
     tests = (cfg.get("stats") or {}).get("tests")
     if tests is not None and "p_value_test" in fig:
+        from g2p.analysis.stats_settings import load_settings as stats_settings
+
+        stats_settings(cfg)  # stats.tests itself first: a bad test is that key's error, not the figure's
         _one_of(fig["p_value_test"], tests, "figures.p_value_test", "one of stats.tests")
 
 

@@ -44,3 +44,9 @@ def test_bench_without_a_compiler_benches_the_torch_kernel_and_says_why_not_fuse
     assert "training: kernel fused not benched: map.kernel: 'fused' compiles epoch.c with a C compiler" in out, out
     assert re.search(r"training K=\s*3 maps x 2000 samples, 1 epochs, kernel torch: .* GFLOP/s", out), out
     assert "kernel fused:" not in out and "x the speed of kernel torch" not in out, out
+
+
+def test_a_bench_task_without_its_experiment_is_refused_before_any_benchmark(capsys):
+    assert main(["bench", "~experiment.cyclical"]) == 2
+    out = capsys.readouterr()
+    assert "config key bench.task: 'cyclical' must also name an experiment" in out.err and "lockstep" not in out.out

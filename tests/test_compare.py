@@ -337,3 +337,10 @@ def test_compare_reads_only_the_stats_section_and_bounds_its_bootstrap(tmp_path,
     assert one_level([a, b], mean_diff, 2000, 0.95, np.random.default_rng(5), max_values=600 * 7) == whole
     assert cli_main(["compare", str(path), "stats.n_boot=200", "stats.bootstrap_max_values=1000"]) == 0
     assert "15 trials x 200 resamples, in batches of 1,000 values" in capsys.readouterr().err
+
+
+def test_the_usage_error_names_only_the_file_as_required(capsys):
+    with pytest.raises(SystemExit) as stop:
+        cli_main(["compare"])
+    err = capsys.readouterr().err
+    assert stop.value.code == 2 and "the following arguments are required: file\n" in err and "[overrides ...]" in err, err

@@ -138,6 +138,20 @@ BAD_VALUES = [
     # one floor for the resamples, whatever the value below it: the level's
     ("stats.n_boot=-5", r"config key stats\.n_boot: -5; allowed: an integer >= 40 \(a 0\.95 percentile interval"),
     ("report.bootstrap.n_boot=0", r"config key report\.bootstrap\.n_boot: 0; allowed: an integer >= 40"),
+    # what MuJoCo would refuse (or never finish compiling) is named before any job
+    ("plant.solver_tolerance=1e100", r"config key plant\.solver_tolerance: 1e\+100 is greater than the maximum of 0\.01"),
+    ("plant.published_inertia.thigh.mass=1e-300", r"config key plant: MuJoCo cannot compile the leg's 'in_air' variant .*"
+                                                  r"mass and inertia of moving bodies"),
+    ("plant.published_inertia.thigh.mass=1e300", r"config key plant: MuJoCo cannot compile .*Lengthrange"),
+    ("plant.variants.gantry.slide_z.springdamper=[0,1e300]", r"config key plant: MuJoCo cannot compile the leg's 'gantry'"),
+    ("plant.published_inertia.thigh.iquat=[0,0,0,0]", r"config key plant\.published_inertia\.thigh\.iquat: \[0, 0, 0, 0\] is no "
+                                                      r"rotation; allowed: a non-zero quaternion"),
+    ("experiment.refine_same_task.babbling_durations=[30,30]",
+     r"config key experiment\.refine_same_task\.babbling_durations: \[30, 30\] has non-unique elements"),
+    # the key at fault, not the figure key that reads it, nor one of two equal numbers
+    ("stats.tests=[ttest]", r"config key stats\.tests: \['ttest'\]; allowed: a non-empty list"),
+    ("experiment.cyclical.number=3", r"config keys experiment\.cyclical\.number and experiment\.point_to_point\.number: "
+                                     r"both are 3"),
 ]
 
 

@@ -267,7 +267,28 @@ def test_the_earlier_run_note_reads_a_snapshot_or_says_it_cannot(tmp_path):
     note = earlier_run_note(config.load(["preset=quick", "seed=5"]), snap)
     assert "differs from this invocation's in report.bootstrap.seed, seed, stats.bootstrap_seed: other overrides" in note
     snap.write_bytes(b"\xff\xfe: [")
-    assert "is not readable YAML" in earlier_run_note(cfg, snap)
+    note = earlier_run_note(cfg, snap)
+    assert "not readable YAML" in note and f"--forcerun {snap}" in note, note
+
+
+@pytest.mark.parametrize("damage, why", [
+    (lambda text: b"\xff\xfe" + text, "not readable YAML"),  # not UTF-8
+    (lambda text: text[: len(text) // 2] + b"\n  - [", "not readable YAML"),  # cut mid-line
+    (lambda text: b"\n".join(text.splitlines()[:200]), "has no ["),  # cut at a line: sections missing
+    (lambda text: b"- 1\n- 2\n", "holds a list, not a config"),
+])
+def test_a_damaged_config_snapshot_is_refused_by_name_by_each_reader(tmp_path, damage, why):
+    from g2p import config
+    from g2p.artifacts.parquet import CorruptArtifactError
+    from g2p.pipeline import snapshot_config
+    from g2p.record.settings import load_config
+    from g2p.report.provenance import load_snapshot
+
+    snap = snapshot_config(config.load(["preset=quick"]), tmp_path / "data" / "config.yaml")
+    snap.write_bytes(damage(snap.read_bytes()))
+    for read in (lambda: load_config(tmp_path / "data"), lambda: load_snapshot(tmp_path)):
+        with pytest.raises(CorruptArtifactError, match=re.escape(str(snap)) + ".*" + re.escape(why) + ".*--forcerun"):
+            read()
 
 
 def test_a_lost_intermediate_file_is_made_again(run_dir, tmp_path):

@@ -814,3 +814,17 @@ def test_a_browser_that_dies_is_an_error_quoting_it_not_a_hang(quick_cfg, tmp_pa
     with socket.socket() as s:
         s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         s.bind((view["bind"], view["web_viewer_port"]))
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"experiment": "cyclical", "trial": 10**23}, r"--trial 100000000000000000000000: experiment 'cyclical' has trials 0\.\.49"),
+    ({"experiment": "cyclical", "trial": -1}, r"--trial -1: experiment 'cyclical' has trials 0\.\.49"),
+    ({"experiment": "switched_maps", "trial": 0, "refinement": 10**20}, r"--refinement 1\d+: experiment 'switched_maps' has "
+                                                                       r"refinements 1\.\.25"),
+    ({"experiment": "cyclical", "trial": 0, "refinement": 1}, r"has refinements none \(an evaluation experiment"),
+])
+def test_a_trial_or_refinement_the_experiment_lacks_is_refused_before_any_log_is_read(tmp_path, kwargs, message):
+    from g2p.record.cli import record
+
+    with pytest.raises(RecordError, match=message):  # tmp_path holds no logs: the check comes first
+        record(data_dir=tmp_path, **kwargs)

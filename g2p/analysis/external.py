@@ -284,13 +284,14 @@ def compare_file(path: str | Path, cfg: Mapping[str, Any], unit: str = "rad") ->
     trials_of: dict[tuple, set] = {}  # (refinement, controller, map) -> its trials
     for r, tr, c, m in err:
         trials_of.setdefault((r, c, m), set()).add(tr)
-    rows = []
-    for i, pair in enumerate(settings.pairs):
-        need = [(a.controller, a.map) for a in (pair.a, pair.b)]
-        absent = [x for x in need if x not in inputs]
+    for pair in settings.pairs:  # every pair's inputs before any pair's bootstrap
+        absent = [x for x in ((a.controller, a.map) for a in (pair.a, pair.b)) if x not in inputs]
         if absent:
             raise ConfigError(f"{path}: pair {pair.id!r} needs inputs {absent} (controller, map), which the file does not "
                               f"have; it has {inputs}")
+    rows = []
+    for i, pair in enumerate(settings.pairs):
+        need = [(a.controller, a.map) for a in (pair.a, pair.b)]
         done = 0
         for r in refinements:
             has = [trials_of.get((r, *x), set()) for x in need]

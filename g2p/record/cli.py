@@ -32,7 +32,13 @@ def record(experiment: str, trial: int, refinement: int | None = None, data_dir:
     cfg = load_config(data_dir)
     if experiment not in cfg["experiment"]:
         raise RecordError(f"unknown experiment {experiment!r}; allowed: {sorted(cfg['experiment'])}")
-    learning = cfg["experiment"][experiment]["kind"] == "refinement"
+    exp = cfg["experiment"][experiment]
+    learning = exp["kind"] == "refinement"
+    if not 0 <= trial < int(exp["trials"]):  # before any log is read (a huge number overflows a filter)
+        raise RecordError(f"--trial {trial}: experiment {experiment!r} has trials 0..{int(exp['trials']) - 1}")
+    if refinement is not None and not (learning and 1 <= refinement <= int(exp["refinements"])):
+        allowed = f"1..{int(exp['refinements'])}" if learning else "none (an evaluation experiment does not refine)"
+        raise RecordError(f"--refinement {refinement}: experiment {experiment!r} has refinements {allowed}")
     if learner is not None and learning:
         raise RecordError(f"--learner {learner}: experiment {experiment!r} is a refinement study, whose learner is "
                           f"its trial; use --trial")

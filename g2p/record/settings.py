@@ -52,7 +52,7 @@ def verified_recording(path: str | Path) -> Path:
               f"came from")
     digest = Path(paths.recording_digest(path))
     if digest.is_file():
-        want = digest.read_text().split()[:1]
+        want = digest.read_text(encoding="utf-8", errors="replace").split()[:1]  # a damaged digest does not match
         if want != [file_sha256(path)]:
             raise corrupt(path, f"its SHA-256 is not the one written beside it in {digest} when it was recorded", remedy)
     size = path.stat().st_size
@@ -252,12 +252,11 @@ def summary_path(experiment: str, root: Path | None = None) -> Path:
 
 def load_config(data_dir: str | Path) -> dict:
     """The pipeline's config snapshot in `data_dir`, completed with the current `record` section."""
-    import yaml
-
     from g2p import config
+    from g2p.pipeline import read_snapshot
 
-    snap = Path(data_dir) / "config.yaml"
-    cfg = yaml.safe_load(snap.read_text()) if snap.exists() else config.load()
+    snap = Path(data_dir) / Path(paths.CONFIG_SNAPSHOT).name
+    cfg = read_snapshot(snap) if snap.exists() else config.load()
     for group in ("record", "palette"):
         if group not in cfg:
             # Snapshots written before these groups existed: how to draw is not part of the run.

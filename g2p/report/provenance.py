@@ -19,8 +19,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from g2p import paths
 from g2p.artifacts.parquet import git_revision, package_versions, read_meta
 from g2p.config import config_hash
@@ -104,7 +102,9 @@ def load_snapshot(root: Path) -> dict[str, Any]:
     if not path.is_file():
         raise FileNotFoundError(f"config snapshot {str(path)!r} does not exist; the Snakefile writes it when the "
                                 f"workflow loads (run `snakemake` in {str(Path(root))!r})")
-    return yaml.safe_load(path.read_text())
+    from g2p.pipeline import read_snapshot
+
+    return read_snapshot(path)
 
 
 def artifact_rows(cfg: Mapping[str, Any], root: Path) -> list[dict[str, Any]]:

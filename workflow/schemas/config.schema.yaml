@@ -131,7 +131,7 @@ properties:
     required: [timestep, solver_tolerance, variants, divergence_warnings]
     properties:
       timestep: {$ref: "#/$defs/positive", description: "physics step, s"}
-      solver_tolerance: {$ref: "#/$defs/positive"}
+      solver_tolerance: {type: number, exclusiveMinimum: 0, maximum: 0.01, description: "MuJoCo opt.tolerance; far above 1e-2 the compile's lengthrange computation fails or never ends"}
       joint_range_margin: {$ref: "#/$defs/nonnegative", description: "rad beyond the joint range before a run is invalid"}
       link_inertia: {$ref: "#/$defs/link_inertia"}
       published_inertia:
@@ -261,7 +261,7 @@ properties:
         sample_trial: {$ref: "#/$defs/index"}
         collapse_drop: {$ref: "#/$defs/positive", description: "m below the standing height that counts as collapsed"}
         hold_window: {$ref: "#/$defs/positive", description: "s at the end of the run whose tracking error is the hold-phase error"}
-        babbling_durations: {type: array, minItems: 1, items: {$ref: "#/$defs/positive"}, description: "s of babbling per learner line"}
+        babbling_durations: {type: array, minItems: 1, uniqueItems: true, items: {$ref: "#/$defs/positive"}, description: "s of babbling per learner line (each once: a learner is keyed by its duration)"}
         refinements: {$ref: "#/$defs/count", description: "runs per learner in a refinement study"}
         new_task_each_refinement: {type: boolean}
         rows: {type: array, minItems: 1, items: {$ref: "#/$defs/row"}}
