@@ -444,7 +444,18 @@ def test_new_claim_settings_are_validated(base_cfg):
             ("learning_plateau", "plateau_by", float("nan"), r"plateau_by: nan; allowed"),
             ("delay_robust", "max_delay", -0.1, r"max_delay: -0.1; allowed: a finite number >= 0"),
             ("pi_sensitivity", "exponent_range", [6, -6], r"allowed: a \[low, high\] pair with low <= high"),
-            ("pi_sensitivity", "experiment", "", r"experiment: ''; allowed: an experiment name")):
+            ("pi_sensitivity", "experiment", "", r"experiment: ''; allowed: an experiment name"),
+            # an experiment of the wrong kind would be read as the claim's (gain exponents as delays)
+            ("delay_robust", "experiment", "pi_sensitivity", r"'pi_sensitivity' has closed_sweep param 'gain_exponent', "
+                                                             r"not 'delay'; allowed: an experiment this claim can read \(\['delay'\]\)"),
+            ("error_vs_period", "experiment", "cyclical", r"'cyclical' has trial_sweep param None, not 'period'"),
+            ("gantry_contact", "experiment", "posture", r"'posture' runs on plant 'heavy', not 'gantry'"),
+            ("posture_collapse", "experiment", "cyclical", r"'cyclical' sets no \['collapse_drop', 'hold_window'\]"),
+            ("learning_plateau", "experiment", "cyclical", r"'cyclical' is an evaluation experiment, not a refinement one"),
+            ("new_task_generalizes", "experiment", "refine_same_task", r"has new_task_each_refinement False, not True"),
+            ("learning_plateau", "open_row", ["open", "foo"], r"\['open', 'foo'\] is not a row of experiment 'switched_maps'"),
+            ("same_task_improves", "rows", [["open", "ol_map"], ["closed", "ol_map"]], r"rows\[1\]: \['closed', 'ol_map'\] is "
+                                                                                 r"not a row of experiment")):
         cfg = copy.deepcopy(base_cfg)
         cfg["report"]["claims"][cid][key] = value
         with pytest.raises(ConfigError, match=rf"report\.claims\.{cid}\.{key}.*"):

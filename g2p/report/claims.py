@@ -72,6 +72,38 @@ class Outcome:
 
 
 @dataclass(frozen=True)
+class Needs:
+    """What the experiment a claim's `experiment` parameter names must be for the claim to read its
+    metrics as the claim means them (a delay claim pointed at the gain sweep would read gain
+    exponents as delays). Checked when the settings load (`check_fit`)."""
+
+    kind: str = "evaluation"
+    plant: str | None = None
+    trial_sweep: str | None = None  # its trial_sweep.param
+    closed_sweep: str | None = None  # its closed_sweep.param
+    keys: tuple[str, ...] = ()  # keys it must set
+    new_task: bool | None = None  # a refinement study's new_task_each_refinement
+
+    def misfit(self, exp: Mapping[str, Any]) -> str | None:
+        """The first need `exp` does not meet, in words; None when it meets them all."""
+        if exp.get("kind") != self.kind:
+            got = str(exp.get("kind"))
+            return f"is a{'n' if got[:1] in tuple('aeiou') else ''} {got} experiment, not a {self.kind} one"
+        for key, want in (("trial_sweep", self.trial_sweep), ("closed_sweep", self.closed_sweep)):
+            got = (exp.get(key) or {}).get("param")
+            if want is not None and got != want:
+                return f"has {key} param {got!r}, not {want!r}"
+        if self.plant is not None and exp.get("plant") != self.plant:
+            return f"runs on plant {exp.get('plant')!r}, not {self.plant!r}"
+        missing = [k for k in self.keys if k not in exp]
+        if missing:
+            return f"sets no {missing}"
+        if self.new_task is not None and bool(exp.get("new_task_each_refinement")) != self.new_task:
+            return f"has new_task_each_refinement {exp.get('new_task_each_refinement')!r}, not {self.new_task}"
+        return None
+
+
+@dataclass(frozen=True)
 class ClaimDef:
     id: str
     evaluate: Callable[[Context, Mapping[str, Any]], Outcome]
@@ -80,23 +112,49 @@ class ClaimDef:
     raw_key: str | None = None  # the parameter naming an experiment whose raw logs the claim reads
     # check(cfg, params, where) raises ConfigError naming a bad parameter value (g2p.report.settings)
     check: Callable[[Mapping[str, Any], Mapping[str, Any], str], None] | None = None
+    needs: Needs | None = None  # what the experiment of its `experiment` parameter must be
 
 
 REGISTRY: dict[str, ClaimDef] = {}
+ROW_KEYS = ("row", "open_row", "closed_row")  # parameters naming one (controller, map) row of the experiment
+
+
+def check_fit(cfg: Mapping[str, Any], cid: str, p: Mapping[str, Any], where: str) -> None:
+    """Raise ConfigError when the experiment claim `cid` names is not one it can read (`Needs`),
+    or its rows are not that experiment's rows. An experiment the overrides removed is not
+    checked: the claim is then reported as not evaluated. (Babbling durations are not checked: a
+    smaller study, the quick preset's, runs shorter ones, and the claim then says it has no data.)"""
+    needs, name = REGISTRY[cid].needs, p.get("experiment")
+    exps = cfg.get("experiment") or {}
+    if needs is None or name not in exps:
+        return
+    exp = exps[name]
+    why = needs.misfit(exp)
+    if why:
+        fits = sorted(n for n, e in exps.items() if needs.misfit(e) is None)
+        raise ConfigError(f"config key {where}.experiment: {name!r} {why}; allowed: an experiment this claim can read "
+                          f"({fits})")
+    rows = [list(r) for r in exp.get("rows") or []]
+    named = [(k, p[k]) for k in ROW_KEYS if k in p] + [(f"rows[{i}]", r) for i, r in enumerate(p.get("rows") or [])]
+    for key, row in named:
+        if list(row) not in rows:
+            raise ConfigError(f"config key {where}.{key}: {list(row)} is not a row of experiment {name!r}; allowed: {rows}")
 
 
 def register(cid: str, params: Sequence[str], published: Callable[[Mapping[str, Any], Mapping[str, Any]], str],
-             raw_key: str | None = None, check: Callable[[Mapping[str, Any], Mapping[str, Any], str], None] | None = None):
+             raw_key: str | None = None, check: Callable[[Mapping[str, Any], Mapping[str, Any], str], None] | None = None,
+             needs: Needs | None = None):
     """Register a claim function under `cid`; `params` are the conf keys it requires, `raw_key`
     the one naming an experiment whose raw logs it reads (so the report rule depends on them),
-    `check` validates the parameters' values when the settings load."""
+    `check` validates the parameters' values when the settings load, `needs` what the experiment
+    its `experiment` parameter names must be."""
 
     def deco(fn: Callable[[Context, Mapping[str, Any]], Outcome]):
         if cid in REGISTRY:
             raise ValueError(f"claim id {cid!r} is registered twice")
         if raw_key is not None and raw_key not in params:
             raise ValueError(f"claim {cid!r}: raw_key {raw_key!r} must be one of its params {list(params)}")
-        REGISTRY[cid] = ClaimDef(cid, fn, published, tuple(params), raw_key, check)
+        REGISTRY[cid] = ClaimDef(cid, fn, published, tuple(params), raw_key, check, needs)
         return fn
 
     return deco
@@ -289,7 +347,8 @@ def _period_trend(ctx: Context, lab: str, v: Values, period: Mapping[int, float]
 
 
 @register("error_vs_period", params=("experiment", "beyond_period", "plateau_band", "ratio_band", "ol_min_band",
-                                     "smooth_trials", "ol_flat_tolerance"), published=_pub_period, check=_check_period)
+                                     "smooth_trials", "ol_flat_tolerance"), published=_pub_period, check=_check_period,
+          needs=Needs(trial_sweep="period"))
 def error_vs_period(ctx: Context, p: Mapping[str, Any]) -> Outcome:
     name = p["experiment"]
     table = ctx.study.metrics(name)
@@ -370,7 +429,8 @@ def _check_numbers(*keys: str) -> Callable[[Mapping[str, Any], Mapping[str, Any]
 
 
 @register("gantry_contact", params=("experiment", "fail_ratio", "travel_ratio", "recover_error"),
-          published=_pub_sim_only, check=_check_numbers("fail_ratio", "travel_ratio", "recover_error"))
+          published=_pub_sim_only, check=_check_numbers("fail_ratio", "travel_ratio", "recover_error"),
+          needs=Needs(plant="gantry"))
 def gantry_contact(ctx: Context, p: Mapping[str, Any]) -> Outcome:
     table = ctx.study.metrics(p["experiment"])
     ol, cl = _open_closed(table)
@@ -394,7 +454,7 @@ def _one(n: int) -> str:
 
 
 @register("posture_collapse", params=("experiment", "hold_error"), published=_pub_sim_only,
-          check=_check_numbers("hold_error"))
+          check=_check_numbers("hold_error"), needs=Needs(keys=("collapse_drop", "hold_window")))
 def posture_collapse(ctx: Context, p: Mapping[str, Any]) -> Outcome:
     """From the metric columns compute_metrics writes: below_standing (the chassis end below its
     standing height at the final desired angles) and hold_error (over experiment.<name>.hold_window)."""
@@ -468,7 +528,8 @@ def _check_learning(cfg: Mapping[str, Any], p: Mapping[str, Any], where: str) ->
 
 
 @register("learning_plateau", params=("experiment", "open_row", "closed_row", "plateau_fraction", "plateau_abs",
-                                      "plateau_by"), published=_pub_learning, check=_check_learning)
+                                      "plateau_by"), published=_pub_learning, check=_check_learning,
+          needs=Needs(kind="refinement"))
 def learning_plateau(ctx: Context, p: Mapping[str, Any]) -> Outcome:
     table = ctx.study.metrics(p["experiment"])
     t_ol, r_ol, e_ol = _curves(table, p["open_row"])
@@ -673,7 +734,7 @@ def cl_map_better(ctx: Context, p: Mapping[str, Any]) -> Outcome:
 
 
 @register("delay_robust", params=("experiment", "max_delay", "margin"), published=_pub_sim_only,
-          check=_check_numbers("max_delay", "margin"))
+          check=_check_numbers("max_delay", "margin"), needs=Needs(closed_sweep="delay"))
 def delay_robust(ctx: Context, p: Mapping[str, Any]) -> Outcome:
     table = ctx.study.metrics(p["experiment"])
     dt = ctx.study.dt
@@ -708,7 +769,7 @@ def _check_gains(cfg: Mapping[str, Any], p: Mapping[str, Any], where: str) -> No
 
 
 @register("pi_sensitivity", params=("experiment", "exponent_range", "satisfactory_ratio"), published=_pub_none,
-          check=_check_gains)
+          check=_check_gains, needs=Needs(closed_sweep="gain_exponent"))
 def pi_sensitivity(ctx: Context, p: Mapping[str, Any]) -> Outcome:
     table = ctx.study.metrics(p["experiment"])
     ol = values(table, controller="open", condition="")
@@ -778,7 +839,7 @@ def _late_rise(ctx: Context, row: Sequence[str], units: list, refs: np.ndarray, 
 
 
 @register("same_task_improves", params=("experiment", "rows", "margin", "late_rise_max"), published=_pub_none,
-          check=_check_same_task)
+          check=_check_same_task, needs=Needs(kind="refinement", new_task=False))
 def same_task_improves(ctx: Context, p: Mapping[str, Any]) -> Outcome:
     """Experiment 6: for each row, the error at the last refinement is below the first, paired over
     learners, and it does not climb back over the last half of the refinements (each experience
@@ -819,7 +880,7 @@ def _check_new_task(cfg: Mapping[str, Any], p: Mapping[str, Any], where: str) ->
 
 
 @register("new_task_generalizes", params=("experiment", "rows", "late_rise_max"), published=_pub_none,
-          check=_check_new_task)
+          check=_check_new_task, needs=Needs(kind="refinement", new_task=True))
 def new_task_generalizes(ctx: Context, p: Mapping[str, Any]) -> Outcome:
     """Experiment 7: every refinement meets a task never seen; the error still falls (slope < 0)
     and does not rise over the last half of the refinements (fitted rise <= late_rise_max)."""
@@ -855,7 +916,8 @@ def _check_babbling(cfg: Mapping[str, Any], p: Mapping[str, Any], where: str) ->
 
 
 @register("short_babbling_suffices", params=("experiment", "row", "short_babbling", "long_babbling", "max_error",
-                                             "margin"), published=_pub_none, check=_check_babbling)
+                                             "margin"), published=_pub_none, check=_check_babbling,
+          needs=Needs(kind="refinement"))
 def short_babbling_suffices(ctx: Context, p: Mapping[str, Any]) -> Outcome:
     """Experiment 9: after short babbling the row's error at the last refinement is small and not
     worse than after long babbling by more than `margin` (different learners: unpaired)."""

@@ -116,7 +116,7 @@ def experiment(v: Any, where: str) -> str:
 
 def load_settings(cfg: Mapping[str, Any]) -> Settings:
     """Settings from a full config holding a `report` section; ConfigError names a bad key."""
-    from g2p.report.claims import REGISTRY  # the registry imports nothing from here at import time
+    from g2p.report.claims import REGISTRY, check_fit  # the registry imports nothing from here at import time
 
     if "report" not in cfg:
         raise ConfigError("config has no `report` section; add `- report: claims` to conf/config.yaml defaults")
@@ -161,6 +161,7 @@ def load_settings(cfg: Mapping[str, Any]) -> Settings:
                               f"{list(REGISTRY[cid].params)}")
         if REGISTRY[cid].check is not None:
             REGISTRY[cid].check(cfg, params, where)
+        check_fit(cfg, cid, params, where)
         claims.append(ClaimConf(str(cid), title.strip(), paper.strip(), tuple(figures), params))
     rob = _need(rep, "robustness", "report")
     seeds = _need(rob, "seeds", "report.robustness")
