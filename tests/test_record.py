@@ -510,7 +510,7 @@ def test_cli_records_from_a_data_folder(quick_cfg, tmp_path, capsys, monkeypatch
     args.out = None
     args.trial = 4
     assert record_command(args) == 2
-    assert "trial 4 of experiment 'posture' is not in its raw logs" in capsys.readouterr().err
+    assert "--trial 4: experiment 'posture' has trials 0..0" in capsys.readouterr().err  # before any log is read
     args.experiment, args.trial = "cyclical", 0
     assert record_command(args) == 2
     assert "no raw logs for experiment 'cyclical'" in capsys.readouterr().err
