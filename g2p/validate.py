@@ -309,6 +309,7 @@ def _semantic_checks(cfg: dict) -> None:
         check_task_params(task, defaults, f"task.{task}")
     _babbling_steps(float(mm["babbling_duration"]), cfg, "main_map.babbling_duration")
     _plant_checks(cfg)
+    _reference_checks(cfg)
     _range_checks(cfg)
     _kernel_check(cfg)
     numbered: dict[int, str] = {}
@@ -348,6 +349,21 @@ def _plant_checks(cfg: dict) -> None:
             raise ConfigError(f"config key plant: MuJoCo cannot compile the leg's {variant!r} variant with this "
                               f"config ({' '.join(str(e).split())}); allowed: values MuJoCo accepts, e.g. conf/plant/leg.yaml's "
                               f"(check the plant keys overridden: masses, inertias, solver_tolerance, variants.*)") from None
+
+
+def _reference_checks(cfg: dict) -> None:
+    """The published per-period curves: one open and one closed value per period, periods rising."""
+    for name, curve in ((cfg.get("reference") or {}).get("physical") or {}).items():
+        if not (isinstance(curve, dict) and "period" in curve):
+            continue
+        where = f"reference.physical.{name}"
+        periods = [float(v) for v in curve["period"]]
+        if not periods or any(b <= a for a, b in zip(periods, periods[1:])):
+            raise ConfigError(f"config key {where}.period: {curve['period']}; allowed: a non-empty list of rising periods (s)")
+        for loop in ("open", "closed"):
+            if loop in curve and len(curve[loop]) != len(periods):
+                raise ConfigError(f"config key {where}.{loop}: {len(curve[loop])} values for the {len(periods)} periods "
+                                  f"of {where}.period; allowed: one value per period")
 
 
 def _kernel_check(cfg: dict) -> None:

@@ -152,6 +152,13 @@ BAD_VALUES = [
     ("stats.tests=[ttest]", r"config key stats\.tests: \['ttest'\]; allowed: a non-empty list"),
     ("experiment.cyclical.number=3", r"config keys experiment\.cyclical\.number and experiment\.point_to_point\.number: "
                                      r"both are 3"),
+    # the published curves the report and figure place beside the run
+    ("reference.physical.cycle_period.period=[1,2]", r"config key reference\.physical\.cycle_period\.open: 10 values for "
+                                                     r"the 2 periods"),
+    ("reference.physical.cycle_period.closed=[]", r"config key reference\.physical\.cycle_period\.closed: 0 values for "
+                                                  r"the 10 periods"),
+    ("reference.physical.cycle_period.period=[2,1,3,4,5,6,7,8,9,10]", r"period: \[2, 1, 3.*rising periods"),
+    ("record.view.grpc_port=9090", r"config key record\.view\.grpc_port: 9090 is record\.view\.web_viewer_port too"),
 ]
 
 

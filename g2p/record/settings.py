@@ -158,6 +158,10 @@ def _check(rc: Mapping[str, Any]) -> None:
                           f"not all zero")
     for key in ("distance", "distance_per_leg"):
         _nonnegative(rc["camera"][key], f"camera.{key}", "m")
+    view = rc["view"]
+    if view["grpc_port"] == view["web_viewer_port"]:
+        raise RecordError(f"config key record.view.grpc_port: {view['grpc_port']!r} is record.view.web_viewer_port "
+                          f"too; allowed: two different ports (the viewer serves its page on one, the recording on the other)")
     mc = rc["max_conditions"]
     if mc is not None and (not isinstance(mc, int) or isinstance(mc, bool) or mc < 1):
         raise RecordError(f"config key record.max_conditions: {mc!r}; allowed: null (all) or an integer >= 1")
