@@ -97,8 +97,9 @@ def samples_per_side(period: float, dt: float, n_features: int) -> int:
     L = int(round((period / n_features) / dt))
     if L < 2:
         raise ValueError(
-            f"cycle period {period} s is too short to sample: it gives {L} samples per side "
-            f"at dt={dt}; need a period of at least {2 * n_features * dt:g} s"
+            f"cycle period {period} s is too short to sample with n_features={n_features}: it gives {L} samples per "
+            f"side at dt={dt}; need a period of at least {2 * n_features * dt:g} s, or n_features at most "
+            f"{max(int(period / (2 * dt)), 1)}"
         )
     return L
 

@@ -828,3 +828,14 @@ def test_a_trial_or_refinement_the_experiment_lacks_is_refused_before_any_log_is
 
     with pytest.raises(RecordError, match=message):  # tmp_path holds no logs: the check comes first
         record(data_dir=tmp_path, **kwargs)
+
+
+def test_out_may_not_put_a_run_under_another_runs_pipeline_recording(tmp_path, monkeypatch):
+    from g2p.record.cli import record
+
+    monkeypatch.chdir(tmp_path)
+    for out in ("reports/recordings/gantry/trial_0.rrd", "reports/recordings/cyclical/trial_1.rrd",
+                str(tmp_path / "reports/recordings/cyclical/summary.rrd")):
+        with pytest.raises(RecordError, match=r"is in the pipeline's reports/recordings/, where each file is one run's"):
+            record("cyclical", 0, data_dir=tmp_path / "data", out=out)
+    assert not (tmp_path / "reports").exists()

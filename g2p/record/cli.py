@@ -12,11 +12,16 @@ import subprocess
 import sys
 from pathlib import Path
 
+from g2p import paths
 from g2p.artifacts.parquet import CorruptArtifactError
 from g2p.record.logs import shard_paths
 from g2p.record.run import record_run
 from g2p.record.screenshot import serve_command, stop_group, stopped_on_signals, viewer_url
 from g2p.record.settings import RecordError, load_config, run_path, sample_refinements, verified_recording
+
+
+def _inside(path: str | Path, folder: str) -> bool:
+    return Path(path).resolve().is_relative_to(Path(folder).resolve())
 
 
 def record(experiment: str, trial: int, refinement: int | None = None, data_dir: str | Path = "data",
@@ -47,6 +52,11 @@ def record(experiment: str, trial: int, refinement: int | None = None, data_dir:
     elif Path(out).suffix != ".rrd" or Path(out).is_dir():
         raise RecordError(f"--out {str(out)!r}: allowed: a file path ending in .rrd (a recording; an existing "
                           f".rrd and its .rrd.sha256 are replaced, nothing else is)")
+    elif _inside(out, paths.RECORDINGS) and Path(out).resolve() != Path(run_path(experiment, trial, refinement,
+                                                                                   learner=learner)).resolve():
+        # the pipeline's recordings are its outputs: another run's file there would pass for that run's
+        raise RecordError(f"--out {str(out)!r} is in the pipeline's {paths.RECORDINGS}/, where each file is one run's "
+                          f"recording; allowed: this run's own path there (the default, no --out) or a path outside it")
     if refinement is not None:
         refs: list[int] | None = [refinement]
     elif learning:
