@@ -30,7 +30,8 @@ def run_demo(overrides: list[str] | None = None) -> list[dict]:
     data = babble(leg, cfg_rng(cfg, "demo_babble", d["seed_key"]), duration=float(d["babbling_duration"]),
                   switch_probability=b["switch_probability"], initial_level=b["initial_level"],
                   drop_samples=b["drop_samples"])
-    prog.note(f"babbled {d['babbling_duration']:g} s: {data.kinematics.shape[0]} samples")
+    prog.note(f"babbled {d['babbling_duration']:g} s: {data.kinematics.shape[0]} samples kept (the first "
+              f"{int(cfg['babbling']['drop_samples'])} dropped: babbling.drop_samples)")
     res = train(init_maps(1, [cfg_rng(cfg, "demo_init", d["seed_key"])], m["hidden"], m["dtype"]),
                 [(data.kinematics, data.activations)], [cfg_rng(cfg, "demo_shuffle", d["seed_key"])], m,
                 progress=lambda e, n: fit.note(f"{e} (at most {n}; stops when the loss stalls)") if e % 10 == 0 else None)

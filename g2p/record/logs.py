@@ -83,8 +83,9 @@ def shard_paths(data_dir: str | Path, experiment: str) -> list[Path]:
     if not paths:
         have = sorted(p.name for p in (Path(data_dir) / "runs").glob("*") if p.is_dir())
         raise RecordError(f"no raw logs for experiment {experiment!r}: {folder}/shard_*.parquet does not exist "
-                          f"(experiments with logs under {Path(data_dir) / 'runs'}: {have}); run the pipeline for "
-                          f"data/metrics/{experiment}.parquet first")
+                          f"(experiments with logs under {Path(data_dir) / 'runs'}: {have}); make them first: "
+                          f"`snakemake --cores all data/metrics/{experiment}.parquet` in the working directory whose "
+                          f"data folder {str(data_dir)!r} is")
     return paths
 
 
