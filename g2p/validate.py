@@ -547,12 +547,12 @@ def _check_extent(cfg: dict, name: str) -> None:
 
 def _section_checks(cfg: dict) -> None:
     """Each section's own settings (their modules own those rules; imported here lazily)."""
+    if "stats" in cfg:  # first: the report's claims name its pairs and tests
+        _stats_checks(cfg)
     if "report" in cfg:
         from g2p.report.settings import load_settings
 
         load_settings(cfg)
-    if "stats" in cfg:
-        _stats_checks(cfg)
     if "record" in cfg:
         from g2p.record.settings import RecordError, region, sample_set
 
