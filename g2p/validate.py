@@ -317,7 +317,7 @@ def _semantic_checks(cfg: dict) -> None:
         _check_experiment(cfg, name, exp, variants, registered)
         other = numbered.setdefault(int(exp["number"]), name)
         if other != name:  # the number names the experiment in the report, summary and figure titles
-            raise ConfigError(f"config keys experiment.{other}.number and experiment.{name}.number: both are "
+            raise ConfigError(f"config key experiment.{name}.number (and experiment.{other}.number): both are "
                               f"{exp['number']}; allowed: a number no other experiment has (taken: {sorted(numbered)})")
     _figure_checks(cfg)  # after the experiments': a figure's complaint about one assumes the experiment is sound
 

@@ -150,7 +150,7 @@ BAD_VALUES = [
      r"config key experiment\.refine_same_task\.babbling_durations: \[30, 30\] has non-unique elements"),
     # the key at fault, not the figure key that reads it, nor one of two equal numbers
     ("stats.tests=[ttest]", r"config key stats\.tests: \['ttest'\]; allowed: a non-empty list"),
-    ("experiment.cyclical.number=3", r"config keys experiment\.cyclical\.number and experiment\.point_to_point\.number: "
+    ("experiment.cyclical.number=3", r"config key experiment\.point_to_point\.number \(and experiment\.cyclical\.number\): "
                                      r"both are 3"),
     # the published curves the report and figure place beside the run
     ("reference.physical.cycle_period.period=[1,2]", r"config key reference\.physical\.cycle_period\.open: 10 values for "
