@@ -158,8 +158,8 @@ def _check(rc: Mapping[str, Any]) -> None:
                           f"not all zero")
     for key in ("distance", "distance_per_leg"):
         _nonnegative(rc["camera"][key], f"camera.{key}", "m")
-    view = rc["view"]
-    if view["grpc_port"] == view["web_viewer_port"]:
+    view = rc.get("view")  # a recording job's section leaves it out: the job serves no viewer
+    if view is not None and view["grpc_port"] == view["web_viewer_port"]:
         raise RecordError(f"config key record.view.grpc_port: {view['grpc_port']!r} is record.view.web_viewer_port "
                           f"too; allowed: two different ports (the viewer serves its page on one, the recording on the other)")
     mc = rc["max_conditions"]
