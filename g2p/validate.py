@@ -219,9 +219,11 @@ def run_length(cfg: dict, name: str, trial: int) -> int:
 # ------------------------------------------------------------------ semantic checks
 
 
-def _own_task_hint(cfg: dict) -> str:
-    """A task of one's own registers when its module is imported (README, "Adding a task")."""
-    return f"a task of your own needs its module in task_modules, now {list(cfg.get('task_modules') or [])}"
+def _registered_task(cfg: dict, task: Any, registered, where: str, note: str = "") -> None:
+    """`task` is registered; else the error says that a task of one's own registers when its module
+    is imported (README, "Adding a task")."""
+    _one_of(task, registered, where, f"a registered task ({note}a task of your own needs its module in task_modules, "
+                                     f"now {list(cfg.get('task_modules') or [])})")
 
 
 def _one_of(value: Any, allowed, where: str, what: str) -> None:
@@ -288,8 +290,6 @@ def _semantic_checks(cfg: dict) -> None:
                           f"main_map.learners={mm['learners']}; allowed: 0..{int(mm['learners']) - 1}")
     variants = list(cfg["plant"]["variants"])
     registered = tasks.names()
-    # a task of one's own registers when its module is imported (README, "Adding a task")
-    a_task = f"a registered task ({_own_task_hint(cfg)})"
     for where, plant in (("babbling.plant", cfg["babbling"]["plant"]), ("demo.plant", cfg.get("demo", {}).get("plant")),
                          ("calibration.plant", cfg.get("calibration", {}).get("plant"))):
         if plant is not None:
@@ -298,14 +298,14 @@ def _semantic_checks(cfg: dict) -> None:
     for section in ("demo", "bench"):
         if section in cfg:
             task = cfg[section]["task"]
-            _one_of(task, registered, f"{section}.task", a_task)
+            _registered_task(cfg, task, registered, f"{section}.task")
             missing = sorted(_signature(task)[1] - set(cfg["task"].get(task) or {}))
             if missing:
                 raise ConfigError(f"config key {section}.task: task {task!r} has no defaults for {missing}; "
                                   f"allowed: a task whose conf/task/{task}.yaml sets every parameter")
             _babbling_steps(float(cfg[section]["babbling_duration"]), cfg, f"{section}.babbling_duration")
     for task, defaults in cfg["task"].items():
-        _one_of(task, registered, f"task.{task}", f"a registered task (conf/task/<name>.yaml names one; {_own_task_hint(cfg)})")
+        _registered_task(cfg, task, registered, f"task.{task}", "conf/task/<name>.yaml names one; ")
         check_task_params(task, defaults, f"task.{task}")
     _babbling_steps(float(mm["babbling_duration"]), cfg, "main_map.babbling_duration")
     _plant_checks(cfg)
@@ -434,12 +434,6 @@ def _figure_checks(cfg: dict) -> None:
     for name, spec in (fig.get("sample_runs") or {}).items():
         for i, c in enumerate(spec.get("chassis") or []):
             _one_of(c, list(S.CHASSIS), f"figures.sample_runs.{name}.chassis.{i}", "a chassis signal")
-    tests = (cfg.get("stats") or {}).get("tests")
-    if tests is not None and "p_value_test" in fig:
-        from g2p.analysis.stats_settings import load_settings as stats_settings
-
-        stats_settings(cfg)  # stats.tests itself first: a bad test is that key's error, not the figure's
-        _one_of(fig["p_value_test"], tests, "figures.p_value_test", "one of stats.tests")
 
 
 # The keys only a refinement study reads: on an evaluation experiment they would be ignored.
@@ -458,7 +452,7 @@ def _check_experiment(cfg: dict, name: str, exp: dict, variants, registered) -> 
         if missing:
             raise ConfigError(f"config key {where}.{missing[0]}: a refinement experiment needs {missing}")
     _one_of(exp["plant"], variants, f"{where}.plant", "a plant variant")
-    _one_of(exp["task"], registered, f"{where}.task", f"a registered task ({_own_task_hint(cfg)})")
+    _registered_task(cfg, exp["task"], registered, f"{where}.task")
     if exp["sample_trial"] >= exp["trials"]:
         raise ConfigError(f"config key {where}.sample_trial: {exp['sample_trial']} must be below "
                           f"{where}.trials={exp['trials']} (allowed: 0..{exp['trials'] - 1})")
@@ -567,6 +561,9 @@ def _stats_checks(cfg: dict) -> None:
     from g2p.analysis.stats_settings import load_settings as stats_settings
 
     st = stats_settings(cfg)
+    fig = cfg.get("figures") or {}
+    if "p_value_test" in fig:  # here, once stats.tests itself is known sound (a bad test is that key's error)
+        _one_of(fig["p_value_test"], cfg["stats"]["tests"], "figures.p_value_test", "one of stats.tests")
     if st.experiment in cfg["experiment"]:  # else deleted by ~experiment.NAME (_experiment_names): no statistics
         # The statistics compare (controller, map) rows at each refinement: a refinement study's.
         studies = sorted(n for n, e in cfg["experiment"].items() if e.get("kind") == "refinement")
