@@ -240,6 +240,8 @@ def import_task_modules(cfg: dict) -> None:
         except ImportError as exc:
             raise ConfigError(f"config key task_modules: cannot import {mod!r} ({exc}); allowed: importable "
                               f"modules (on PYTHONPATH) that register tasks") from exc
+        except Exception as exc:  # the module's own code failed (a name taken twice, a bug): it is the user's
+            raise ConfigError(f"config key task_modules: importing {mod!r} failed: {type(exc).__name__}: {exc}") from exc
 
 
 def config_hash(cfg: Any) -> str:

@@ -19,7 +19,7 @@ import numpy as np
 from safetensors.numpy import load_file, save_file
 from scipy.special import expit
 
-from g2p.artifacts.parquet import corrupt, temp_path
+from g2p.artifacts.parquet import corrupt, readable_as_others, temp_path
 
 N_IN = 6
 N_OUT = 3
@@ -189,6 +189,7 @@ class MapBank:
         meta = json.dumps(self.meta, sort_keys=True)
         entry = {"meta": self.meta, DIGEST_KEY: _digests(arrays, meta)}
         save_file(arrays, str(tmp), metadata={META_KEY: json.dumps(entry, sort_keys=True)})
+        readable_as_others(tmp)
         tmp.replace(path)
         return path
 

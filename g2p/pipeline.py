@@ -83,7 +83,7 @@ def earlier_run_note(cfg: Mapping[str, Any], path: str | Path, report: bool = Fa
                 f"had (after the quick first look: --config overrides='[\"preset=quick\"]'), or run `all` with this "
                 f"config first. No report written.")
     return (f"g2p note: this working directory's outputs were made with another config ({path} differs from this "
-            f"invocation's in {where}: other overrides, an edited conf/, or another g2p version). Jobs whose "
+            f"invocation's in {where}: other overrides, an edited conf/ or {path}, or another g2p version). Jobs whose "
             f"parameters changed will run again; to build on that run or report it (snakemake --report), pass the "
             f"--config overrides it was run with.")
 

@@ -36,8 +36,11 @@ def register(name: str, length: LengthFn | None = None, extent: ExtentFn | None 
     checks the built references lie within them)."""
 
     def wrap(fn: TaskFn) -> TaskFn:
-        if name in _REGISTRY and _REGISTRY[name] is not fn:
-            raise ValueError(f"task {name!r} is already registered")
+        taken = _REGISTRY.get(name)
+        if taken is not None and taken is not fn:
+            raise ValueError(f"task {name!r} ({fn.__module__}.{fn.__qualname__}) is already registered, by "
+                             f"{taken.__module__}.{taken.__qualname__}; allowed: a name no other task has "
+                             f"(taken: {list(names())})")
         _REGISTRY[name] = fn
         if length is not None:
             _LENGTHS[name] = length
@@ -75,8 +78,13 @@ def load(name: str, *, rng: np.random.Generator, dt: float, **params) -> np.ndar
     q = np.asarray(_REGISTRY[name](rng=rng, dt=dt, **params), dtype=float)
     if q.ndim != 2 or q.shape[1] != 2:
         raise ValueError(f"task {name!r} returned shape {q.shape}; expected (N, 2)")
-    if not np.all(np.isfinite(q)):
-        raise ValueError(f"task {name!r} returned non-finite angles")
+    bad = ~np.isfinite(q)
+    if bad.any():
+        from g2p.plant.model import JOINTS
+
+        i, j = np.argwhere(bad)[0]
+        raise ValueError(f"task {name!r} returned non-finite angles: {int(bad.any(1).sum())} of its {q.shape[0]} "
+                         f"samples, the first {q[i, j]} at sample {i} ({JOINTS[j]})")
     return q
 
 

@@ -13,7 +13,10 @@ from __future__ import annotations
 import functools
 import inspect
 import math
-from collections.abc import Iterable, Mapping
+import sys
+import types
+import typing
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 import jsonschema
@@ -165,6 +168,70 @@ def _signature(name: str) -> tuple[set[str], set[str], bool]:
     return named, {k for k in named if ps[k].default is inspect.Parameter.empty}, var
 
 
+def _number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+_PLURAL = {"a number": "numbers", "an integer": "integers", "a string": "strings", "a mapping": "mappings",
+           "a list": "lists", "true or false": "booleans"}
+
+
+def _kind(hint: Any) -> tuple[Any, str] | None:
+    """(test, what it allows) for a task parameter's annotation; None where it says nothing checkable."""
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if hint is bool:
+        return (lambda v: isinstance(v, bool)), "true or false"
+    if hint is int:
+        return (lambda v: _number(v) and float(v).is_integer()), "an integer"
+    if hint is float:
+        return _number, "a number"
+    if hint is str:
+        return (lambda v: isinstance(v, str)), "a string"
+    if hint in (list, tuple) or origin in (list, Sequence):
+        inner = _kind(args[0]) if args else None
+        if inner is None:
+            return (lambda v: isinstance(v, list)), "a list"
+        return (lambda v: isinstance(v, list) and all(inner[0](x) for x in v)), f"a list of {_PLURAL.get(inner[1], inner[1])}"
+    if hint is dict or origin in (dict, Mapping):
+        return (lambda v: isinstance(v, dict)), "a mapping"
+    if origin in (typing.Union, types.UnionType):
+        kinds = [_kind(a) for a in args if a is not type(None)]
+        if not kinds or any(k is None for k in kinds):
+            return None
+        none_ok = type(None) in args
+        return ((lambda v: (none_ok and v is None) or any(k[0](v) for k in kinds)),
+                " or ".join([k[1] for k in kinds] + (["null"] if none_ok else [])))
+    return None
+
+
+def _hints(task: str) -> dict[str, Any]:
+    """The task function's resolved annotations ({} where they cannot be resolved)."""
+    try:
+        return typing.get_type_hints(tasks._REGISTRY[task])
+    except Exception:  # a task module's own annotations (forward references, say): nothing to check against
+        return {}
+
+
+def check_param_types(task: str, params: Mapping[str, Any], key_of, defaults: Mapping[str, Any] | None = None) -> None:
+    """Each parameter is what the task function declares (its annotation: `period: float`); an
+    unannotated one given beside a numeric default (conf/task/<task>.yaml) must be a number too.
+    `key_of(param)`: the config key the user wrote it under."""
+    hints = _hints(task)
+    for param, value in params.items():
+        kind = _kind(hints[param]) if param in hints else None
+        if kind is not None:
+            if not kind[0](value):
+                raise ConfigError(f"config key {key_of(param)}: {value!r} is not {kind[1]} (task {task!r} declares "
+                                  f"{param}: {_hint_text(hints[param])}); allowed: {kind[1]}")
+        elif param not in hints and defaults and _number(defaults.get(param)) and not _number(value):
+            raise ConfigError(f"config key {key_of(param)}: {value!r} is not a number, as its default "
+                              f"task.{task}.{param}={defaults[param]!r} is; allowed: a number")
+
+
+def _hint_text(hint: Any) -> str:
+    return hint.__name__ if isinstance(hint, type) else str(hint).replace("typing.", "")
+
+
 def task_parameters(task: str) -> set[str] | None:
     """The parameters task `task` takes, or None for a task this study lacks or one taking **kwargs."""
     if task not in tasks._REGISTRY:
@@ -203,13 +270,38 @@ def _blame(exc: Exception, params: Mapping) -> str | None:
     return min(hits)[1] if hits else None
 
 
+def _check_sweep_type(cfg: dict, name: str) -> None:
+    """A swept integer parameter (e.g. cycles) is an integer on every trial, not only at the ends."""
+    exp = cfg["experiment"][name]
+    sweep = exp["trial_sweep"]
+    hint = _hints(exp["task"]).get(sweep["param"])
+    kind = _kind(hint) if hint is not None else None
+    if kind is None:
+        return
+    for trial, value in enumerate(np.linspace(float(sweep["start"]), float(sweep["stop"]), int(exp["trials"])).tolist()):
+        if not kind[0](value):
+            raise ConfigError(f"config key experiment.{name}.trial_sweep: trial {trial}'s {sweep['param']} is {value!r}, "
+                              f"not {kind[1]} (task {exp['task']!r} declares {sweep['param']}: {_hint_text(hint)}); "
+                              f"allowed: start, stop and trials whose every value is {kind[1]}")
+
+
+def _failure(cfg: dict, name: str, trial: int, exc: Exception) -> str:
+    """What a task's failure says: a built-in task's own message (it names the parameter), else the
+    task, the trial and its parameters with the exception."""
+    task = cfg["experiment"][name]["task"]
+    if tasks.builtin(task) and isinstance(exc, (ValueError, TypeError, KeyError, OverflowError)):
+        return str(exc)
+    return f"task {task!r} failed on trial {trial} with {task_params(cfg, name, trial)}: {type(exc).__name__}: {exc}"
+
+
 def run_length(cfg: dict, name: str, trial: int) -> int:
     """Samples of trial `trial` of experiment `name`; ConfigError names the key at fault."""
     params = task_params(cfg, name, trial)
     try:
         n = trial_length(cfg, name, trial)
-    except (ValueError, TypeError, KeyError, OverflowError) as exc:
-        raise ConfigError(f"config key {_where(cfg, name, _blame(exc, params), trial)}: {exc}") from exc
+    except Exception as exc:  # a task module's code may raise anything: the user's error, not a crash
+        raise ConfigError(f"config key {_where(cfg, name, _blame(exc, params), trial)}: "
+                          f"{_failure(cfg, name, trial, exc)}") from exc
     if n < 2:
         raise ConfigError(f"config key {_where(cfg, name, None, trial)}: trial {trial} has {n} samples; allowed: "
                           f"task parameters giving a run of at least 2 samples")
@@ -307,18 +399,22 @@ def _semantic_checks(cfg: dict) -> None:
     for task, defaults in cfg["task"].items():
         _registered_task(cfg, task, registered, f"task.{task}", "conf/task/<name>.yaml names one; ")
         check_task_params(task, defaults, f"task.{task}")
+        check_param_types(task, defaults or {}, lambda p, t=task: f"task.{t}.{p}")
     _babbling_steps(float(mm["babbling_duration"]), cfg, "main_map.babbling_duration")
     _plant_checks(cfg)
     _reference_checks(cfg)
     _range_checks(cfg)
     _kernel_check(cfg)
     numbered: dict[int, str] = {}
+    taken = sorted({int(e["number"]) for e in cfg["experiment"].values()})
     for name, exp in sorted(cfg["experiment"].items()):
         _check_experiment(cfg, name, exp, variants, registered)
         other = numbered.setdefault(int(exp["number"]), name)
         if other != name:  # the number names the experiment in the report, summary and figure titles
+            free = next(n for n in range(1, len(taken) + 2) if n not in taken)
             raise ConfigError(f"config key experiment.{name}.number (and experiment.{other}.number): both are "
-                              f"{exp['number']}; allowed: a number no other experiment has (taken: {sorted(numbered)})")
+                              f"{exp['number']}; allowed: a number no other experiment has (taken: {taken}; "
+                              f"{free} is free)")
     _figure_checks(cfg)  # after the experiments': a figure's complaint about one assumes the experiment is sound
 
 
@@ -467,6 +563,11 @@ def _check_experiment(cfg: dict, name: str, exp: dict, variants, registered) -> 
     if missing:
         raise ConfigError(f"config key {where}.task_params: task {exp['task']!r} needs {missing} (allowed: set them in "
                           f"task.{exp['task']} or {where}.task_params)")
+    for trial in sorted({0, int(exp["trials"]) - 1}):  # a sweep's ends; its inner values just below
+        check_param_types(exp["task"], task_params(cfg, name, trial), lambda p, t=trial: _where(cfg, name, p, t),
+                          cfg["task"].get(exp["task"]))
+    if sweep:
+        _check_sweep_type(cfg, name)
     sw = exp["closed_sweep"]
     swept = f"{where}.closed_sweep.values" if sw else None
     try:
@@ -518,6 +619,7 @@ def _check_extent(cfg: dict, name: str) -> None:
         trials = range(int(exp["trials"])) if exp["trial_sweep"] else [0]
     else:  # built: the two ends of the sweep
         trials = sorted({0, int(exp["trials"]) - 1})
+    built = []
     for trial in trials:
         params = task_params(cfg, name, trial)
         try:
@@ -525,9 +627,11 @@ def _check_extent(cfg: dict, name: str) -> None:
                 bounds = tasks.extent(exp["task"], **params)
             else:  # measured on the built reference: blamed on the experiment
                 q = reference(cfg, name, trial)[0][:, [0, 3]]
+                built.append(q)
                 bounds = [(None, j, float(q[:, j].min()), float(q[:, j].max())) for j in range(len(JOINTS))]
-        except (ValueError, TypeError, KeyError) as exc:
-            raise ConfigError(f"config key {_where(cfg, name, _blame(exc, params), trial)}: {exc}") from exc
+        except Exception as exc:  # as in run_length
+            raise ConfigError(f"config key {_where(cfg, name, _blame(exc, params), trial)}: "
+                              f"{_failure(cfg, name, trial, exc)}") from exc
         for param, j, low, high in bounds:
             lo, hi = limits[j]
             if low < lo or high > hi:
@@ -537,6 +641,12 @@ def _check_extent(cfg: dict, name: str) -> None:
                                   f"desired angles in [{low + 0.0:.6g}, {high + 0.0:.6g}] rad, beyond its joint range "
                                   f"[{lo:.6g}, {hi:.6g}] rad on plant {exp['plant']}; allowed: task parameters whose "
                                   f"desired angles stay within [{lo:.6g}, {hi:.6g}]")
+    if len(built) == 2 and not exp["trial_sweep"] and not tasks.builtin(exp["task"]) and np.array_equal(*built):
+        n = int(exp["trials"])
+        print(f"g2p warning: experiment {name}: task {exp['task']!r} gave trials 0 and {n - 1} the same reference, so "
+              f"it draws nothing from its rng and the {n} trials repeat one task (their interval counts it {n} times); "
+              f"draw each trial's task from rng, or set experiment.{name}.trials=1 (README, \"Adding a task\")",
+              file=sys.stderr)
 
 
 def _section_checks(cfg: dict) -> None:

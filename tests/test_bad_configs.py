@@ -380,6 +380,119 @@ def test_user_task_parameters_are_checked_against_its_signature(cfg):
         g2p.validate._semantic_checks(cfg)
 
 
+def _toy_experiment(cfg: dict, task: str, params: dict, trials: int = 3) -> dict:
+    exp = dict(cfg["experiment"]["cyclical"], task=task, task_params=params, task_stream=None, trials=trials)
+    cfg["experiment"] = {"toy": exp}
+    cfg["record"]["sample"].update(evaluation=[], refinement=[], summaries=[])
+    cfg["stats"]["experiment"] = "toy"
+    cfg["task"].setdefault(task, {})
+    return exp
+
+
+def test_a_user_tasks_parameter_of_the_wrong_type_is_named_with_what_it_declares(cfg):
+    """A task module's parameters are checked against the function's annotations (or, without one,
+    against a numeric default) before the task runs: the key, the value and the type allowed."""
+    name = "toy_typed_for_validation"
+    if name not in tasks.names():
+        @tasks.register(name)
+        def toy(*, rng, dt, period: float, cycles: int, shape: str | list[float] = "flat", gain=0.1):
+            t = np.arange(int(round(period * cycles / dt))) * dt
+            return np.stack([gain * np.sin(t) * rng.uniform(0.5, 1.0), -0.5 + 0 * t], axis=1)
+
+    exp = _toy_experiment(cfg, name, {"period": 1.0, "cycles": 2})
+    cfg["task"][name] = {"gain": 0.1}
+    g2p.validate._semantic_checks(cfg)  # sound: builds and fits
+    for params, key, said in [
+        ({"period": "fast", "cycles": 2}, "experiment.toy.task_params.period", "'fast' is not a number (task "
+         f"'{name}' declares period: float); allowed: a number"),
+        ({"period": 1.0, "cycles": 2.5}, "experiment.toy.task_params.cycles", "2.5 is not an integer"),
+        ({"period": 1.0, "cycles": 2, "shape": 3}, "experiment.toy.task_params.shape",
+         "3 is not a string or a list of numbers"),
+        ({"period": 1.0, "cycles": 2, "gain": "two"}, "experiment.toy.task_params.gain",
+         f"'two' is not a number, as its default task.{name}.gain=0.1 is; allowed: a number"),
+    ]:
+        exp["task_params"] = params
+        with pytest.raises(ConfigError) as err:
+            g2p.validate._semantic_checks(cfg)
+        assert str(err.value).startswith(f"config key {key}: {said}"), str(err.value)
+    exp["task_params"] = {"period": 1.0, "cycles": 2}
+    cfg["task"][name] = {"period": [1, 2]}  # a default of the wrong type is that default's key
+    with pytest.raises(ConfigError, match=rf"^config key task\.{name}\.period: \[1, 2\] is not a number"):
+        g2p.validate._semantic_checks(cfg)
+    cfg["task"][name] = {}
+    # a swept integer must be one on every trial, not only at the sweep's ends
+    exp.update(trial_sweep={"param": "cycles", "start": 1, "stop": 2}, trials=3)
+    with pytest.raises(ConfigError, match=r"^config key experiment\.toy\.trial_sweep: trial 1's cycles is 1\.5, not an "
+                                          r"integer"):
+        g2p.validate._semantic_checks(cfg)
+
+
+def test_a_failing_or_non_finite_user_task_is_named_with_its_trial(cfg):
+    name = "toy_failing_for_validation"
+    if name not in tasks.names():
+        @tasks.register(name)
+        def toy(*, rng, dt, duration, mode="ok"):
+            n = int(round(duration / dt))
+            if mode == "boom":
+                raise RuntimeError("boom")
+            q = np.stack([np.full(n, 0.1), np.full(n, -0.5)], axis=1)
+            if mode == "nan":
+                q[n // 2 :, 1] = np.nan
+            return q
+
+    exp = _toy_experiment(cfg, name, {"duration": 1.0})
+    g2p.validate._semantic_checks(cfg)
+    exp["task_params"] = {"duration": 1.0, "mode": "boom"}
+    with pytest.raises(ConfigError) as err:
+        g2p.validate._semantic_checks(cfg)
+    assert str(err.value) == (f"config key experiment.toy: task '{name}' failed on trial 0 with "
+                              f"{{'duration': 1.0, 'mode': 'boom'}}: RuntimeError: boom"), str(err.value)
+    exp["task_params"] = {"duration": 1.0, "mode": "nan"}
+    with pytest.raises(ConfigError) as err:
+        g2p.validate._semantic_checks(cfg)
+    assert f"task '{name}' failed on trial 0" in str(err.value), str(err.value)
+    assert "returned non-finite angles: 100 of its 200 samples, the first nan at sample 100 (knee)" in str(err.value)
+
+
+def test_a_user_task_that_ignores_its_rng_is_warned_about(cfg, capsys):
+    name = "toy_fixed_for_validation"
+    if name not in tasks.names():
+        @tasks.register(name)
+        def toy(*, rng, dt, duration, draw=False):
+            n = int(round(duration / dt))
+            a = rng.uniform(0.1, 0.3) if draw else 0.2
+            return np.stack([np.full(n, a), np.full(n, -0.5)], axis=1)
+
+    exp = _toy_experiment(cfg, name, {"duration": 1.0}, trials=4)
+    g2p.validate._semantic_checks(cfg)
+    err = capsys.readouterr().err
+    assert (f"g2p warning: experiment toy: task '{name}' gave trials 0 and 3 the same reference, so it draws nothing "
+            f"from its rng and the 4 trials repeat one task") in err, err
+    exp["task_params"] = {"duration": 1.0, "draw": True}
+    g2p.validate._semantic_checks(cfg)
+    assert "g2p warning" not in capsys.readouterr().err
+    exp.update(task_params={"duration": 1.0}, trials=1)  # one trial: nothing repeated
+    g2p.validate._semantic_checks(cfg)
+    assert "g2p warning" not in capsys.readouterr().err
+
+
+def test_a_task_module_whose_import_fails_is_a_config_error(tmp_path, monkeypatch):
+    (tmp_path / "clash_tasks_for_validation.py").write_text(
+        "from g2p.tasks import register\n\n@register('cyclical')\ndef cyclical(*, rng, dt):\n    return None\n")
+    (tmp_path / "broken_tasks_for_validation.py").write_text("x = 1 / 0\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    with pytest.raises(ConfigError) as err:
+        g2p.config.import_task_modules({"task_modules": ["clash_tasks_for_validation"]})
+    assert str(err.value).startswith(
+        "config key task_modules: importing 'clash_tasks_for_validation' failed: ValueError: task 'cyclical' "
+        "(clash_tasks_for_validation.cyclical) is already registered, by g2p.tasks.cyclical; allowed: a name no other "
+        "task has (taken: ["), str(err.value)
+    assert tasks.builtin("cyclical")  # the built-in task is still the one registered
+    with pytest.raises(ConfigError, match=r"^config key task_modules: importing 'broken_tasks_for_validation' failed: "
+                                          r"ZeroDivisionError: division by zero$"):
+        g2p.config.import_task_modules({"task_modules": ["broken_tasks_for_validation"]})
+
+
 # ---------------------------------------------------------------- through the command lines
 
 

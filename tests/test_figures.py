@@ -662,3 +662,18 @@ def test_job_config_is_compared_in_full_but_shown_short(cfg):
         changed = JobConfig.of(other, ("figures", "palette"), "delay")
         assert repr(changed) != repr(jc) and str(changed) != str(jc)
         assert repr(stage_params(other, ("figures", "palette"), {"experiment": "delay"})) != repr(params)
+
+
+@pytest.mark.parametrize("paper_figure, suffix", [(4, " (paper fig. 4)"), (None, "")])
+def test_a_sample_run_title_names_its_paper_figure_only_if_it_has_one(tmp_path, cfg, paper_figure, suffix):
+    """figures.sample_runs.<experiment>.paper_figure: null for an experiment of one's own, whose
+    title then claims no figure of the paper."""
+    from g2p.figures.render import plot_sample_run
+
+    shard = write_table(raw("cyclical", [0]), tmp_path / "shard.parquet", {})
+    cfg["figures"]["sample_runs"]["cyclical"]["paper_figure"] = paper_figure
+    job = {**{k: cfg[k] for k in ("figures", "palette")}, "experiment": {"cyclical": cfg["experiment"]["cyclical"]},
+           "experiment_name": "cyclical"}
+    fig = plot_sample_run(job, {"raw": [shard]}, outs(tmp_path, "sample"))
+    exp = cfg["experiment"]["cyclical"]
+    assert fig._suptitle.get_text() == f"{exp['number']}. {exp['title']}: sample run, trial 0, learner 0{suffix}"

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import stat
+
 import numpy as np
 import pytest
 import torch
@@ -342,6 +345,9 @@ def test_save_load_round_trip(cfg, tmp_path):
     bank.meta = {"config_hash": "abc123", "seed": 2019, "babbling_seconds": [60.0, 30.0], "note": "é"}
     path = bank.save(tmp_path / "deep" / "maps.safetensors")
     assert path.exists() and not path.with_suffix(".safetensors.tmp").exists()
+    mask = os.umask(0)
+    os.umask(mask)
+    assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~mask  # as readable as the study's other artifacts
     back = MapBank.load(path)
     for a in ("W1", "b1", "W2", "b2", "x_mean", "x_scale", "best_loss", "no_improvement", "n_iter"):
         assert getattr(back, a).dtype == getattr(bank, a).dtype, a

@@ -226,6 +226,22 @@ def test_parameter_change_reruns_only_dependents(run_dir):
     assert evaluated == {"cyclical", "delay", "pi_sensitivity"}
 
 
+def test_a_task_default_reruns_the_babbling_recording_only_for_the_region_it_outlines(run_dir):
+    """record_babbling outlines record.babbling.region_task's region: editing another task's
+    defaults (or adding a task) leaves it alone; editing that task's reruns it."""
+    def rules(*overrides):
+        res = smk(run_dir["dir"], "all", "-n", "--quiet", "rules", overrides=QUICK + list(overrides))
+        assert res.returncode == 0, res.stderr[-2000:]
+        return res.stdout + res.stderr
+
+    from g2p import config
+
+    assert config.load(QUICK)["record"]["babbling"]["region_task"] == "point_to_point"
+    out = rules("task.cyclical.cycles=3")
+    assert "evaluate" in out and "record_babbling" not in out, out[-2000:]
+    assert "record_babbling" in rules("task.point_to_point.hold=3.0")
+
+
 def test_a_working_directory_of_another_config_is_named_before_anything_runs(run_dir, tmp_path):
     """A target without the overrides the directory was run with: the Snakefile says so, naming
     where the configs differ; `snakemake --report` of that run is refused with the remedy, before
@@ -241,6 +257,7 @@ def test_a_working_directory_of_another_config_is_named_before_anything_runs(run
     assert "main_map (2 keys)" in err[0] and "preset=quick" in err[0] and "No report written" in err[0]
     assert "Missing metadata" not in res.stderr and not report.exists()
     assert "g2p note" not in smk(run_dir["dir"], "all", "-n", "--quiet").stderr  # the run's own overrides: none
+    assert "g2p note" not in smk(run_dir["dir"], "--unlock", overrides=[]).stderr  # README's recovery line: no outputs touched
 
 
 def test_the_html_report_lists_every_recording(run_dir, tmp_path):
@@ -254,6 +271,29 @@ def test_the_html_report_lists_every_recording(run_dir, tmp_path):
     text = report.read_text()
     listed = sorted(set(re.findall(r"g2p view (reports/[^<\s\\\"']+\.rrd)", text)))
     assert listed == recordings
+
+
+def test_a_report_with_a_damaged_recording_is_refused_by_name(run_dir, tmp_path):
+    """`snakemake --report` embeds every recording as a download: one whose bytes no longer match
+    the SHA-256 written beside it is refused, named with the command that makes it again, and no
+    report is written (the recording is left as it was found)."""
+    rec = run_dir["dir"] / "reports" / "recordings" / "cyclical" / "trial_0.rrd"
+    whole, stat = rec.read_bytes(), rec.stat()
+    damaged = bytearray(whole)
+    damaged[len(whole) // 2] ^= 0x01
+    report = tmp_path / "r.html"
+    try:
+        rec.write_bytes(bytes(damaged))
+        res = smk(run_dir["dir"], "--report", str(report))
+    finally:
+        rec.write_bytes(whole)
+        os.utime(rec, ns=(stat.st_atime_ns, stat.st_mtime_ns))
+    err = [line for line in res.stderr.splitlines() if line.startswith("g2p ")]
+    assert res.returncode == 2 and len(err) == 1, res.stderr[-2000:]
+    assert err[0].startswith("g2p error: 1 recording(s) the report would ship are damaged: reports/recordings/cyclical/"
+                             "trial_0.rrd: its SHA-256 is not the one written beside it"), err[0]
+    assert "--forcerun reports/recordings/cyclical/trial_0.rrd" in err[0] and "No report written" in err[0]
+    assert not report.exists()
 
 
 def test_the_earlier_run_note_reads_a_snapshot_or_says_it_cannot(tmp_path):

@@ -493,11 +493,22 @@ def test_cli_records_from_a_data_folder(quick_cfg, tmp_path, capsys, monkeypatch
         err = capsys.readouterr().err
         assert err.count(f"{bad}: {why}") == 2 and "Traceback" not in err, err
         assert bad.read_bytes() == damaged and not (tmp_path / "shot.png").exists()
-    # Without a digest beside it (a recording from elsewhere), Rerun's decoding is the check.
+    # A damaged digest is named as such, not as a recording that fails its checksum.
+    bad = tmp_path / "digest_damaged.rrd"
+    bad.write_bytes(whole)
+    Path(paths.recording_digest(bad)).write_text("not a digest\n")
+    with pytest.raises(CorruptArtifactError, match=rf"{bad}: the file written beside it to check it, "
+                                                   rf"{bad}\.sha256, holds no SHA-256 \(it is damaged itself\)"):
+        resolve_target(str(bad), data)
+    # Without a digest beside it (a recording from elsewhere), Rerun's decoding is the check, and
+    # the user is told that is all it was checked by.
+    capsys.readouterr()
     bad = tmp_path / "foreign.rrd"
     bad.write_bytes(flipped(100))
     with pytest.raises(CorruptArtifactError, match=rf"{bad}: it is not a whole Rerun recording \(`rerun rrd verify`"):
         resolve_target(str(bad), data)
+    assert f"g2p note: {bad} has no foreign.rrd.sha256 beside it, so it is checked as a whole Rerun recording only" \
+        in capsys.readouterr().err
     assert out.read_bytes() == whole and resolve_target(str(out), data) == out
     # --out must name a recording: never another file (the report, say) nor a directory
     report = tmp_path / "report.md"

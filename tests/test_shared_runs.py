@@ -6,6 +6,7 @@ from __future__ import annotations
 import copy
 import json
 import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -147,7 +148,8 @@ def test_shared_runs_are_stored_once_and_read_as_the_experiments_own(cfg, map_fi
                                                        r"\(experiment cyclical\) were read from another version"):
             reader(moved / "delay" / "shard_0.parquet")
     src.write_bytes(b"PAR1")  # truncated to nothing
-    with pytest.raises(CorruptArtifactError, match=r"shard_1.parquet: its footer cannot be read .*shard_0.parquet "
+    # named by its own path, not through the sharing shard's directory (".../delay/../cyclical/...")
+    with pytest.raises(CorruptArtifactError, match=rf"^{re.escape(str(src))}: its footer cannot be read .*shard_0.parquet "
                                                    r"shares runs stored in it"):
         read_runs(moved / "delay" / "shard_0.parquet")
     src.unlink()

@@ -173,12 +173,14 @@ def test_load_rejects_unknown_names_and_bad_outputs(monkeypatch):
     with pytest.raises(ValueError, match=r"unknown task 'walk'; registered tasks: \[.*'cyclical', 'point_to_point', 'posture'"):
         tasks.load("walk", rng=np.random.default_rng(0), dt=DT)
     monkeypatch.setitem(tasks._REGISTRY, "nan_task", lambda rng, dt: np.array([[0.0, 0.0], [np.nan, 0.0]]))
-    with pytest.raises(ValueError, match=r"task 'nan_task' returned non-finite angles"):
+    with pytest.raises(ValueError, match=r"task 'nan_task' returned non-finite angles: 1 of its 2 samples, the first nan "
+                                         r"at sample 1 \(hip\)$"):
         tasks.load("nan_task", rng=np.random.default_rng(0), dt=DT)
     monkeypatch.setitem(tasks._REGISTRY, "flat_task", lambda rng, dt: np.zeros(10))
     with pytest.raises(ValueError, match=r"task 'flat_task' returned shape \(10,\); expected \(N, 2\)"):
         tasks.load("flat_task", rng=np.random.default_rng(0), dt=DT)
-    with pytest.raises(ValueError, match=r"task 'cyclical' is already registered"):
+    with pytest.raises(ValueError, match=r"task 'cyclical' \(\S*<lambda>\) is already registered, by "
+                                         r"g2p\.tasks\.cyclical; allowed: a name no other task has"):
         tasks.register("cyclical")(lambda rng, dt: np.zeros((2, 2)))
 
 

@@ -65,6 +65,14 @@ def temp_path(path: Path) -> Path:
     return path.with_name(f".{path.name}.{os.getpid()}.tmp")
 
 
+def readable_as_others(path: Path) -> None:
+    """Give a file the mode the user's umask gives a new file (0644 under umask 022): writers that
+    create it private (safetensors: 0600) would leave a shared study's artifact unreadable to others."""
+    mask = os.umask(0)
+    os.umask(mask)
+    os.chmod(path, 0o666 & ~mask)
+
+
 def write_text(text: str, path: str | Path) -> Path:
     """Write a text artifact (Markdown, YAML) through a temporary file renamed into place."""
     path = Path(path)

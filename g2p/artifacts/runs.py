@@ -104,7 +104,7 @@ def layout(path: str | Path) -> Layout | None:
         return None
     try:
         body = json.loads(raw)
-        shared = [Shared(path.parent / s["file"], str(s["sha256"]), str(s["experiment"]),
+        shared = [Shared(Path(os.path.normpath(path.parent / s["file"])), str(s["sha256"]), str(s["experiment"]),
                          {(str(c), str(sc)): (str(cond), math.nan if v is None else float(v))
                           for c, sc, cond, v in s["labels"]},
                          frozenset((int(t), int(m)) for t, m in s["runs"])) for s in body["sources"]]

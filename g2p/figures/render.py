@@ -94,8 +94,9 @@ def plot_sample_run(cfg: Mapping[str, Any], inputs: Mapping[str, Paths], outputs
     raw = _sample_learner(cfg, _read(inputs, "raw", trial))
     if LEARNER in raw.column_names:
         title += f", learner {int(cfg['figures']['sample_learner'])}"
-    return evaluation.sample_run(raw, trial, _style(cfg), outputs,
-                                 f"{title} (paper fig. {spec['paper_figure']})", chassis=spec.get("chassis", []))
+    if spec["paper_figure"] is not None:  # null: a sample run of an experiment of one's own
+        title += f" (paper fig. {spec['paper_figure']})"
+    return evaluation.sample_run(raw, trial, _style(cfg), outputs, title, chassis=spec.get("chassis", []))
 
 
 def plot_across_tasks(cfg: Mapping[str, Any], inputs: Mapping[str, Paths], outputs: Sequence[str | Path]) -> Figure:

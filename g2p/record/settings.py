@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import re
 import subprocess
 import sys
 from collections.abc import Iterable, Mapping, Sequence
@@ -38,6 +39,30 @@ def file_sha256(path: str | Path) -> str:
         return hashlib.file_digest(f, "sha256").hexdigest()
 
 
+def recording_damage(path: str | Path, need_digest: bool = False) -> str | None:
+    """Why the .rrd at `path` is damaged, by what a read of its bytes shows (its SHA-256 against the
+    one written beside it, its trailer), or None. `need_digest`: a missing .sha256 is damage too
+    (the pipeline writes one beside each of its recordings)."""
+    path = Path(path)
+    digest = Path(paths.recording_digest(path))
+    if digest.is_file():
+        words = digest.read_text(encoding="utf-8", errors="replace").split()
+        if not words or not re.fullmatch(r"[0-9a-f]{64}", words[0]):
+            return f"the file written beside it to check it, {digest}, holds no SHA-256 (it is damaged itself)"
+        if words[0] != file_sha256(path):
+            return f"its SHA-256 is not the one written beside it in {digest} when it was recorded"
+    elif need_digest:
+        return f"{digest}, written beside it when it was recorded, is missing"
+    size = path.stat().st_size
+    with open(path, "rb") as f:
+        f.seek(max(size - RRD_TRAILER, 0))
+        tail = f.read()
+    offset, length = (int.from_bytes(tail[i:i + 8], "little") for i in (0, 8))
+    if size < RRD_TRAILER or tail[-12:-4] != RRD_FOOTER_MAGIC or offset + length + RRD_TRAILER != size:
+        return "it does not end in a Rerun footer (cut short, or not a Rerun recording)"
+    return None
+
+
 def verified_recording(path: str | Path) -> Path:
     """`path`, an existing .rrd checked whole before any viewer opens it, else CorruptArtifactError
     naming it: its SHA-256 against the one written beside it (g2p's recordings), its trailer (a
@@ -50,18 +75,13 @@ def verified_recording(path: str | Path) -> Path:
     remedy = (f"The recording is damaged: make it again (`snakemake --cores all all --forcerun {path}` for one of "
               f"the pipeline's, `g2p record ... --out {path}` for one of your own), or copy it again from where it "
               f"came from")
+    why = recording_damage(path)
+    if why:
+        raise corrupt(path, why, remedy)
     digest = Path(paths.recording_digest(path))
-    if digest.is_file():
-        want = digest.read_text(encoding="utf-8", errors="replace").split()[:1]  # a damaged digest does not match
-        if want != [file_sha256(path)]:
-            raise corrupt(path, f"its SHA-256 is not the one written beside it in {digest} when it was recorded", remedy)
-    size = path.stat().st_size
-    with open(path, "rb") as f:
-        f.seek(max(size - RRD_TRAILER, 0))
-        tail = f.read()
-    offset, length = (int.from_bytes(tail[i:i + 8], "little") for i in (0, 8))
-    if size < RRD_TRAILER or tail[-12:-4] != RRD_FOOTER_MAGIC or offset + length + RRD_TRAILER != size:
-        raise corrupt(path, "it does not end in a Rerun footer (cut short, or not a Rerun recording)", remedy)
+    if not digest.is_file():
+        print(f"g2p note: {path} has no {digest.name} beside it, so it is checked as a whole Rerun recording only, "
+              f"not against the SHA-256 it was recorded with", file=sys.stderr)
     # The `rerun` entry point, which exits non-zero on a failed check (`python -m rerun_cli` does not).
     cmd = [sys.executable, "-c", "import sys; from rerun_cli.__main__ import main; sys.exit(main())",
            "rrd", "verify", str(path)]

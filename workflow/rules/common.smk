@@ -33,7 +33,9 @@ except g2p_config.ConfigError as exc:
 # `snakemake --report` of another config's run is refused: Snakemake would fail on the first output
 # that run did not make, after dozens of warnings, or describe that run under this config.
 _REPORTING = any(a == "--report" or a.startswith("--report=") for a in sys.argv)
-if workflow.is_main_process and not config.get(g2p_robustness.MEMBER_KEY):
+# `snakemake --unlock` touches no output: no note (its README line passes no overrides)
+_UNLOCKING = "--unlock" in sys.argv
+if workflow.is_main_process and not config.get(g2p_robustness.MEMBER_KEY) and not _UNLOCKING:
     _note = g2p_pipeline.earlier_run_note(CFG, g2p_paths.CONFIG_SNAPSHOT, report=_REPORTING)
     if _note:
         print(_note, file=sys.stderr)
@@ -206,7 +208,7 @@ def _figure_table():
         t[f"sample_run_{e}"] = Figure("sample_run", f"sample run: {e}", "Evaluation", [e],
                                       {"raw": lambda e=e: sample_shard(e), "shared": lambda e=e: sample_shared(e)},
                                       ("plant", "task"), e,
-                                      str(spec["paper_figure"]))
+                                      "" if spec["paper_figure"] is None else str(spec["paper_figure"]))
     tasks = [e for e, _ in FIG["across_tasks"]["experiments"]]
     ref = FIG["across_tasks"]["refinement"]["experiment"]
     t["across_tasks"] = Figure("across_tasks", "mean error across tasks (fig. 3)", "Evaluation", tasks + [ref],
@@ -281,6 +283,12 @@ def drawing_params():
     return {k: v for k, v in CFG["record"].items() if k not in ("sample", "view")}
 
 
+def region_task():
+    """The task section record_babbling reads: record.babbling.region_task's defaults alone."""
+    name = CFG["record"]["babbling"]["region_task"]
+    return {name: CFG["task"].get(name) or {}}
+
+
 def sample_refinements(experiment):
     """Refinements a run recording plays: the sample's for learning studies, None (all) otherwise."""
     if CFG["experiment"][experiment]["kind"] != "refinement":
@@ -326,3 +334,16 @@ def seed_claim_inputs(seed):
 
 def html_targets():
     return [g2p_html.FRONT_PAGE] if report_targets() else []
+
+
+# `snakemake --report` embeds every recording as a download: a damaged one (its bytes against the
+# SHA-256 written beside it, its Rerun trailer) is refused by name before any report is written.
+if _REPORTING and workflow.is_main_process and not config.get(g2p_robustness.MEMBER_KEY):
+    _damaged = [(p, why) for p in record_targets() if Path(p).is_file()
+                and (why := g2p_record.recording_damage(p, need_digest=True))]
+    if _damaged:
+        print(f"g2p error: {len(_damaged)} recording(s) the report would ship are damaged: "
+              + "; ".join(f"{p}: {why}" for p, why in _damaged)
+              + ". Make them again (snakemake --cores all all --forcerun " + " ".join(p for p, _ in _damaged)
+              + ", with this run's --config), then report. No report written.", file=sys.stderr)
+        raise SystemExit(2)

@@ -55,7 +55,8 @@ rule record_babbling:
     log:
         "logs/record_babbling/babble_{duration}s_{inertia}_seed{seed}.log",
     params:
-        cfg=lambda w: params_of("plant", "babbling", "task", "palette", record=drawing_params()),
+        # of the tasks, only the one whose region the coverage view outlines: editing another reruns nothing
+        cfg=lambda w: params_of("plant", "babbling", "palette", record=drawing_params(), task=region_task()),
     wildcard_constraints:
         inertia="|".join(LINK_INERTIA),
         seed=r"\d+",

@@ -432,7 +432,9 @@ properties:
           additionalProperties: false
           required: [paper_figure, chassis]
           properties:
-            paper_figure: {$ref: "#/$defs/count"}
+            paper_figure:
+              description: "the paper figure the sample run reproduces (its title says so); null: none (a new experiment's)"
+              oneOf: [{$ref: "#/$defs/count"}, {type: "null"}]
             chassis: {$ref: "#/$defs/names"}
       across_tasks:
         type: object
