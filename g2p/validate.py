@@ -643,10 +643,18 @@ def _check_extent(cfg: dict, name: str) -> None:
                                   f"desired angles stay within [{lo:.6g}, {hi:.6g}]")
     if len(built) == 2 and not exp["trial_sweep"] and not tasks.builtin(exp["task"]) and np.array_equal(*built):
         n = int(exp["trials"])
-        print(f"g2p warning: experiment {name}: task {exp['task']!r} gave trials 0 and {n - 1} the same reference, so "
-              f"it draws nothing from its rng and the {n} trials repeat one task (their interval counts it {n} times); "
-              f"draw each trial's task from rng, or set experiment.{name}.trials=1 (README, \"Adding a task\")",
-              file=sys.stderr)
+        _warn(f"experiment {name}: task {exp['task']!r} gave trials 0 and {n - 1} the same reference, so it draws "
+              f"nothing from its rng and the {n} trials repeat one task (their interval counts it {n} times); draw "
+              f"each trial's task from rng, or set experiment.{name}.trials=1 (README, \"Adding a task\")")
+
+
+_WARNED: set[str] = set()  # a config is validated more than once per process (Snakefile, report): say it once
+
+
+def _warn(text: str) -> None:
+    if text not in _WARNED:
+        _WARNED.add(text)
+        print(f"g2p warning: {text}", file=sys.stderr)
 
 
 def _section_checks(cfg: dict) -> None:

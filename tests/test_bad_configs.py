@@ -464,10 +464,13 @@ def test_a_user_task_that_ignores_its_rng_is_warned_about(cfg, capsys):
             return np.stack([np.full(n, a), np.full(n, -0.5)], axis=1)
 
     exp = _toy_experiment(cfg, name, {"duration": 1.0}, trials=4)
+    g2p.validate._WARNED.clear()
     g2p.validate._semantic_checks(cfg)
+    g2p.validate._semantic_checks(cfg)  # validated twice in one process (the Snakefile does): said once
     err = capsys.readouterr().err
-    assert (f"g2p warning: experiment toy: task '{name}' gave trials 0 and 3 the same reference, so it draws nothing "
-            f"from its rng and the 4 trials repeat one task") in err, err
+    assert err.count("g2p warning") == 1 and (
+        f"g2p warning: experiment toy: task '{name}' gave trials 0 and 3 the same reference, so it draws nothing "
+        f"from its rng and the 4 trials repeat one task") in err, err
     exp["task_params"] = {"duration": 1.0, "draw": True}
     g2p.validate._semantic_checks(cfg)
     assert "g2p warning" not in capsys.readouterr().err
