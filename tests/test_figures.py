@@ -285,7 +285,7 @@ def test_condition_figures_count_the_runs_outside_the_training_range(tmp_path, s
     (mark,) = [ln for ln in ax.get_lines() if ln.get_gid() == "extrapolation"]
     np.testing.assert_allclose(mark.get_xydata(), [[50.0, 0.22], [100.0, np.mean([0.32, 0.34])]])
     assert sorted(t.get_text() for t in ax.texts) == ["1/3", "1/3 div.", "2/2"]  # 0.05 is not above 0.05
-    assert "outside the map's training range on > 5% of their steps" in mark.get_label()
+    assert "outside the map's training range\non > 5% of their steps" in mark.get_label()
     fig = pi_sensitivity(metrics([{**r, S.CONDITION_VALUE: r[S.CONDITION_VALUE] / 10} if S.CONDITION_VALUE in r else r
                                   for r in rows]), style,
                          outs(tmp_path, "pi_x"), mark_above=0.3)
@@ -437,7 +437,7 @@ def test_refinement_curves_mark_runs_that_leave_the_maps_training_range(tmp_path
     assert [ln.get_gid() for ln in marks] == [f"{rows[1].label} learner 0 extrapolating"]
     np.testing.assert_allclose(marks[0].get_xdata(), [2])
     np.testing.assert_allclose(marks[0].get_ydata(), [1.0])
-    assert "1 run commanding velocities outside the map's training range on > 5% of their steps" in legend_texts(fig)
+    assert "1 run commanding velocities outside the map's training range\non > 5% of their steps" in legend_texts(fig)
     clean = refinement_curves(refinement_metrics(), rows, style, outs(tmp_path, "clean"), mark_above=0.05)
     assert not any("training range" in t for t in legend_texts(clean))
     with pytest.raises(FigureError, match=r"figures.extrapolation_mark=1.5; allowed: a fraction in \[0, 1\]"):

@@ -225,8 +225,8 @@ def extrapolating(metrics: pa.Table, mark_above: float) -> int:
 
 
 def extrapolation_key(mark_above: float) -> str:
-    """The legend words for an extrapolation mark."""
-    return f"commanding velocities outside the map's training range on > {mark_above:.0%} of their steps"
+    """The legend words for an extrapolation mark (two lines: one would run past a two-column legend's edge)."""
+    return f"commanding velocities outside the map's training range\non > {mark_above:.0%} of their steps"
 
 
 def check_mark(mark_above: float | None) -> None:
