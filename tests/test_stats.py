@@ -389,6 +389,9 @@ def test_markdown_names_both_inputs_in_every_row(settings):
     assert f"this run p = {anova[S.P_VALUE]:.4e}" in md
     assert "published p = 3.0927e-04" in md and "published p = 1.0234e-07" in md
     assert "trial 1: diverged in open loop + CL map" in md
+    # how the Wilcoxon p was computed (scipy's rule for method=auto), and that A − B follows each pair's order
+    assert "signed-rank (zero_method=wilcox, method=auto: the exact null distribution for n ≤ 50 without ties" in md
+    assert "each pair's A and B are in its configured order (stats.pairs)" in md
 
 
 def test_write_stats_end_to_end(cfg, tmp_path):

@@ -55,6 +55,14 @@ def published_lines(table: pa.Table, settings: Settings) -> list[str]:
     return lines
 
 
+def _wilcoxon_method(method: str) -> str:
+    """How scipy.stats.wilcoxon computed p under stats.wilcoxon.method (its rule for "auto", scipy 1.15+)."""
+    if method == "auto":
+        return ("method=auto: the exact null distribution for n ≤ 50 without ties or zero differences, a "
+                "permutation test for n ≤ 13 with them, else the normal approximation")
+    return f"method={method}"
+
+
 def format_report(table: pa.Table, settings: Settings, title: str) -> str:
     """Markdown: the last refinement, then every refinement; each row names input A and input B."""
     rows = table.to_pylist()
@@ -70,10 +78,12 @@ def format_report(table: pa.Table, settings: Settings, title: str) -> str:
         f"the tasks, seed {settings.bootstrap_seed}; each task has its own learner, so one level; had some task run "
         "under several learners, the crossed learners × tasks bootstrap of g2p.analysis.bootstrap would be used). "
         "The ANOVA treats the two inputs as independent groups, as the paper did; the Wilcoxon "
-        f"signed-rank (zero_method={settings.zero_method}) and paired t tests use the pairing. "
-        "Effect sizes: η² (ANOVA), matched-pairs rank-biserial r (Wilcoxon; positive: A above B), "
+        f"signed-rank (zero_method={settings.zero_method}, {_wilcoxon_method(settings.wilcoxon_method)}) and paired t "
+        "tests use the pairing. Effect sizes: η² (ANOVA), matched-pairs rank-biserial r (Wilcoxon; positive: A above B), "
         f"Cohen's d_z = mean(A − B) / sd(A − B) (paired t). “p < α” uses α = {settings.alpha:g}. "
-        f"“lower mean” names the input with the lower mean {settings.metric}.", "",
+        f"“lower mean” names the input with the lower mean {settings.metric}: each pair's A and B are in its "
+        "configured order (stats.pairs), so the same finding may read as a negative A − B in one pair and a "
+        "positive one in another.", "",
         f"## Last refinement (r = {last_r})", "",
     ]
     lines += _table_lines(last, False, pct)
