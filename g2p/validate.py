@@ -192,6 +192,8 @@ def _kind(hint: Any) -> tuple[Any, str] | None:
         if inner is None:
             return (lambda v: isinstance(v, list)), "a list"
         return (lambda v: isinstance(v, list) and all(inner[0](x) for x in v)), f"a list of {_PLURAL.get(inner[1], inner[1])}"
+    if origin is typing.Literal:
+        return (lambda v: any(v == a and type(v) is type(a) for a in args)), f"one of {list(args)}"
     if hint is dict or origin in (dict, Mapping):
         return (lambda v: isinstance(v, dict)), "a mapping"
     if origin in (typing.Union, types.UnionType):

@@ -7,6 +7,7 @@ import json
 import re
 import subprocess
 import sys
+import typing
 from pathlib import Path
 
 import numpy as np
@@ -395,19 +396,26 @@ def test_a_user_tasks_parameter_of_the_wrong_type_is_named_with_what_it_declares
     name = "toy_typed_for_validation"
     if name not in tasks.names():
         @tasks.register(name)
-        def toy(*, rng, dt, period: float, cycles: int, shape: str | list[float] = "flat", gain=0.1):
+        def toy(*, rng, dt, period: float, cycles: int, shape: str | list[float] = "flat", gain=0.1,
+                mode: typing.Literal["sine", "square"] = "sine", phase: float | None = None):
             t = np.arange(int(round(period * cycles / dt))) * dt
             return np.stack([gain * np.sin(t) * rng.uniform(0.5, 1.0), -0.5 + 0 * t], axis=1)
 
     exp = _toy_experiment(cfg, name, {"period": 1.0, "cycles": 2})
     cfg["task"][name] = {"gain": 0.1}
     g2p.validate._semantic_checks(cfg)  # sound: builds and fits
+    exp["task_params"] = {"period": 1.0, "cycles": 2, "mode": "square", "phase": None}
+    g2p.validate._semantic_checks(cfg)  # a Literal's value, an optional left null
     for params, key, said in [
         ({"period": "fast", "cycles": 2}, "experiment.toy.task_params.period", "'fast' is not a number (task "
          f"'{name}' declares period: float); allowed: a number"),
         ({"period": 1.0, "cycles": 2.5}, "experiment.toy.task_params.cycles", "2.5 is not an integer"),
         ({"period": 1.0, "cycles": 2, "shape": 3}, "experiment.toy.task_params.shape",
          "3 is not a string or a list of numbers"),
+        ({"period": 1.0, "cycles": 2, "mode": "saw"}, "experiment.toy.task_params.mode",
+         "'saw' is not one of ['sine', 'square']"),
+        ({"period": 1.0, "cycles": 2, "phase": "late"}, "experiment.toy.task_params.phase",
+         "'late' is not a number or null"),
         ({"period": 1.0, "cycles": 2, "gain": "two"}, "experiment.toy.task_params.gain",
          f"'two' is not a number, as its default task.{name}.gain=0.1 is; allowed: a number"),
     ]:
