@@ -426,17 +426,21 @@ def _log_losses(rec: rr.RecordingStream, loss_paths: Sequence[Path], track: Trac
     return out
 
 
-_PLOT_TITLES = {
-    JOINTS[0]: "hip angle (rad); thick translucent: desired",
-    JOINTS[1]: "knee angle (rad); thick translucent: desired",
-    "activations": "muscle activations (0..1), tendon colours; open loop dim and thin, closed loop bright",
-    ERROR: "error |desired - actual| (rad, mean of joints); colours as in the angle plots",
-    "velocity correction": "closed loop: velocity correction (rad/s); hip in its run's colour, knee darker",
+_PLOT_TITLES = {  # short enough for a panel of the two-column grid; the run panel says the rest (_PLOT_NOTES)
+    JOINTS[0]: "hip angle (rad)",
+    JOINTS[1]: "knee angle (rad)",
+    "activations": "muscle activations (0..1)",
+    ERROR: "error |desired - actual| (rad)",
+    "velocity correction": "velocity correction (rad/s)",
     "chassis": "chassis position along its slides (m)",
     REFINEMENT: "refinement playing (grey)",
-    "error by refinement": "error per refinement (rad, mean of the joints' RMSE)",
+    "error by refinement": "error per refinement (rad)",
     "loss": "final training loss of the map each run used",
 }
+_PLOT_NOTES = ("Plots: in the angle plots the thick translucent line is the desired angle; activations in the "
+               "tendons' colours, open loop dim and thin, closed loop bright; the error is the mean over the joints, "
+               "in the runs' colours; the velocity correction is the closed loop's, hip in its run's colour, knee "
+               "darker.")
 
 
 def _info(tracks: Sequence[Track], cfg: Mapping[str, Any], sources: Sequence[Path], skipped: Sequence[str],
@@ -462,10 +466,10 @@ def _info(tracks: Sequence[Track], cfg: Mapping[str, Any], sources: Sequence[Pat
     muscles = ", ".join(f"{n} {c}" for n, c in zip(TENDONS, palette.muscle_colors(cfg["palette"])))
     lines += ["", f"Colours (conf/palette): open loop {palette.hex_color(cfg['palette'], 'open')}, closed loop "
               f"{palette.hex_color(cfg['palette'], 'closed')}; tendons grey at rest, their muscle's colour at full "
-              f"activation ({muscles}); wireframe and thick translucent lines: desired."]
+              f"activation ({muscles}); wireframe and thick translucent lines: desired.", "", _PLOT_NOTES]
     if len(refs) > 1:
-        lines += ["", "Scrub the `refinement` timeline: each leg's foot path (and its hip-knee path) at that refinement "
-                  "against the desired one; switch to `sim_time` to play the runs one after another."]
+        lines += ["", "Scrub the `refinement` timeline: each leg's foot path (and its hip-knee path, thick: desired) at "
+                  "that refinement against the desired one; switch to `sim_time` to play the runs one after another."]
     lines += ["", f"Drawn every {rc['decimate']['pose_every']} frames, plotted every "
               f"{rc['decimate']['signal_every']}. Rebuilt from: " + ", ".join(f"`{p}`" for p in sources)]
     return "\n".join(lines)
@@ -514,8 +518,7 @@ def _blueprint(tracks: Sequence[Track], plots: dict[str, list[str]], rc: Mapping
         pviews = [rrb.TimeSeriesView(origin=f"/{PROGRESS}", contents=[f"+ /{p}" for p in paths], name=_PLOT_TITLES[k],
                                      plot_legend=_legend(k))
                   for k, paths in progress.items()]
-        joints = rrb.Spatial2DView(origin=f"/{JOINT_SPACE}", name="hip (x) vs knee (y, down) at this refinement, rad; "
-                                   "thick: desired")
+        joints = rrb.Spatial2DView(origin=f"/{JOINT_SPACE}", name="hip (x) vs knee (y, down), rad")
         right: Any = rrb.Tabs(rrb.Grid(*pviews, joints, info, grid_columns=2, name="by refinement"),
                               rrb.Grid(*views, grid_columns=2, name="within each run (timeline sim_time)"))
     else:
