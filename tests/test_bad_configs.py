@@ -462,6 +462,46 @@ def test_a_failing_or_non_finite_user_task_is_named_with_its_trial(cfg):
     assert "returned non-finite angles: 100 of its 200 samples, the first nan at sample 100 (knee)" in str(err.value)
 
 
+def test_a_task_failing_on_a_trial_the_check_did_not_build_is_named_in_the_job(cfg):
+    """The config check builds a task's first and last trial; one failing on another trial fails
+    its job, and the message names the experiment and trial (and the refinement's draw)."""
+    from g2p.experiments.spec import experiment_runs, job_reference
+
+    name = "toy_middle_nan_for_validation"
+    if name not in tasks.names():
+        @tasks.register(name)
+        def toy(*, rng, dt, duration):
+            n = int(round(duration / dt))
+            a = rng.uniform(0.0, 1.0)
+            return np.stack([np.full(n, 0.1 if a > 0.05 else np.nan), np.full(n, -0.5)], axis=1)
+
+    _toy_experiment(cfg, name, {"duration": 0.5}, trials=200)
+    bad = []
+    for t in range(200):
+        try:
+            job_reference(cfg, "toy", t)
+        except ValueError as exc:
+            bad.append((t, str(exc)))
+    assert bad and all(msg.startswith(f"experiment toy trial {t}: task '{name}' returned non-finite angles")
+                       for t, msg in bad), bad[:2]
+    with pytest.raises(ValueError, match=rf"^experiment toy trial {bad[0][0]}: task"):
+        list(experiment_runs(cfg, "toy", [bad[0][0]]))
+    # a refinement's new task (draw r) is named with its draw
+    draws = [d for d in range(1, 200) if not _builds(lambda d=d: job_reference(cfg, "toy", 0, draw=d))]
+    assert draws
+    with pytest.raises(ValueError, match=rf"^experiment toy trial 0 \(refinement draw {draws[0]}\): task '{name}' "
+                                         r"returned non-finite angles"):
+        job_reference(cfg, "toy", 0, draw=draws[0])
+
+
+def _builds(build) -> bool:
+    try:
+        build()
+    except ValueError:
+        return False
+    return True
+
+
 def test_a_user_task_that_ignores_its_rng_is_warned_about(cfg, capsys):
     name = "toy_fixed_for_validation"
     if name not in tasks.names():

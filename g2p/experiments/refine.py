@@ -25,7 +25,7 @@ from g2p.artifacts.parquet import ParquetSink, provenance, write_table
 from g2p.babbling import babbling_activations, play_open_loop
 from g2p.config import config_hash
 from g2p.experiments.evaluate import run_label, write_frames
-from g2p.experiments.spec import CLOSED, MAPS, TRAINS_ON, RunSpec, reference, refinement_rows_error
+from g2p.experiments.spec import CLOSED, MAPS, TRAINS_ON, RunSpec, job_reference, refinement_rows_error
 from g2p.inverse_map import MapBank, init_maps
 from g2p.kinematics import kinematics
 from g2p.pipeline import log_rollout
@@ -173,7 +173,7 @@ def _refinement_rounds(cfg: dict, name: str, learners: list[Learner], bank: MapB
     for r in range(1, R + 1):
         runs, trials_, map_names = [], [], []
         for i, learner in enumerate(learners):
-            ref, params = reference(cfg, name, learner.trial, draw=r if exp["new_task_each_refinement"] else 0)
+            ref, params = job_reference(cfg, name, learner.trial, draw=r if exp["new_task_each_refinement"] else 0)
             for c, m in rows:
                 spec = RunSpec(name, learner.trial, c, learner.condition, learner.duration, exp["plant"], np.asarray(ctrl["P"], float),
                                np.asarray(ctrl["I"], float), int(ctrl["delay"]) if c == CLOSED else 0, ref, params,

@@ -144,6 +144,16 @@ def reference(cfg: dict, name: str, trial: int, draw: int = 0) -> tuple[np.ndarr
     return kinematics(q, dt), params
 
 
+def job_reference(cfg: dict, name: str, trial: int, draw: int = 0) -> tuple[np.ndarray, dict]:
+    """`reference` in a job: a task's failure there (a NaN on a trial the config check did not
+    build, say) names the experiment, trial and draw it happened on."""
+    try:
+        return reference(cfg, name, trial, draw)
+    except ValueError as exc:
+        where = f"experiment {name} trial {trial}" + (f" (refinement draw {draw})" if draw else "")
+        raise ValueError(f"{where}: {exc}") from exc
+
+
 def closed_conditions(cfg: dict, name: str) -> list[tuple[str, float, np.ndarray, np.ndarray, int]]:
     """(condition, value, P, I, delay) of each closed-loop run a trial gets."""
     ctrl = cfg["controller"]
@@ -176,7 +186,7 @@ def experiment_runs(cfg: dict, name: str, trials: Iterable[int], learner_ids: It
     ctrl = cfg["controller"]
     ids = list(learner_ids)
     for trial in trials:
-        ref, params = reference(cfg, name, trial)
+        ref, params = job_reference(cfg, name, trial)
         base = [RunSpec(name, trial, OPEN, "", np.nan, exp["plant"], np.asarray(ctrl["P"], float),
                         np.asarray(ctrl["I"], float), 0, ref, params)]
         base += [RunSpec(name, trial, CLOSED, cond, value, exp["plant"], P, I, delay, ref, params)
