@@ -25,7 +25,7 @@ import yaml
 
 from g2p import tasks
 from g2p.config import SCHEMA, ConfigError
-from g2p.experiments.spec import closed_conditions, task_params, trial_length
+from g2p.experiments.spec import closed_conditions, sweep_values, task_params, trial_length
 
 
 def _finite_everywhere(node: Any, path: tuple = ()) -> None:
@@ -280,20 +280,19 @@ def _check_sweep_type(cfg: dict, name: str) -> None:
     kind = _kind(hint) if hint is not None else None
     if kind is None:
         return
-    for trial, value in enumerate(np.linspace(float(sweep["start"]), float(sweep["stop"]), int(exp["trials"])).tolist()):
+    for trial, value in enumerate(sweep_values(exp)):
         if not kind[0](value):
             raise ConfigError(f"config key experiment.{name}.trial_sweep: trial {trial}'s {sweep['param']} is {value!r}, "
                               f"not {kind[1]} (task {exp['task']!r} declares {sweep['param']}: {_hint_text(hint)}); "
                               f"allowed: start, stop and trials whose every value is {kind[1]}")
 
 
-def _failure(cfg: dict, name: str, trial: int, exc: Exception) -> str:
+def _failure(task: str, trial: int, params: Mapping[str, Any], exc: Exception) -> str:
     """What a task's failure says: a built-in task's own message (it names the parameter), else the
     task, the trial and its parameters with the exception."""
-    task = cfg["experiment"][name]["task"]
     if tasks.builtin(task) and isinstance(exc, (ValueError, TypeError, KeyError, OverflowError)):
         return str(exc)
-    return f"task {task!r} failed on trial {trial} with {task_params(cfg, name, trial)}: {type(exc).__name__}: {exc}"
+    return f"task {task!r} failed on trial {trial} with {dict(params)}: {type(exc).__name__}: {exc}"
 
 
 def run_length(cfg: dict, name: str, trial: int) -> int:
@@ -303,7 +302,7 @@ def run_length(cfg: dict, name: str, trial: int) -> int:
         n = trial_length(cfg, name, trial)
     except Exception as exc:  # a task module's code may raise anything: the user's error, not a crash
         raise ConfigError(f"config key {_where(cfg, name, _blame(exc, params), trial)}: "
-                          f"{_failure(cfg, name, trial, exc)}") from exc
+                          f"{_failure(cfg['experiment'][name]['task'], trial, params, exc)}") from exc
     if n < 2:
         raise ConfigError(f"config key {_where(cfg, name, None, trial)}: trial {trial} has {n} samples; allowed: "
                           f"task parameters giving a run of at least 2 samples")
@@ -633,7 +632,7 @@ def _check_extent(cfg: dict, name: str) -> None:
                 bounds = [(None, j, float(q[:, j].min()), float(q[:, j].max())) for j in range(len(JOINTS))]
         except Exception as exc:  # as in run_length
             raise ConfigError(f"config key {_where(cfg, name, _blame(exc, params), trial)}: "
-                              f"{_failure(cfg, name, trial, exc)}") from exc
+                              f"{_failure(exp['task'], trial, params, exc)}") from exc
         for param, j, low, high in bounds:
             lo, hi = limits[j]
             if low < lo or high > hi:

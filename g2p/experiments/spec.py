@@ -114,6 +114,13 @@ def main_map_path(cfg: dict, learner: int, inertia: str) -> str:
     return paths.inverse_map(float(cfg["main_map"]["babbling_duration"]), main_seed_key(cfg, learner), inertia)
 
 
+def sweep_values(exp: dict) -> list[float]:
+    """The swept task parameter's value on each trial of experiment `exp` (its trial_sweep: start to
+    stop, linearly over the trials)."""
+    sweep = exp["trial_sweep"]
+    return np.linspace(float(sweep["start"]), float(sweep["stop"]), int(exp["trials"])).tolist()
+
+
 def task_params(cfg: dict, name: str, trial: int) -> dict:
     """The task parameters of one trial: task defaults <- experiment's task_params <- sweep."""
     exp = cfg["experiment"][name]
@@ -121,8 +128,7 @@ def task_params(cfg: dict, name: str, trial: int) -> dict:
     params.update(exp.get("task_params") or {})
     sweep = exp.get("trial_sweep")
     if sweep:
-        values = np.linspace(float(sweep["start"]), float(sweep["stop"]), int(exp["trials"]))
-        params[sweep["param"]] = float(values[trial])
+        params[sweep["param"]] = sweep_values(exp)[trial]
     return params
 
 
