@@ -41,6 +41,14 @@ def _finite_everywhere(node: Any, path: tuple = ()) -> None:
             _finite_everywhere(v, (*path, i))
 
 
+# The schema's "integer" is an int (jsonschema also counts 10.0, which would then reach range() and
+# array shapes as a float, and give a different config snapshot than 10).
+_VALIDATOR = jsonschema.validators.extend(
+    jsonschema.Draft202012Validator,
+    type_checker=jsonschema.Draft202012Validator.TYPE_CHECKER.redefine(
+        "integer", lambda _, v: isinstance(v, int) and not isinstance(v, bool)))
+
+
 @functools.cache
 def schema() -> dict:
     return yaml.safe_load(SCHEMA.read_text())
@@ -99,7 +107,7 @@ def _schema_check(node: Any, sub: dict, path: tuple = ()) -> None:
     `sub` refuses: the first error in the schema's section order (sources such as babbling before
     main_map, which interpolates them), narrowed to its most specific part."""
     _finite_everywhere(node, path)
-    first = next(jsonschema.Draft202012Validator(sub).iter_errors(node), None)
+    first = next(_VALIDATOR(sub).iter_errors(node), None)
     if first is not None:
         first = jsonschema.exceptions.best_match([first])
         first.path.extendleft(reversed(path))

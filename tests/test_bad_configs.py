@@ -118,6 +118,12 @@ BAD = [
     ("pipeline.malloc_mmap_threshold=67108864", "pipeline.malloc_mmap_threshold"),
     ("pipeline.malloc_mmap_threshold=1048576.5", "pipeline.malloc_mmap_threshold"),
     ("seed=-1", "seed"),
+    # a whole number written as a float (or a boolean) is not an integer: it would reach range()
+    ("main_map.learners=10.0", "main_map.learners"),
+    ("main_map.learners=true", "main_map.learners"),
+    ("map.hidden=15.0", "map.hidden"),
+    ("experiment.cyclical.trials=5.0", "experiment.cyclical.trials"),
+    ("seed=2019.0", "seed"),
     ("task_modules=[no_such_module]", "task_modules"),
     # demo and bench sections
     ("demo.task=circle", "demo.task"),
