@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from g2p import kernel
+from g2p.artifacts import file_sha256
 from g2p.config import ConfigError
 from g2p.inverse_map import init_maps
 from g2p.training import train
@@ -182,7 +183,7 @@ def test_a_library_that_does_not_load_is_refused_with_what_to_do(monkeypatch, tm
         junk = tmp_path / "junk"
         junk.write_bytes(b"not a shared object")  # its digest matches: as a library of another machine type would
         junk.replace(lib)
-        lib.with_suffix(".sha256").write_text(kernel._sha256(lib))
+        lib.with_suffix(".sha256").write_text(file_sha256(lib))
         kernel.load.cache_clear()
         with pytest.raises(kernel.KernelUnavailable, match=r"the kernel library .*epoch_float64_.*\.so cannot be loaded "
                                                            r"\(.*\); set \$G2P_KERNEL_CACHE .* or map.kernel=torch"):

@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from g2p.artifacts import file_sha256
 from g2p.inverse_map import N_IN, N_OUT
 
 SOURCE = Path(__file__).with_name("epoch.c")
@@ -69,14 +70,10 @@ def cache_dir() -> Path:
     return Path(os.environ.get(CACHE_ENV) or Path.home() / ".cache" / "g2p" / "kernel")
 
 
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
 def _intact(lib: Path) -> bool:
     digest = lib.with_suffix(".sha256")
     try:
-        return lib.exists() and digest.exists() and digest.read_text().strip() == _sha256(lib)
+        return lib.exists() and digest.exists() and digest.read_text().strip() == file_sha256(lib)
     except OSError:
         return False
 
@@ -115,7 +112,7 @@ def _build(cc: list[str], flags: list[str], lib: Path) -> None:
             except (OSError, AttributeError) as e:
                 raise _unusable(Path(tmp), str(e)) from None
             os.chmod(tmp, 0o755)  # readable by the cache's other users (mkstemp makes it 0600)
-            Path(dtmp).write_text(_sha256(Path(tmp)))
+            Path(dtmp).write_text(file_sha256(Path(tmp)))
             os.chmod(dtmp, 0o644)
             os.replace(dtmp, lib.with_suffix(".sha256"))
             os.replace(tmp, lib)

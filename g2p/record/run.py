@@ -50,6 +50,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from g2p import palette, paths
+from g2p.artifacts import file_sha256
 from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import read_table, temp_path, write_text
 from g2p.experiments import spec
@@ -78,7 +79,7 @@ def rrd_stream(out: Path, rec_id: str) -> Iterator[rr.RecordingStream]:
         yield rec
         rec.flush()
         rec.disconnect()
-        digest, sidecar = settings.file_sha256(tmp), Path(paths.recording_digest(out))
+        digest, sidecar = file_sha256(tmp), Path(paths.recording_digest(out))
         sidecar.unlink(missing_ok=True)  # never the old digest beside the new file, were this stopped here
         os.replace(tmp, out)
         write_text(f"{digest}  {out.name}\n", sidecar)

@@ -6,7 +6,6 @@ summaries to record, so the default set is defined in one place: conf/record/def
 
 from __future__ import annotations
 
-import hashlib
 import math
 import re
 import subprocess
@@ -19,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from g2p import paths
+from g2p.artifacts import file_sha256
 
 ALL = "all"
 SAMPLE_TRIAL = "sample_trial"
@@ -32,11 +32,6 @@ class RecordError(ValueError):
 # A Rerun file ends in a 32-byte trailer: the footer's offset and length, a checksum, this magic
 # and a version. `rerun rrd verify` reads the footer but not its last bytes.
 RRD_TRAILER, RRD_FOOTER_MAGIC = 32, b"RRF2FOOT"
-
-
-def file_sha256(path: str | Path) -> str:
-    with open(path, "rb") as f:
-        return hashlib.file_digest(f, "sha256").hexdigest()
 
 
 def recording_damage(path: str | Path, need_digest: bool = False) -> str | None:
