@@ -195,7 +195,12 @@ def _kind(hint: Any) -> tuple[Any, str] | None:
         return _number, "a number"
     if hint is str:
         return (lambda v: isinstance(v, str)), "a string"
-    if hint in (list, tuple) or origin in (list, Sequence):
+    if origin is tuple and args and args[-1] is not Ellipsis:  # tuple[float, int]: that many, each its own
+        kinds = [_kind(a) for a in args]
+        said = ", ".join(k[1] if k else "any value" for k in kinds)
+        return ((lambda v: isinstance(v, list) and len(v) == len(kinds)
+                 and all(k is None or k[0](x) for k, x in zip(kinds, v))), f"a list of {len(kinds)} ({said})")
+    if hint in (list, tuple) or origin in (list, tuple, Sequence):  # tuple[float, ...] as list[float]
         inner = _kind(args[0]) if args else None
         if inner is None:
             return (lambda v: isinstance(v, list)), "a list"

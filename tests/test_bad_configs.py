@@ -403,14 +403,16 @@ def test_a_user_tasks_parameter_of_the_wrong_type_is_named_with_what_it_declares
     if name not in tasks.names():
         @tasks.register(name)
         def toy(*, rng, dt, period: float, cycles: int, shape: str | list[float] = "flat", gain=0.1,
-                mode: typing.Literal["sine", "square"] = "sine", phase: float | None = None):
+                mode: typing.Literal["sine", "square"] = "sine", phase: float | None = None,
+                centre: tuple[float, float] = (0.0, -0.5), weights: tuple[float, ...] = ()):
             t = np.arange(int(round(period * cycles / dt))) * dt
             return np.stack([gain * np.sin(t) * rng.uniform(0.5, 1.0), -0.5 + 0 * t], axis=1)
 
     exp = _toy_experiment(cfg, name, {"period": 1.0, "cycles": 2})
     cfg["task"][name] = {"gain": 0.1}
     g2p.validate._semantic_checks(cfg)  # sound: builds and fits
-    exp["task_params"] = {"period": 1.0, "cycles": 2, "mode": "square", "phase": None}
+    exp["task_params"] = {"period": 1.0, "cycles": 2, "mode": "square", "phase": None, "centre": [0.1, -0.4],
+                          "weights": [1, 2.5]}
     g2p.validate._semantic_checks(cfg)  # a Literal's value, an optional left null
     for params, key, said in [
         ({"period": "fast", "cycles": 2}, "experiment.toy.task_params.period", "'fast' is not a number (task "
@@ -422,6 +424,12 @@ def test_a_user_tasks_parameter_of_the_wrong_type_is_named_with_what_it_declares
          "'saw' is not one of ['sine', 'square']"),
         ({"period": 1.0, "cycles": 2, "phase": "late"}, "experiment.toy.task_params.phase",
          "'late' is not a number or null"),
+        ({"period": 1.0, "cycles": 2, "centre": [0.1]}, "experiment.toy.task_params.centre",
+         "[0.1] is not a list of 2 (a number, a number)"),
+        ({"period": 1.0, "cycles": 2, "centre": [0.1, "low"]}, "experiment.toy.task_params.centre",
+         "[0.1, 'low'] is not a list of 2 (a number, a number)"),
+        ({"period": 1.0, "cycles": 2, "weights": [1, "x"]}, "experiment.toy.task_params.weights",
+         "[1, 'x'] is not a list of numbers"),
         ({"period": 1.0, "cycles": 2, "gain": "two"}, "experiment.toy.task_params.gain",
          f"'two' is not a number, as its default task.{name}.gain=0.1 is; allowed: a number"),
     ]:
