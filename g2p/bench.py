@@ -30,7 +30,7 @@ from mujoco import rollout
 
 from g2p import config, tasks
 from g2p.babbling import babble
-from g2p.experiments.spec import main_seed_key
+from g2p.experiments.spec import main_seed_key, simulation_options
 from g2p.inverse_map import N_IN, N_OUT, init_maps
 from g2p.kernel import KERNELS, KernelUnavailable
 from g2p.kernel import load as kernel_load
@@ -67,7 +67,7 @@ def _lockstep(cfg: dict, bc: dict, leg: Leg, maps, rng, out: dict) -> None:
     res = {}
 
     def lockstep():
-        res["r"] = simulate(trials, maps, group_size=int(cfg["pipeline"]["lockstep_group"]))
+        res["r"] = simulate(trials, maps, **simulation_options(cfg))  # as the pipeline's jobs call it
 
     t_lock = _best(lockstep, int(bc["repeats"]))
     out["lockstep_us_per_trial_step"] = t_lock / res["r"].steps * 1e6

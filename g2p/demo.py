@@ -8,6 +8,7 @@ import numpy as np
 
 from g2p import config, tasks
 from g2p.babbling import babble
+from g2p.experiments.spec import simulation_options
 from g2p.inverse_map import init_maps
 from g2p.kinematics import kinematics
 from g2p.metrics import rmse_per_joint
@@ -43,8 +44,7 @@ def run_demo(overrides: list[str] | None = None) -> list[dict]:
         ref = kinematics(tasks.load(d["task"], rng=rng, dt=leg.dt, **cfg["task"][d["task"]]), leg.dt)
         trials.append(Trial(ref, task_leg, "open", label=f"task {i} open"))
         trials.append(Trial(ref, task_leg, "closed", P=c["P"], I=c["I"], delay=c["delay"], label=f"task {i} closed"))
-    result = simulate(trials, res.maps, divergence_warnings=cfg["plant"]["divergence_warnings"],
-                      group_size=int(cfg["pipeline"]["lockstep_group"]),
+    result = simulate(trials, res.maps, **simulation_options(cfg),
                       progress=Progress("demo: simulate", min_interval=1.0)).check_finite()
     rows = []
     for i in range(int(d["tasks"])):

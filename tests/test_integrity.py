@@ -400,6 +400,29 @@ def test_angles_beyond_the_joint_range_flag_the_run(cfg, legs, in_tmp_dir):
         simulate([Trial(ref, soft, "open")], bank, joint_range_margin=-0.1)
 
 
+def test_an_evaluate_job_flags_a_run_past_the_joint_range_and_its_metrics_count_it(cfg, tmp_path, in_tmp_dir):
+    """The pipeline's evaluate job gives the simulation plant.joint_range_margin: a run past it is
+    marked diverged in its log and metrics row, not left for the metrics stage to refuse the
+    whole log as damaged (the job once passed no margin)."""
+    from g2p.experiments.evaluate import run_evaluate
+    from g2p.experiments.spec import main_seed_key
+
+    bank = init_maps(1, [np.random.default_rng(0)], cfg["map"]["hidden"])
+    for a in ("W1", "b1", "W2", "b2"):
+        getattr(bank, a)[:] = 0.0
+    bank.b2[0] = [1.0, 0.0, 0.0]  # muscle 0 fully on: the knee flexes onto its (soft) limit and a little past
+    bank.meta = {"seed_key": main_seed_key(cfg, 0), "seed": cfg["seed"]}
+    path = bank.save(tmp_path / "map0.safetensors")
+    cfg["plant"]["joint_range_margin"] = 0.0
+    out = run_evaluate(cfg, "cyclical", [0], [0], [str(path)], tmp_path / "runs.parquet")
+    log = read_table(out, columns=[S.CONTROLLER, S.DIVERGED, S.DIVERGENCE_REASON])
+    assert all(log[S.DIVERGED].to_pylist())
+    assert {r.split(" at step ")[0].split()[0] for r in log[S.DIVERGENCE_REASON].to_pylist()} == {"knee"}
+    assert set(log[S.CONTROLLER].to_pylist()) == {"open", "closed"}
+    m = metrics_from_files([out], cfg, "cyclical")
+    assert m.num_rows == 2 and all(m[S.DIVERGED].to_pylist())
+
+
 @pytest.mark.parametrize("text, why", [
     ("BROKEN{", "it is not the calibration's JSON"),
     ('{"us_per_step": NaN, "steps": 100}', "us_per_step nan and steps 100"),

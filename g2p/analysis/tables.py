@@ -42,7 +42,7 @@ def _check_frames(table: pa.Table, starts: np.ndarray, ends: np.ndarray, q: np.n
     """What the simulation guarantees of its log, so that a damaged log is refused, never averaged:
     each run's frames numbered 0..n-1 in order, and a run
     not marked diverged finite everywhere with its hinge angles within the joint range plus
-    `plant.joint_range_margin` (a run beyond it is flagged diverged by the simulation)."""
+    `plant.joint_range_margin` (the simulation flags a run beyond it diverged: `spec.simulation_options`)."""
     fi = table[S.FRAME_INDEX].to_numpy()
     n = ends - starts
     if fi.size and fi[0] != 0:

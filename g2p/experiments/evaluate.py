@@ -22,6 +22,7 @@ from g2p.experiments.spec import (
     experiment_runs,
     link_inertia,
     plant_cfg,
+    simulation_options,
 )
 from g2p.inverse_map import MapBank
 from g2p.pipeline import log_rollout
@@ -193,9 +194,7 @@ def run_evaluate(cfg: dict, name: str, shard_learners: Sequence[int], trials: Se
     plant = plant_cfg(cfg, link_inertia(cfg, name))
     prog = Progress(f"evaluate {name} learners {list(shard_learners)} trials {trials[0]}..{trials[-1]} ({len(runs)} runs)")
     result = simulate(to_trials(cfg, runs, [slot[r.learner] for r in runs], plant), maps,
-                      divergence_warnings=cfg["plant"]["divergence_warnings"],
-                      check_every=cfg["pipeline"]["check_every"], group_size=int(cfg["pipeline"]["lockstep_group"]),
-                      progress=prog) if runs else None
+                      **simulation_options(cfg), progress=prog) if runs else None
     diverged = [] if result is None else [[result.labels[i], w] for i, w in enumerate(result.diverged) if w]
     for label, why in diverged:
         prog.note(f"DIVERGED {label}: {why}")

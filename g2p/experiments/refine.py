@@ -25,7 +25,15 @@ from g2p.artifacts.parquet import ParquetSink, provenance, write_table
 from g2p.babbling import babbling_activations, play_open_loop
 from g2p.config import config_hash
 from g2p.experiments.evaluate import run_label, write_frames
-from g2p.experiments.spec import CLOSED, MAPS, TRAINS_ON, RunSpec, job_reference, refinement_rows_error
+from g2p.experiments.spec import (
+    CLOSED,
+    MAPS,
+    TRAINS_ON,
+    RunSpec,
+    job_reference,
+    refinement_rows_error,
+    simulation_options,
+)
 from g2p.inverse_map import MapBank, init_maps
 from g2p.kinematics import kinematics
 from g2p.pipeline import log_rollout
@@ -182,8 +190,7 @@ def _refinement_rounds(cfg: dict, name: str, learners: list[Learner], bank: MapB
                 map_names.append(m)
                 trials_.append(Trial(ref, legs, c, map_index=2 * i + MAPS.index(m), P=spec.P, I=spec.I,
                                      delay=spec.delay, label=f"{run_label(spec, m)}/refinement {r}"))
-        result = simulate(trials_, bank, divergence_warnings=cfg["plant"]["divergence_warnings"],
-                          check_every=cfg["pipeline"]["check_every"], group_size=int(cfg["pipeline"]["lockstep_group"]))
+        result = simulate(trials_, bank, **simulation_options(cfg))
         timing["physics"] += result.timing["physics"]
         timing["control"] += result.timing["control"]
         rollout["seconds"] += result.timing["rollout"]

@@ -91,6 +91,16 @@ def plant_cfg(cfg: dict, inertia: str) -> dict:
     return {**cfg["plant"], "link_inertia": inertia}
 
 
+def simulation_options(cfg: dict) -> dict:
+    """`g2p.simulate.simulate`'s settings from the config, the same for every caller (the pipeline's
+    jobs, the demo and the benchmark): what counts as a divergence (MuJoCo's warnings, a hinge past
+    its joint range by plant.joint_range_margin), how often it is looked for, the lockstep group."""
+    return {"divergence_warnings": cfg["plant"]["divergence_warnings"],
+            "check_every": int(cfg["pipeline"]["check_every"]),
+            "joint_range_margin": float(cfg["plant"]["joint_range_margin"]),
+            "group_size": int(cfg["pipeline"]["lockstep_group"])}
+
+
 def learners(cfg: dict) -> range:
     """Learner indices of the evaluation experiments (each its own babbled main map)."""
     return range(int(cfg["main_map"]["learners"]))
