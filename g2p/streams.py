@@ -22,7 +22,7 @@ STREAMS: dict[str, tuple[str, ...]] = {
     "main_shuffle": ("seed_key",),                    # its per-epoch shuffling
     "refine_babble": ("experiment", "trial", "babbling_ms"),
     "refine_init": ("experiment", "trial", "babbling_ms"),
-    "refine_reinit": ("experiment", "map_slot", "refinement"),   # refits without warm start
+    "refine_reinit": ("experiment", "trial", "babbling_ms", "map", "refinement"),  # refits without warm start
     "refine_shuffle": ("experiment", "trial", "babbling_ms", "map"),
     "demo_babble": ("seed_key",),
     "demo_init": ("seed_key",),

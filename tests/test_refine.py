@@ -127,3 +127,26 @@ def test_switched_maps_each_map_learns_only_from_its_own_loop(tiny, tmp_path):
     for r in (0, 1, 2):
         got = loss[(loss.trial == 1) & (loss.refinement == r)].groupby("map").samples.first()
         assert (got == n_babble + r * kept).all()
+
+
+def test_a_learner_refines_the_same_in_any_shard_also_without_warm_start(tiny, tmp_path):
+    """Trial 1 refined alone gives the rows it gives as the second learner of a shard, also when
+    every refit starts from new weights (refine_reinit is keyed by the learner and map, not by the
+    map's place in the job: that place is another learner's in another shard)."""
+    cfg = copy.deepcopy(tiny)
+    cfg["refinement"]["warm_start"] = False
+    name, keys = "switched_maps", ["refinement", "controller", "map"]
+    got = {}
+    for tag, trials in (("pair", [0, 1]), ("alone", [1])):
+        R.run_refinement(cfg, name, trials, tmp_path / f"{tag}.parquet", tmp_path / f"{tag}_loss.parquet")
+        m = metrics_from_files([tmp_path / f"{tag}.parquet"]).to_pandas()
+        got[tag] = m[m.trial == 1].sort_values(keys).reset_index(drop=True)
+    assert len(got["alone"]) == 3 * 4
+    np.testing.assert_array_equal(got["pair"][keys].to_numpy(), got["alone"][keys].to_numpy())
+    np.testing.assert_array_equal(got["pair"].error.to_numpy(), got["alone"].error.to_numpy())
+    # and the fresh weights are not the warm-started ones: the refits did start over
+    warm = tmp_path / "warm.parquet"
+    R.run_refinement(tiny, name, [1], warm, tmp_path / "warm_loss.parquet")
+    w = metrics_from_files([warm]).to_pandas().sort_values(keys).reset_index(drop=True)
+    later = (w.refinement > 1).to_numpy()
+    assert (w.error.to_numpy()[later] != got["alone"].error.to_numpy()[later]).all()

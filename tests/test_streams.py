@@ -32,9 +32,8 @@ def _uses(cfg: dict) -> dict[tuple, np.random.Generator]:
                     add("refine_init", exp["number"], t, ms)
                     for j in range(2):
                         add("refine_shuffle", exp["number"], t, ms, j)
-            for slot in range(2 * int(exp["trials"]) * len(exp["babbling_durations"])):
-                for r in range(1, int(exp["refinements"]) + 1):
-                    add("refine_reinit", exp["number"], slot, r)
+                        for r in range(1, int(exp["refinements"]) + 1):
+                            add("refine_reinit", exp["number"], t, ms, j, r)
     for m in spec.learners(cfg):
         for use in ("main_babble", "main_init", "main_shuffle"):
             add(use, spec.main_seed_key(cfg, m))

@@ -30,8 +30,9 @@ def rollout_us_per_step(cfg: dict) -> dict:
     n = int(round(float(c["seconds"]) / leg.dt))
     B = int(c["trials"])
     b = cfg["babbling"]
-    ctrl = np.stack([babbling_activations(cfg_rng(cfg, "calibration"), n, leg.model.nu, b["switch_probability"],
-                                          b["initial_level"]) for _ in range(B)])
+    rng = cfg_rng(cfg, "calibration")  # one stream, drawn in turn: each trial its own activations
+    ctrl = np.stack([babbling_activations(rng, n, leg.model.nu, b["switch_probability"], b["initial_level"])
+                     for _ in range(B)])
     data = mujoco.MjData(leg.model)
     state0 = np.zeros((B, mujoco.mj_stateSize(leg.model, mujoco.mjtState.mjSTATE_FULLPHYSICS)))
     for i in range(B):

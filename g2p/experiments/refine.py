@@ -221,8 +221,10 @@ def _refinement_rounds(cfg: dict, name: str, learners: list[Learner], bank: MapB
         if refit:
             sub = bank.select(refit)
             if not cfg["refinement"]["warm_start"]:
-                sub = init_maps(len(refit), [cfg_rng(cfg, "refine_reinit", number, k, r) for k in refit],
-                                mcfg["hidden"], mcfg["dtype"])
+                # keyed by the learner and map (as refine_shuffle), not by the slot: a slot is a
+                # place in this job's bank, and the same slot of another shard is another learner
+                sub = init_maps(len(refit), [cfg_rng(cfg, "refine_reinit", number, *learners[k // 2].key(k % 2), r)
+                                             for k in refit], mcfg["hidden"], mcfg["dtype"])
             out = train(sub, data, rngs, mcfg)
             bank.assign(refit, out.maps)
             for k, idx in enumerate(refit):
