@@ -172,17 +172,19 @@ def run_bench(overrides: list[str] | None = None) -> dict:
     _bench_experiment(cfg)  # before any benchmark runs
     bc, b, m = cfg["bench"], cfg["babbling"], cfg["map"]
     torch.set_num_threads(int(cfg["pipeline"]["torch_threads"]))  # as a pipeline job runs
-    rng = cfg_rng(cfg, "bench", 0)  # babbling, tasks and the training benchmark's data, in turn
-    leg = Leg.load("in_air", cfg["plant"])
-    data = babble(leg, rng, duration=float(bc["babbling_duration"]), switch_probability=b["switch_probability"],
-                  initial_level=b["initial_level"], drop_samples=b["drop_samples"])
+    # the babbling on the pipeline's babbling plant, the closed loops on the benchmarked experiment's
+    bleg = Leg.load(b["plant"], cfg["plant"])
+    leg = Leg.load(cfg["experiment"][_bench_experiment(cfg)]["plant"], cfg["plant"])
+    data = babble(bleg, cfg_rng(cfg, "bench", 0), duration=float(bc["babbling_duration"]),
+                  switch_probability=b["switch_probability"], initial_level=b["initial_level"],
+                  drop_samples=b["drop_samples"])
     maps = train(init_maps(1, [cfg_rng(cfg, "bench", 1)], m["hidden"], m["dtype"]), [(data.kinematics, data.activations)],
                  [cfg_rng(cfg, "bench", 2)], m).maps
     # run_evaluate runs it as learner 0, whose map file names its seed key and study seed
     maps.meta = {"bench": True, "seed_key": main_seed_key(cfg, 0), "seed": cfg["seed"]}
     out: dict = {}
-    _lockstep(cfg, bc, leg, maps, rng, out)
-    _training(cfg, bc, data, rng, out)
+    _lockstep(cfg, bc, leg, maps, cfg_rng(cfg, "bench", 3), out)
+    _training(cfg, bc, data, cfg_rng(cfg, "bench", 4), out)
     _evaluation(cfg, bc, maps, out)
     return out
 

@@ -28,7 +28,7 @@ STREAMS: dict[str, tuple[str, ...]] = {
     "demo_init": ("seed_key",),
     "demo_shuffle": ("seed_key",),
     "demo_tasks": (),
-    "bench": ("use",),                                # the benchmark's babbling/tasks, map init, shuffling
+    "bench": ("use",),                                # the benchmark's babbling, map init, shuffling, tasks, training data
     "bench_map": ("use", "map"),                      # the training benchmark's K maps (init, shuffling)
     "calibration": (),                                # the physics calibration's activations
     "stats_bootstrap": ("pair", "refinement"),

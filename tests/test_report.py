@@ -390,6 +390,18 @@ def test_refinement_claims_catch_a_late_rise(base_cfg, tmp_path, experiment, cla
     assert res.verdict == ck.PARTLY
     if claim == "same_task_improves":
         assert res.outcome.value == min(c.estimate for c in falls)  # the headline stays the smallest drop
+    # report.claims.<claim>.late_window sets which refinements are late: over all of them the
+    # error falls, so no rise; over the last fifth it is the same 0.01 rad per refinement line.
+    for window, status in ((1.0, ck.PASS), (0.2, ck.FAIL)):
+        cfg = copy.deepcopy(base_cfg)
+        cfg["report"]["claims"][claim]["late_window"] = window
+        got = {r.id: r for r in evaluate_claims(cfg, write_study(tmp_path / f"window{window}", cfg, rows))}[claim]
+        late = [c for c in got.checks if "rise" in c.label]
+        assert all(c.status == status for c in late), (window, [c.estimate for c in late])
+        words = "all of the refinements" if window == 1 else f"the last {window:.0%} of the refinements"
+        assert late[0].label.endswith(f"fitted rise of error over {words}"), late[0].label
+        if window == 0.2:
+            assert late[0].estimate == pytest.approx(0.01 * (math.ceil(0.2 * REFINEMENTS) - 1), rel=1e-9)
 
 
 def test_period_trends_are_the_fitted_slope_times_the_span(base_cfg, tmp_path):
@@ -423,6 +435,9 @@ def test_new_claim_settings_are_validated(base_cfg):
     for cid, key, value, match in (
             ("new_task_generalizes", "late_rise_max", -0.1, r"late_rise_max: -0.1; allowed: a finite number >= 0"),
             ("same_task_improves", "late_rise_max", float("nan"), r"late_rise_max: nan; allowed: a finite number >= 0"),
+            ("same_task_improves", "late_window", 0, r"late_window: 0; allowed: a number in \(0, 1\]"),
+            ("new_task_generalizes", "late_window", 1.5, r"late_window: 1.5; allowed: a number in \(0, 1\]"),
+            ("new_task_generalizes", "late_window", True, r"late_window: True; allowed: a number in \(0, 1\]"),
             ("same_task_improves", "rows", [["sideways", "ol_map"]], r"rows\[0\]: .*controller open or closed"),
             ("short_babbling_suffices", "long_babbling", 30.0, r"long_babbling: 30.0; allowed: a duration .* longer"),
             ("short_babbling_suffices", "max_error", "small", r"max_error: 'small'; allowed: a finite number"),
@@ -808,6 +823,10 @@ def test_a_run_smaller_than_the_default_says_so_at_the_top(base_cfg, baseline, t
     assert "**Not the default size.**" in head  # the test study is a small one
     # 3 learners: intervals over so few units are flagged as understating the uncertainty
     assert f"Some of its samples are as small as {LEARNERS} units" in head and "not as evidence" in head
+    fewer = copy.deepcopy(base_cfg)  # report.bootstrap.small_sample sets what counts as too few
+    fewer["report"]["bootstrap"]["small_sample"] = LEARNERS
+    again = write_report(fewer, root, tmp_path / "report_fewer.md").read_text().split("## Claims", 1)[0]
+    assert "**Not the default size.**" in again and "not as evidence" not in again
     claims = md.split("## Claims", 1)[1].split("| # |", 1)[0]
     assert re.search(r"^- claim 1, Closed loop beats open loop on every task: \*\*holds\*\* \(\d+ ✓\)$", claims,
                      re.M), claims

@@ -40,7 +40,7 @@ def _uses(cfg: dict) -> dict[tuple, np.random.Generator]:
     for use in ("demo_babble", "demo_init", "demo_shuffle"):
         add(use, int(cfg["demo"]["seed_key"]))
     add("demo_tasks")
-    for k in range(3):
+    for k in range(5):
         add("bench", k)
     for use in range(2):
         for k in range(3):

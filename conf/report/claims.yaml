@@ -15,6 +15,10 @@ bootstrap:
   n_boot: 2000           # percentile-bootstrap resamples per interval (crossed or one-level)
   ci_level: 0.95         # also the central range of per-map means a published value is placed in
   seed: ${seed}          # each claim has its own generator, derived from this and the claim's id
+  # A run smaller than the default with a sample (learners, or an experiment's tasks) of fewer units
+  # than this is told at its top that its intervals understate the uncertainty (the default
+  # study's smallest samples are 5 learners).
+  small_sample: 5
 
 # The table's rows, in this order (the config snapshot sorts mapping keys, so order is explicit).
 order: [closed_beats_open, error_vs_period, gantry_contact, posture_collapse, learning_plateau, cl_map_better,
@@ -111,7 +115,8 @@ claims:
     experiment: refine_same_task
     rows: [[open, ol_map], [closed, cl_map], [open, cl_map]]   # every row the experiment runs
     margin: 0.0          # rad; mean paired error at the first refinement − at the last must exceed it, per row
-    late_rise_max: 0.01  # rad; and the fitted rise over the last half of the refinements (slope × span) at most this
+    late_rise_max: 0.01  # rad; and the fitted rise over the late refinements (slope × span) at most this
+    late_window: 0.5     # the late refinements: this last fraction of them (0.5: the last half, the middle one too when odd)
 
   new_task_generalizes:
     title: Refining on new tasks back to back still reduces the error (no over-fitting)
@@ -120,8 +125,9 @@ claims:
     experiment: refine_new_task
     rows: [[open, ol_map], [closed, cl_map], [open, cl_map]]
     # Per row: the least-squares slope of error over refinements (mean over learners) below 0, and
-    # the fitted rise over the last half of the refinements (slope × span) at most this (rad).
+    # the fitted rise over the late refinements (slope × span) at most this (rad).
     late_rise_max: 0.01
+    late_window: 0.5     # the late refinements: this last fraction of them, as for same_task_improves
 
   short_babbling_suffices:
     title: Feedback performs well after only 60 s of babbling

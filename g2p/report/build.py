@@ -438,11 +438,6 @@ def size_differences(cfg: Mapping[str, Any], default: Mapping[str, Any]) -> list
     return [f"`{k}` {get(cfg, k)!r} (default {get(default, k)!r})" for k in keys if get(cfg, k) != get(default, k)]
 
 
-# Fewer units than this in a sample (learners, or an experiment's tasks) and the size note says its
-# intervals understate the uncertainty (the default study's smallest samples are 5 learners).
-SMALL_SAMPLE = 5
-
-
 def _size_note(cfg: Mapping[str, Any]) -> list[str]:
     from g2p import config as g2p_config
 
@@ -461,7 +456,8 @@ def _size_note(cfg: Mapping[str, Any]) -> list[str]:
     small = (f" Some of its samples are as small as {few} unit{'s' if few != 1 else ''} (learners or tasks): a "
              f"bootstrap interval over so "
              f"few resamples the same few values, so it is narrower than the uncertainty it stands for; read these "
-             f"verdicts as a check that every stage runs, not as evidence." if few < SMALL_SAMPLE else "")
+             f"verdicts as a check that every stage runs, not as evidence."
+             if few < int(cfg["report"]["bootstrap"]["small_sample"]) else "")
     return ["**Not the default size.** This run differs from the config `conf/` composes without overrides (the "
             "published protocol) in " + "; ".join(diff) + ". Its numbers and verdicts speak for this smaller or "
             "different study, not for the published one." + small, ""]

@@ -810,6 +810,7 @@ def _check_same_task(cfg: Mapping[str, Any], p: Mapping[str, Any], where: str) -
     conf.rows(p["rows"], f"{where}.rows")
     conf.number(p["margin"], f"{where}.margin", 0.0)
     conf.number(p["late_rise_max"], f"{where}.late_rise_max", 0.0)
+    conf.fraction(p["late_window"], f"{where}.late_window")
 
 
 def _complete(units: list, refs: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray, int, str | None, str]:
@@ -825,46 +826,56 @@ def _complete(units: list, refs: np.ndarray, e: np.ndarray) -> tuple[np.ndarray,
     return u, good, n_div, why, note
 
 
+def _late_words(window: float) -> str:
+    """The late refinements in words: the last half (the default), all, the last 20 %."""
+    return ("the last half" if window == 0.5 else "all" if window == 1 else f"the last {window:.0%}") + " of the refinements"
+
+
 def _late_rise(ctx: Context, row: Sequence[str], units: list, refs: np.ndarray, e: np.ndarray,
-               rise_max: float) -> Check:
-    """The fitted rise of a row's error over the last half of the refinements (mean over the
-    learners without a diverged run of the least-squares slope there × its span) <= rise_max."""
-    lab = f"{_row_label(row)}: fitted rise of error over the last half of the refinements"
+               rise_max: float, window: float) -> Check:
+    """The fitted rise of a row's error over the late refinements, the last `window` of them
+    (late_window; 0.5: the last half, the middle one included when their number is odd): the mean
+    over the learners without a diverged run of the least-squares slope there × its span, <= rise_max."""
+    lab = f"{_row_label(row)}: fitted rise of error over {_late_words(window)}"
     u, good, n_div, why, note = _complete(units, refs, e)
+    start = refs.size - math.ceil(refs.size * window - 1e-9)  # 1e-9: 0.5 × 50 is 25, never 26 by rounding
+    if why is None and refs.size - start < 2:
+        why = f"{_late_words(window)} ({refs.size} in all) hold {refs.size - start}; a slope needs 2"
     if why:
         return _na(lab, why, "<=", rise_max)
-    late = refs[refs.size // 2:]
-    est = ctx.estimate(nanmean, u[:, 0], u[:, 1], [_slopes(good[:, refs.size // 2:], late) * float(late[-1] - late[0])])
+    late = refs[start:]
+    est = ctx.estimate(nanmean, u[:, 0], u[:, 1], [_slopes(good[:, start:], late) * float(late[-1] - late[0])])
     return Check(lab, est.value, "<=", rise_max, est.ci, "rad", n_div, _n_text(est, note), ci_expected=good.shape[0] > 1)
 
 
-@register("same_task_improves", params=("experiment", "rows", "margin", "late_rise_max"), published=_pub_none,
+@register("same_task_improves", params=("experiment", "rows", "margin", "late_rise_max", "late_window"),
+          published=_pub_none,
           check=_check_same_task, needs=Needs(kind="refinement", new_task=False))
 def same_task_improves(ctx: Context, p: Mapping[str, Any]) -> Outcome:
     """Experiment 6: for each row, the error at the last refinement is below the first, paired over
-    learners, and it does not climb back over the last half of the refinements (each experience
+    learners, and it does not climb back over the late refinements (late_window; each experience
     improves the map: a late rise is not "improving with the data coming from each experience")."""
     table = ctx.study.metrics(p["experiment"])
-    margin, rise_max = float(p["margin"]), float(p["late_rise_max"])
+    margin, rise_max, window = float(p["margin"]), float(p["late_rise_max"]), float(p["late_window"])
     checks = []
     for row in _rows_of(p):
         units, refs, e = _curves(table, row)
         lab = f"{_row_label(row)}: mean error at the first refinement − at the last"
         if not refs.size:
             checks.append(_na(lab, f"the experiment has no runs of row {list(row)}", ">", margin))
-            checks.append(_late_rise(ctx, row, units, refs, e, rise_max))
+            checks.append(_late_rise(ctx, row, units, refs, e, rise_max, window))
             continue
         first = Values(*np.asarray(units, int).reshape(-1, 2).T, e[:, 0], ~np.isfinite(e[:, 0]))
         last = Values(*np.asarray(units, int).reshape(-1, 2).T, e[:, -1], ~np.isfinite(e[:, -1]))
         checks.append(_paired_check(ctx, lab, first, last, ">", margin,
                                     note=f"refinement {refs[0]} → {refs[-1]}: {_mean(first.finite().values):.3g} → "
                                          f"{_mean(last.finite().values):.3g} rad"))
-        checks.append(_late_rise(ctx, row, units, refs, e, rise_max))
+        checks.append(_late_rise(ctx, row, units, refs, e, rise_max, window))
     worst = _worst(checks[0::2])
     return Outcome(worst.estimate if worst else math.nan, worst.ci if worst else None, "rad",
                    "smallest drop in mean error from the first to the last refinement over rows", checks,
                    ["paired over learners (one learner per task, so a one-level bootstrap over learners)",
-                    f"rise over the last half = fitted slope × its span; at most {rise_max:g} rad counts as no rise"])
+                    f"rise over {_late_words(window)} = fitted slope × its span; at most {rise_max:g} rad counts as no rise"])
 
 
 def _slopes(e: np.ndarray, refs: np.ndarray) -> np.ndarray:
@@ -877,31 +888,32 @@ def _check_new_task(cfg: Mapping[str, Any], p: Mapping[str, Any], where: str) ->
     conf.experiment(p["experiment"], f"{where}.experiment")
     conf.rows(p["rows"], f"{where}.rows")
     conf.number(p["late_rise_max"], f"{where}.late_rise_max", 0.0)
+    conf.fraction(p["late_window"], f"{where}.late_window")
 
 
-@register("new_task_generalizes", params=("experiment", "rows", "late_rise_max"), published=_pub_none,
+@register("new_task_generalizes", params=("experiment", "rows", "late_rise_max", "late_window"), published=_pub_none,
           check=_check_new_task, needs=Needs(kind="refinement", new_task=True))
 def new_task_generalizes(ctx: Context, p: Mapping[str, Any]) -> Outcome:
     """Experiment 7: every refinement meets a task never seen; the error still falls (slope < 0)
-    and does not rise over the last half of the refinements (fitted rise <= late_rise_max)."""
+    and does not rise over the late refinements (late_window; fitted rise <= late_rise_max)."""
     table = ctx.study.metrics(p["experiment"])
-    rise_max = float(p["late_rise_max"])
+    rise_max, window = float(p["late_rise_max"]), float(p["late_window"])
     checks = []
     for row in _rows_of(p):
         units, refs, e = _curves(table, row)
         u, good, n_div, why, note = _complete(units, refs, e)
         lab = f"{_row_label(row)}: slope of error over refinements (rad per refinement)"
         if why:
-            checks += [_na(lab, why, "<", 0.0, "rad/refinement"), _late_rise(ctx, row, units, refs, e, rise_max)]
+            checks += [_na(lab, why, "<", 0.0, "rad/refinement"), _late_rise(ctx, row, units, refs, e, rise_max, window)]
             continue
         est = ctx.estimate(nanmean, u[:, 0], u[:, 1], [_slopes(good, refs)])
         checks.append(Check(lab, est.value, "<", 0.0, est.ci, "rad/refinement", n_div, _n_text(est, note),
                             ci_expected=good.shape[0] > 1))
-        checks.append(_late_rise(ctx, row, units, refs, e, rise_max))
+        checks.append(_late_rise(ctx, row, units, refs, e, rise_max, window))
     worst = _worst(checks[0::2], largest=True)
     return Outcome(worst.estimate if worst else math.nan, worst.ci if worst else None, "rad/refinement",
                    "largest (least negative) slope of error over refinements on new tasks, over rows", checks,
-                   [f"rise over the last half = fitted slope × its span; at most {rise_max:g} rad counts as no rise"])
+                   [f"rise over {_late_words(window)} = fitted slope × its span; at most {rise_max:g} rad counts as no rise"])
 
 
 def _check_babbling(cfg: Mapping[str, Any], p: Mapping[str, Any], where: str) -> None:

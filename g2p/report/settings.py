@@ -54,6 +54,13 @@ def _level(v: Any, where: str) -> float:
     return float(v)
 
 
+def fraction(v: Any, where: str) -> float:
+    """A number in (0, 1] (not a bool)."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v <= 1:
+        raise ConfigError(f"config key {where}: {v!r}; allowed: a number in (0, 1]")
+    return float(v)
+
+
 def integer(v: Any, where: str, low: int) -> int:
     """An integer >= low (not a bool)."""
     if isinstance(v, bool) or not isinstance(v, int) or v < low:

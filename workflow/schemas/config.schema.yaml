@@ -584,7 +584,11 @@ properties:
       bootstrap:
         type: object
         additionalProperties: false
-        properties: {n_boot: {$ref: "#/$defs/n_boot"}, ci_level: {$ref: "#/$defs/level"}, seed: {$ref: "#/$defs/seed_word"}}
+        properties:
+          n_boot: {$ref: "#/$defs/n_boot"}
+          ci_level: {$ref: "#/$defs/level"}
+          seed: {$ref: "#/$defs/seed_word"}
+          small_sample: {type: integer, minimum: 1, description: "units below which a smaller run's intervals are called too few to be evidence"}
       order: {$ref: "#/$defs/names"}
       claims: {type: object, minProperties: 1, additionalProperties: {$ref: "#/$defs/claim"}}
       published_simulation:
