@@ -449,3 +449,26 @@ def test_link_inertia_options_compile_to_the_spec_values(quick_cfg, variant):
     np.testing.assert_allclose(pub.actuator_lengthrange, exact.actuator_lengthrange, rtol=0, atol=1e-5)
     with pytest.raises(ValueError, match="plant.link_inertia 'approx' unknown"):
         build_model(variant, {**quick_cfg["plant"], "link_inertia": "approx"})
+
+
+def _model_bytes(model: mujoco.MjModel) -> bytes:
+    buf = np.zeros(mujoco.mj_sizeModel(model), np.uint8)
+    mujoco.mj_saveModel(model, None, buf)
+    return buf.tobytes()
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_hinge_and_muscle_settings_come_from_the_config(quick_cfg, variant):
+    """plant.hinges and plant.muscle_force: their defaults compile to the very model leg.xml
+    alone gives (the same bytes, so the same numbers), and an override reaches both hinges and
+    every muscle's gain and bias."""
+    plain = {k: v for k, v in quick_cfg["plant"].items() if k not in ("hinges", "muscle_force")}
+    assert _model_bytes(build_spec(variant, quick_cfg["plant"]).compile()) == _model_bytes(build_spec(variant, plain).compile())
+    edited = {**quick_cfg["plant"], "hinges": {"damping": 2.5, "frictionloss": 0.5}, "muscle_force": 3000.0}
+    m = build_spec(variant, edited).compile()
+    for name in ("hip", "knee"):
+        dof = m.joint(name).dofadr[0]
+        assert m.dof_damping[dof] == 2.5 and m.dof_frictionloss[dof] == 0.5
+    assert np.all(m.actuator_gainprm[:, 2] == 3000.0) and np.all(m.actuator_biasprm[:, 2] == 3000.0)
+    base = build_spec(variant, quick_cfg["plant"]).compile()
+    np.testing.assert_array_equal(np.delete(m.actuator_gainprm, 2, axis=1), np.delete(base.actuator_gainprm, 2, axis=1))

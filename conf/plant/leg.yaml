@@ -1,7 +1,12 @@
-# The leg (shared/spec/plant.md). Geometry and muscles live in g2p/plant/leg.xml; the
-# variants below are edits applied to that one base model with mujoco.MjSpec.
+# The leg (shared/spec/plant.md). Geometry, tendon paths and the muscles' shape live in
+# g2p/plant/leg.xml; the settings here and the variants below are edits applied to that one base
+# model with mujoco.MjSpec.
 timestep: 0.005        # s, one control sample per physics step
 solver_tolerance: 1.0e-10
+hinges:                # hip and knee alike
+  damping: 1.0         # N m s/rad, viscous
+  frictionloss: 3.0    # N m, dry friction
+muscle_force: 6000.0   # N, each muscle's peak isometric force (MJCF muscle `force`)
 # Link inertia: `published` = the inertials MuJoCo before 2.1.2 computed for the two links (its
 # capsule inertia was approximate), which the paper's simulation used; `exact` = today's
 # geometry-derived inertia. The default reproduces the system the paper simulated; experiment

@@ -1,6 +1,8 @@
 <!-- The tendon-driven leg: two hinges (hip, knee) driven by three Hill-type muscles.
      Numbers from shared/spec/plant.md. This is the base model; the in-air, gantry and heavy
-     variants are derived from it in g2p/plant/model.py with mujoco.MjSpec. -->
+     variants are derived from it in g2p/plant/model.py with mujoco.MjSpec, which also sets the
+     timestep, solver tolerance, hinge damping and friction and muscle force from conf/plant
+     (the values written here are the same, so the file also loads on its own). -->
 <mujoco model="g2p_leg">
   <compiler angle="degree" autolimits="true"/>
   <option timestep="0.005" solver="Newton" tolerance="1e-10"/>

@@ -65,8 +65,30 @@ def build_spec(variant: str, plant_cfg: Mapping[str, Any]) -> mujoco.MjSpec:
         _add_slide(chassis, SLIDE_X, (1.0, 0.0, 0.0), vcfg["slide_x"])
     if vcfg.get("slide_z") is not None:
         _add_slide(chassis, SLIDE_Z, (0.0, 0.0, 1.0), vcfg["slide_z"])
+    _set_hinges_and_muscles(spec, plant_cfg)
     _set_link_inertia(spec, plant_cfg)
     return spec
+
+
+def _set_hinges_and_muscles(spec: mujoco.MjSpec, plant_cfg: Mapping[str, Any]) -> None:
+    """`plant.hinges` (both hinges' viscous damping and dry friction) and `plant.muscle_force`
+    (every muscle's peak force: its gain and bias both scale with it, as MJCF's `force` sets
+    them) over the values written in leg.xml; a key left out keeps the XML's value."""
+    hinges = plant_cfg.get("hinges") or {}
+    for name in JOINTS:
+        joint = spec.joint(name)
+        if "damping" in hinges:
+            damping = np.array(joint.damping, float).reshape(-1)
+            damping[0] = float(hinges["damping"])
+            joint.damping = damping if damping.size > 1 else float(damping[0])
+        if "frictionloss" in hinges:
+            joint.frictionloss = float(hinges["frictionloss"])
+    if plant_cfg.get("muscle_force") is not None:
+        for act in spec.actuators:
+            for prm in ("gainprm", "biasprm"):
+                values = np.array(getattr(act, prm), float)
+                values[2] = float(plant_cfg["muscle_force"])
+                setattr(act, prm, values)
 
 
 def _set_link_inertia(spec: mujoco.MjSpec, plant_cfg: Mapping[str, Any]) -> None:

@@ -133,6 +133,13 @@ properties:
       timestep: {$ref: "#/$defs/positive", description: "physics step, s"}
       solver_tolerance: {type: number, exclusiveMinimum: 0, maximum: 0.01, description: "MuJoCo opt.tolerance; far above 1e-2 the compile's lengthrange computation fails or never ends"}
       joint_range_margin: {$ref: "#/$defs/nonnegative", description: "rad beyond the joint range before a run is invalid"}
+      hinges:
+        type: object
+        additionalProperties: false
+        properties:
+          damping: {$ref: "#/$defs/nonnegative", description: "N m s/rad, both hinges' viscous damping"}
+          frictionloss: {$ref: "#/$defs/nonnegative", description: "N m, both hinges' dry friction"}
+      muscle_force: {$ref: "#/$defs/positive", description: "N, every muscle's peak isometric force"}
       link_inertia: {$ref: "#/$defs/link_inertia"}
       published_inertia:
         type: object
