@@ -30,7 +30,7 @@ from mujoco import rollout
 
 from g2p import config, tasks
 from g2p.babbling import babble
-from g2p.experiments.spec import main_seed_key, simulation_options
+from g2p.experiments.spec import link_inertia, main_seed_key, plant_cfg, simulation_options, task_params
 from g2p.inverse_map import N_IN, N_OUT, init_maps
 from g2p.kernel import KERNELS, KernelUnavailable
 from g2p.kernel import load as kernel_load
@@ -61,7 +61,9 @@ def train_flops(hidden: int) -> int:
 def _lockstep(cfg: dict, bc: dict, leg: Leg, maps, rng, out: dict) -> None:
     c = cfg["controller"]
     B = int(bc["trials"])
-    refs = [kinematics(tasks.load(bc["task"], rng=rng, dt=leg.dt, **cfg["task"][bc["task"]]), leg.dt) for _ in range(B)]
+    name = _bench_experiment(cfg)  # its task with its trial 0's parameters, B draws (one length)
+    task, params = cfg["experiment"][name]["task"], task_params(cfg, name, 0)
+    refs = [kinematics(tasks.load(task, rng=rng, dt=leg.dt, **params), leg.dt) for _ in range(B)]
     trials = [Trial(r, leg, "closed", P=c["P"], I=c["I"], delay=c["delay"]) for r in refs]
     n = refs[0].shape[0]
     res = {}
@@ -174,7 +176,8 @@ def run_bench(overrides: list[str] | None = None) -> dict:
     torch.set_num_threads(int(cfg["pipeline"]["torch_threads"]))  # as a pipeline job runs
     # the babbling on the pipeline's babbling plant, the closed loops on the benchmarked experiment's
     bleg = Leg.load(b["plant"], cfg["plant"])
-    leg = Leg.load(cfg["experiment"][_bench_experiment(cfg)]["plant"], cfg["plant"])
+    name = _bench_experiment(cfg)
+    leg = Leg.load(cfg["experiment"][name]["plant"], plant_cfg(cfg, link_inertia(cfg, name)))
     data = babble(bleg, cfg_rng(cfg, "bench", 0), duration=float(bc["babbling_duration"]),
                   switch_probability=b["switch_probability"], initial_level=b["initial_level"],
                   drop_samples=b["drop_samples"])

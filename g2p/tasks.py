@@ -12,6 +12,7 @@ validation refuses a task asking for angles beyond the plant's joint range).
 
 from __future__ import annotations
 
+import typing
 from collections.abc import Callable
 
 import numpy as np
@@ -64,6 +65,15 @@ def extent(name: str, **params) -> list[Extent] | None:
 
 def names() -> tuple[str, ...]:
     return tuple(sorted(_REGISTRY))
+
+
+def hints(name: str) -> dict[str, typing.Any]:
+    """Task `name`'s resolved parameter annotations ({} where they cannot be resolved: a task
+    module's forward references, say, or an unknown name)."""
+    try:
+        return typing.get_type_hints(_REGISTRY[name])
+    except Exception:
+        return {}
 
 
 def builtin(name: str) -> bool:

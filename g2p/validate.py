@@ -25,7 +25,7 @@ import yaml
 
 from g2p import tasks
 from g2p.config import SCHEMA, ConfigError
-from g2p.experiments.spec import closed_conditions, sweep_values, task_params, trial_length
+from g2p.experiments.spec import closed_conditions, task_params, trial_length
 
 
 def _finite_everywhere(node: Any, path: tuple = ()) -> None:
@@ -66,7 +66,11 @@ def _schema_error(e: jsonschema.ValidationError) -> ConfigError:
         return ConfigError(f"config key {_key([*e.absolute_path, extra[0]])} is not a known key; allowed keys of "
                            f"{where}: {allowed}")
     desc = e.schema.get("description")
-    return ConfigError(f"config key {where}: {e.message} (schema: {e.validator} {e.validator_value!r})"
+    hint = ""
+    if (e.validator == "type" and "integer" in np.atleast_1d(e.validator_value) and isinstance(e.instance, float)
+            and e.instance.is_integer()):  # 1e6 or 10.0: YAML reads a float
+        hint = f"; write it as an integer ({int(e.instance)}), without a decimal point or an exponent"
+    return ConfigError(f"config key {where}: {e.message} (schema: {e.validator} {e.validator_value!r})" + hint
                        + (f"; {where} is {desc}" if desc else ""))
 
 
@@ -189,8 +193,8 @@ def _kind(hint: Any) -> tuple[Any, str] | None:
     origin, args = typing.get_origin(hint), typing.get_args(hint)
     if hint is bool:
         return (lambda v: isinstance(v, bool)), "true or false"
-    if hint is int:
-        return (lambda v: _number(v) and float(v).is_integer()), "an integer"
+    if hint is int:  # as the schema's integers: 5, not 5.0 (a swept integer is made one: spec.task_params)
+        return (lambda v: isinstance(v, int) and not isinstance(v, bool)), "an integer"
     if hint is float:
         return _number, "a number"
     if hint is str:
@@ -219,19 +223,11 @@ def _kind(hint: Any) -> tuple[Any, str] | None:
     return None
 
 
-def _hints(task: str) -> dict[str, Any]:
-    """The task function's resolved annotations ({} where they cannot be resolved)."""
-    try:
-        return typing.get_type_hints(tasks._REGISTRY[task])
-    except Exception:  # a task module's own annotations (forward references, say): nothing to check against
-        return {}
-
-
 def check_param_types(task: str, params: Mapping[str, Any], key_of, defaults: Mapping[str, Any] | None = None) -> None:
     """Each parameter is what the task function declares (its annotation: `period: float`); an
     unannotated one given beside a numeric default (conf/task/<task>.yaml) must be a number too.
     `key_of(param)`: the config key the user wrote it under."""
-    hints = _hints(task)
+    hints = tasks.hints(task)
     for param, value in params.items():
         kind = _kind(hints[param]) if param in hints else None
         if kind is not None:
@@ -289,11 +285,12 @@ def _check_sweep_type(cfg: dict, name: str) -> None:
     """A swept integer parameter (e.g. cycles) is an integer on every trial, not only at the ends."""
     exp = cfg["experiment"][name]
     sweep = exp["trial_sweep"]
-    hint = _hints(exp["task"]).get(sweep["param"])
+    hint = tasks.hints(exp["task"]).get(sweep["param"])
     kind = _kind(hint) if hint is not None else None
     if kind is None:
         return
-    for trial, value in enumerate(sweep_values(exp)):
+    for trial in range(int(exp["trials"])):
+        value = task_params(cfg, name, trial)[sweep["param"]]
         if not kind[0](value):
             raise ConfigError(f"config key experiment.{name}.trial_sweep: trial {trial}'s {sweep['param']} is {value!r}, "
                               f"not {kind[1]} (task {exp['task']!r} declares {sweep['param']}: {_hint_text(hint)}); "

@@ -21,6 +21,7 @@ from g2p.babbling import babble, babbling_activations
 from g2p.cli import main as cli_main
 from g2p.config import ConfigError
 from g2p.control import pi_row
+from g2p.experiments import spec
 from g2p.kinematics import kinematics
 
 REPO = Path(__file__).resolve().parents[1]
@@ -422,6 +423,7 @@ def test_a_user_tasks_parameter_of_the_wrong_type_is_named_with_what_it_declares
         ({"period": "fast", "cycles": 2}, "experiment.toy.task_params.period", "'fast' is not a number (task "
          f"'{name}' declares period: float); allowed: a number"),
         ({"period": 1.0, "cycles": 2.5}, "experiment.toy.task_params.cycles", "2.5 is not an integer"),
+        ({"period": 1.0, "cycles": 2.0}, "experiment.toy.task_params.cycles", "2.0 is not an integer"),
         ({"period": 1.0, "cycles": 2, "shape": 3}, "experiment.toy.task_params.shape",
          "3 is not a string or a list of numbers"),
         ({"period": 1.0, "cycles": 2, "mode": "saw"}, "experiment.toy.task_params.mode",
@@ -450,6 +452,26 @@ def test_a_user_tasks_parameter_of_the_wrong_type_is_named_with_what_it_declares
     exp.update(trial_sweep={"param": "cycles", "start": 1, "stop": 2}, trials=3)
     with pytest.raises(ConfigError, match=r"^config key experiment\.toy\.trial_sweep: trial 1's cycles is 1\.5, not an "
                                           r"integer"):
+        g2p.validate._semantic_checks(cfg)
+    # ...and one that is reaches the task as an int (linspace gives 1.0, 2.0, 3.0)
+    exp.update(trial_sweep={"param": "cycles", "start": 1, "stop": 3}, trials=3)
+    g2p.validate._semantic_checks(cfg)
+    got = [spec.task_params(cfg, "toy", t)["cycles"] for t in range(3)]
+    assert got == [1, 2, 3] and all(type(c) is int for c in got)
+
+
+def test_a_swept_builtin_integer_reaches_the_task_as_an_int(cfg):
+    """point_to_point's n_targets swept over the trials: each trial's reference builds (random
+    draws of n_targets postures need an int)."""
+    exp = cfg["experiment"]["point_to_point"]
+    exp.update(trial_sweep={"param": "n_targets", "start": 2, "stop": 4}, trials=3, task_stream=None)
+    g2p.validate._semantic_checks(cfg)
+    for t, n in enumerate([2, 3, 4]):
+        assert spec.task_params(cfg, "point_to_point", t)["n_targets"] == n
+        ref, _ = spec.reference(cfg, "point_to_point", t)
+        assert ref.shape[0] == spec.trial_length(cfg, "point_to_point", t)
+    exp.update(trials=4)  # 2, 2.67, ...: not an integer on every trial
+    with pytest.raises(ConfigError, match=r"trial 1's n_targets is 2\.66+5, not an integer"):
         g2p.validate._semantic_checks(cfg)
 
 

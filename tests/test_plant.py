@@ -471,4 +471,5 @@ def test_hinge_and_muscle_settings_come_from_the_config(quick_cfg, variant):
         assert m.dof_damping[dof] == 2.5 and m.dof_frictionloss[dof] == 0.5
     assert np.all(m.actuator_gainprm[:, 2] == 3000.0) and np.all(m.actuator_biasprm[:, 2] == 3000.0)
     base = build_spec(variant, quick_cfg["plant"]).compile()
-    np.testing.assert_array_equal(np.delete(m.actuator_gainprm, 2, axis=1), np.delete(base.actuator_gainprm, 2, axis=1))
+    for prm in ("actuator_gainprm", "actuator_biasprm"):
+        np.testing.assert_array_equal(np.delete(getattr(m, prm), 2, axis=1), np.delete(getattr(base, prm), 2, axis=1))

@@ -398,7 +398,7 @@ def test_refinement_claims_catch_a_late_rise(base_cfg, tmp_path, experiment, cla
         got = {r.id: r for r in evaluate_claims(cfg, write_study(tmp_path / f"window{window}", cfg, rows))}[claim]
         late = [c for c in got.checks if "rise" in c.label]
         assert all(c.status == status for c in late), (window, [c.estimate for c in late])
-        words = "all of the refinements" if window == 1 else f"the last {window:.0%} of the refinements"
+        words = "all of the refinements" if window == 1 else f"the last {window * 100:g} % of the refinements"
         assert late[0].label.endswith(f"fitted rise of error over {words}"), late[0].label
         if window == 0.2:
             assert late[0].estimate == pytest.approx(0.01 * (math.ceil(0.2 * REFINEMENTS) - 1), rel=1e-9)

@@ -37,5 +37,7 @@ variants:
 divergence_warnings: [mjWARN_BADQPOS, mjWARN_BADQVEL, mjWARN_BADQACC]
 # A run whose hip or knee angle leaves its joint range by more than this is invalid (rad). The
 # limits are soft: bang-bang 0/1 activations push past them by up to 0.39 rad (gantry), 0.27
-# (in_air), 0.26 (heavy), so only a state no activation can produce is flagged.
+# (in_air), 0.26 (heavy), so only a state no activation can produce is flagged. Measured at the
+# default hinges and muscle_force: re-measure it when overriding those (weaker damping or stronger
+# muscles push further, and a normal run past the margin is counted diverged).
 joint_range_margin: 0.5

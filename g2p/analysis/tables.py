@@ -70,7 +70,10 @@ def _check_frames(table: pa.Table, starts: np.ndarray, ends: np.ndarray, q: np.n
     for variant in set(plants):
         rng = Leg.load(variant, cfg["plant"]).joint_limits
         mine = live & np.isin(run_of, np.flatnonzero(np.asarray(plants) == variant))
-        out = np.flatnonzero(mine & np.any((q < rng[:, 0] - margin) | (q > rng[:, 1] + margin), axis=1))
+        # The bounds the simulation flagged against, rounded as the log rounds the angles (to
+        # nearest, so monotonic): an angle within them in float64 is within them as logged.
+        lo, hi = ((rng[:, i] + sign * margin).astype(S.SIGNAL_TYPE.to_pandas_dtype()) for i, sign in ((0, -1), (1, 1)))
+        out = np.flatnonzero(mine & np.any((q < lo) | (q > hi), axis=1))
         if out.size:
             r = out[0]
             raise BadFrames(f"{_run_text(table, starts[run_of[r]])}: hinge angles {q[r].tolist()} rad at frame "

@@ -138,7 +138,10 @@ def task_params(cfg: dict, name: str, trial: int) -> dict:
     params.update(exp.get("task_params") or {})
     sweep = exp.get("trial_sweep")
     if sweep:
-        params[sweep["param"]] = sweep_values(exp)[trial]
+        value = sweep_values(exp)[trial]
+        if tasks.hints(exp["task"]).get(sweep["param"]) is int and float(value).is_integer():
+            value = int(value)  # a swept integer (cycles, n_targets) reaches the task as one
+        params[sweep["param"]] = value
     return params
 
 

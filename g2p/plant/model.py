@@ -85,6 +85,8 @@ def _set_hinges_and_muscles(spec: mujoco.MjSpec, plant_cfg: Mapping[str, Any]) -
             joint.frictionloss = float(hinges["frictionloss"])
     if plant_cfg.get("muscle_force") is not None:
         for act in spec.actuators:
+            if act.gaintype != mujoco.mjtGain.mjGAIN_MUSCLE:  # [2] is the force of a muscle only
+                continue
             for prm in ("gainprm", "biasprm"):
                 values = np.array(getattr(act, prm), float)
                 values[2] = float(plant_cfg["muscle_force"])

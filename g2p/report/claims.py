@@ -815,8 +815,8 @@ def _check_same_task(cfg: Mapping[str, Any], p: Mapping[str, Any], where: str) -
 
 def _complete(units: list, refs: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray, int, str | None, str]:
     """A row's learners without a diverged run: their (learner, trial) units and error curves, the
-    number of diverged runs, why no slope over the last half can be fitted (None when one can: it
-    needs two refinements there, so three in all, and one learner) and the checks' note."""
+    number of diverged runs, why no slope can be fitted (None when one can: three refinements and
+    one learner; `_late_rise` also needs two in its late window) and the checks' note."""
     ok = np.all(np.isfinite(e), axis=1) if refs.size else np.zeros(0, bool)
     n_div = int((~np.isfinite(e)).sum())
     u, good = np.asarray(units, int).reshape(-1, 2)[ok], e[ok]
@@ -828,7 +828,7 @@ def _complete(units: list, refs: np.ndarray, e: np.ndarray) -> tuple[np.ndarray,
 
 def _late_words(window: float) -> str:
     """The late refinements in words: the last half (the default), all, the last 20 %."""
-    return ("the last half" if window == 0.5 else "all" if window == 1 else f"the last {window:.0%}") + " of the refinements"
+    return ("the last half" if window == 0.5 else "all" if window == 1 else f"the last {window * 100:g} %") + " of the refinements"
 
 
 def _late_rise(ctx: Context, row: Sequence[str], units: list, refs: np.ndarray, e: np.ndarray,
@@ -838,7 +838,7 @@ def _late_rise(ctx: Context, row: Sequence[str], units: list, refs: np.ndarray, 
     over the learners without a diverged run of the least-squares slope there × its span, <= rise_max."""
     lab = f"{_row_label(row)}: fitted rise of error over {_late_words(window)}"
     u, good, n_div, why, note = _complete(units, refs, e)
-    start = refs.size - math.ceil(refs.size * window - 1e-9)  # 1e-9: 0.5 × 50 is 25, never 26 by rounding
+    start = refs.size - math.ceil(refs.size * window - 1e-9)  # 1e-9: 0.07 × 100 is 7.000000000000001, i.e. 7
     if why is None and refs.size - start < 2:
         why = f"{_late_words(window)} ({refs.size} in all) hold {refs.size - start}; a slope needs 2"
     if why:

@@ -128,7 +128,7 @@ properties:
   plant:
     type: object
     additionalProperties: false
-    required: [timestep, solver_tolerance, variants, divergence_warnings]
+    required: [timestep, solver_tolerance, variants, divergence_warnings, joint_range_margin]
     properties:
       timestep: {$ref: "#/$defs/positive", description: "physics step, s"}
       solver_tolerance: {type: number, exclusiveMinimum: 0, maximum: 0.01, description: "MuJoCo opt.tolerance; far above 1e-2 the compile's lengthrange computation fails or never ends"}
@@ -591,6 +591,7 @@ properties:
       bootstrap:
         type: object
         additionalProperties: false
+        required: [n_boot, ci_level, seed, small_sample]
         properties:
           n_boot: {$ref: "#/$defs/n_boot"}
           ci_level: {$ref: "#/$defs/level"}
