@@ -58,10 +58,10 @@ def train_flops(hidden: int) -> int:
     return fwd + 2 * (hidden * N_OUT) + fwd
 
 
-def _lockstep(cfg: dict, bc: dict, leg: Leg, maps, rng, out: dict) -> None:
+def _lockstep(cfg: dict, bc: dict, name: str, leg: Leg, maps, rng, out: dict) -> None:
     c = cfg["controller"]
     B = int(bc["trials"])
-    name = _bench_experiment(cfg)  # its task with its trial 0's parameters, B draws (one length)
+    # experiment `name`'s task with its trial 0's parameters, B draws (one length)
     task, params = cfg["experiment"][name]["task"], task_params(cfg, name, 0)
     refs = [kinematics(tasks.load(task, rng=rng, dt=leg.dt, **params), leg.dt) for _ in range(B)]
     trials = [Trial(r, leg, "closed", P=c["P"], I=c["I"], delay=c["delay"]) for r in refs]
@@ -143,10 +143,9 @@ def _training(cfg: dict, bc: dict, data, rng, out: dict) -> None:
               f"(map.kernel={kernels[0]})")
 
 
-def _evaluation(cfg: dict, bc: dict, maps, out: dict) -> None:
+def _evaluation(cfg: dict, bc: dict, name: str, maps, out: dict) -> None:
     from g2p.experiments.evaluate import run_evaluate
 
-    name = _bench_experiment(cfg)
     trials = list(range(int(bc["trials"])))
     with tempfile.TemporaryDirectory() as tmp:
         path = maps.save(Path(tmp) / "map.safetensors")
@@ -171,12 +170,11 @@ def _bench_experiment(cfg: dict) -> str:
 
 def run_bench(overrides: list[str] | None = None) -> dict:
     cfg = config.load(overrides or [])
-    _bench_experiment(cfg)  # before any benchmark runs
+    name = _bench_experiment(cfg)  # before any benchmark runs
     bc, b, m = cfg["bench"], cfg["babbling"], cfg["map"]
     torch.set_num_threads(int(cfg["pipeline"]["torch_threads"]))  # as a pipeline job runs
     # the babbling on the pipeline's babbling plant, the closed loops on the benchmarked experiment's
     bleg = Leg.load(b["plant"], cfg["plant"])
-    name = _bench_experiment(cfg)
     leg = Leg.load(cfg["experiment"][name]["plant"], plant_cfg(cfg, link_inertia(cfg, name)))
     data = babble(bleg, cfg_rng(cfg, "bench", 0), duration=float(bc["babbling_duration"]),
                   switch_probability=b["switch_probability"], initial_level=b["initial_level"],
@@ -186,9 +184,9 @@ def run_bench(overrides: list[str] | None = None) -> dict:
     # run_evaluate runs it as learner 0, whose map file names its seed key and study seed
     maps.meta = {"bench": True, "seed_key": main_seed_key(cfg, 0), "seed": cfg["seed"]}
     out: dict = {}
-    _lockstep(cfg, bc, leg, maps, cfg_rng(cfg, "bench", 3), out)
+    _lockstep(cfg, bc, name, leg, maps, cfg_rng(cfg, "bench", 3), out)
     _training(cfg, bc, data, cfg_rng(cfg, "bench", 4), out)
-    _evaluation(cfg, bc, maps, out)
+    _evaluation(cfg, bc, name, maps, out)
     return out
 
 

@@ -459,7 +459,7 @@ def _flag_invalid(res: Result, trials: Sequence[Trial], margin: float | None) ->
                               f"log's {np.dtype(S.SIGNAL_TYPE.to_pandas_dtype())} holds (|v| <= {LOGGABLE:.3g})")
             if margin is not None:
                 ang, rng = res.actual[b], t.leg.joint_limits
-                lo, hi = rng[:, 0] - margin, rng[:, 1] + margin
+                lo, hi = t.leg.valid_range(margin)
                 out = np.flatnonzero(np.any((ang < lo) | (ang > hi), axis=1))
                 if out.size:
                     n = int(out[0])

@@ -68,11 +68,12 @@ def _check_frames(table: pa.Table, starts: np.ndarray, ends: np.ndarray, q: np.n
     margin = float(cfg["plant"]["joint_range_margin"])
     plants = table[S.PLANT].take(pa.array(starts)).to_pylist()
     for variant in set(plants):
-        rng = Leg.load(variant, cfg["plant"]).joint_limits
+        leg = Leg.load(variant, cfg["plant"])
+        rng = leg.joint_limits
         mine = live & np.isin(run_of, np.flatnonzero(np.asarray(plants) == variant))
         # The bounds the simulation flagged against, rounded as the log rounds the angles (to
         # nearest, so monotonic): an angle within them in float64 is within them as logged.
-        lo, hi = ((rng[:, i] + sign * margin).astype(S.SIGNAL_TYPE.to_pandas_dtype()) for i, sign in ((0, -1), (1, 1)))
+        lo, hi = (bound.astype(S.SIGNAL_TYPE.to_pandas_dtype()) for bound in leg.valid_range(margin))
         out = np.flatnonzero(mine & np.any((q < lo) | (q > hi), axis=1))
         if out.size:
             r = out[0]

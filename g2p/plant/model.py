@@ -188,6 +188,12 @@ class Leg:
         m = self.model
         return np.array([m.joint(j).range if m.jnt_limited[m.joint(j).id] else (-np.inf, np.inf) for j in JOINTS])
 
+    def valid_range(self, margin: float) -> tuple[np.ndarray, np.ndarray]:
+        """(low, high) per joint a valid run's hinge angles stay within: the joint range widened
+        by `margin` rad (plant.joint_range_margin), as the simulation flags and the metrics check."""
+        rng = self.joint_limits
+        return rng[:, 0] - margin, rng[:, 1] + margin
+
     @classmethod
     def load(cls, variant: str, plant_cfg: Mapping[str, Any]) -> Leg:
         return cls(build_model(variant, plant_cfg), variant)
