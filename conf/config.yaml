@@ -38,6 +38,10 @@ pipeline:
                          # the heap (switched_maps shard 0: peak 1519 MB, with it 873 MB). Changing it reruns no job
   check_every: 200       # steps between divergence checks in the simulator
   lockstep_group: 256    # closed-loop trials stepped in lockstep at most (a group runs its whole run, then the next)
+  evaluate_memory:       # what an evaluate job asks its executor for (Snakemake's mem_mb, a SLURM job's --mem):
+    base_mb: 1000        # base_mb + mb_per_million_steps x the job's physics steps / 1e6. Measured peaks: about
+    mb_per_million_steps: 500  # 250 MB per million steps (cycle_period shard 0, 5.9 M steps: 1.49 GB), so 2x headroom;
+                         # the default study's largest job asks for 3.95 GB. Changing it reruns no job
 # The vector kernels every job computes with. x86-64-v3: torch's, MKL's and numpy's AVX2 kernels on
 # any x86-64 CPU (an AVX-512 CPU rounds differently, so without this the same config gives other
 # maps and numbers there); native: each machine its fastest (results then depend on the CPU).

@@ -93,8 +93,9 @@ def earlier_run_note(cfg: Mapping[str, Any], path: str | Path, report: bool = Fa
 # at config load (raising it reruns only the config snapshot and the report); malloc_mmap_threshold
 # reaches the jobs through their environment (`malloc_environment`); maps_per_job groups the
 # learners a train_map job fits (bit for bit each fitted alone), yet regrouping still reruns the
-# train_map jobs, whose set of inputs changes, and so the jobs that read their maps.
-EXECUTION_ONLY = ("maps_per_job", "max_jobs", "malloc_mmap_threshold")
+# train_map jobs, whose set of inputs changes, and so the jobs that read their maps. evaluate_memory
+# sizes the evaluate jobs' mem_mb request (`spec.evaluate_mem_mb`), a resource, not a parameter.
+EXECUTION_ONLY = ("maps_per_job", "max_jobs", "malloc_mmap_threshold", "evaluate_memory")
 
 
 def _describe(sections: Mapping[str, Any]) -> str:

@@ -23,6 +23,16 @@ BABBLE_SECONDS = 30.0
 TRAIN_EPOCHS = 40
 
 
+# The test files that take longest (each runs whole workflows), in the order the two workers
+# should start them (pyproject's addopts keep collection order): the rest then fill in beside them.
+LONGEST_FIRST = ("test_pipeline.py", "test_slurm.py", "test_bad_configs.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: file order kept within
+
+
 def pytest_configure(config):
     # The machine's cores are shared: one intra-op thread keeps torch from oversubscribing them
     # (and the batched trainer is not faster with more for maps this small).

@@ -122,6 +122,9 @@ BAD = [
     ("pipeline.malloc_mmap_threshold=-1", "pipeline.malloc_mmap_threshold"),
     ("pipeline.malloc_mmap_threshold=67108864", "pipeline.malloc_mmap_threshold"),
     ("pipeline.malloc_mmap_threshold=1048576.5", "pipeline.malloc_mmap_threshold"),
+    ("pipeline.evaluate_memory.base_mb=0", "pipeline.evaluate_memory.base_mb"),
+    ("pipeline.evaluate_memory.mb_per_million_steps=lots", "pipeline.evaluate_memory.mb_per_million_steps"),
+    ("~pipeline.evaluate_memory.base_mb", "pipeline.evaluate_memory"),
     ("seed=-1", "seed"),
     # a whole number written as a float (or a boolean) is not an integer: it would reach range()
     ("main_map.learners=10.0", "main_map.learners"),

@@ -24,6 +24,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
+from g2p import paths as g2p_paths
 from g2p.analysis.tables import metrics_from_files
 from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import read_meta
@@ -361,11 +362,13 @@ def test_a_changed_experiment_replots_only_its_figures_and_says_why_in_short(run
     assert any("experiment delay, " in line and "(sha256 " in line for line in reasons), reasons
 
 
-@pytest.mark.parametrize("change", ["pipeline.max_jobs=30000", "pipeline.malloc_mmap_threshold=0"])
+@pytest.mark.parametrize("change", ["pipeline.max_jobs=30000", "pipeline.malloc_mmap_threshold=0",
+                                    "pipeline.evaluate_memory.base_mb=2500"])
 def test_an_execution_setting_reruns_only_the_snapshot_and_the_report(run_dir, change):
     """pipeline.max_jobs only guards the job count, malloc_mmap_threshold reaches the jobs through
-    their environment (g2p.pipeline.EXECUTION_ONLY): no job's params hold them, so changing one (a
-    bigger study, another allocator setting) reruns the config snapshot and what reads it, nothing else."""
+    their environment, evaluate_memory sizes a resource request (g2p.pipeline.EXECUTION_ONLY): no
+    job's params hold them, so changing one (a bigger study, another allocator setting, more memory
+    asked for) reruns the config snapshot and what reads it, nothing else."""
     res = smk(run_dir["dir"], "all", "-n", overrides=QUICK + [change])
     assert res.returncode == 0, res.stderr[-2000:]
     table = (res.stdout + res.stderr).split("Job stats:")[1].split("total")[0]
@@ -382,6 +385,20 @@ def test_a_learn_job_asks_for_resources_by_its_group_size(run_dir):
         assert res.returncode == 0, res.stderr[-2000:]
         train = (res.stdout + res.stderr).split("rule train_map_0:")[1].split("resources:")[1].splitlines()[0]
         assert f"mem_mb={mem}," in train and f"runtime={minutes}," in train, train
+
+
+def test_an_evaluate_job_asks_for_memory_by_its_physics_steps(run_dir):
+    """The evaluate rule's mem_mb is pipeline.evaluate_memory's base + MB per million of the job's
+    own physics steps (g2p.experiments.spec.evaluate_mem_mb), as the scheduler sees it."""
+    from g2p.config import resolved
+    from g2p.experiments import spec
+
+    over = QUICK + ["pipeline.evaluate_memory.base_mb=777", "pipeline.evaluate_memory.mb_per_million_steps=123"]
+    steps = spec.shard_steps(resolved(over), "cyclical", 0)
+    res = smk(run_dir["dir"], g2p_paths.run_shard("cyclical", 0), "-n", "--forcerun", "evaluate", overrides=over)
+    assert res.returncode == 0, res.stderr[-2000:]
+    block = (res.stdout + res.stderr).split("rule evaluate:")[1].split("resources:")[1].splitlines()[0]
+    assert steps > 0 and f"mem_mb={int(np.ceil(777 + 123 * steps / 1e6))}," in block, block
 
 
 def _toy_project(tmp_path: Path) -> tuple[Path, dict]:

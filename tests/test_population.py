@@ -59,6 +59,23 @@ def test_shards_cover_learners_by_trials_once(cfg):
         assert sh.learners == sh.trials
 
 
+def test_an_evaluate_job_asks_for_memory_by_the_steps_it_simulates(cfg):
+    """mem_mb = base + MB per million steps x the job's own runs' steps (shared runs not counted),
+    so a bigger max_shard_steps (bigger jobs) asks for more."""
+    cfg["main_map"]["learners"] = 2
+    cfg["pipeline"]["evaluate_memory"] = {"base_mb": 700, "mb_per_million_steps": 300}
+    for name in ("cyclical", "delay"):
+        for i, sh in enumerate(spec.shards(cfg, name)):
+            runs = spec.computed(cfg, name, spec.experiment_runs(cfg, name, sh.trials, sh.learners))
+            steps = sum(r.length for r in runs)
+            assert steps > 0 and spec.shard_steps(cfg, name, i) == steps
+            assert spec.evaluate_mem_mb(cfg, name, i) == int(np.ceil(700 + 300 * steps / 1e6))
+    cfg["pipeline"]["shard_size"] = 1  # one trial per job: each asks for less than the whole experiment
+    small = spec.evaluate_mem_mb(cfg, "cyclical", 0)
+    cfg["pipeline"]["shard_size"], cfg["pipeline"]["shard_learners"] = 1000, 2
+    assert len(spec.shards(cfg, "cyclical")) == 1 and spec.evaluate_mem_mb(cfg, "cyclical", 0) > small
+
+
 def test_main_maps_are_keyed_by_seed_key_and_inertia(cfg):
     cfg["main_map"]["seed_key"] = 7
     assert spec.main_map_path(cfg, 2, "exact").endswith("exact/map_60s_seed9.safetensors")

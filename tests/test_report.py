@@ -792,9 +792,10 @@ def test_physics_floor_is_priced_at_the_calibration_and_at_the_runs_own_rollouts
             print(f"[{rule}] start", flush=True)
             log_rollout(sec, n)
             print(f"[{rule}] done in 3.00 s", flush=True)
-    cores = os.cpu_count() or 1
+    cores = len(os.sched_getaffinity(0))
     text = " ".join(physics_floor(tmp_path, 1_000_000))
     assert "1,000,000 steps × 10.00 µs per step" in text and f"**{10 / cores:.0f} s**" in text
+    assert f"÷ {cores} cores (the CPUs this machine lets the run use" in text
     assert "100,000 open-loop steps in 2.5 s: 25.00 µs per step, 2.50 × the calibration's" in text
     assert f"the floor is **{25 / cores:.0f} s**" in text
     # without the jobs' own measurement (older logs), only the calibration's price
@@ -830,3 +831,14 @@ def test_a_run_smaller_than_the_default_says_so_at_the_top(base_cfg, baseline, t
     claims = md.split("## Claims", 1)[1].split("| # |", 1)[0]
     assert re.search(r"^- claim 1, Closed loop beats open loop on every task: \*\*holds\*\* \(\d+ ✓\)$", claims,
                      re.M), claims
+
+
+def test_no_claim_may_take_the_name_another_table_draws_its_bootstrap_under():
+    """The side-by-side table bootstraps from the claims' stream as "side_by_side": a claim of that
+    id would draw the same numbers, so registering one is refused (and the registry is unchanged)."""
+    from g2p.report.claims import REGISTRY, SIDE_BY_SIDE, register
+
+    before = dict(REGISTRY)
+    with pytest.raises(ValueError, match=r"claim id 'side_by_side' is taken: the report's side_by_side table"):
+        register(SIDE_BY_SIDE, [], lambda cfg, p: "")(lambda ctx, p: None)
+    assert REGISTRY == before and SIDE_BY_SIDE not in REGISTRY

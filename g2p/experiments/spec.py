@@ -11,6 +11,7 @@ refinement experiment's trial is its own learner.
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, replace
 
@@ -328,6 +329,22 @@ def shards(cfg: dict, name: str) -> list[Shard]:
     width = max(len(g) for g in groups)
     trials = _trial_chunks(trial_steps(cfg, name), int(pipe["shard_size"]), int(pipe["max_shard_steps"]) // width)
     return [Shard(g, t) for g in groups for t in trials]
+
+
+def shard_steps(cfg: dict, name: str, shard: int) -> int:
+    """Physics steps evaluate job `shard` of evaluation experiment `name` simulates (its learners x
+    its trials' own runs): what its memory grows with."""
+    sh = shards(cfg, name)[int(shard)]
+    steps = trial_steps(cfg, name)
+    return len(sh.learners) * sum(steps[t] for t in sh.trials)
+
+
+def evaluate_mem_mb(cfg: dict, name: str, shard: int) -> int:
+    """The memory an evaluate job asks its executor for (Snakemake's `mem_mb`: a SLURM job's
+    `--mem`, the local scheduler's `--resources mem_mb`): `pipeline.evaluate_memory`'s base plus its
+    MB per million of the job's physics steps, so a bigger `pipeline.max_shard_steps` asks for more."""
+    mem = cfg["pipeline"]["evaluate_memory"]
+    return math.ceil(float(mem["base_mb"]) + float(mem["mb_per_million_steps"]) * shard_steps(cfg, name, shard) / 1e6)
 
 
 def shard_of(cfg: dict, name: str, trial: int, learner: int | None = None) -> int:

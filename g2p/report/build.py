@@ -25,7 +25,7 @@ from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import write_text
 from g2p.report import provenance
 from g2p.report.checks import HOLDS, NOT_EVALUATED, NOT_HOLD, PARTLY, Check, format_value, tally, verdict
-from g2p.report.claims import REGISTRY, Context, Outcome, claim_rng, swapped_pvalues
+from g2p.report.claims import REGISTRY, SIDE_BY_SIDE, Context, Outcome, claim_rng, swapped_pvalues
 from g2p.report.data import NotEvaluable, Study, Values, mean_sd, pair, values
 from g2p.report.settings import Settings, load_settings
 
@@ -217,7 +217,7 @@ def side_by_side(cfg: Mapping[str, Any], study: Study, settings: Settings) -> li
     phys = ref.get("physical", {})
     units = phys.get("units", "rad")
     sim = ref.get("simulation", {}).get("mean", {})
-    ctx = Context(study, settings.bootstrap, claim_rng(settings.bootstrap_seed, "side_by_side"))
+    ctx = Context(study, settings.bootstrap, claim_rng(settings.bootstrap_seed, SIDE_BY_SIDE))
     cache: dict[str, dict[str, str]] = {}  # one population summary per experiment, for both tables that show it
 
     def pop_cells(name: str) -> dict[str, str]:

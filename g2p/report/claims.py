@@ -141,6 +141,12 @@ def check_fit(cfg: Mapping[str, Any], cid: str, p: Mapping[str, Any], where: str
             raise ConfigError(f"config key {where}.{key}: {list(row)} is not a row of experiment {name!r}; allowed: {rows}")
 
 
+# Names under which other tables of the report draw from the claims' bootstrap stream: no claim
+# may take one, so no two uses share a generator.
+SIDE_BY_SIDE = "side_by_side"  # build.side_by_side, the published-figures table
+NOT_CLAIM_IDS = (SIDE_BY_SIDE,)
+
+
 def register(cid: str, params: Sequence[str], published: Callable[[Mapping[str, Any], Mapping[str, Any]], str],
              raw_key: str | None = None, check: Callable[[Mapping[str, Any], Mapping[str, Any], str], None] | None = None,
              needs: Needs | None = None):
@@ -152,6 +158,9 @@ def register(cid: str, params: Sequence[str], published: Callable[[Mapping[str, 
     def deco(fn: Callable[[Context, Mapping[str, Any]], Outcome]):
         if cid in REGISTRY:
             raise ValueError(f"claim id {cid!r} is registered twice")
+        if cid in NOT_CLAIM_IDS:
+            raise ValueError(f"claim id {cid!r} is taken: the report's {cid} table draws its bootstrap from the "
+                             f"claims' stream under that name (claim_rng); allowed: any other id")
         if raw_key is not None and raw_key not in params:
             raise ValueError(f"claim {cid!r}: raw_key {raw_key!r} must be one of its params {list(params)}")
         REGISTRY[cid] = ClaimDef(cid, fn, published, tuple(params), raw_key, check, needs)

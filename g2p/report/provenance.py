@@ -194,9 +194,18 @@ def rollout_seconds(root: Path) -> tuple[float, int]:
     return seconds, steps
 
 
+def machine_cores() -> int:
+    """The CPUs this process may run on (its affinity mask: a container's or `taskset`'s limit,
+    which `os.cpu_count()` ignores)."""
+    try:
+        return len(os.sched_getaffinity(0)) or 1
+    except AttributeError:  # no affinity call on this platform
+        return os.cpu_count() or 1
+
+
 def physics_floor(root: Path, total_steps: int) -> list[str]:
     """The run's physics floor: total physics steps x the us per step of `mujoco.rollout` on the
-    same model, divided by this machine's cores; and the elapsed time since the run's config
+    same model, divided by the CPUs this machine lets the run use; and the elapsed time since the run's config
     snapshot, against it. Two prices per step, both measured in this run: the `calibrate` job's
     (data/calibration.json: best of a few rollouts, taken early, alone or beside one job), and the
     rollouts inside the evaluate and refine jobs themselves (every open loop is one
@@ -208,12 +217,13 @@ def physics_floor(root: Path, total_steps: int) -> list[str]:
     from g2p.experiments.calibrate import read_calibration
 
     cal = read_calibration(cal_path)
-    cores = os.cpu_count() or 1
+    cores = machine_cores()
     elapsed = time.time() - snap_path.stat().st_mtime if snap_path.is_file() else float("nan")
     us_cal = float(cal["us_per_step"])
     floor = total_steps * us_cal * 1e-6 / cores
     lines = [f"Physics floor: {total_steps:,} steps × {us_cal:.2f} µs per step "
-             f"(`mujoco.rollout`, one thread, the calibration job of this run: `{paths.CALIBRATION}`) ÷ {cores} cores = "
+             f"(`mujoco.rollout`, one thread, the calibration job of this run: `{paths.CALIBRATION}`) ÷ {cores} cores "
+             f"(the CPUs this machine lets the run use; a run given fewer with `--cores` cannot reach it) = "
              f"**{floor:.0f} s**. Elapsed since the config snapshot (the run's first job) until this report: "
              f"{elapsed:.0f} s, **{elapsed / floor:.2f} × the floor** (a resumed or partial run makes this "
              f"ratio meaningless)."]

@@ -21,7 +21,7 @@ rule evaluate:
         shard=r"\d+",
     threads: 1
     resources:
-        mem_mb=4000,
+        mem_mb=lambda w: g2p_spec.evaluate_mem_mb(CFG, w.experiment, int(w.shard)),  # pipeline.evaluate_memory
         runtime=60,
     script:
         "../scripts/evaluate.py"

@@ -106,7 +106,7 @@ properties:
     type: object
     additionalProperties: false
     required: [shard_size, refine_shard_size, shard_learners, maps_per_job, max_shard_steps, max_jobs, torch_threads,
-               malloc_mmap_threshold, check_every, lockstep_group]
+               malloc_mmap_threshold, check_every, lockstep_group, evaluate_memory]
     properties:
       shard_size: {$ref: "#/$defs/count", description: "trials per evaluate job"}
       refine_shard_size: {$ref: "#/$defs/count", description: "trials per refine job"}
@@ -119,6 +119,14 @@ properties:
                               description: "bytes from which every job's allocations are mapped (glibc's MALLOC_MMAP_THRESHOLD_, set in the jobs' environment); 0: the C library's default"}
       check_every: {$ref: "#/$defs/count", description: "steps between divergence checks"}
       lockstep_group: {$ref: "#/$defs/count", description: "closed-loop trials stepped in lockstep at most"}
+      evaluate_memory:
+        type: object
+        additionalProperties: false
+        required: [base_mb, mb_per_million_steps]
+        description: "the memory (Snakemake mem_mb) an evaluate job asks for: base_mb + mb_per_million_steps x its physics steps / 1e6"
+        properties:
+          base_mb: {$ref: "#/$defs/positive", description: "MB whatever the job's size"}
+          mb_per_million_steps: {$ref: "#/$defs/positive", description: "MB per million physics steps of the job"}
   numerics:
     type: object
     additionalProperties: false
