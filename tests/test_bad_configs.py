@@ -125,6 +125,8 @@ BAD = [
     ("pipeline.evaluate_memory.base_mb=0", "pipeline.evaluate_memory.base_mb"),
     ("pipeline.evaluate_memory.mb_per_million_steps=lots", "pipeline.evaluate_memory.mb_per_million_steps"),
     ("~pipeline.evaluate_memory.base_mb", "pipeline.evaluate_memory"),
+    ("pipeline.evaluate_memory.base_mb=1e12", "pipeline.evaluate_memory.base_mb"),
+    ("pipeline.evaluate_memory.mb_per_million_steps=inf", "pipeline.evaluate_memory.mb_per_million_steps"),
     ("seed=-1", "seed"),
     # a whole number written as a float (or a boolean) is not an integer: it would reach range()
     ("main_map.learners=10.0", "main_map.learners"),

@@ -125,8 +125,8 @@ properties:
         required: [base_mb, mb_per_million_steps]
         description: "the memory (Snakemake mem_mb) an evaluate job asks for: base_mb + mb_per_million_steps x its physics steps / 1e6"
         properties:
-          base_mb: {$ref: "#/$defs/positive", description: "MB whatever the job's size"}
-          mb_per_million_steps: {$ref: "#/$defs/positive", description: "MB per million physics steps of the job"}
+          base_mb: {type: number, exclusiveMinimum: 0, maximum: 1.0e+7, description: "MB whatever the job's size (at most 10 TB)"}
+          mb_per_million_steps: {type: number, exclusiveMinimum: 0, maximum: 1.0e+7, description: "MB per million physics steps of the job (at most 10 TB)"}
   numerics:
     type: object
     additionalProperties: false
