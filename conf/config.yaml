@@ -25,8 +25,8 @@ seed: 2019               # root of every generator: tasks, babbling, map init an
 pipeline:
   shard_size: 50         # trials per evaluate job; each job runs its trials in lockstep
   shard_learners: 10     # learners per evaluate job (a job runs its learners x trials in lockstep)
-  max_shard_steps: 6000000  # physics steps per evaluate job at most (memory ~ 250 bytes per step: the default study's
-                         # largest, cycle_period shard 0, 5.9 M steps, peaks at 1.49 GB); also the longest run.
+  max_shard_steps: 6000000  # physics steps per evaluate job at most (memory ~ 100-180 bytes per step: the default study's
+                         # largest, cycle_period shard 0, 5.9 M steps, peaks at 1.05 GB); also the longest run.
                          # Fewer, bigger jobs pay fewer start-ups
   max_jobs: 20000        # jobs the study may make at most (a bigger study: raise it, e.g. on a cluster); changing it reruns no study job
   refine_shard_size: 25  # learners' trials per refine job (all refit as one batched computation)
@@ -39,9 +39,9 @@ pipeline:
   check_every: 200       # steps between divergence checks in the simulator
   lockstep_group: 256    # closed-loop trials stepped in lockstep at most (a group runs its whole run, then the next)
   evaluate_memory:       # what an evaluate job asks its executor for (Snakemake's mem_mb, a SLURM job's --mem):
-    base_mb: 1000        # base_mb + mb_per_million_steps x the job's physics steps / 1e6. Measured peaks: about
-    mb_per_million_steps: 500  # 250 MB per million steps (cycle_period shard 0, 5.9 M steps: 1.49 GB), so 2x headroom;
-                         # the default study's largest job asks for 3.95 GB. Changing it reruns no job
+    base_mb: 500         # base_mb + mb_per_million_steps x the job's physics steps / 1e6, at least twice the peaks
+    mb_per_million_steps: 300  # measured on 5513227 (max RSS: posture, 28 k steps, 157 MB; delay, 6.0 M, 738-759 MB;
+                         # cycle_period shard 0, 5.9 M, 1046 MB, which asks 2271 MB). Changing it reruns no job
 # The vector kernels every job computes with. x86-64-v3: torch's, MKL's and numpy's AVX2 kernels on
 # any x86-64 CPU (an AVX-512 CPU rounds differently, so without this the same config gives other
 # maps and numbers there); native: each machine its fastest (results then depend on the CPU).
