@@ -13,6 +13,7 @@ from __future__ import annotations
 import functools
 import inspect
 import math
+import re
 import sys
 import types
 import typing
@@ -34,7 +35,8 @@ def _finite_everywhere(node: Any, path: tuple = ()) -> None:
     if isinstance(node, float) and not math.isfinite(node):
         raise ConfigError(f"config key {_key(path)}: {node} is not allowed; allowed: a finite number")
     if isinstance(node, Mapping):
-        for k, v in node.items():
+        # a mapping's own values first: `seed=nan` is named as seed, not as a key interpolating it
+        for k, v in sorted(node.items(), key=lambda kv: isinstance(kv[1], (Mapping, list, tuple))):
             _finite_everywhere(v, (*path, k))
     elif isinstance(node, (list, tuple)):
         for i, v in enumerate(node):
@@ -65,13 +67,29 @@ def _schema_error(e: jsonschema.ValidationError) -> ConfigError:
         extra = sorted(set(e.instance) - set(allowed))
         return ConfigError(f"config key {_key([*e.absolute_path, extra[0]])} is not a known key; allowed keys of "
                            f"{where}: {allowed}")
-    desc = e.schema.get("description")
+    desc = e.schema.get("description") or _description(e.absolute_path)
+    if desc and "registered task" in desc:  # a name that is not a string never reaches the registry's check
+        desc += f" (registered: {sorted(tasks.names())}, or a task of your own: README, 'Adding a task')"
     hint = ""
     if (e.validator == "type" and "integer" in np.atleast_1d(e.validator_value) and isinstance(e.instance, float)
             and e.instance.is_integer()):  # 1e6 or 10.0: YAML reads a float
         hint = f"; write it as an integer ({int(e.instance)}), without a decimal point or an exponent"
     return ConfigError(f"config key {where}: {e.message} (schema: {e.validator} {e.validator_value!r})" + hint
                        + (f"; {where} is {desc}" if desc else ""))
+
+
+def _description(path: Sequence) -> str | None:
+    """The description of the schema property at `path`, written beside a `$ref` (an error raised
+    inside the referenced definition carries that definition, not the property)."""
+    node: Any = schema()
+    for part in path:
+        if not isinstance(node, dict):
+            return None
+        while "$ref" in node:
+            node = schema()["$defs"][node["$ref"].rsplit("/", 1)[1]]
+        props = node.get("properties", {})
+        node = props.get(part) if part in props else node.get("additionalProperties")
+    return node.get("description") if isinstance(node, dict) else None
 
 
 def allowed_keys(dotted: str) -> list[str] | None:
@@ -266,7 +284,8 @@ def _where(cfg: dict, name: str, param: str | None, trial: int) -> str:
     if param is None:
         return f"experiment.{name}"
     if sweep.get("param") == param:
-        return f"experiment.{name}.trial_sweep.{'start' if trial == 0 else 'stop'}"
+        # the end of the sweep nearer the trial (the messages name the trial itself)
+        return f"experiment.{name}.trial_sweep.{'start' if 2 * trial < int(exp['trials']) - 1 else 'stop'}"
     if param in (exp.get("task_params") or {}):
         return f"experiment.{name}.task_params.{param}"
     return f"task.{exp['task']}.{param}"
@@ -275,10 +294,29 @@ def _where(cfg: dict, name: str, param: str | None, trial: int) -> str:
 def _blame(exc: Exception, params: Mapping) -> str | None:
     """The parameter an error message is about (the first one it names), if any."""
     text = str(exc)
-    hits = [(text.find(k), k) for k in params if k in text]
+    found = {k: re.search(rf"(?<![\w.]){re.escape(k)}(?![\w])", text) for k in params}  # a whole name, not 'at' in 'that'
+    hits = [(m.start(), k) for k, m in found.items() if m]
     if "cycle period" in text:
         hits.append((text.find("cycle period"), "period"))
     return min(hits)[1] if hits else None
+
+
+def _checked_trials(cfg: dict, name: str) -> list[int]:
+    """The trials whose references the config check builds and measures. A built-in task's run
+    length and types are monotone along a linear sweep, so its two ends bound every trial; a task of
+    one's own promises nothing of the kind (an inner trial may leave the joint range, or fail), so
+    every trial."""
+    exp = cfg["experiment"][name]
+    n = int(exp["trials"])
+    return sorted({0, n - 1}) if tasks.builtin(exp["task"]) else list(range(n))
+
+
+def _draws(cfg: dict, name: str) -> list[int]:
+    """The reference draws each trial runs: a new task per refinement draws 1..R (refine.py), else 0."""
+    exp = cfg["experiment"][name]
+    if exp.get("kind") == "refinement" and exp.get("new_task_each_refinement"):
+        return list(range(1, int(exp["refinements"]) + 1))
+    return [0]
 
 
 def _check_sweep_type(cfg: dict, name: str) -> None:
@@ -574,11 +612,11 @@ def _check_experiment(cfg: dict, name: str, exp: dict, variants, registered) -> 
     if missing:
         raise ConfigError(f"config key {where}.task_params: task {exp['task']!r} needs {missing} (allowed: set them in "
                           f"task.{exp['task']} or {where}.task_params)")
-    for trial in sorted({0, int(exp["trials"]) - 1}):  # a sweep's ends; its inner values just below
+    if sweep:  # first: it names the trial whose swept value is of the wrong kind
+        _check_sweep_type(cfg, name)
+    for trial in _checked_trials(cfg, name):  # a built-in task's sweep: its ends; its inner values just below
         check_param_types(exp["task"], task_params(cfg, name, trial), lambda p, t=trial: _where(cfg, name, p, t),
                           cfg["task"].get(exp["task"]))
-    if sweep:
-        _check_sweep_type(cfg, name)
     sw = exp["closed_sweep"]
     swept = f"{where}.closed_sweep.values" if sw else None
     try:
@@ -599,8 +637,8 @@ def _check_experiment(cfg: dict, name: str, exp: dict, variants, registered) -> 
         if bad:
             raise ConfigError(bad)
     delay = max(d for *_, d in conds)
-    # Run lengths are monotone along a linear sweep: its two ends bound every trial.
-    for trial in sorted({0, exp["trials"] - 1}):
+    # A built-in task's run lengths are monotone along a linear sweep: its two ends bound every trial.
+    for trial in _checked_trials(cfg, name):
         n = run_length(cfg, name, trial)
         _run_steps(n, cfg, where, f"trial {trial}'s run (task {exp['task']}, {task_params(cfg, name, trial)})")
         window = exp.get("hold_window")
@@ -618,7 +656,8 @@ def _check_extent(cfg: dict, name: str) -> None:
     """The desired angles of every trial lie within the joint ranges of the experiment's plant: a
     reference the leg cannot reach measures the joint stop, not the controller. From the task's
     `extent` for each trial (trials differ only by the sweep); a task that registered none has
-    the references of its first and last trial built and measured."""
+    the reference of every trial built and measured, and of every draw of a study that draws a new
+    task per refinement (a task of one's own may leave the range on any trial)."""
     from g2p.experiments.spec import reference
     from g2p.plant import Leg
     from g2p.plant.model import JOINTS
@@ -628,31 +667,39 @@ def _check_extent(cfg: dict, name: str) -> None:
     arithmetic = tasks.has_extent(exp["task"])
     if arithmetic:  # every trial (they differ only by the sweep)
         trials = range(int(exp["trials"])) if exp["trial_sweep"] else [0]
-    else:  # built: the two ends of the sweep
-        trials = sorted({0, int(exp["trials"]) - 1})
+    else:  # built: every trial, every draw
+        trials = _checked_trials(cfg, name)
+    draws = [0] if arithmetic else _draws(cfg, name)
     built = []
-    for trial in trials:
+    for trial, draw in ((t, d) for t in trials for d in draws):
         params = task_params(cfg, name, trial)
+        what = f"trial {trial}" + (f" (the task drawn for refinement {draw})" if draw else "")
         try:
             if arithmetic:
                 bounds = tasks.extent(exp["task"], **params)
             else:  # measured on the built reference: blamed on the experiment
-                q = reference(cfg, name, trial)[0][:, [0, 3]]
-                built.append(q)
+                q = reference(cfg, name, trial, draw)[0][:, [0, 3]]
+                if draw == 0:
+                    built.append(q)
+                if draw:  # the trial's own draw is checked with its run length (run_length)
+                    _run_steps(len(q), cfg, f"experiment.{name}", f"{what}'s run (task {exp['task']}, {params})")
                 bounds = [(None, j, float(q[:, j].min()), float(q[:, j].max())) for j in range(len(JOINTS))]
+        except ConfigError:
+            raise
         except Exception as exc:  # as in run_length
             raise ConfigError(f"config key {_where(cfg, name, _blame(exc, params), trial)}: "
-                              f"{_failure(exp['task'], trial, params, exc)}") from exc
+                              f"{_failure(exp['task'], trial, params, exc)}"
+                              + (f" (the task drawn for refinement {draw})" if draw else "")) from exc
         for param, j, low, high in bounds:
             lo, hi = limits[j]
             if low < lo or high > hi:
                 head = None if param is None else param.split(".")[0]
                 key = _where(cfg, name, head, trial) + ("" if param is None else param[len(head):])
-                raise ConfigError(f"config key {key}: experiment {name} trial {trial} asks the {JOINTS[j]} for "
+                raise ConfigError(f"config key {key}: experiment {name} {what} asks the {JOINTS[j]} for "
                                   f"desired angles in [{low + 0.0:.6g}, {high + 0.0:.6g}] rad, beyond its joint range "
                                   f"[{lo:.6g}, {hi:.6g}] rad on plant {exp['plant']}; allowed: task parameters whose "
                                   f"desired angles stay within [{lo:.6g}, {hi:.6g}]")
-    if len(built) == 2 and not exp["trial_sweep"] and not tasks.builtin(exp["task"]) and np.array_equal(*built):
+    if len(built) >= 2 and not exp["trial_sweep"] and not tasks.builtin(exp["task"]) and np.array_equal(built[0], built[-1]):
         n = int(exp["trials"])
         _warn(f"experiment {name}: task {exp['task']!r} gave trials 0 and {n - 1} the same reference, so it draws "
               f"nothing from its rng and the {n} trials repeat one task (their interval counts it {n} times); draw "

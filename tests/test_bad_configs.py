@@ -508,8 +508,8 @@ def test_a_failing_or_non_finite_user_task_is_named_with_its_trial(cfg):
 
 
 def test_a_task_failing_on_a_trial_the_check_did_not_build_is_named_in_the_job(cfg):
-    """The config check builds a task's first and last trial; one failing on another trial fails
-    its job, and the message names the experiment and trial (and the refinement's draw)."""
+    """A task that fails on some trial fails its job (one run without the config check, by hand),
+    and the message names the experiment and trial (and the refinement's draw)."""
     from g2p.experiments.spec import experiment_runs, job_reference
 
     name = "toy_middle_nan_for_validation"
@@ -537,6 +537,56 @@ def test_a_task_failing_on_a_trial_the_check_did_not_build_is_named_in_the_job(c
     with pytest.raises(ValueError, match=rf"^experiment toy trial 0 \(refinement draw {draws[0]}\): task '{name}' "
                                          r"returned non-finite angles"):
         job_reference(cfg, "toy", 0, draw=draws[0])
+
+
+def test_a_user_task_is_checked_on_every_trial_and_every_refinements_draw(cfg):
+    """A task of one's own promises no monotone sweep: an inner trial whose desired angles leave the
+    joint range, that returns a NaN or that raises is refused before any job, naming the trial; in a
+    refinement study that draws a new task per refinement, every draw is built and named too."""
+    name = "toy_inner_trials_for_validation"
+    if name not in tasks.names():
+        @tasks.register(name)
+        def toy(*, rng, dt, duration: float, bad: str = "none", at_duration: float = -1.0):
+            n = int(round(duration / dt))
+            u = rng.uniform(0.0, 1.0)
+            q = np.stack([np.full(n, 0.1 + 0.2 * u), np.full(n, -0.5)], axis=1)
+            if bad == "draw" and u > 0.9:
+                q[:, 0] += 10.0
+            if abs(duration - at_duration) < 1e-9:
+                if bad == "range":
+                    q[:, 0] += 10.0
+                elif bad == "nan":
+                    q[3, 1] = np.nan
+                elif bad == "raise":
+                    raise RuntimeError("inner trial")
+            return q
+
+    exp = _toy_experiment(cfg, name, {"duration": 1.0}, trials=5)
+    exp["trial_sweep"] = {"param": "duration", "start": 0.5, "stop": 1.5}  # trial 2: duration 1.0
+    g2p.validate._semantic_checks(cfg)  # fits as it is
+    for bad, said in (("range", r"experiment toy trial 2 asks the hip for desired angles in \[10\."),
+                      ("nan", r"failed on trial 2 .*non-finite angles"), ("raise", r"failed on trial 2 .*inner trial")):
+        exp["task_params"] = {"duration": 1.0, "bad": bad, "at_duration": 1.0}
+        with pytest.raises(ConfigError, match=r"^config key experiment\.toy(\.trial_sweep\.stop|\.task_params\.at_duration)?: .*" + said):
+            g2p.validate._semantic_checks(cfg)
+    # a refinement study drawing a new task per refinement: the draw of refinement r is its own reference
+    ref = dict(cfg_refine := g2p.config.load(["preset=quick"]))["experiment"]["refine_new_task"]
+    assert ref["new_task_each_refinement"], "refine_new_task draws a new task each refinement"
+    cfg_refine["experiment"] = {"toy": dict(ref, task=name, task_params={"duration": 1.0}, task_stream=None)}
+    cfg_refine["record"]["sample"].update(evaluation=[], refinement=[], summaries=[])
+    cfg_refine["stats"]["experiment"] = "toy"
+    cfg_refine["task"].setdefault(name, {})
+    g2p.validate._semantic_checks(cfg_refine)  # fits as it is
+    import g2p.experiments.spec as spec
+
+    toy = cfg_refine["experiment"]["toy"]
+    toy["task_params"] = {"duration": 1.0, "bad": "draw"}  # out of range on the draws whose first number > 0.9
+    first = next((t, d) for t in range(int(toy["trials"])) for d in range(1, int(toy["refinements"]) + 1)
+                 if spec.reference(cfg_refine, "toy", t, d)[0][0, 0] > 5)
+    assert first[1] > 1, first  # not the first draw: only building every draw finds it
+    with pytest.raises(ConfigError, match=rf"^config key experiment\.toy: experiment toy trial {first[0]} \(the task "
+                                          rf"drawn for refinement {first[1]}\) asks the hip for desired angles"):
+        g2p.validate._semantic_checks(cfg_refine)
 
 
 def _builds(build) -> bool:
