@@ -34,7 +34,10 @@ class ConfigError(ValueError):
 def _override_list(overrides: Any) -> list[str]:
     """The overrides as a list of strings (Snakemake passes `--config overrides=...` through as parsed)."""
     if isinstance(overrides, (str, bytes)) or not isinstance(overrides, Iterable) or isinstance(overrides, Mapping):
-        raise ConfigError(f"config key overrides: {overrides!r} is not a list; allowed: a JSON list of Hydra "
+        # Snakemake hands over text it could not parse as YAML/JSON as it is: a missing quote or bracket
+        why = ("is not a readable list (a quote or a bracket missing?)" if isinstance(overrides, str)
+               and overrides.lstrip().startswith("[") else "is not a list")
+        raise ConfigError(f"config key overrides: {overrides!r} {why}; allowed: a JSON list of Hydra "
                           f"overrides, e.g. --config overrides='[\"preset=quick\", \"seed=7\"]'")
     out = list(overrides)
     bad = [o for o in out if not isinstance(o, str)]
@@ -117,6 +120,40 @@ _COMPOSED: dict[tuple, DictConfig] = {}
 _SEED = re.compile(r"seed=(-?(?:0|[1-9][0-9]*))")
 
 
+# A file of a mounted group (conf/experiment/NAME.yaml, task/, preset/) becomes config key NAME.
+_GROUP_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+MOUNTED_GROUPS = ("experiment", "task", "preset")
+
+
+def check_conf_files(conf_dir: Path) -> None:
+    """Every file of `conf_dir` that Hydra would read, or a user meant it to, is readable: a `.yml`
+    file (Hydra reads `.yaml` only, so it would be ignored without a word), a name a mounted
+    group cannot take as a key, a file that is not UTF-8 or cannot be read (a symlink loop,
+    permissions) are refused naming the file, before Hydra composes anything."""
+    for p in sorted(Path(conf_dir).rglob("*")):
+        rel = p.relative_to(conf_dir)
+        if p.suffix == ".yml":
+            raise ConfigError(f"conf file {p}: Hydra reads .yaml files only, so this one would be ignored; allowed: "
+                              f"rename it {rel.with_suffix('.yaml')}")
+        if p.suffix != ".yaml":
+            continue
+        group = rel.parts[0] if len(rel.parts) > 1 else None
+        if group in MOUNTED_GROUPS and not _GROUP_NAME.fullmatch(p.stem):
+            raise ConfigError(f"conf file {p}: {p.stem!r} becomes the config key {group}.{p.stem}, which must be a "
+                              f"name; allowed: letters, digits and _ (not first a digit), e.g. "
+                              f"{re.sub(r'[^A-Za-z0-9_]', '_', p.stem)}.yaml")
+        try:
+            raw = p.read_bytes()
+        except OSError as exc:
+            raise ConfigError(f"conf file {p}: cannot be read ({exc.strerror or exc}); allowed: a readable "
+                              f"YAML file") from None
+        try:
+            raw.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise ConfigError(f"conf file {p}: byte {exc.start} is not UTF-8 ({raw[max(exc.start - 10, 0):exc.start + 10]!r}); "
+                              f"allowed: YAML in UTF-8") from None
+
+
 def _conf_signature(conf_dir: Path) -> tuple:
     return tuple((str(p), p.stat().st_mtime_ns, p.stat().st_size) for p in sorted(Path(conf_dir).rglob("*.yaml")))
 
@@ -197,9 +234,13 @@ def to_dict(cfg: Any) -> dict:
 def resolved(overrides: Iterable[str] = (), conf_dir: Path | str | None = None) -> dict:
     """conf/ (or `conf_dir`) composed with the overrides and resolved to a plain dict, not yet
     validated (`load` validates it whole; a command reading one section checks only that)."""
+    if conf_dir is not None and not str(conf_dir).strip():
+        raise ConfigError(f"conf_dir {str(conf_dir)!r} is empty; allowed: a directory holding a config.yaml (a copy "
+                          f"of conf/), or no conf_dir for the repository's conf/")
     conf_dir = Path(conf_dir) if conf_dir else CONF_DIR
     if not (conf_dir / "config.yaml").is_file():
         raise ConfigError(f"conf_dir {str(conf_dir)!r} has no config.yaml")
+    check_conf_files(conf_dir)
     from omegaconf.errors import OmegaConfBaseException
 
     _check_deletions(_override_list(overrides))

@@ -225,3 +225,57 @@ def test_a_changed_conf_file_is_composed_again(tmp_path):
     mlp = conf / "map" / "mlp.yaml"
     mlp.write_text(mlp.read_text().replace("hidden: 15", "hidden: 9"))
     assert g2p.config.load(["seed=3"], conf_dir=conf)["map"]["hidden"] == 9
+
+
+def test_conf_files_hydra_would_ignore_or_misread_are_refused_by_name(tmp_path):
+    """A conf_dir is read as Hydra reads it: a .yml file (ignored by Hydra), a file name a mounted
+    group cannot take as a key, a file that is not UTF-8 or that cannot be read are refused
+    naming the file, before composing; an empty conf_dir is refused, not taken for conf/."""
+    import shutil
+
+    conf = tmp_path / "conf"
+    shutil.copytree(g2p.config.CONF_DIR, conf)
+    exp = conf / "experiment"
+    src = (exp / "cyclical.yaml").read_bytes()
+    cases = [("other.yml", src, r"other\.yml: Hydra reads \.yaml files only.*rename it experiment/other\.yaml"),
+             ("my exp.yaml", src, r"'my exp' becomes the config key experiment\.my exp.*e\.g\. my_exp\.yaml"),
+             ("a.b.yaml", src, r"'a\.b' becomes the config key experiment\.a\.b"),
+             ("latin.yaml", b"title: caf\xe9\n", r"latin\.yaml: byte 10 is not UTF-8.*allowed: YAML in UTF-8")]
+    for name, body, message in cases:
+        (exp / name).write_bytes(body)
+        try:
+            with pytest.raises(ConfigError, match=r"^conf file .*" + message):
+                g2p.config.load([], conf_dir=conf)
+        finally:
+            (exp / name).unlink()
+    (exp / "loop.yaml").symlink_to("loop.yaml")
+    with pytest.raises(ConfigError, match=r"^conf file .*loop\.yaml: cannot be read \(Too many levels of symbolic links\)"):
+        g2p.config.load([], conf_dir=conf)
+    (exp / "loop.yaml").unlink()
+    assert sorted(g2p.config.load(["preset=quick"], conf_dir=conf)["experiment"]) == sorted(
+        g2p.config.load(["preset=quick"])["experiment"])  # the copy itself is fine
+    for empty in ("", "  "):
+        with pytest.raises(ConfigError, match=r"^conf_dir '\s*' is empty; allowed: a directory holding a config\.yaml"):
+            g2p.config.load([], conf_dir=empty)
+
+
+@pytest.mark.parametrize("override, message", [
+    ("seed=nan", r"^config key seed: nan is not allowed"),  # not the stats key that interpolates it
+    ("seed=1e400", r"^config key seed: inf is not allowed"),
+])
+def test_a_non_finite_value_is_named_where_it_was_written(override, message):
+    with pytest.raises(ConfigError, match=message):
+        g2p.config.load(["preset=quick", override])
+
+
+def test_an_overrides_list_snakemake_could_not_parse_is_told_apart():
+    with pytest.raises(ConfigError, match=r"'\[\"preset=quick' is not a readable list \(a quote or a bracket missing\?\)"):
+        g2p.config.load('["preset=quick')
+    with pytest.raises(ConfigError, match=r"'preset=quick' is not a list; allowed: a JSON list"):
+        g2p.config.load("preset=quick")
+
+
+def test_a_task_key_of_the_wrong_type_lists_the_registered_tasks():
+    with pytest.raises(ConfigError, match=r"^config key demo\.task: 10 is not of type 'string' .*demo\.task is a "
+                                          r"registered task \(registered: \['cyclical', 'point_to_point', 'posture'"):
+        g2p.config.load(["preset=quick", "demo.task=10"])
