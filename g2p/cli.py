@@ -7,6 +7,14 @@ import os
 import sys
 
 
+def add_port_options(parser: argparse.ArgumentParser) -> None:
+    """The web viewer's two ports (`g2p view`, the screenshot), in place of `record.view`'s."""
+    parser.add_argument("--port", type=int, default=None,
+                        help="the web viewer's port, where the browser opens it (default record.view.web_viewer_port)")
+    parser.add_argument("--grpc-port", type=int, default=None,
+                        help="the port the recording streams from (default record.view.grpc_port)")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="g2p", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -29,7 +37,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="refinement studies: that refinement only (default the sampled ones, record.sample)")
     p.add_argument("--data", default="data", help="the pipeline's data folder (default data)")
     p.add_argument("--out", default=None, help="output .rrd path (default the pipeline's, "
-                                               "reports/recordings/EXPERIMENT/trial_N.rrd)")
+                                               "reports/recordings/EXPERIMENT/trial_N.rrd; "
+                                               "trial_N_learner_M.rrd for another --learner)")
 
     p = sub.add_parser("compare", help="the paper's statistics (ANOVA, Wilcoxon, paired t) on per-trial errors "
                                        "from a CSV or Parquet file: long (columns trial, controller, map, "
@@ -44,13 +53,14 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("view", help="open a recording (or record a run first) in the Rerun viewer")
     p.add_argument("target", help="an .rrd file, or EXPERIMENT[/TRIAL] to record first")
     p.add_argument("--data", default="data", help="the pipeline's data folder, for EXPERIMENT[/TRIAL] (default data)")
+    add_port_options(p)
 
     args, extra = parser.parse_known_args(argv)
     extra = [x for x in extra if x != "--"]  # `--` ends the options; what follows are overrides
     if extra and hasattr(args, "overrides") and not any(x.startswith("-") for x in extra):
         args.overrides += extra  # overrides after an option: `g2p compare FILE --unit deg stats.n_boot=2000`
     elif extra:
-        parser.error(f"unrecognized arguments: {' '.join(extra)}")
+        sub.choices[args.command].error(f"unrecognized arguments: {' '.join(extra)}")  # with its own usage
     from g2p.artifacts.parquet import CorruptArtifactError
     from g2p.config import ConfigError
 

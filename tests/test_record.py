@@ -553,6 +553,42 @@ def test_view_without_a_display_serves_the_web_viewer_on_localhost(quick_cfg, mo
         resolve_target(str(tmp_path / "none.rrd"), tmp_path)
 
 
+def test_view_refuses_a_port_another_viewer_holds_and_takes_others(quick_cfg, tmp_path):
+    """Rerun's server only warns when its port is taken (and exits 0), and the page already served
+    there shows another recording: a held port is refused by name before anything starts, and
+    --port / --grpc-port choose others (checked: two different ports 1..65535)."""
+    import socket
+
+    from g2p.record.screenshot import check_ports_free, with_ports
+
+    view = dict(quick_cfg["record"]["view"])
+    with socket.socket() as held:
+        held.bind((view["bind"], 0))
+        held.listen()
+        port = held.getsockname()[1]
+        for key, flag in (("web_viewer_port", "--port"), ("grpc_port", "--grpc-port")):
+            taken = {**view, key: port}
+            with pytest.raises(RecordError, match=rf"^record\.view\.{key} {port} on 127\.0\.0\.1 cannot be used "
+                                                  rf"\(Address already in use\).*give a free port with {flag} N"):
+                check_ports_free(taken)
+        # the command line's ports replace the config's
+        with socket.socket() as free1, socket.socket() as free2:
+            free1.bind((view["bind"], 0))
+            free2.bind((view["bind"], 0))
+            a, b = free1.getsockname()[1], free2.getsockname()[1]
+        moved = with_ports({**view, "web_viewer_port": port}, a, b)
+        assert (moved["web_viewer_port"], moved["grpc_port"]) == (a, b)
+        check_ports_free(moved)
+    for args, message in (((70000, None), r"--port 70000: allowed: a TCP port 1\.\.65535"),
+                          ((None, 0), r"--grpc-port 0: allowed: a TCP port 1\.\.65535"),
+                          ((view["grpc_port"], None), r"both \d+; allowed: two different ports")):
+        with pytest.raises(RecordError, match=message):
+            with_ports(view, *args)
+    (tmp_path / "d.rrd").mkdir()
+    with pytest.raises(RecordError, match=r"d\.rrd is a directory; allowed: a Rerun recording file"):
+        resolve_target(str(tmp_path / "d.rrd"), tmp_path)
+
+
 def test_posture_plots_the_chassis_on_its_vertical_slide_only(rcfg, tmp_path):
     rng = np.random.default_rng(2)
     run = _run(rng, "posture", 0, "closed", plant="heavy")

@@ -16,7 +16,14 @@ from g2p import paths
 from g2p.artifacts.parquet import CorruptArtifactError
 from g2p.record.logs import shard_paths
 from g2p.record.run import record_run
-from g2p.record.screenshot import serve_command, stop_group, stopped_on_signals, viewer_url
+from g2p.record.screenshot import (
+    check_ports_free,
+    serve_command,
+    stop_group,
+    stopped_on_signals,
+    viewer_url,
+    with_ports,
+)
 from g2p.record.settings import RecordError, load_config, run_path, sample_refinements, verified_recording
 
 
@@ -25,14 +32,14 @@ def _inside(path: str | Path, folder: str) -> bool:
 
 
 def record(experiment: str, trial: int, refinement: int | None = None, data_dir: str | Path = "data",
-           out: str | Path | None = None, learner: int | None = None) -> Path:
+           out: str | Path | None = None, learner: int | None = None, trial_name: str = "--trial") -> Path:
     """Record one trial from <data_dir>/runs/<experiment>/.
 
     refinement None: an evaluation experiment's only run set, or a learning study's sampled
     refinements (`record.sample.refinement_every`), exactly as the pipeline records them at the
     same default path; an integer records that one refinement. learner None: the sample
     learner (`record.sample.learner`), at the pipeline's path; another learner of an evaluation
-    experiment goes to trial_<N>_learner_<M>.rrd.
+    experiment goes to trial_<N>_learner_<M>.rrd. `trial_name`: how a bad trial is named in the error.
     """
     cfg = load_config(data_dir)
     if experiment not in cfg["experiment"]:
@@ -40,7 +47,7 @@ def record(experiment: str, trial: int, refinement: int | None = None, data_dir:
     exp = cfg["experiment"][experiment]
     learning = exp["kind"] == "refinement"
     if not 0 <= trial < int(exp["trials"]):  # before any log is read (a huge number overflows a filter)
-        raise RecordError(f"--trial {trial}: experiment {experiment!r} has trials 0..{int(exp['trials']) - 1}")
+        raise RecordError(f"{trial_name} {trial}: experiment {experiment!r} has trials 0..{int(exp['trials']) - 1}")
     if refinement is not None and not (learning and 1 <= refinement <= int(exp["refinements"])):
         allowed = f"1..{int(exp['refinements'])}" if learning else "none (an evaluation experiment does not refine)"
         raise RecordError(f"--refinement {refinement}: experiment {experiment!r} has refinements {allowed}")
@@ -94,20 +101,27 @@ def resolve_target(target: str, data_dir: str | Path) -> Path:
     name, _, trial = target.partition("/")
     if trial and not trial.isdigit():
         raise RecordError(f"view target {target!r}: the trial after '/' must be an integer, e.g. cyclical/0")
-    return record(name, int(trial or 0), None, data_dir)
+    return record(name, int(trial or 0), None, data_dir, trial_name=f"view target {target!r}: trial")
 
 
 def view_command(args: argparse.Namespace) -> int:
-    """`g2p view TARGET [--data DIR]`: open a recording (recording a run first if needed)."""
+    """`g2p view TARGET [--data DIR] [--port N] [--grpc-port M]`: open a recording (recording a run first if needed)."""
     try:
         path = resolve_target(args.target, args.data)
         cfg = load_config(args.data)
     except (RecordError, CorruptArtifactError) as exc:
         print(f"g2p view: {exc}", file=sys.stderr)
         return 2
-    cmd = _viewer_command(path, cfg["record"]["view"])
+    try:
+        view = with_ports(cfg["record"]["view"], args.port, args.grpc_port)
+        cmd = _viewer_command(path, view)
+        if "--web-viewer" in cmd:
+            check_ports_free(view)
+    except RecordError as exc:
+        print(f"g2p view: {exc}", file=sys.stderr)
+        return 2
     if "--web-viewer" in cmd:
-        print(f"no display: open {viewer_url(cfg['record']['view'])} in a browser (Ctrl-C stops the server)")
+        print(f"no display: open {viewer_url(view)} in a browser (Ctrl-C stops the server)")
     return run_viewer(cmd)
 
 

@@ -18,6 +18,7 @@ import os
 import select
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import tempfile
@@ -87,6 +88,38 @@ def viewer_url(view_cfg: Mapping[str, Any]) -> str:
     return f"http://{bind}:{view_cfg['web_viewer_port']}/?url={urllib.parse.quote(proxy, safe='')}"
 
 
+def check_ports_free(view_cfg: Mapping[str, Any]) -> None:
+    """RecordError unless the viewer's two ports are free on its address. Rerun's server only warns
+    when a port is taken and exits 0, and the page already served there (another viewer's) would show
+    that viewer's recording, not ours."""
+    bind = str(view_cfg["bind"])
+    for key in ("web_viewer_port", "grpc_port"):
+        port = int(view_cfg[key])
+        with socket.socket(socket.AF_INET6 if ":" in bind else socket.AF_INET, socket.SOCK_STREAM) as s:
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # a closed socket's TIME_WAIT is no owner
+            try:
+                s.bind((bind, port))
+            except OSError as exc:
+                flag = "--port" if key == "web_viewer_port" else "--grpc-port"
+                raise RecordError(f"record.view.{key} {port} on {bind} cannot be used ({exc.strerror}): another viewer "
+                                  f"(g2p view, a screenshot, rerun) may hold it; stop it, or give a free port with "
+                                  f"{flag} N (1..65535)") from None
+
+
+def with_ports(view_cfg: Mapping[str, Any], port: int | None, grpc_port: int | None) -> dict:
+    """`record.view` with the command line's --port / --grpc-port in place of the config's, checked."""
+    vc = dict(view_cfg)
+    for key, flag, value in (("web_viewer_port", "--port", port), ("grpc_port", "--grpc-port", grpc_port)):
+        if value is not None:
+            if not 1 <= value <= 65535:
+                raise RecordError(f"{flag} {value}: allowed: a TCP port 1..65535")
+            vc[key] = value
+    if vc["web_viewer_port"] == vc["grpc_port"]:
+        raise RecordError(f"the web viewer's port and the recording's gRPC port are both {vc['grpc_port']}; allowed: "
+                          f"two different ports (--port for the page, --grpc-port for the recording)")
+    return vc
+
+
 def serve_command(rrd: str | Path, view_cfg: Mapping[str, Any]) -> list[str]:
     """`rerun --web-viewer` on the configured local address (the bundled binary, via rerun_cli)."""
     return [sys.executable, "-m", "rerun_cli", "--web-viewer", "--bind", str(view_cfg["bind"]),
@@ -129,6 +162,7 @@ def _screenshot(rrd: Path, png: Path, cfg: Mapping[str, Any]) -> Path:
     if browser is None:
         raise RecordError(f"browser {sc['browser']!r} not found on PATH (install it, e.g. apt-get install chromium)")
     width, height = (int(v) for v in sc["window"])
+    check_ports_free(vc)
     server = subprocess.Popen(serve_command(rrd, vc), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                               start_new_session=True)
     profile = tempfile.mkdtemp(prefix="g2p-chromium-")
@@ -233,12 +267,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("rrd")
     parser.add_argument("png")
     parser.add_argument("--data", default="data", help="pipeline data folder (for its config snapshot)")
+    from g2p.cli import add_port_options
+
+    add_port_options(parser)
     args = parser.parse_args(argv)
     from g2p.artifacts.parquet import CorruptArtifactError
     from g2p.record.settings import load_config
 
     try:
-        out = screenshot(args.rrd, args.png, load_config(args.data))
+        cfg = load_config(args.data)
+        cfg["record"]["view"] = with_ports(cfg["record"]["view"], args.port, args.grpc_port)
+        out = screenshot(args.rrd, args.png, cfg)
     except (RecordError, CorruptArtifactError) as exc:
         print(f"screenshot: {exc}", file=sys.stderr)
         return 2

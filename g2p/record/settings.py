@@ -62,14 +62,16 @@ def verified_recording(path: str | Path) -> Path:
     """`path`, an existing .rrd checked whole before any viewer opens it, else CorruptArtifactError
     naming it: its SHA-256 against the one written beside it (g2p's recordings), its trailer (a
     file cut short has none) and Rerun's own `rerun rrd verify` (every message decodes)."""
-    from g2p.artifacts.parquet import corrupt
+    from g2p.artifacts.parquet import corrupt, rebuild_command
 
     path = Path(path)
+    if path.is_dir():
+        raise RecordError(f"recording {path} is a directory; allowed: a Rerun recording file (.rrd)")
     if not path.is_file():
-        raise RecordError(f"recording {path} does not exist")
-    remedy = (f"The recording is damaged: make it again (`snakemake --cores all all --forcerun {path}` for one of "
-              f"the pipeline's, `g2p record ... --out {path}` for one of your own), or copy it again from where it "
-              f"came from")
+        raise RecordError(f"recording {path} does not exist" if not path.exists() else
+                          f"recording {path} is not a regular file (a device, pipe or socket); allowed: a .rrd file")
+    remedy = (f"The recording is damaged: make it again (one of the pipeline's with {rebuild_command(path)}; one "
+              f"of your own with `g2p record ... --out {path}`), or copy it again from where it came from")
     why = recording_damage(path)
     if why:
         raise corrupt(path, why, remedy)
