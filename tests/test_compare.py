@@ -195,7 +195,12 @@ def test_errors_in_degrees_give_the_same_statistics_and_print_in_degrees(cfg, tm
     assert "unit 'grad'; allowed: ['deg', 'rad']" in capsys.readouterr().err
     with pytest.raises(SystemExit) as exit_:
         cli_main(["compare", str(path), "--unit", "deg", "stats.n_boot=200", "--bogus"])
-    assert exit_.value.code == 2 and "unrecognized arguments: stats.n_boot=200 --bogus" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2 and "unrecognized arguments: stats.n_boot=200 --bogus" in err
+    assert err.startswith("usage: g2p compare "), err  # the subcommand's own usage, not g2p's
+    with pytest.raises(SystemExit):
+        cli_main(["record", "cyclical", "--trail", "1"])
+    assert capsys.readouterr().err.startswith("usage: g2p record ")
 
 
 @pytest.mark.parametrize("header, row, message", [
@@ -344,3 +349,47 @@ def test_the_usage_error_names_only_the_file_as_required(capsys):
         cli_main(["compare"])
     err = capsys.readouterr().err
     assert stop.value.code == 2 and "the following arguments are required: file\n" in err and "[overrides ...]" in err, err
+
+
+def test_a_pipeline_metrics_file_gives_the_statistics_stage_tests(cfg, tmp_path, capsys):
+    """`g2p compare data/metrics/switched_maps.parquet`: the pipeline's own metrics file is read as
+    the statistics stage reads it (its error column, every refinement, a diverged run left out of
+    its pair), so every test statistic and p-value is the stage's; a file with several conditions
+    or several learners per task, a unit other than rad and a damaged file are refused."""
+    from test_stats import metrics_table, values
+
+    from g2p.analysis import stats as st
+    from g2p.artifacts import schema as S
+    from g2p.artifacts.parquet import write_table
+
+    vals = values(n_trials=12, n_ref=3)
+    table = metrics_table(vals, diverged={("closed", "ol_map", 3, 4), ("open", "cl_map", 2, 7)})
+    path = write_table(table, tmp_path / "switched_maps.parquet", {"g2p.config_hash": "x"})
+    got = compare_file(path, cfg)
+    assert "2 diverged run(s) left out" in capsys.readouterr().err
+    want = st.pair_stats(table, st.load_settings(cfg), refinements=3)
+    key = (S.PAIR_ID, S.REFINEMENT, S.TEST)
+    stage = {tuple(r[k] for k in key): r for r in want.to_pylist()}
+    assert len(stage) == got.num_rows == 2 * 3 * 3
+    for r in got.to_pylist():
+        s = stage[tuple(r[k] for k in key)]
+        for k in (S.N_PAIRS, S.N_DROPPED, S.STATISTIC, S.P_VALUE, S.MEAN_A, S.MEAN_B, S.EFFECT_SIZE, S.LAST_REFINEMENT):
+            assert r[k] == pytest.approx(s[k], rel=1e-12, nan_ok=True), (k, r, s)
+    assert {(r[S.PAIR_ID], r[S.REFINEMENT]): r[S.N_DROPPED] for r in got.to_pylist()}[("closed_loop_cl_map_vs_ol_map", 3)] == 1
+
+    two = pa.concat_tables([table, table.set_column(table.column_names.index(S.CONDITION), S.CONDITION,
+                                                    pa.array(["babbling=300s"] * table.num_rows))])
+    with pytest.raises(ConfigError, match=r"2 conditions \['babbling=300s', 'babbling=60s'\].*one error per task"):
+        compare_file(write_table(two, tmp_path / "two.parquet", {}), cfg)
+    learners = table.set_column(table.column_names.index(S.LEARNER), S.LEARNER, pa.array([0] * table.num_rows, pa.int32()))
+    many = pa.concat_tables([learners, learners.set_column(learners.column_names.index(S.LEARNER), S.LEARNER,
+                                                           pa.array([1] * table.num_rows, pa.int32()))])
+    with pytest.raises(ConfigError, match=r"runs task 0 under 2 learners"):
+        compare_file(write_table(many, tmp_path / "many.parquet", {}), cfg)
+    with pytest.raises(ConfigError, match=r"--unit deg: .*metrics files, whose errors are in rad"):
+        compare_file(path, cfg, unit="deg")
+    raw = bytearray(path.read_bytes())
+    raw[len(raw) // 3] ^= 0xFF
+    (tmp_path / "bad.parquet").write_bytes(bytes(raw))
+    with pytest.raises(ConfigError, match="bad.parquet"):
+        compare_file(tmp_path / "bad.parquet", cfg)

@@ -188,13 +188,63 @@ def _wide(path: Path, table: pa.Table, inputs: list[str]) -> dict[str, pa.Array]
     return out
 
 
+def _is_pipeline_metrics(path: Path, table: pa.Table) -> bool:
+    """Whether FILE is one of this pipeline's metrics files (data/metrics/<experiment>.parquet)."""
+    from g2p.artifacts.parquet import INTEGRITY_KEY
+
+    if path.suffix.lower() != ".parquet":
+        return False
+    import pyarrow.parquet as pq
+
+    meta = pq.read_schema(path).metadata or {}  # `_read` renames the columns, which drops the footer's metadata
+    return (INTEGRITY_KEY.encode() in meta
+            and {S.EXPERIMENT, S.CONDITION, S.DIVERGED, S.ERROR, S.TRIAL, S.CONTROLLER, S.MAP} <= set(table.column_names))
+
+
+def _from_pipeline_metrics(path: Path) -> pa.Table:
+    """A pipeline metrics file as the long layout, as the statistics stage reads it: its `error`
+    column, every refinement, a diverged run left out (its task is then unpaired in that comparison,
+    as the stage drops it). One error per task and input: a file of several learners per task or
+    several conditions is refused (the stage's own report covers those: reports/stats.md, report.md)."""
+    from g2p.analysis.tables import read_metrics
+
+    t = read_metrics(path)  # verified: checksums, integrity record, the metrics columns
+    experiments = ", ".join(repr(e) for e in sorted(set(t[S.EXPERIMENT].to_pylist())))
+    conditions = sorted(set(t[S.CONDITION].to_pylist()))
+    if len(conditions) > 1:
+        raise ConfigError(f"{path}: a metrics file of experiment {experiments} with {len(conditions)} conditions {conditions}; g2p compare "
+                          f"takes one error per task and input, so allowed: a metrics file of one condition (e.g. "
+                          f"data/metrics/switched_maps.parquet), or a CSV of the condition's rows")
+    if S.LEARNER in t.column_names:
+        per_trial = Counter(zip(t[S.TRIAL].to_pylist(), t[S.LEARNER].to_pylist()))
+        learners = Counter(tr for tr, _ in per_trial)
+        many = sorted(tr for tr, n in learners.items() if n > 1)
+        if many:
+            raise ConfigError(f"{path}: experiment {experiments} runs task {many[0]} under {learners[many[0]]} learners "
+                              f"(learners x tasks); g2p compare takes one error per task and input, so allowed: a "
+                              f"refinement study's metrics (one learner per task), or a CSV of one learner's rows")
+    keep = pc.invert(t[S.DIVERGED])
+    dropped = t.num_rows - pc.sum(keep.cast(pa.int64())).as_py()
+    if dropped:
+        print(f"compare: {path}: {dropped} diverged run(s) left out (their tasks count as unpaired)", file=sys.stderr)
+    t = t.filter(keep)
+    cols = [S.TRIAL, S.CONTROLLER, S.MAP, S.ERROR] + ([S.REFINEMENT] if len(set(t[S.REFINEMENT].to_pylist())) > 1 else [])
+    return t.select(cols).rename_columns([TRIAL, CONTROLLER, MAP, ERROR, REFINEMENT][: len(cols)])
+
+
 def read_errors(path: str | Path, unit: str = "rad") -> pa.Table:
     """FILE as the long layout (trial, controller, map, error in rad, refinement), checked: a known
     layout, every column of its type, finite errors within a full turn in `unit`, one error per
-    (refinement, trial, input)."""
+    (refinement, trial, input). One of the pipeline's metrics files is read as the statistics
+    stage reads it (`_from_pipeline_metrics`)."""
     scale = check_unit(unit)
     path = Path(path)
     table = _read(path)
+    if _is_pipeline_metrics(path, table):
+        if unit != "rad":
+            raise ConfigError(f"--unit {unit}: {path} is one of the pipeline's metrics files, whose errors are in rad; "
+                              f"allowed: rad")
+        table = _from_pipeline_metrics(path)
     names = table.column_names
     inputs = [c for c in names if c.count("/") == 1 and all(p.strip() for p in c.split("/"))]
     if inputs and any(c in names for c in (CONTROLLER, MAP, ERROR)):
@@ -345,7 +395,7 @@ def format_comparison(table: pa.Table, cfg: Mapping[str, Any], unit: str = "rad"
         ref = f"{r[S.REFINEMENT]:>4} " if per_ref else ""
         lines.append(f"{r[S.PAIR_ID]:<34} {ref}{r[S.N_PAIRS]:>5} {r[S.N_DROPPED]:>8} {mean_a:>8.4f} {mean_b:>8.4f} {diff:>28} "
                      f"{r[S.TEST]:<20} {r[S.STATISTIC]:>10.4g} {r[S.P_VALUE]:>11.4e}{'*' if r[S.SIGNIFICANT] else ' '} "
-                     f"{'' if pub is None else f'{pub:.4e}':>11}  {r[S.EFFECT_SIZE_NAME]} {r[S.EFFECT_SIZE]:.3g}{note}")
+                     f"{'' if pub is None else f'{pub:.4e}':>11}  {r[S.EFFECT_SIZE_NAME]} {r[S.EFFECT_SIZE]:.3f}{note}")
     unused = json.loads((table.schema.metadata or {}).get(UNUSED_KEY.encode(), b"[]"))
     if unused:  # a misspelt input, or one the configured pairs do not compare
         lines.append("left out, compared by no pair (stats.pairs): " + ", ".join(
