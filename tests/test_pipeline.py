@@ -291,10 +291,24 @@ def test_a_report_with_a_damaged_recording_is_refused_by_name(run_dir, tmp_path)
         os.utime(rec, ns=(stat.st_atime_ns, stat.st_mtime_ns))
     err = [line for line in res.stderr.splitlines() if line.startswith("g2p ")]
     assert res.returncode == 2 and len(err) == 1, res.stderr[-2000:]
-    assert err[0].startswith("g2p error: 1 recording(s) the report would ship are damaged: reports/recordings/cyclical/"
-                             "trial_0.rrd: its SHA-256 is not the one written beside it"), err[0]
+    assert err[0].startswith("g2p error: 1 file(s) the report would ship or was computed from are damaged: "
+                             "reports/recordings/cyclical/trial_0.rrd: its SHA-256 is not the one written beside it"), err[0]
     assert "--forcerun reports/recordings/cyclical/trial_0.rrd" in err[0] and "No report written" in err[0]
     assert not report.exists()
+    # a metrics table the report's numbers came from, cut short, is refused the same way
+    metrics = run_dir["dir"] / g2p_paths.metrics("cyclical")
+    whole, stat = metrics.read_bytes(), metrics.stat()
+    try:
+        metrics.write_bytes(whole[: len(whole) // 2])
+        res = smk(run_dir["dir"], "--report", str(report))
+    finally:
+        metrics.write_bytes(whole)
+        os.utime(metrics, ns=(stat.st_atime_ns, stat.st_mtime_ns))
+    err = [line for line in res.stderr.splitlines() if line.startswith("g2p ")]
+    assert res.returncode == 2 and len(err) == 1, res.stderr[-2000:]
+    assert err[0].startswith("g2p error: 1 file(s) the report would ship or was computed from are damaged: "
+                             "data/metrics/cyclical.parquet: its footer cannot be read"), err[0]
+    assert "--forcerun data/metrics/cyclical.parquet" in err[0] and not report.exists()
 
 
 def test_the_earlier_run_note_reads_a_snapshot_or_says_it_cannot(tmp_path):

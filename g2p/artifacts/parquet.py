@@ -87,13 +87,21 @@ class CorruptArtifactError(ValueError):
     """An artifact that fails its integrity checks (the message names the file)."""
 
 
+def rebuild_command(target: str | Path) -> str:
+    """How the pipeline makes `target` (a file or a rule) again, with everything computed from it."""
+    return (f"`snakemake --cores all all --forcerun {target}` with the run's own --config overrides, if it had any "
+            f"(after the quick first look: `--config overrides='[\"preset=quick\"]'`; without them Snakemake plans "
+            f"the default study)")
+
+
 def corrupt(path: str | Path, what: str, remedy: str | None = None) -> CorruptArtifactError:
     """The error for a damaged artifact: `what` is wrong with it, then how to make it again
     (`remedy`; by default the pipeline's --forcerun)."""
     remedy = remedy or (f"The file is damaged (or was not written by this version of g2p): rebuild it and everything "
-                        f"computed from it with `snakemake --cores all all --forcerun {path}` (and the run's own "
-                        f"--config overrides, if any)")
-    return CorruptArtifactError(f"{path}: {what}. {remedy}")
+                        f"computed from it with {rebuild_command(path)}")
+    exc = CorruptArtifactError(f"{path}: {what}. {remedy}")
+    exc.what = what  # what is wrong, without the file and the remedy
+    return exc
 
 
 def _integrity(schema: pa.Schema, meta: Mapping[str, str], rows: int) -> str:

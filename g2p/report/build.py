@@ -22,7 +22,7 @@ from g2p import paths
 from g2p.analysis.bootstrap import mean_diff
 from g2p.analysis.population import group_rngs, per_map, percentile_of, population_summary
 from g2p.artifacts import schema as S
-from g2p.artifacts.parquet import write_text
+from g2p.artifacts.parquet import rebuild_command, write_text
 from g2p.report import provenance
 from g2p.report.checks import HOLDS, NOT_EVALUATED, NOT_HOLD, PARTLY, Check, format_value, tally, verdict
 from g2p.report.claims import REGISTRY, SIDE_BY_SIDE, Context, Outcome, claim_rng, swapped_pvalues
@@ -108,8 +108,7 @@ def check_snapshot(params_cfg: Mapping[str, Any], snapshot: Mapping[str, Any]) -
     if stale or missing:
         raise ValueError(f"data/config.yaml disagrees with this job's config in sections {stale + missing}: the "
                          f"snapshot is stale (edited by hand, or left by a run that ignored changed params, e.g. "
-                         f"`--rerun-triggers mtime`). Rewrite it: rerun with `--forcerun config_snapshot` (and the "
-                         f"run's own --config overrides)")
+                         f"`--rerun-triggers mtime`). Rewrite it: {rebuild_command('config_snapshot')}")
 
 
 def write_report_job(params_cfg: Mapping[str, Any], root: str | Path, out: str | Path) -> Path:

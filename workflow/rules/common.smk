@@ -10,6 +10,7 @@ sys.path.insert(0, str(Path(workflow.basedir)))
 
 from g2p import config as g2p_config
 from g2p import paths as g2p_paths
+from g2p.artifacts import parquet as g2p_parquet
 from g2p.experiments import spec as g2p_spec
 from g2p import pipeline as g2p_pipeline
 from g2p.pipeline import JobConfig
@@ -337,12 +338,20 @@ def html_targets():
 
 
 # `snakemake --report` embeds every recording as a download: a damaged one (its bytes against the
-# SHA-256 written beside it, its Rerun trailer) is refused by name before any report is written.
+# SHA-256 written beside it, its Rerun trailer), or a damaged metrics or statistics table, is
+# refused by name before any report is written.
 if _REPORTING and workflow.is_main_process and not config.get(g2p_robustness.MEMBER_KEY):
     _damaged = [(p, why) for p in record_targets() if Path(p).is_file()
                 and (why := g2p_record.recording_damage(p, need_digest=True))]
+    # ...and so is a damaged metrics or statistics table, which the report's numbers came from.
+    for _p in [g2p_paths.metrics(e) for e in EXPERIMENTS] + [g2p_paths.stats(CFG["stats"]["experiment"])]:
+        if Path(_p).is_file():
+            try:
+                g2p_parquet.read_table(_p)
+            except g2p_parquet.CorruptArtifactError as _exc:
+                _damaged.append((_p, getattr(_exc, "what", str(_exc))))
     if _damaged:
-        print(f"g2p error: {len(_damaged)} recording(s) the report would ship are damaged: "
+        print(f"g2p error: {len(_damaged)} file(s) the report would ship or was computed from are damaged: "
               + "; ".join(f"{p}: {why}" for p, why in _damaged)
               + ". Make them again (snakemake --cores all all --forcerun " + " ".join(p for p, _ in _damaged)
               + ", with this run's --config), then report. No report written.", file=sys.stderr)
