@@ -412,6 +412,8 @@ def test_refinement_curves_mean_sd_per_refinement(tmp_path, style):
     assert np.isclose(band[:, 1].max(), expected(1, 1, 4).mean() + expected(1, 1, 4).std(ddof=1))
     assert np.any(np.isclose(band[:, 1], expected(1, 3, 4, drop={0}).mean() - sd3))
     assert f"{rows[1].label} (1 of 12 runs diverged)" in legend_texts(fig)
+    # the legend says what the thin lines and the bands are
+    assert {"thin: one learner (a task's own map) each", "dots and band: mean ± 1 sd over the learners"} <= set(legend_texts(fig))
     # Each learner (trial) of each row as its own thin line; the diverged run is a gap (NaN).
     np.testing.assert_allclose(by_gid(ax, f"{rows[0].label} learner 2").get_ydata(), [1 + 0.02, 0.5 + 0.02, 1 / 3 + 0.02])
     np.testing.assert_allclose(by_gid(ax, f"{rows[1].label} learner 0").get_ydata(), [2.0, 1.0, np.nan])

@@ -105,6 +105,11 @@ def refinement_curves(metrics: pa.Table, rows: Sequence[Row], style: Style, out:
         runs = _row_runs(metrics, row)
         marked += _learner_lines(ax, runs, row, style, mark_above)
         _curve(ax, runs, row.label, row.color, style)
+    # what the lines and bands are, in grey: each row's colour is its own legend entry above
+    ax.plot([], [], "-", color="0.3", alpha=style.thin_alpha, lw=style.line_width * 0.5, gid="learner key",
+            label="thin: one learner (a task's own map) each")
+    ax.fill_between([], [], [], color="0.3", alpha=style.sd_alpha, lw=0, gid="band key",
+                    label="dots and band: mean ± 1 sd over the learners")
     if marked:
         ax.plot([], [], "x", color="0.3", ms=style.marker_size * 1.2, mew=style.line_width, gid="extrapolation key",
                 label=f"{marked} run{'s' if marked > 1 else ''} {extrapolation_key(mark_above)}")
