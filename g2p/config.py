@@ -152,6 +152,16 @@ def check_conf_files(conf_dir: Path) -> None:
         except UnicodeDecodeError as exc:
             raise ConfigError(f"conf file {p}: byte {exc.start} is not UTF-8 ({raw[max(exc.start - 10, 0):exc.start + 10]!r}); "
                               f"allowed: YAML in UTF-8") from None
+        if group == "preset":  # merged at the root: anything but a mapping reads as a key named preset
+            import yaml
+
+            try:
+                body = yaml.safe_load(raw)
+            except yaml.YAMLError as exc:
+                raise ConfigError(f"conf file {p}: not readable YAML ({str(exc).splitlines()[0]})") from None
+            if body is not None and not isinstance(body, dict):
+                raise ConfigError(f"conf file {p}: a preset holds a {type(body).__name__}; allowed: a mapping of the "
+                                  f"config keys it sets (as conf/preset/quick.yaml)")
 
 
 def _conf_signature(conf_dir: Path) -> tuple:

@@ -248,6 +248,10 @@ def test_conf_files_hydra_would_ignore_or_misread_are_refused_by_name(tmp_path):
                 g2p.config.load([], conf_dir=conf)
         finally:
             (exp / name).unlink()
+    (conf / "preset" / "listy.yaml").write_text("- a\n- b\n")
+    with pytest.raises(ConfigError, match=r"^conf file .*listy\.yaml: a preset holds a list; allowed: a mapping"):
+        g2p.config.load(["preset=listy"], conf_dir=conf)
+    (conf / "preset" / "listy.yaml").unlink()
     (exp / "loop.yaml").symlink_to("loop.yaml")
     with pytest.raises(ConfigError, match=r"^conf file .*loop\.yaml: cannot be read \(Too many levels of symbolic links\)"):
         g2p.config.load([], conf_dir=conf)
