@@ -78,32 +78,40 @@ def _schema_error(e: jsonschema.ValidationError) -> ConfigError:
                        + (f"; {where} is {desc}" if desc else ""))
 
 
-def _description(path: Sequence) -> str | None:
-    """The description of the schema property at `path`, written beside a `$ref` (an error raised
-    inside the referenced definition carries that definition, not the property)."""
+def _resolved(node: dict) -> dict:
+    """A schema node with its `$ref` followed, and of a null-or-object (trial_sweep, closed_sweep)
+    its object."""
+    while "$ref" in node:
+        node = schema()["$defs"][node["$ref"].rsplit("/", 1)[1]]
+    return next((b for b in node.get("oneOf", node.get("anyOf", [])) if "properties" in b), node)
+
+
+def _schema_at(path: Sequence) -> Any:
+    """The schema property at `path` as written (a `$ref` and the description beside it not yet
+    followed), None where the schema has none."""
     node: Any = schema()
     for part in path:
         if not isinstance(node, dict):
             return None
-        while "$ref" in node:
-            node = schema()["$defs"][node["$ref"].rsplit("/", 1)[1]]
+        node = _resolved(node)
         props = node.get("properties", {})
         node = props.get(part) if part in props else node.get("additionalProperties")
+    return node
+
+
+def _description(path: Sequence) -> str | None:
+    """The description of the schema property at `path`, written beside a `$ref` (an error raised
+    inside the referenced definition carries that definition, not the property)."""
+    node = _schema_at(path)
     return node.get("description") if isinstance(node, dict) else None
 
 
 def allowed_keys(dotted: str) -> list[str] | None:
     """The keys the schema allows under `dotted` (e.g. "controller"), or None if it is open."""
-    node = schema()
-    for part in dotted.split(".") if dotted else []:
-        props = node.get("properties", {})
-        node = props.get(part) if part in props else node.get("additionalProperties")
-        if not isinstance(node, dict):
-            return None
-        while "$ref" in node:
-            node = schema()["$defs"][node["$ref"].rsplit("/", 1)[1]]
-        # null or an object (trial_sweep, closed_sweep): the object's keys
-        node = next((b for b in node.get("oneOf", node.get("anyOf", [])) if "properties" in b), node)
+    node = _schema_at(dotted.split(".") if dotted else [])
+    if not isinstance(node, dict):
+        return None
+    node = _resolved(node)
     return sorted(node["properties"]) if node.get("additionalProperties") is False else None
 
 
@@ -673,33 +681,31 @@ def _check_extent(cfg: dict, name: str) -> None:
     built = []
     for trial, draw in ((t, d) for t in trials for d in draws):
         params = task_params(cfg, name, trial)
-        what = f"trial {trial}" + (f" (the task drawn for refinement {draw})" if draw else "")
+        drawn = f" (the task drawn for refinement {draw})" if draw else ""
         try:
             if arithmetic:
                 bounds = tasks.extent(exp["task"], **params)
             else:  # measured on the built reference: blamed on the experiment
                 q = reference(cfg, name, trial, draw)[0][:, [0, 3]]
-                if draw == 0:
-                    built.append(q)
-                if draw:  # the trial's own draw is checked with its run length (run_length)
-                    _run_steps(len(q), cfg, f"experiment.{name}", f"{what}'s run (task {exp['task']}, {params})")
-                bounds = [(None, j, float(q[:, j].min()), float(q[:, j].max())) for j in range(len(JOINTS))]
-        except ConfigError:
-            raise
         except Exception as exc:  # as in run_length
             raise ConfigError(f"config key {_where(cfg, name, _blame(exc, params), trial)}: "
-                              f"{_failure(exp['task'], trial, params, exc)}"
-                              + (f" (the task drawn for refinement {draw})" if draw else "")) from exc
+                              f"{_failure(exp['task'], trial, params, exc)}{drawn}") from exc
+        if not arithmetic:
+            if draw == draws[0] and trial in (trials[0], trials[-1]):  # the rng check below
+                built.append(q)
+            if draw:  # draw 0's length is the trial's own, checked with run_length
+                _run_steps(len(q), cfg, f"experiment.{name}", f"trial {trial}{drawn}'s run (task {exp['task']}, {params})")
+            bounds = [(None, j, float(q[:, j].min()), float(q[:, j].max())) for j in range(len(JOINTS))]
         for param, j, low, high in bounds:
             lo, hi = limits[j]
             if low < lo or high > hi:
                 head = None if param is None else param.split(".")[0]
                 key = _where(cfg, name, head, trial) + ("" if param is None else param[len(head):])
-                raise ConfigError(f"config key {key}: experiment {name} {what} asks the {JOINTS[j]} for "
+                raise ConfigError(f"config key {key}: experiment {name} trial {trial}{drawn} asks the {JOINTS[j]} for "
                                   f"desired angles in [{low + 0.0:.6g}, {high + 0.0:.6g}] rad, beyond its joint range "
                                   f"[{lo:.6g}, {hi:.6g}] rad on plant {exp['plant']}; allowed: task parameters whose "
                                   f"desired angles stay within [{lo:.6g}, {hi:.6g}]")
-    if len(built) >= 2 and not exp["trial_sweep"] and not tasks.builtin(exp["task"]) and np.array_equal(built[0], built[-1]):
+    if len(built) == 2 and not exp["trial_sweep"] and not tasks.builtin(exp["task"]) and np.array_equal(*built):
         n = int(exp["trials"])
         _warn(f"experiment {name}: task {exp['task']!r} gave trials 0 and {n - 1} the same reference, so it draws "
               f"nothing from its rng and the {n} trials repeat one task (their interval counts it {n} times); draw "
