@@ -42,7 +42,7 @@ from g2p.analysis.stats_settings import ANOVA, STATS_KEYS, load_settings
 from g2p.artifacts import schema as S
 from g2p.config import ConfigError
 
-TRIAL, CONTROLLER, MAP, ERROR, REFINEMENT = "trial", "controller", "map", "error", "refinement"
+TRIAL, CONTROLLER, MAP, ERROR, REFINEMENT = S.TRIAL, S.CONTROLLER, S.MAP, S.ERROR, S.REFINEMENT
 COLUMNS = {TRIAL: pa.int64(), CONTROLLER: pa.string(), MAP: pa.string(), ERROR: pa.float64()}
 NO_REFINEMENT = 0  # a file without a refinement column: one comparison, keyed 0
 LAYOUTS = (f"long: columns {list(COLUMNS)} (and optionally {REFINEMENT!r}); wide: a column per input named "
@@ -188,17 +188,21 @@ def _wide(path: Path, table: pa.Table, inputs: list[str]) -> dict[str, pa.Array]
     return out
 
 
-def _is_pipeline_metrics(path: Path, table: pa.Table) -> bool:
-    """Whether FILE is one of this pipeline's metrics files (data/metrics/<experiment>.parquet)."""
+def _is_pipeline_metrics(path: Path) -> bool:
+    """Whether FILE is one of this pipeline's metrics files (data/metrics/<experiment>.parquet), from
+    its footer alone (a file that is none, or no Parquet file, is `_read`'s to name)."""
     from g2p.artifacts.parquet import INTEGRITY_KEY
 
-    if path.suffix.lower() != ".parquet":
+    if path.suffix.lower() != ".parquet" or not path.is_file():
         return False
     import pyarrow.parquet as pq
 
-    meta = pq.read_schema(path).metadata or {}  # `_read` renames the columns, which drops the footer's metadata
-    return (INTEGRITY_KEY.encode() in meta
-            and {S.EXPERIMENT, S.CONDITION, S.DIVERGED, S.ERROR, S.TRIAL, S.CONTROLLER, S.MAP} <= set(table.column_names))
+    try:
+        schema = pq.read_schema(path)
+    except (pa.ArrowInvalid, OSError):
+        return False
+    return (INTEGRITY_KEY.encode() in (schema.metadata or {})
+            and {S.EXPERIMENT, S.CONDITION, S.DIVERGED, S.ERROR, S.TRIAL, S.CONTROLLER, S.MAP} <= set(schema.names))
 
 
 def _from_pipeline_metrics(path: Path) -> pa.Table:
@@ -207,8 +211,12 @@ def _from_pipeline_metrics(path: Path) -> pa.Table:
     as the stage drops it). One error per task and input: a file of several learners per task or
     several conditions is refused (the stage's own report covers those: reports/stats.md, report.md)."""
     from g2p.analysis.tables import read_metrics
+    from g2p.artifacts.parquet import CorruptArtifactError
 
-    t = read_metrics(path)  # verified: checksums, integrity record, the metrics columns
+    try:
+        t = read_metrics(path)  # verified: checksums, integrity record, the metrics columns
+    except CorruptArtifactError as exc:  # a bad FILE, as every other one compare refuses
+        raise ConfigError(str(exc)) from None
     experiments = ", ".join(repr(e) for e in sorted(set(t[S.EXPERIMENT].to_pylist())))
     conditions = sorted(set(t[S.CONDITION].to_pylist()))
     if len(conditions) > 1:
@@ -228,8 +236,8 @@ def _from_pipeline_metrics(path: Path) -> pa.Table:
     if dropped:
         print(f"compare: {path}: {dropped} diverged run(s) left out (their tasks count as unpaired)", file=sys.stderr)
     t = t.filter(keep)
-    cols = [S.TRIAL, S.CONTROLLER, S.MAP, S.ERROR] + ([S.REFINEMENT] if len(set(t[S.REFINEMENT].to_pylist())) > 1 else [])
-    return t.select(cols).rename_columns([TRIAL, CONTROLLER, MAP, ERROR, REFINEMENT][: len(cols)])
+    # the long layout's names are the metrics' own (TRIAL is S.TRIAL, ...); one refinement: one comparison
+    return t.select([TRIAL, CONTROLLER, MAP, ERROR] + ([REFINEMENT] if len(set(t[REFINEMENT].to_pylist())) > 1 else []))
 
 
 def read_errors(path: str | Path, unit: str = "rad") -> pa.Table:
@@ -239,12 +247,13 @@ def read_errors(path: str | Path, unit: str = "rad") -> pa.Table:
     stage reads it (`_from_pipeline_metrics`)."""
     scale = check_unit(unit)
     path = Path(path)
-    table = _read(path)
-    if _is_pipeline_metrics(path, table):
+    if _is_pipeline_metrics(path):
         if unit != "rad":
             raise ConfigError(f"--unit {unit}: {path} is one of the pipeline's metrics files, whose errors are in rad; "
                               f"allowed: rad")
         table = _from_pipeline_metrics(path)
+    else:
+        table = _read(path)
     names = table.column_names
     inputs = [c for c in names if c.count("/") == 1 and all(p.strip() for p in c.split("/"))]
     if inputs and any(c in names for c in (CONTROLLER, MAP, ERROR)):

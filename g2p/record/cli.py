@@ -108,16 +108,11 @@ def view_command(args: argparse.Namespace) -> int:
     """`g2p view TARGET [--data DIR] [--port N] [--grpc-port M]`: open a recording (recording a run first if needed)."""
     try:
         path = resolve_target(args.target, args.data)
-        cfg = load_config(args.data)
-    except (RecordError, CorruptArtifactError) as exc:
-        print(f"g2p view: {exc}", file=sys.stderr)
-        return 2
-    try:
-        view = with_ports(cfg["record"]["view"], args.port, args.grpc_port)
+        view = with_ports(load_config(args.data)["record"]["view"], args.port, args.grpc_port)
         cmd = _viewer_command(path, view)
         if "--web-viewer" in cmd:
             check_ports_free(view)
-    except RecordError as exc:
+    except (RecordError, CorruptArtifactError) as exc:
         print(f"g2p view: {exc}", file=sys.stderr)
         return 2
     if "--web-viewer" in cmd:
