@@ -279,36 +279,35 @@ def test_a_report_with_a_damaged_recording_is_refused_by_name(run_dir, tmp_path)
     the SHA-256 written beside it is refused, named with the command that makes it again, and no
     report is written (the recording is left as it was found)."""
     rec = run_dir["dir"] / "reports" / "recordings" / "cyclical" / "trial_0.rrd"
-    whole, stat = rec.read_bytes(), rec.stat()
-    damaged = bytearray(whole)
-    damaged[len(whole) // 2] ^= 0x01
+    damaged = bytearray(rec.read_bytes())
+    damaged[len(damaged) // 2] ^= 0x01
     report = tmp_path / "r.html"
-    try:
-        rec.write_bytes(bytes(damaged))
-        res = smk(run_dir["dir"], "--report", str(report))
-    finally:
-        rec.write_bytes(whole)
-        os.utime(rec, ns=(stat.st_atime_ns, stat.st_mtime_ns))
-    err = [line for line in res.stderr.splitlines() if line.startswith("g2p ")]
-    assert res.returncode == 2 and len(err) == 1, res.stderr[-2000:]
-    assert err[0].startswith("g2p error: 1 file(s) the report would ship or was computed from are damaged: "
-                             "reports/recordings/cyclical/trial_0.rrd: its SHA-256 is not the one written beside it"), err[0]
-    assert "--forcerun reports/recordings/cyclical/trial_0.rrd" in err[0] and "No report written" in err[0]
+    err = _report_refused(run_dir["dir"], rec, bytes(damaged), report)
+    assert err.startswith("g2p error: 1 file(s) the report would ship or was computed from are damaged: "
+                          "reports/recordings/cyclical/trial_0.rrd: its SHA-256 is not the one written beside it"), err
+    assert "--forcerun reports/recordings/cyclical/trial_0.rrd" in err and "No report written" in err
     assert not report.exists()
     # a metrics table the report's numbers came from, cut short, is refused the same way
     metrics = run_dir["dir"] / g2p_paths.metrics("cyclical")
-    whole, stat = metrics.read_bytes(), metrics.stat()
+    err = _report_refused(run_dir["dir"], metrics, metrics.read_bytes()[: metrics.stat().st_size // 2], report)
+    assert err.startswith("g2p error: 1 file(s) the report would ship or was computed from are damaged: "
+                          "data/metrics/cyclical.parquet: its footer cannot be read"), err
+    assert "--forcerun data/metrics/cyclical.parquet" in err and not report.exists()
+
+
+def _report_refused(root, path, damaged: bytes, report) -> str:
+    """`snakemake --report` with `path` holding `damaged` for the while: exit 2 and one g2p line,
+    returned; the file is put back as it was found (bytes and mtime)."""
+    whole, stat = path.read_bytes(), path.stat()
     try:
-        metrics.write_bytes(whole[: len(whole) // 2])
-        res = smk(run_dir["dir"], "--report", str(report))
+        path.write_bytes(damaged)
+        res = smk(root, "--report", str(report))
     finally:
-        metrics.write_bytes(whole)
-        os.utime(metrics, ns=(stat.st_atime_ns, stat.st_mtime_ns))
+        path.write_bytes(whole)
+        os.utime(path, ns=(stat.st_atime_ns, stat.st_mtime_ns))
     err = [line for line in res.stderr.splitlines() if line.startswith("g2p ")]
     assert res.returncode == 2 and len(err) == 1, res.stderr[-2000:]
-    assert err[0].startswith("g2p error: 1 file(s) the report would ship or was computed from are damaged: "
-                             "data/metrics/cyclical.parquet: its footer cannot be read"), err[0]
-    assert "--forcerun data/metrics/cyclical.parquet" in err[0] and not report.exists()
+    return err[0]
 
 
 def test_the_earlier_run_note_reads_a_snapshot_or_says_it_cannot(tmp_path):

@@ -351,8 +351,8 @@ if _REPORTING and workflow.is_main_process and not config.get(g2p_robustness.MEM
             except g2p_parquet.CorruptArtifactError as _exc:
                 _damaged.append((_p, getattr(_exc, "what", str(_exc))))
     if _damaged:
-        print(f"g2p error: {len(_damaged)} file(s) the report would ship or was computed from are damaged: "
-              + "; ".join(f"{p}: {why}" for p, why in _damaged)
-              + ". Make them again (snakemake --cores all all --forcerun " + " ".join(p for p, _ in _damaged)
-              + ", with this run's --config), then report. No report written.", file=sys.stderr)
+        _which = "; ".join(f"{p}: {why}" for p, why in _damaged)
+        _remake = g2p_parquet.rebuild_command(" ".join(p for p, _ in _damaged))
+        print(f"g2p error: {len(_damaged)} file(s) the report would ship or was computed from are damaged: {_which}. "
+              f"Make them again with {_remake}, then report. No report written.", file=sys.stderr)
         raise SystemExit(2)
