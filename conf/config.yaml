@@ -16,6 +16,7 @@ defaults:
   - report: claims
   - palette: paper
   - calibration: default
+  - resources: default   # what each job asks its executor for (memory, time)
   - _self_
 
 # Modules imported before validation; tasks they register with @g2p.tasks.register are usable
@@ -38,10 +39,6 @@ pipeline:
                          # the heap (switched_maps shard 0: peak 1519 MB, with it 873 MB). Changing it reruns no job
   check_every: 200       # steps between divergence checks in the simulator
   lockstep_group: 256    # closed-loop trials stepped in lockstep at most (a group runs its whole run, then the next)
-  evaluate_memory:       # what an evaluate job asks its executor for (Snakemake's mem_mb, a SLURM job's --mem):
-    base_mb: 500         # base_mb + mb_per_million_steps x the job's physics steps / 1e6, at least twice the peaks
-    mb_per_million_steps: 300  # measured on 5513227 (max RSS: posture, 28 k steps, 157 MB; delay, 6.0 M, 738-759 MB;
-                         # cycle_period shard 0, 5.9 M, 1046 MB, which asks 2271 MB). Changing it reruns no job
 # The vector kernels every job computes with. x86-64-v3: torch's, MKL's and numpy's AVX2 kernels on
 # any x86-64 CPU (an AVX-512 CPU rounds differently, so without this the same config gives other
 # maps and numbers there); native: each machine its fastest (results then depend on the CPU).

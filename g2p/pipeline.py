@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import math
 import os
 import platform
 import re
@@ -93,9 +94,20 @@ def earlier_run_note(cfg: Mapping[str, Any], path: str | Path, report: bool = Fa
 # at config load (raising it reruns only the config snapshot and the report); malloc_mmap_threshold
 # reaches the jobs through their environment (`malloc_environment`); maps_per_job groups the
 # learners a train_map job fits (bit for bit each fitted alone), yet regrouping still reruns the
-# train_map jobs, whose set of inputs changes, and so the jobs that read their maps. evaluate_memory
-# sizes the evaluate jobs' mem_mb request (`spec.evaluate_mem_mb`), a resource, not a parameter.
-EXECUTION_ONLY = ("maps_per_job", "max_jobs", "malloc_mmap_threshold", "evaluate_memory")
+# train_map jobs, whose set of inputs changes, and so the jobs that read their maps. What a job asks
+# its executor for (memory, time) is the `resources` section, which no job's params hold.
+EXECUTION_ONLY = ("maps_per_job", "max_jobs", "malloc_mmap_threshold")
+
+
+def job_resources(cfg: Mapping[str, Any], rule: str, *, learners: int = 0, steps: int = 0) -> dict[str, int]:
+    """What a job of `rule` asks its executor for (conf/resources, Snakemake's `mem_mb` in MB and
+    `runtime` in minutes): the rule's base, grown by the learners of a group job (babble, train_map)
+    or by the physics steps of an evaluate job, rounded up."""
+    r = cfg["resources"][rule]
+    mem = (float(r["mem_mb"]) + float(r.get("mem_mb_per_learner", 0)) * learners
+           + float(r.get("mem_mb_per_million_steps", 0)) * steps / 1e6)
+    runtime = float(r["runtime"]) + float(r.get("runtime_per_learner", 0)) * learners
+    return {"mem_mb": math.ceil(mem), "runtime": math.ceil(runtime)}
 
 
 def _describe(sections: Mapping[str, Any]) -> str:

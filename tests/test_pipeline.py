@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+import yaml
 
 from g2p import paths as g2p_paths
 from g2p.analysis.tables import metrics_from_files
@@ -376,12 +377,12 @@ def test_a_changed_experiment_replots_only_its_figures_and_says_why_in_short(run
 
 
 @pytest.mark.parametrize("change", ["pipeline.max_jobs=30000", "pipeline.malloc_mmap_threshold=0",
-                                    "pipeline.evaluate_memory.base_mb=2500"])
+                                    "resources.evaluate.mem_mb=2500", "resources.refine.runtime=300"])
 def test_an_execution_setting_reruns_only_the_snapshot_and_the_report(run_dir, change):
     """pipeline.max_jobs only guards the job count, malloc_mmap_threshold reaches the jobs through
-    their environment, evaluate_memory sizes a resource request (g2p.pipeline.EXECUTION_ONLY): no
-    job's params hold them, so changing one (a bigger study, another allocator setting, more memory
-    asked for) reruns the config snapshot and what reads it, nothing else."""
+    their environment (g2p.pipeline.EXECUTION_ONLY), and conf/resources is what jobs ask their
+    executor for: no job's params hold them, so changing one (a bigger study, another allocator
+    setting, more memory or time asked for) reruns the config snapshot and what reads it, nothing else."""
     res = smk(run_dir["dir"], "all", "-n", overrides=QUICK + [change])
     assert res.returncode == 0, res.stderr[-2000:]
     table = (res.stdout + res.stderr).split("Job stats:")[1].split("total")[0]
@@ -400,13 +401,29 @@ def test_a_learn_job_asks_for_resources_by_its_group_size(run_dir):
         assert f"mem_mb={mem}," in train and f"runtime={minutes}," in train, train
 
 
+def test_every_job_asks_what_conf_resources_says(run_dir):
+    """Each rule's request comes from conf/resources, one entry per rule and no entry unused
+    (babble_<g> and train_map_<g> share theirs); an override reaches the scheduler's view."""
+    used = set(re.findall(r'job_resources\("(\w+)"', "".join(p.read_text() for p in (REPO / "workflow/rules").glob("*.smk"))))
+    conf = yaml.safe_load((REPO / "conf/resources/default.yaml").read_text())
+    assert used == set(conf), (used ^ set(conf))
+    res = smk(run_dir["dir"], "all", "-n", "--forceall",
+              overrides=QUICK + ["resources.refine.mem_mb=1234", "resources.plot_figure.runtime=77"])
+    assert res.returncode == 0, res.stderr[-2000:]
+    out = res.stdout + res.stderr
+    refine = out.split("rule refine:")[1].split("resources:")[1].splitlines()[0]
+    figure = out.split("rule plot_figure:")[1].split("resources:")[1].splitlines()[0]
+    assert "mem_mb=1234," in refine and "runtime=120," in refine, refine
+    assert "runtime=77," in figure and "mem_mb=2000," in figure, figure
+
+
 def test_an_evaluate_job_asks_for_memory_by_its_physics_steps(run_dir):
-    """The evaluate rule's mem_mb is pipeline.evaluate_memory's base + MB per million of the job's
+    """The evaluate rule's mem_mb is resources.evaluate's mem_mb + MB per million of the job's
     own physics steps (g2p.experiments.spec.evaluate_mem_mb), as the scheduler sees it."""
     from g2p.config import resolved
     from g2p.experiments import spec
 
-    over = QUICK + ["pipeline.evaluate_memory.base_mb=777", "pipeline.evaluate_memory.mb_per_million_steps=123"]
+    over = QUICK + ["resources.evaluate.mem_mb=777", "resources.evaluate.mem_mb_per_million_steps=123"]
     steps = spec.shard_steps(resolved(over), "cyclical", 0)
     res = smk(run_dir["dir"], g2p_paths.run_shard("cyclical", 0), "-n", "--forcerun", "evaluate", overrides=over)
     assert res.returncode == 0, res.stderr[-2000:]

@@ -63,7 +63,7 @@ def test_an_evaluate_job_asks_for_memory_by_the_steps_it_simulates(cfg):
     """mem_mb = base + MB per million steps x the job's own runs' steps (shared runs not counted),
     so a bigger max_shard_steps (bigger jobs) asks for more."""
     cfg["main_map"]["learners"] = 2
-    cfg["pipeline"]["evaluate_memory"] = {"base_mb": 700, "mb_per_million_steps": 300}
+    cfg["resources"]["evaluate"] = {"mem_mb": 700, "mem_mb_per_million_steps": 300, "runtime": 60}
     for name in ("cyclical", "delay"):
         for i, sh in enumerate(spec.shards(cfg, name)):
             runs = spec.computed(cfg, name, spec.experiment_runs(cfg, name, sh.trials, sh.learners))

@@ -11,7 +11,6 @@ refinement experiment's trial is its own learner.
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, replace
 
@@ -20,6 +19,7 @@ import numpy as np
 from g2p import paths, streams, tasks
 from g2p.control import CLOSED, OPEN
 from g2p.kinematics import kinematics
+from g2p.pipeline import job_resources
 
 MAPS = ("ol_map", "cl_map")
 # Which run refits which map in a refinement study: each map learns only from its own loop.
@@ -341,10 +341,9 @@ def shard_steps(cfg: dict, name: str, shard: int) -> int:
 
 def evaluate_mem_mb(cfg: dict, name: str, shard: int) -> int:
     """The memory an evaluate job asks its executor for (Snakemake's `mem_mb`: a SLURM job's
-    `--mem`, the local scheduler's `--resources mem_mb`): `pipeline.evaluate_memory`'s base plus its
+    `--mem`, the local scheduler's `--resources mem_mb`): `resources.evaluate`'s mem_mb plus its
     MB per million of the job's physics steps, so a bigger `pipeline.max_shard_steps` asks for more."""
-    mem = cfg["pipeline"]["evaluate_memory"]
-    return math.ceil(float(mem["base_mb"]) + float(mem["mb_per_million_steps"]) * shard_steps(cfg, name, shard) / 1e6)
+    return job_resources(cfg, "evaluate", steps=shard_steps(cfg, name, shard))["mem_mb"]
 
 
 def shard_of(cfg: dict, name: str, trial: int, learner: int | None = None) -> int:

@@ -37,12 +37,8 @@ default-resources:
     slurm_partition: ?os.environ["SBATCH_PARTITION"]
   ?if os.environ.get("SBATCH_ACCOUNT"):
     slurm_account: ?os.environ["SBATCH_ACCOUNT"]
-set-resources:
-  refine:
-    mem_mb: 8000
-    runtime: 180
-  plot_figure:
-    runtime: 5
+# Every rule's mem_mb and runtime come from conf/resources (the one place; --set-resources still
+# overrides one invocation's); default-resources above serve only a rule that declares none.
 # Short jobs share a submission instead of each waiting a scheduler cycle: a group of learners'
 # babbling and map training run as one job (group `learn`, set by those rules themselves: a rule
 # per group of learners, workflow/rules/maps.smk); metrics, statistics, tables, figures,

@@ -92,6 +92,11 @@ def shard_maps(wildcards):
     return [g2p_spec.main_map_path(CFG, m, inertia) for m in shard.learners]
 
 
+def job_resources(rule, **size):
+    """What a job of `rule` asks its executor for (conf/resources; `g2p.pipeline.job_resources`)."""
+    return g2p_pipeline.job_resources(CFG, rule, **size)
+
+
 def params_of(*keys, **extra):
     """The config sections a job depends on, as one JSON string (Snakemake reruns on change)."""
     return stage_params(CFG, keys, extra)

@@ -21,8 +21,8 @@ rule evaluate:
         shard=r"\d+",
     threads: 1
     resources:
-        mem_mb=lambda w: g2p_spec.evaluate_mem_mb(CFG, w.experiment, int(w.shard)),  # pipeline.evaluate_memory
-        runtime=60,
+        mem_mb=lambda w: g2p_spec.evaluate_mem_mb(CFG, w.experiment, int(w.shard)),  # grows with its steps
+        runtime=job_resources("evaluate")["runtime"],
     script:
         "../scripts/evaluate.py"
 
@@ -44,8 +44,7 @@ rule compute_metrics:
         cfg=lambda w: params_of("seed", "plant", "controller", "task", experiment=w.experiment),
     threads: 1
     resources:
-        mem_mb=4000,
-        runtime=10,
+        **job_resources("compute_metrics"),
     script:
         "../scripts/compute_metrics.py"
 
@@ -61,7 +60,6 @@ rule summary_table:
         cfg=lambda w: params_of("experiment", "report", "seed", "plant"),
     threads: 1
     resources:
-        mem_mb=1000,
-        runtime=10,
+        **job_resources("summary_table"),
     script:
         "../scripts/summary_table.py"

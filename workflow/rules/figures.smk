@@ -23,7 +23,6 @@ rule plot_figure:
         figure="|".join(FIGURES),
     threads: 1
     resources:
-        mem_mb=2000,
-        runtime=10,
+        **job_resources("plot_figure"),
     script:
         "../scripts/plot_figure.py"

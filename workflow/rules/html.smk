@@ -13,7 +13,6 @@ rule report_front_page:
         palette=CFG["palette"],
     threads: 1
     resources:
-        mem_mb=500,
-        runtime=10,
+        **job_resources("report_front_page"),
     run:
         g2p_html.write_front_page(input[0], output[0], params.palette)

@@ -27,9 +27,8 @@ for _g, _group in enumerate(g2p_spec.map_jobs(CFG)):
         group:
             LEARN_GROUP
         threads: 1
-        resources:  # grow with the group (5 learners: 1000 MB, 10 min; measured 0.23 GB, 5 s)
-            mem_mb=500 + 100 * len(_group),
-            runtime=5 + len(_group),
+        resources:  # grow with the group (conf/resources)
+            **job_resources("babble", learners=len(_group)),
         script:
             "../scripts/babble.py"
 
@@ -52,8 +51,7 @@ for _g, _group in enumerate(g2p_spec.map_jobs(CFG)):
         group:
             LEARN_GROUP
         threads: 1
-        resources:  # grow with the group (5 learners: 2000 MB, 30 min; measured 0.42 GB, 8 s)
-            mem_mb=1000 + 200 * len(_group),
-            runtime=10 + 4 * len(_group),
+        resources:
+            **job_resources("train_map", learners=len(_group)),
         script:
             "../scripts/train_map.py"

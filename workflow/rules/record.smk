@@ -20,8 +20,7 @@ rule record_run:
         trial=r"\d+",
     threads: 1
     resources:
-        mem_mb=2000,
-        runtime=10,
+        **job_resources("record_run"),
     script:
         "../scripts/record_run.py"
 
@@ -40,8 +39,7 @@ rule record_summary:
         experiment="|".join(EXPERIMENTS),
     threads: 1
     resources:
-        mem_mb=1000,
-        runtime=5,
+        **job_resources("record_summary"),
     script:
         "../scripts/record_summary.py"
 
@@ -62,8 +60,7 @@ rule record_babbling:
         seed=r"\d+",
     threads: 1
     resources:
-        mem_mb=1000,
-        runtime=5,
+        **job_resources("record_babbling"),
     script:
         "../scripts/record_babbling.py"
 
@@ -81,7 +78,6 @@ rule record_training:
         cfg=lambda w: params_of("palette", record=drawing_params()),
     threads: 1
     resources:
-        mem_mb=1000,
-        runtime=5,
+        **job_resources("record_training"),
     script:
         "../scripts/record_training.py"

@@ -21,7 +21,6 @@ rule refine:
         shard=r"\d+",
     threads: 1
     resources:
-        mem_mb=6000,
-        runtime=120,
+        **job_resources("refine"),
     script:
         "../scripts/refine.py"

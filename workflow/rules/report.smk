@@ -13,8 +13,7 @@ rule calibrate:
         cfg=lambda w: params_of("seed", "plant", "babbling", "calibration"),
     threads: 1
     resources:
-        mem_mb=500,
-        runtime=5,
+        **job_resources("calibrate"),
     script:
         "../scripts/calibrate.py"
 
@@ -37,8 +36,7 @@ rule write_report:
         cfg=lambda w: params_of("report", "reference", "stats", "experiment", "plant", "task", "seed"),
     threads: 1
     resources:
-        mem_mb=2000,
-        runtime=10,
+        **job_resources("write_report"),
     script:
         "../scripts/report.py"
 
@@ -57,8 +55,7 @@ rule seed_claims:
         seed=r"\d+",
     threads: 1
     resources:
-        mem_mb=2000,
-        runtime=10,
+        **job_resources("seed_claims"),
     script:
         "../scripts/seed_claims.py"
 
@@ -74,8 +71,7 @@ rule summarize_robustness:
         cfg=lambda w: params_of("report", "stats", overrides=list(config.get("overrides", []))),
     threads: 1
     resources:
-        mem_mb=1000,
-        runtime=10,
+        **job_resources("summarize_robustness"),
     script:
         "../scripts/report_robustness.py"
 

@@ -13,7 +13,6 @@ rule statistics:
         cfg=lambda w: params_of("stats", experiment=STATS_EXPERIMENT),
     threads: 1
     resources:
-        mem_mb=1000,
-        runtime=10,
+        **job_resources("statistics"),
     script:
         "../scripts/statistics.py"

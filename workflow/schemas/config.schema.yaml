@@ -9,7 +9,7 @@ description: >
   A new key is one entry here (and its value in conf/).
 type: object
 additionalProperties: false
-required: [seed, task_modules, pipeline, numerics, main_map, plant, babbling, map, controller, refinement, task, experiment]
+required: [seed, task_modules, pipeline, resources, numerics, main_map, plant, babbling, map, controller, refinement, task, experiment]
 $defs:
   positive: {type: number, exclusiveMinimum: 0}
   nonnegative: {type: number, minimum: 0}
@@ -36,6 +36,15 @@ $defs:
         description: "(controller, map)"}
   vec3: {type: array, items: {type: number}, minItems: 3, maxItems: 3}
   link_inertia: {enum: [published, exact], description: "link inertia: the published values or MuJoCo's exact ones"}
+  megabytes: {type: number, exclusiveMinimum: 0, maximum: 1.0e+7, description: "MB (at most 10 TB)"}
+  minutes: {type: number, exclusiveMinimum: 0, maximum: 1.0e+6, description: "minutes of wall time (at most about two years)"}
+  job: {type: object, additionalProperties: false, required: [mem_mb, runtime],
+        properties: {mem_mb: {$ref: "#/$defs/megabytes"}, runtime: {$ref: "#/$defs/minutes"}},
+        description: "a job's request: mem_mb (MB) and runtime (minutes)"}
+  learner_group_job: {type: object, additionalProperties: false, required: [mem_mb, runtime, mem_mb_per_learner, runtime_per_learner],
+        properties: {mem_mb: {$ref: "#/$defs/megabytes"}, runtime: {$ref: "#/$defs/minutes"},
+                     mem_mb_per_learner: {$ref: "#/$defs/megabytes"}, runtime_per_learner: {$ref: "#/$defs/minutes"}},
+        description: "a group's request: mem_mb + mem_mb_per_learner x its learners (MB), runtime + runtime_per_learner x its learners (minutes)"}
   slide:
     oneOf:
       - {type: "null"}
@@ -106,7 +115,7 @@ properties:
     type: object
     additionalProperties: false
     required: [shard_size, refine_shard_size, shard_learners, maps_per_job, max_shard_steps, max_jobs, torch_threads,
-               malloc_mmap_threshold, check_every, lockstep_group, evaluate_memory]
+               malloc_mmap_threshold, check_every, lockstep_group]
     properties:
       shard_size: {$ref: "#/$defs/count", description: "trials per evaluate job"}
       refine_shard_size: {$ref: "#/$defs/count", description: "trials per refine job"}
@@ -119,14 +128,39 @@ properties:
                               description: "bytes from which every job's allocations are mapped (glibc's MALLOC_MMAP_THRESHOLD_, set in the jobs' environment); 0: the C library's default"}
       check_every: {$ref: "#/$defs/count", description: "steps between divergence checks"}
       lockstep_group: {$ref: "#/$defs/count", description: "closed-loop trials stepped in lockstep at most"}
-      evaluate_memory:
+  resources:
+    type: object
+    additionalProperties: false
+    required: [calibrate, babble, train_map, evaluate, refine, compute_metrics, summary_table, statistics, plot_figure,
+               record_run, record_summary, record_babbling, record_training, write_report, seed_claims,
+               summarize_robustness, report_front_page]
+    description: "what each rule's jobs ask their executor for (Snakemake's mem_mb and runtime); a request, not a parameter: changing it reruns no job"
+    properties:
+      calibrate: {$ref: "#/$defs/job"}
+      babble: {$ref: "#/$defs/learner_group_job"}
+      train_map: {$ref: "#/$defs/learner_group_job"}
+      evaluate:
         type: object
         additionalProperties: false
-        required: [base_mb, mb_per_million_steps]
-        description: "the memory (Snakemake mem_mb) an evaluate job asks for: base_mb + mb_per_million_steps x its physics steps / 1e6"
+        required: [mem_mb, mem_mb_per_million_steps, runtime]
+        description: "an evaluate job's request: mem_mb + mem_mb_per_million_steps x its physics steps / 1e6 (MB), runtime (minutes)"
         properties:
-          base_mb: {type: number, exclusiveMinimum: 0, maximum: 1.0e+7, description: "MB whatever the job's size (at most 10 TB)"}
-          mb_per_million_steps: {type: number, exclusiveMinimum: 0, maximum: 1.0e+7, description: "MB per million physics steps of the job (at most 10 TB)"}
+          mem_mb: {$ref: "#/$defs/megabytes", description: "MB whatever the job's size (at most 10 TB)"}
+          mem_mb_per_million_steps: {$ref: "#/$defs/megabytes", description: "MB per million physics steps of the job (at most 10 TB)"}
+          runtime: {$ref: "#/$defs/minutes"}
+      refine: {$ref: "#/$defs/job"}
+      compute_metrics: {$ref: "#/$defs/job"}
+      summary_table: {$ref: "#/$defs/job"}
+      statistics: {$ref: "#/$defs/job"}
+      plot_figure: {$ref: "#/$defs/job"}
+      record_run: {$ref: "#/$defs/job"}
+      record_summary: {$ref: "#/$defs/job"}
+      record_babbling: {$ref: "#/$defs/job"}
+      record_training: {$ref: "#/$defs/job"}
+      write_report: {$ref: "#/$defs/job"}
+      seed_claims: {$ref: "#/$defs/job"}
+      summarize_robustness: {$ref: "#/$defs/job"}
+      report_front_page: {$ref: "#/$defs/job"}
   numerics:
     type: object
     additionalProperties: false
