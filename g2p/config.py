@@ -50,7 +50,47 @@ def _override_list(overrides: Any) -> list[str]:
             raise ConfigError(f"config key overrides: {key!r} is given twice ({first[key]!r}, then {o!r}); "
                               "allowed: each key once")
         first[key] = o
+        twice = _key_given_twice(o)
+        if twice is not None:
+            raise ConfigError(f"config key {key}: the override {o!r} gives the mapping key {twice!r} twice; "
+                              "allowed: each key once in a mapping (Hydra would keep the last)")
     return out
+
+
+def _key_given_twice(override: str) -> Any:
+    """A key given twice in one `{...}` mapping of `override`'s value (which Hydra's parser would
+    merge, the last winning), read from Hydra's own parse tree; None if none is, or if the override
+    does not parse (Hydra's own error then says why)."""
+    if "{" not in override:
+        return None
+    from antlr4 import CommonTokenStream, InputStream
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.core.override_parser.overrides_visitor import HydraErrorListener, HydraOverrideVisitor
+    from hydra.errors import HydraException
+    from hydra.grammar.gen.OverrideLexer import OverrideLexer
+    from hydra.grammar.gen.OverrideParser import OverrideParser
+
+    listener = HydraErrorListener()
+    lexer = OverrideLexer(InputStream(override))
+    parser = OverrideParser(CommonTokenStream(lexer))
+    for part in (lexer, parser):
+        part.removeErrorListeners()
+        part.addErrorListener(listener)
+    try:
+        stack = [parser.override()]
+    except HydraException:
+        return None
+    visitor = HydraOverrideVisitor(OverridesParser.create().functions)
+    while stack:
+        node = stack.pop()
+        if isinstance(node, OverrideParser.DictContainerContext):
+            keys = [visitor.visitDictKey(pair.getChild(0)) for pair in node.getChildren()
+                    if isinstance(pair, OverrideParser.DictKeyValuePairContext)]
+            twice = [k for k in keys if keys.count(k) > 1]
+            if twice:
+                return twice[0]
+        stack.extend(getattr(node, "children", None) or [])
+    return None
 
 
 # The keys of Snakemake's own config (`--config KEY=VALUE`) the workflow reads; every parameter

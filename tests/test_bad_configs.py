@@ -228,6 +228,10 @@ BAD = [
     ("map.hidden=100000000000", "map.hidden"),
     ("task.cyclical.cycles=100000", "experiment.babbling_duration"),  # the first experiment of that task
     ("pipeline.max_jobs=0", "pipeline.max_jobs"),
+    # a key given twice in one mapping: Hydra would keep the last without a word
+    ("experiment.delay.closed_sweep={param:delay,values:[0,1],param:gain_exponent}", "experiment.delay.closed_sweep"),
+    ("+experiment.cyclical.task_params={period:2.0,period:3.0}", "experiment.cyclical.task_params"),
+    ("figures.sample_runs={cyclical:{paper_figure:null,chassis:[],chassis:[hip]}}", "figures.sample_runs"),
 ]
 REFUSED = [(o, k) for o, k in BAD if k is not None]
 
@@ -696,6 +700,9 @@ SNAKEMAKE_BAD = [
     ('["preset=quick","preset=quick"]', "config key overrides: 'preset' is given twice"),
     ('["preset=quick","experiment.cyclical.trials=2","+experiment.cyclical.trials=5"]',
      "config key overrides: 'experiment.cyclical.trials' is given twice"),
+    ('["preset=quick","experiment.delay.closed_sweep={param:delay,values:[0,1],param:gain_exponent}"]',
+     "config key experiment.delay.closed_sweep: the override 'experiment.delay.closed_sweep={param:delay,"
+     "values:[0,1],param:gain_exponent}' gives the mapping key 'param' twice"),
 ]
 
 
