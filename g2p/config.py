@@ -308,10 +308,14 @@ def load(overrides: Iterable[str] = (), conf_dir: Path | str | None = None) -> d
     """The resolved, validated configuration as a plain dict.
 
     `conf_dir` replaces conf/ (a project of your own with extra experiments); the modules in
-    `task_modules` are imported first, so tasks they register are known to the validation.
+    `task_modules` are imported first, so tasks they register are known to the validation. From
+    here on the process builds each reference of a task of one's own once (`tasks.keep_built`).
     """
+    from g2p import tasks
+
     cfg = resolved(overrides, conf_dir)
     import_task_modules(cfg)
+    tasks.keep_built()
     validate(cfg, deleted=[o.split("=", 1)[0][len("~experiment."):] for o in _override_list(overrides)
                            if o.startswith("~experiment.")])
     return cfg

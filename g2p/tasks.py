@@ -12,6 +12,7 @@ validation refuses a task asking for angles beyond the plant's joint range).
 
 from __future__ import annotations
 
+import json
 import typing
 from collections.abc import Callable
 
@@ -81,11 +82,42 @@ def builtin(name: str) -> bool:
     return name in _REGISTRY and _REGISTRY[name].__module__ == __name__
 
 
+# References of tasks of one's own already built in this process, once `keep_built` is called:
+# (task, dt, params, generator state) -> (angles, the generator's state after the build).
+_BUILT: dict[tuple, tuple[np.ndarray, dict]] | None = None
+
+
+def keep_built() -> None:
+    """From now on this process builds each reference of a task of one's own once: the config check
+    and the job sizing of one config load ask for every trial's reference several times (range,
+    run length, shards), which for a slow task multiplied its cost before any job. A later call
+    with the same task, dt, parameters and generator state gets a copy and leaves the generator as
+    the build did. Built-in tasks are cheap and are never kept; jobs do not call this."""
+    global _BUILT
+    if _BUILT is None:
+        _BUILT = {}
+
+
 def load(name: str, *, rng: np.random.Generator, dt: float, **params) -> np.ndarray:
     """Desired angles (N, 2) of task `name`; raises on an unknown name or a non-finite result."""
     if name not in _REGISTRY:
         raise ValueError(f"unknown task {name!r}; registered tasks: {list(names())}")
-    q = np.asarray(_REGISTRY[name](rng=rng, dt=dt, **params), dtype=float)
+    key = None
+    if _BUILT is not None and not builtin(name):
+        key = (name, float(dt), json.dumps(params, sort_keys=True, default=repr), repr(rng.bit_generator.state))
+        if key in _BUILT:
+            q, state = _BUILT[key]
+            rng.bit_generator.state = state
+            return q.copy()
+    q = _checked(name, _REGISTRY[name](rng=rng, dt=dt, **params))
+    if key is not None:
+        _BUILT[key] = (q.copy(), rng.bit_generator.state)
+    return q
+
+
+def _checked(name: str, out: typing.Any) -> np.ndarray:
+    """A task's output as (N, 2) finite angles, or the ValueError naming what is wrong."""
+    q = np.asarray(out, dtype=float)
     if q.ndim != 2 or q.shape[1] != 2:
         raise ValueError(f"task {name!r} returned shape {q.shape}; expected (N, 2)")
     bad = ~np.isfinite(q)

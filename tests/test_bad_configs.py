@@ -600,6 +600,43 @@ def test_a_user_task_is_checked_on_every_trial_and_every_refinements_draw(cfg):
         g2p.validate._semantic_checks(cfg_refine)
 
 
+BUILDS: list[tuple[float, float]] = []
+
+
+def test_a_user_tasks_reference_is_built_once_per_process_and_the_same_as_a_fresh_build(cfg):
+    """The config check (range, run length) and the job sizing ask for every trial's reference; a
+    task of one's own is built once per trial in a process that loaded a config (tasks.keep_built),
+    and what the later calls get equals a fresh build, generator state after it included."""
+    name = "toy_counted_for_validation"
+    if name not in tasks.names():
+        @tasks.register(name)
+        def toy(*, rng, dt, duration: float):
+            u = float(rng.uniform(0.0, 1.0))
+            BUILDS.append((duration, u))
+            return np.stack([np.full(int(round(duration / dt)), 0.1 + 0.2 * u), np.full(int(round(duration / dt)), -0.5)], 1)
+
+    exp = _toy_experiment(cfg, name, {"duration": 1.0}, trials=4)
+    exp["trial_sweep"] = {"param": "duration", "start": 0.5, "stop": 1.25}
+    BUILDS.clear()
+    g2p.validate._semantic_checks(cfg)
+    steps = spec.trial_steps(cfg, "toy")
+    assert sorted(d for d, _ in BUILDS) == [0.5, 0.75, 1.0, 1.25], BUILDS  # each trial once, not once per question
+    assert len(steps) == 4 and steps[0] < steps[1] < steps[2] < steps[3], steps
+    g2p.validate._semantic_checks(cfg)
+    assert len(BUILDS) == 4, BUILDS
+    dt = float(cfg["plant"]["timestep"])
+    for trial in range(4):
+        params = spec.task_params(cfg, "toy", trial)
+        kept_rng, fresh_rng = spec.trial_rng(cfg, "toy", trial), spec.trial_rng(cfg, "toy", trial)
+        kept = tasks.load(name, rng=kept_rng, dt=dt, **params)
+        fresh = tasks._REGISTRY[name](rng=fresh_rng, dt=dt, **params)  # the task itself, no cache
+        assert np.array_equal(kept, fresh)
+        assert kept_rng.uniform() == fresh_rng.uniform()  # the generator left as the build leaves it
+        kept[:] = 99.0  # a caller's change to its copy is not another's
+        assert np.array_equal(tasks.load(name, rng=spec.trial_rng(cfg, "toy", trial), dt=dt, **params), fresh)
+    assert len(BUILDS) == 8  # the fresh builds above; the kept ones built nothing
+
+
 def _builds(build) -> bool:
     try:
         build()
