@@ -18,7 +18,7 @@ evaluate:                    # mem_mb + mem_mb_per_million_steps x the job's phy
   mem_mb: 500                # the peaks measured on 5513227 (max RSS: posture, 28 k steps, 157 MB; delay,
   mem_mb_per_million_steps: 300  # 6.0 M, 738-759 MB; cycle_period shard 0, 5.9 M, 1046 MB, which asks 2271 MB)
   runtime: 60
-refine: {mem_mb: 6000, runtime: 120}   # measured peaks 442-793 MB (default study)
+refine: {mem_mb: 2000, runtime: 120}   # at least twice the peaks measured (max RSS 442-793 MB, default study, 25 learners a job)
 compute_metrics: {mem_mb: 4000, runtime: 10}
 summary_table: {mem_mb: 1000, runtime: 10}
 statistics: {mem_mb: 1000, runtime: 10}
