@@ -140,7 +140,7 @@ def _training(cfg: dict, bc: dict, data, rng, out: dict) -> None:
             continue
         out[f"train_K{K}_fused_speedup"] = times["torch"] / times["fused"]
         print(f"training K={K:>3}: kernel fused {times['torch'] / times['fused']:.2f} x the speed of kernel torch "
-              f"(map.kernel={kernels[0]})")
+              f"(the config's map.kernel: {kernels[0]})")
 
 
 def _evaluation(cfg: dict, bc: dict, name: str, maps, out: dict) -> None:

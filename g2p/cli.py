@@ -47,6 +47,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("file", help="a .csv or .parquet table of per-trial errors (README: the two layouts)")
     p.add_argument("--unit", default="rad", help="the unit of the file's errors: rad (default) or deg; the "
                                                  "printout's means and intervals are in it")
+    p.add_argument("--pair", nargs=2, action="append", metavar=("A", "B"), default=None,
+                   help="compare input A with input B (each controller/map, as the file names it: e.g. --pair "
+                        "closed/main open/main) instead of conf/stats's pairs; repeat for more pairs")
     p.add_argument("overrides", nargs="*", default=[],  # a default: argparse then lists it as optional
                    help="optional stats.* overrides, e.g. stats.n_boot=2000")
 
@@ -91,7 +94,7 @@ def _run(args: argparse.Namespace) -> int:
         from g2p.analysis.external import check_unit, compare_config, compare_file, format_comparison
 
         check_unit(args.unit)  # before composing the config
-        cfg = compare_config(args.overrides)
+        cfg = compare_config(args.overrides, args.pair)
         print(format_comparison(compare_file(args.file, cfg, args.unit), cfg, args.unit))
     elif args.command == "view":
         from g2p.record.cli import view_command

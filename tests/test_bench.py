@@ -23,7 +23,7 @@ def test_bench_prints_each_ratio_and_no_job_log_lines(capsys, in_tmp_dir):
             m = re.search(rf"training K=\s*{k} maps x 2000 samples, 1 epochs, kernel {kern}: .* ([0-9.]+) GFLOP/s "
                           rf"\(([0-9]+)% of the baseline mm\)", out)
             assert m and float(m.group(1)) > 0, out
-        speed = re.search(rf"training K=\s*{k}: kernel fused ([0-9.]+) x the speed of kernel torch \(map.kernel=torch\)",
+        speed = re.search(rf"training K=\s*{k}: kernel fused ([0-9.]+) x the speed of kernel torch \(the config's map.kernel: torch\)",
                           out)
         assert speed and float(speed.group(1)) > 0, out
     ev = re.search(r"evaluate cyclical, 2 trials \(([0-9]+) steps, log written\): ([0-9.]+) us per step end to end, "

@@ -86,7 +86,12 @@ def test_the_command_prints_the_published_p_beside_the_anova(tmp_path, capsys):
     (lambda rows: rows[:1] + [[*r[:3], "true"] for r in rows[1:]], r"column 'error' holds true/false values"),
     (lambda rows: [rows[0][:3] + ["trial"]] + rows[1:], r"columns \['trial'\] appear more than once"),
     (lambda rows: rows + [rows[1]], r"repeats \(trial, controller, map\) \(0, 'open', 'ol_map'\)"),
-    (lambda rows: rows[:1] + [r for r in rows[1:] if r[2] != "cl_map"], r"needs inputs \[\('closed', 'cl_map'\)\]"),
+    (lambda rows: rows[:1] + [r for r in rows[1:] if r[2] != "cl_map"],
+     r"no pair \(stats.pairs\) has both its inputs in the file \(closed_loop_cl_map_vs_ol_map needs closed/cl_map; "
+     r"open_loop_ol_map_vs_cl_map needs open/cl_map\)\. The file has closed/ol_map, open/ol_map; allowed: compare two "
+     r"of them with --pair A B"),
+    (lambda rows: rows[:1] + [r for r in rows[1:] if (r[1], r[2]) == ("open", "ol_map")],
+     r"the one input open/ol_map; allowed: a file of two inputs per task or more"),
     (lambda rows: rows[:1] + [["x", *r[1:]] for r in rows[1:]], r"column 'trial' is 'x' at row 0 .*allowed: int64"),
     (lambda rows: rows[:2] + [["1.5", *rows[2][1:]]] + rows[3:], r"column 'trial' is 1.5 at row 1 .*allowed: int64"),
 ])
@@ -100,6 +105,37 @@ def test_bad_files_are_refused_naming_what_is_wrong(cfg, tmp_path, edit, message
         compare_file(path, cfg)
     with pytest.raises(ConfigError, match=r"suffix '\.txt'; allowed: \.csv or \.parquet"):
         compare_file(path.rename(tmp_path / "e.txt"), cfg)
+
+
+def test_a_pair_the_file_lacks_is_named_and_any_two_inputs_compare_with_pair(tmp_path, capsys):
+    """A file of one experiment's inputs need not hold every configured pair: those it lacks are
+    named under the table; --pair A B compares any two of its inputs (labels: their own names), with
+    means, differences and p-values one can check by hand."""
+    closed, opened = np.array([0.1, 0.12, 0.2, 0.15, 0.1]), np.array([0.2, 0.25, 0.3, 0.22, 0.4])
+    path = tmp_path / "ocl.csv"
+    path.write_text("trial,open/main,closed/main\n" + "".join(f"{t},{float(o)!r},{float(c)!r}\n" for t, (o, c) in enumerate(zip(opened, closed))))
+    assert cli_main(["compare", str(path), "stats.n_boot=200"]) == 2  # no configured pair: what to do instead
+    err = capsys.readouterr().err
+    assert f"allowed: compare two of them with --pair A B, e.g. g2p compare {path} --pair open/main closed/main" in err, err
+    assert cli_main(["compare", str(path), "--pair", "closed/main", "open/main", "stats.n_boot=200"]) == 0
+    out = capsys.readouterr().out
+    assert "closed_main_vs_open_main: A = closed loop + main, B = open loop + main" in out, out
+    t = [ln for ln in out.splitlines() if ln.startswith("closed_main_vs_open_main") and "paired_t" in ln][0]
+    assert f"{closed.mean():.4f}" in t and f"{opened.mean():.4f}" in t and f"{(closed - opened).mean():+.4f}" in t, t
+    assert f"{sps.ttest_rel(closed, opened).pvalue:.4e}" in t and t.split()[-3] == "A", t  # lower mean: A (closed)
+    for bad, said in ((["closed/main", "closed/main"], "compares 'closed/main' with itself"),
+                      (["closed", "open/main"], "--pair 1, input A: 'closed' is not an input; allowed: controller/map"),
+                      (["closed/main", "closd/main"], "closed_main_vs_closd_main needs closd/main")):
+        assert cli_main(["compare", str(path), "--pair", *bad]) == 2
+        assert said in capsys.readouterr().err
+    # a configured pair whose inputs the file lacks is left out and named; the other is compared
+    half = tmp_path / "half.csv"
+    half.write_text("closed/cl_map,closed/ol_map\n" + "".join(f"{float(c)!r},{float(o)!r}\n" for o, c in zip(opened, closed)))
+    assert cli_main(["compare", str(half), "stats.n_boot=200"]) == 0
+    out = capsys.readouterr().out
+    assert sum("closed_loop_cl_map_vs_ol_map" in ln for ln in out.splitlines()) == 4, out  # its legend and 3 tests
+    assert ("not compared: pair open_loop_ol_map_vs_cl_map (stats.pairs) needs open/ol_map, open/cl_map, which the "
+            "file does not have") in out, out
 
 
 def write_wide(path, errs, blank=(), trial=True):

@@ -272,7 +272,7 @@ def test_error_vs_delay_means_per_delay_in_ms_with_open_reference(tmp_path, styl
 
 def test_condition_figures_count_the_runs_outside_the_training_range(tmp_path, style):
     """An x over each sweep value's mean where finished runs left the map's training range on more
-    than figures.extrapolation_mark of their steps, labelled k/n; a diverged run is not counted."""
+    than figures.extrapolation_mark of their steps, labelled m/n; a diverged run is not counted."""
     rows = [{S.TRIAL: t, S.CONTROLLER: "open", S.ERROR: 0.8, S.OUTSIDE_TRAINING: 0.9} for t in range(3)]
     outside = {(10, 1): 0.2, (20, 1): 0.5, (20, 2): 0.06, (20, 0): 0.9, (0, 2): 0.05}  # (delay, trial): fraction
     for t in range(3):

@@ -54,6 +54,7 @@ LAYOUTS = (f"long: columns {list(COLUMNS)} (and optionally {REFINEMENT!r}); wide
 NOT_READ = ("experiment", "metric")
 READ = tuple(k for k in STATS_KEYS if k not in NOT_READ)
 UNUSED_KEY = "g2p.unused_inputs"  # compare_file's table: the file's inputs no pair compares, with their row counts
+SKIPPED_KEY = "g2p.skipped_pairs"  # and the configured pairs it could not compare, with the inputs the file lacks
 MAX_ERROR = 2 * math.pi  # rad: no joint-angle RMSE exceeds a full turn (a larger value is degrees, or not an error)
 UNITS = {"rad": 1.0, "deg": math.pi / 180}  # rad per unit of a file's errors
 
@@ -305,10 +306,22 @@ def read_errors(path: str | Path, unit: str = "rad") -> pa.Table:
     return t
 
 
-def compare_config(overrides: Sequence[str] = ()) -> dict:
+def parse_input(text: str, what: str) -> tuple[str, str]:
+    """A `--pair` input, `controller/map` as the wide layout names a column (e.g. closed/main)."""
+    controller, sep, map_ = str(text).strip().partition("/")
+    if not sep or not controller.strip() or not map_.strip() or "/" in map_:
+        raise ConfigError(f"{what}: {text!r} is not an input; allowed: controller/map as the file's wide columns or long "
+                          f"rows name it, e.g. closed/main or open/ol_map")
+    return controller.strip(), map_.strip()
+
+
+def compare_config(overrides: Sequence[str] = (), pairs: Sequence[Sequence[str]] | None = None) -> dict:
     """The config `g2p compare` reads: conf/'s with the overrides, which may set only `stats.*`
     keys, and only the `stats` section checked (schema and its own rules): the pipeline's checks
-    that tie it to an experiment's rows, the figures or the claims do not apply to a file."""
+    that tie it to an experiment's rows, the figures or the claims do not apply to a file.
+
+    `pairs` ([A, B] per `--pair`, each controller/map) replace `stats.pairs`; an input's controller
+    or map that `stats.labels` does not name is labelled with its own name."""
     from g2p import config
     from g2p import validate as checks
 
@@ -327,6 +340,20 @@ def compare_config(overrides: Sequence[str] = ()) -> dict:
                               f"other stats.* keys ({', '.join(sorted(READ))})")
     cfg = config.resolved(list(overrides))
     checks.validate_section(cfg, "stats")
+    if pairs:
+        stats = cfg["stats"]
+        given = []
+        for i, (a, b) in enumerate(pairs):
+            arms = [parse_input(x, f"--pair {i + 1}, input {r}") for x, r in ((a, "A"), (b, "B"))]
+            if arms[0] == arms[1]:
+                raise ConfigError(f"--pair {a} {b}: compares {a!r} with itself; allowed: two different inputs")
+            for controller, map_ in arms:
+                stats["labels"]["controller"].setdefault(controller, controller)
+                stats["labels"]["map"].setdefault(map_, map_)
+            pid = f"{'_'.join(arms[0])}_vs_{'_'.join(arms[1])}"
+            given.append({"id": pid, "a": dict(zip(("controller", "map"), arms[0])),
+                          "b": dict(zip(("controller", "map"), arms[1])), "published_anova_p": None})
+        stats["pairs"] = given
     load_settings(cfg)
     return cfg
 
@@ -343,13 +370,20 @@ def compare_file(path: str | Path, cfg: Mapping[str, Any], unit: str = "rad") ->
     trials_of: dict[tuple, set] = {}  # (refinement, controller, map) -> its trials
     for r, tr, c, m in err:
         trials_of.setdefault((r, c, m), set()).add(tr)
-    for pair in settings.pairs:  # every pair's inputs before any pair's bootstrap
-        absent = [x for x in ((a.controller, a.map) for a in (pair.a, pair.b)) if x not in inputs]
-        if absent:
-            raise ConfigError(f"{path}: pair {pair.id!r} needs inputs {absent} (controller, map), which the file does not "
-                              f"have; it has {inputs}")
+    # every pair's inputs before any pair's bootstrap: a pair the file lacks an input of is left out
+    # and named under the table (a file of one experiment's rows need not hold every configured pair)
+    absent = {p.id: [x for x in ((a.controller, a.map) for a in (p.a, p.b)) if x not in inputs] for p in settings.pairs}
+    if all(absent.values()):
+        needs = "; ".join(f"{pid} needs {', '.join(f'{c}/{m}' for c, m in need)}" for pid, need in absent.items())
+        head = f"{path}: no pair (stats.pairs) has both its inputs in the file ({needs}). The file has "
+        if len(inputs) < 2:
+            raise ConfigError(f"{head}the one input {'/'.join(inputs[0])}; allowed: a file of two inputs per task or more")
+        raise ConfigError(f"{head}{', '.join(f'{c}/{m}' for c, m in inputs)}; allowed: compare two of them with --pair A B, "
+                          f"e.g. g2p compare {path} --pair {'/'.join(inputs[-1])} {'/'.join(inputs[0])}")
     rows = []
     for i, pair in enumerate(settings.pairs):
+        if absent[pair.id]:
+            continue
         need = [(a.controller, a.map) for a in (pair.a, pair.b)]
         done = 0
         for r in refinements:
@@ -376,7 +410,15 @@ def compare_file(path: str | Path, cfg: Mapping[str, Any], unit: str = "rad") ->
     rows_of = Counter((c, m) for _, _, c, m in err)
     unused = {x: rows_of[x] for x in inputs if x not in used}
     out = pa.Table.from_pylist(rows, schema=S.STATS_SCHEMA)
-    return out.replace_schema_metadata({UNUSED_KEY: json.dumps([[c, m, n] for (c, m), n in unused.items()])})
+    return out.replace_schema_metadata({UNUSED_KEY: json.dumps([[c, m, n] for (c, m), n in unused.items()]),
+                                        SKIPPED_KEY: json.dumps({k: v for k, v in absent.items() if v})})
+
+
+def _lower(row: Mapping[str, Any]) -> str:
+    """Which of the pair's inputs has the lower mean error: A, B, or "equal"."""
+    if row[S.MEAN_A] == row[S.MEAN_B]:
+        return "equal"
+    return "A" if row[S.MEAN_A] < row[S.MEAN_B] else "B"
 
 
 def format_comparison(table: pa.Table, cfg: Mapping[str, Any], unit: str = "rad") -> str:
@@ -395,7 +437,7 @@ def format_comparison(table: pa.Table, cfg: Mapping[str, Any], unit: str = "rad"
              *legend.values(),
              f"{'pair':<34} {ref_head}{'n':>5} {'unpaired':>8} {'mean A':>8} {'mean B':>8} "
              f"{'A - B [' + level + ' interval]':>28} {'test':<20} {'statistic':>10} {'p':>12} {'published p':>11}  "
-             "effect size"]
+             f"{'lower mean':<10}  effect size"]
     for r in rows:
         pub = published.get(r[S.PAIR_ID]) if r[S.TEST] == ANOVA and r[S.LAST_REFINEMENT] else None
         note = "" if r[S.OUTCOME] == OK else f"  ({r[S.OUTCOME]})"
@@ -404,7 +446,12 @@ def format_comparison(table: pa.Table, cfg: Mapping[str, Any], unit: str = "rad"
         ref = f"{r[S.REFINEMENT]:>4} " if per_ref else ""
         lines.append(f"{r[S.PAIR_ID]:<34} {ref}{r[S.N_PAIRS]:>5} {r[S.N_DROPPED]:>8} {mean_a:>8.4f} {mean_b:>8.4f} {diff:>28} "
                      f"{r[S.TEST]:<20} {r[S.STATISTIC]:>10.4g} {r[S.P_VALUE]:>11.4e}{'*' if r[S.SIGNIFICANT] else ' '} "
-                     f"{'' if pub is None else f'{pub:.4e}':>11}  {r[S.EFFECT_SIZE_NAME]} {r[S.EFFECT_SIZE]:.3f}{note}")
+                     f"{'' if pub is None else f'{pub:.4e}':>11}  {_lower(r):<10}  {r[S.EFFECT_SIZE_NAME]} "
+                     f"{r[S.EFFECT_SIZE]:.3f}{note}")
+    skipped = json.loads((table.schema.metadata or {}).get(SKIPPED_KEY.encode(), b"{}"))
+    for pid, need in skipped.items():
+        lines.append(f"not compared: pair {pid} (stats.pairs) needs {', '.join(f'{c}/{m}' for c, m in need)}, "
+                     "which the file does not have")
     unused = json.loads((table.schema.metadata or {}).get(UNUSED_KEY.encode(), b"[]"))
     if unused:  # a misspelt input, or one the configured pairs do not compare
         lines.append("left out, compared by no pair (stats.pairs): " + ", ".join(

@@ -277,10 +277,10 @@ def _error_vs_condition(metrics: pa.Table, x_of_value, xlabel: str, style: Style
         hit = [i for i, k in enumerate(n_out) if k and np.isfinite(ms[i, 0])]
         if hit:
             ax.plot(x[hit], ms[hit, 0], "x", color="0.2", ms=style.marker_size * 1.6, mew=style.line_width,
-                    ls="none", gid="extrapolation", label=f"k/n runs {extrapolation_key(mark_above)}")
+                    ls="none", gid="extrapolation", label=f"m/n: m of the point's n runs {extrapolation_key(mark_above)}")
             for i in hit:
-                ax.annotate(f"{n_out[i]}/{stats[i].n}", (x[i], ms[i, 0]), xytext=(0, -11), textcoords="offset points",
-                            ha="center", fontsize=style.font_size - 2)
+                ax.annotate(f"{n_out[i]}/{stats[i].n}", (x[i], ms[i, 0]), xytext=(6, -11), textcoords="offset points",
+                            ha="left", fontsize=style.font_size - 2)  # beside the error bar, not on it
     ol = errors(select(metrics, controller="open"))
     ol_mean, ol_sd = ol.mean_sd()
     color = style.color("open")

@@ -450,7 +450,8 @@ def gantry_contact(ctx: Context, p: Mapping[str, Any]) -> Outcome:
                 for v in _open_closed(table, S.FORWARD_TRAVEL))
     travel = _paired_check(ctx, "OL does not clear the ground: mean |travel| OL / CL", tol, tcl, "<=",
                            float(p["travel_ratio"]), stat=ratio_of_means, units="×",
-                           note=f"|travel| OL {_mean(tol.values[tol.ok]):.3g}, CL {_mean(tcl.values[tcl.ok]):.3g} m")
+                           note=f"|travel| (the chassis's x displacement over a run, either way) OL "
+                                f"{_mean(tol.values[tol.ok]):.3g}, CL {_mean(tcl.values[tcl.ok]):.3g} m")
     rec = _mean_check(ctx, "CL recovers: mean CL error", cl, "<=", float(p["recover_error"]))
     return Outcome(fail.estimate, fail.ci, "×", "mean OL / mean CL error on the gantry", [fail, travel, rec])
 
