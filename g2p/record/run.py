@@ -486,7 +486,7 @@ def _eye(center: np.ndarray, rc: Mapping[str, Any], legs: int, follow: str | Non
 
 # Plots whose legend is their key; the others say in their title which plot's colours they share,
 # so fewer legends lie over the data.
-_LEGENDS = {JOINTS[0], JOINTS[1], "activations", "chassis", "error by refinement", "loss"}
+_LEGENDS = {JOINTS[0], JOINTS[1], "activations", "velocity correction", "chassis", "error by refinement", "loss"}
 
 
 def _legend(plot: str) -> rrb.PlotLegend:
