@@ -217,7 +217,7 @@ class MapBank:
             raise corrupt(path, f"it cannot be read as safetensors ({type(exc).__name__}: {exc})") from exc
         missing = [a for a in _ARRAYS if a not in arrays]
         if missing:
-            raise ValueError(f"{path} is not a g2p map bank: missing arrays {missing}")
+            raise corrupt(path, f"it is not a g2p map bank: it lacks the arrays {missing} (has {sorted(arrays)})")
         if not isinstance(stored, dict):
             raise corrupt(path, f"it has no {DIGEST_KEY} array digests")
         for name, digest in _digests(arrays, meta_json).items():

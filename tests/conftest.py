@@ -88,14 +88,14 @@ def in_tmp_dir(tmp_path, monkeypatch):
 
 @pytest.fixture
 def learner_maps(trained_maps: MapBank, quick_cfg: dict, tmp_path):
-    """Map files of the trained maps, map k saved as learner k's main map of the quick config (the
-    seed key and study seed in its metadata, as train_map writes them: evaluate refuses a map
-    that is another learner's)."""
-    from g2p.experiments.spec import main_seed_key
+    """Map files of the trained maps, map k saved as learner k's main map of the quick config for
+    the published link inertia (its identity in its metadata, as train_map writes it: evaluate
+    refuses a map that is another learner's or plant's)."""
+    from g2p.experiments.spec import main_map_identity
 
     out = []
     for k in range(trained_maps.k):
         bank = trained_maps.select([k])
-        bank.meta = {**bank.meta, "seed_key": main_seed_key(quick_cfg, k), "seed": quick_cfg["seed"]}
+        bank.meta = {**bank.meta, **main_map_identity(quick_cfg, k, "published")}
         out.append(str(bank.save(tmp_path / f"map{k}.safetensors")))
     return out

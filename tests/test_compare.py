@@ -4,6 +4,7 @@ data, or another study's), checked against scipy directly; bad files are refused
 from __future__ import annotations
 
 import csv
+import re
 
 import numpy as np
 import pyarrow as pa
@@ -327,7 +328,8 @@ def test_what_a_researcher_hands_it_is_read_or_refused_by_name(cfg, tmp_path, ca
     at = raw.find(np.float64(t["error"][5].as_py()).tobytes())
     raw[at] ^= 0x01
     (tmp_path / "flip.parquet").write_bytes(bytes(raw))
-    with pytest.raises(ConfigError, match=r"flip.parquet: not a readable Parquet table: .*CRC checksum verification failed"):
+    with pytest.raises(ConfigError, match=r"flip.parquet: not a readable Parquet table \(damaged, or not Parquet\): "
+                                          r".*CRC checksum verification failed"):
         compare_file(tmp_path / "flip.parquet", cfg)
     # A misspelt input is compared by no pair: the printout names it and its rows.
     (tmp_path / "typo.csv").write_text(text + "3,closd,ol_map,0.2\n")
@@ -429,3 +431,65 @@ def test_a_pipeline_metrics_file_gives_the_statistics_stage_tests(cfg, tmp_path,
     (tmp_path / "bad.parquet").write_bytes(bytes(raw))
     with pytest.raises(ConfigError, match="bad.parquet"):
         compare_file(tmp_path / "bad.parquet", cfg)
+
+
+def test_a_table_written_from_a_metrics_file_and_damaged_footers(cfg, tmp_path, capsys):
+    """A table written from a metrics file (one refinement's rows: pyarrow keeps the footer's g2p
+    metadata, whose integrity record its rows no longer match) is read as a metrics table of its
+    own and said to be unverified, giving what the whole file gives at that refinement; a damaged
+    file, wherever the flipped byte is (footer included), is a one-line refusal, never a traceback
+    nor other numbers."""
+    import pyarrow.compute as pc
+    from test_stats import metrics_table, values
+
+    from g2p.artifacts import schema as S
+    from g2p.artifacts.parquet import write_table
+
+    table = metrics_table(values(n_trials=8, n_ref=3))
+    path = write_table(table, tmp_path / "switched_maps.parquet", {"g2p.config_hash": "x"})
+    whole = {(r[S.PAIR_ID], r[S.TEST]): r[S.P_VALUE] for r in compare_file(path, cfg).to_pylist() if r[S.REFINEMENT] == 3}
+    capsys.readouterr()
+    pq.write_table(pq.read_table(path).filter(pc.equal(pq.read_table(path)[S.REFINEMENT], 3)), tmp_path / "last.parquet")
+    last = compare_file(tmp_path / "last.parquet", cfg).to_pylist()
+    assert "carries the integrity record of the pipeline metrics file it was written from" in capsys.readouterr().err
+    assert {(r[S.PAIR_ID], r[S.TEST]): r[S.P_VALUE] for r in last} == pytest.approx(whole, rel=1e-12)
+    raw = path.read_bytes()
+    footer = len(raw) - int.from_bytes(raw[-8:-4], "little") - 8  # where the Parquet footer starts
+    for pos in [*range(footer, len(raw), max(1, (len(raw) - footer) // 150)), *range(4, footer, footer // 50)]:
+        for x in (0xFF, 0x01):
+            bad = bytearray(raw)
+            bad[pos] ^= x
+            (tmp_path / "bad.parquet").write_bytes(bytes(bad))
+            try:
+                got = compare_file(tmp_path / "bad.parquet", cfg)
+            except ConfigError as exc:
+                assert "bad.parquet" in str(exc) and "\n" not in str(exc).strip(), exc
+                continue
+            got = {(r[S.PAIR_ID], r[S.REFINEMENT], r[S.TEST]): r[S.P_VALUE] for r in got.to_pylist()}
+            want = {(r[S.PAIR_ID], r[S.REFINEMENT], r[S.TEST]): r[S.P_VALUE] for r in compare_file(path, cfg).to_pylist()}
+            assert got == pytest.approx(want, rel=1e-12, nan_ok=True), pos  # read at all: the same numbers
+
+
+def test_a_pair_without_the_files_last_refinement_says_so(cfg, tmp_path, capsys):
+    rng = np.random.default_rng(0)
+    rows = [["refinement", "trial", "controller", "map", "error"]]
+    rows += [[r, t, c, m, float(rng.uniform(0.05, 0.3))] for r in (0, 1) for t in range(6) for c, m, _ in ROWS
+             if not (r == 1 and c == "closed")]
+    with open(tmp_path / "e.csv", "w", newline="") as f:
+        csv.writer(f).writerows(rows)
+    assert cli_main(["compare", str(tmp_path / "e.csv"), "stats.n_boot=200"]) == 0
+    out = capsys.readouterr().out
+    assert ("pair closed_loop_cl_map_vs_ol_map: no task has both its inputs at refinement 1, the file's last, so its "
+            "last-refinement tests (and the published p beside them) are not computed; its last compared refinement "
+            "is 0") in out, out
+    assert "pair open_loop_ol_map_vs_cl_map: no task" not in out
+
+
+@pytest.mark.parametrize("text, said", [
+    ("trial;open/ol_map;closed/cl_map\n0;0.1;0.2\n", "its header 'trial;open/ol_map;closed/cl_map' is one column with semicolons"),
+    ("trial\topen/ol_map\n0\t0.1\n", r"its header 'trial\topen/ol_map' is one column with tabs"),
+])
+def test_another_separator_is_named(cfg, tmp_path, text, said):
+    (tmp_path / "e.csv").write_text(text)
+    with pytest.raises(ConfigError, match=re.escape(said)):
+        compare_file(tmp_path / "e.csv", cfg)

@@ -405,13 +405,13 @@ def test_an_evaluate_job_flags_a_run_past_the_joint_range_and_its_metrics_count_
     marked diverged in its log and metrics row, not left for the metrics stage to refuse the
     whole log as damaged (the job once passed no margin)."""
     from g2p.experiments.evaluate import run_evaluate
-    from g2p.experiments.spec import main_seed_key
+    from g2p.experiments.spec import link_inertia, main_map_identity
 
     bank = init_maps(1, [np.random.default_rng(0)], cfg["map"]["hidden"])
     for a in ("W1", "b1", "W2", "b2"):
         getattr(bank, a)[:] = 0.0
     bank.b2[0] = [1.0, 0.0, 0.0]  # muscle 0 fully on: the knee flexes onto its (soft) limit and a little past
-    bank.meta = {"seed_key": main_seed_key(cfg, 0), "seed": cfg["seed"]}
+    bank.meta = main_map_identity(cfg, 0, link_inertia(cfg, "cyclical"))
     path = bank.save(tmp_path / "map0.safetensors")
     cfg["plant"]["joint_range_margin"] = 0.0
     out = run_evaluate(cfg, "cyclical", [0], [0], [str(path)], tmp_path / "runs.parquet")

@@ -10,6 +10,7 @@ import pytest
 import torch
 
 from g2p import training
+from g2p.artifacts.parquet import CorruptArtifactError
 from g2p.inverse_map import MapBank, init_maps
 from g2p.kernel import KERNELS
 from g2p.training import columns_dataset, train
@@ -362,7 +363,9 @@ def test_load_rejects_a_file_without_the_arrays(tmp_path):
     from safetensors.numpy import save_file
 
     save_file({"W1": np.zeros((1, 6, H))}, str(tmp_path / "bad.safetensors"))
-    with pytest.raises(ValueError, match=r"not a g2p map bank: missing arrays \['b1', 'W2'"):
+    # a damaged artifact (a flipped byte in an array's name does this), with the rebuild hint
+    with pytest.raises(CorruptArtifactError, match=r"bad.safetensors: it is not a g2p map bank: it lacks the arrays "
+                                                   r"\['b1', 'W2'.*\(has \['W1'\]\)\. The file is damaged"):
         MapBank.load(tmp_path / "bad.safetensors")
 
 

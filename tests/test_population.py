@@ -11,6 +11,7 @@ from g2p.artifacts import schema as S
 from g2p.artifacts.parquet import CorruptArtifactError, read_table
 from g2p.experiments import spec
 from g2p.experiments.evaluate import run_evaluate
+from g2p.inverse_map import MapBank
 
 
 def test_a_learner_runs_the_same_whatever_else_runs(cfg, learner_maps, tmp_path, in_tmp_dir):
@@ -36,10 +37,41 @@ def test_a_learner_runs_the_same_whatever_else_runs(cfg, learner_maps, tmp_path,
 def test_a_map_of_another_learner_is_refused(cfg, learner_maps, tmp_path, in_tmp_dir):
     """Learner 0's and 1's map files swapped: the run would be labelled learner 0 with learner 1's map."""
     paths = learner_maps
-    with pytest.raises(CorruptArtifactError, match=r"map1.safetensors: it holds the map of seed key 1, study seed "
-                                                   r"2019, where learner 0 needs seed key 0, seed 2019"):
+    with pytest.raises(CorruptArtifactError, match=r"map1.safetensors: it holds the map of seed_key 1, seed 2019, "
+                                                   r"link_inertia published, babbling_duration 60.0, where learner 0 "
+                                                   r"needs seed_key 0 \(a map of another learner"):
         run_evaluate(cfg, "cyclical", [0, 1], [0], paths[::-1], tmp_path / "x.parquet")
     assert not (tmp_path / "x.parquet").exists()
+
+
+@pytest.mark.parametrize("key, value, needed", [("link_inertia", "exact", "link_inertia published"),
+                                                ("babbling_duration", 30.0, "babbling_duration 60.0"),
+                                                ("seed", 7, "seed 2019"), ("link_inertia", None, "link_inertia published")])
+def test_a_map_of_another_plant_or_babbling_is_refused(cfg, learner_maps, tmp_path, in_tmp_dir, key, value, needed):
+    """A map learnt from the babbling of the other link inertia (data/maps/exact/ copied over
+    data/maps/published/), of another duration or study, or one that records none of it, is refused
+    by the evaluate job before any run, naming what it holds and what was needed."""
+    bank = MapBank.load(learner_maps[0])
+    bank.meta = {**bank.meta, key: value}
+    path = bank.save(tmp_path / "other.safetensors")
+    with pytest.raises(CorruptArtifactError, match=rf"other.safetensors: it holds the map of .*{key} {value}.*, where "
+                                                   rf"learner 0 needs {needed} \(a map of another learner, study or plant\)"):
+        run_evaluate(cfg, "cyclical", [0], [0], [str(path)], tmp_path / "x.parquet")
+    assert not (tmp_path / "x.parquet").exists()
+
+
+def test_train_map_refuses_another_learners_babbling_and_records_what_it_learnt_from(cfg, tmp_path, in_tmp_dir):
+    from g2p.experiments.maps import run_babble, run_train_maps
+
+    cfg["map"]["max_epochs"] = 2
+    b = run_babble(cfg, 10.0, 3, "exact", tmp_path / "b3.parquet")
+    with pytest.raises(CorruptArtifactError, match=r"b3.parquet: it holds the babbling of seed key 3, study seed 2019, "
+                                                   r"where this map needs seed key 4"):
+        run_train_maps(cfg, [b], [4], [tmp_path / "m.safetensors"])
+    (m,) = run_train_maps(cfg, [b], [3], [tmp_path / "m.safetensors"])
+    meta = MapBank.load(m).meta
+    assert {k: meta[k] for k in ("seed_key", "seed", "link_inertia", "babbling_duration")} == {
+        "seed_key": 3, "seed": 2019, "link_inertia": "exact", "babbling_duration": 10.0}
 
 
 def test_shards_cover_learners_by_trials_once(cfg):

@@ -362,6 +362,12 @@ def test_degenerate_inputs_give_outcomes_not_crashes(settings):
     assert same["anova_f_oneway"][S.OUTCOME] == st.OK
     assert same["anova_f_oneway"][S.STATISTIC] == pytest.approx(0.0) and same["anova_f_oneway"][S.P_VALUE] == pytest.approx(1.0)
     assert (same["paired_t"][S.CI_LOW], same["paired_t"][S.CI_HIGH]) == (0.0, 0.0)
+    # exactly, where scipy's sums of squares leave a residue of either sign (p = NaN on some draws)
+    draws = [np.random.default_rng(s).uniform(0, 1, 50) for s in range(40)]
+    assert any(math.isnan(sps.f_oneway(x, x.copy()).pvalue) for x in draws)
+    for x in draws:
+        r = compare(x, x.copy(), settings)["anova_f_oneway"]
+        assert (r[S.STATISTIC], r[S.P_VALUE], r[S.EFFECT_SIZE], r[S.OUTCOME]) == (0.0, 1.0, 0.0, st.OK)
     shifted = compare([0.1, 0.2, 0.3], [0.0, 0.1, 0.2], settings)
     assert shifted["paired_t"][S.OUTCOME] == st.CONSTANT_DIFF and math.isnan(shifted["paired_t"][S.EFFECT_SIZE])
     flat = compare([0.2, 0.2, 0.2], [0.1, 0.1, 0.1], settings)

@@ -55,6 +55,7 @@ NOT_READ = ("experiment", "metric")
 READ = tuple(k for k in STATS_KEYS if k not in NOT_READ)
 UNUSED_KEY = "g2p.unused_inputs"  # compare_file's table: the file's inputs no pair compares, with their row counts
 SKIPPED_KEY = "g2p.skipped_pairs"  # and the configured pairs it could not compare, with the inputs the file lacks
+NOTES_KEY = "g2p.compare_notes"  # and what else the printout says under the table (a pair without the last refinement)
 MAX_ERROR = 2 * math.pi  # rad: no joint-angle RMSE exceeds a full turn (a larger value is degrees, or not an error)
 UNITS = {"rad": 1.0, "deg": math.pi / 180}  # rad per unit of a file's errors
 
@@ -97,13 +98,19 @@ def _read(path: Path) -> pa.Table:
             raise ConfigError(f"{path}: not a readable CSV table: {exc}") from None
         except UnicodeDecodeError:
             raise ConfigError(f"{path}: not UTF-8 text; allowed: a UTF-8 CSV table") from None
+        sep = [name for d, name in ((";", "semicolons"), ("\t", "tabs"), ("|", "bars"))
+               if table.num_columns == 1 and d in table.column_names[0]]
+        if sep:  # one column whose name holds another separator: a spreadsheet's export in another locale
+            raise ConfigError(f"{path}: its header {table.column_names[0]!r} is one column with {sep[0]} in it; allowed: "
+                              f"a CSV with commas between columns (and points as decimal marks)")
     elif path.suffix.lower() == ".parquet":
         import pyarrow.parquet as pq
 
         try:
             table = pq.read_table(path, page_checksum_verification=True)  # a file written with checksums is checked
-        except (pa.ArrowInvalid, OSError) as exc:
-            raise ConfigError(f"{path}: not a readable Parquet table: {exc}") from None
+        except (pa.ArrowException, OSError, UnicodeDecodeError, ValueError) as exc:  # a damaged file: any of them
+            raise ConfigError(f"{path}: not a readable Parquet table (damaged, or not Parquet): "
+                              f"{type(exc).__name__}: {' '.join(str(exc).split())}") from None
     else:
         raise ConfigError(f"{path}: suffix {path.suffix!r}; allowed: .csv or .parquet")
     try:
@@ -200,7 +207,7 @@ def _is_pipeline_metrics(path: Path) -> bool:
 
     try:
         schema = pq.read_schema(path)
-    except (pa.ArrowInvalid, OSError):
+    except (pa.ArrowException, OSError, UnicodeDecodeError, ValueError):  # not a readable footer: `_read` says so
         return False
     return (INTEGRITY_KEY.encode() in (schema.metadata or {})
             and {S.EXPERIMENT, S.CONDITION, S.DIVERGED, S.ERROR, S.TRIAL, S.CONTROLLER, S.MAP} <= set(schema.names))
@@ -211,13 +218,27 @@ def _from_pipeline_metrics(path: Path) -> pa.Table:
     column, every refinement, a diverged run left out (its task is then unpaired in that comparison,
     as the stage drops it). One error per task and input: a file of several learners per task or
     several conditions is refused (the stage's own report covers those: reports/stats.md, report.md)."""
-    from g2p.analysis.tables import read_metrics
-    from g2p.artifacts.parquet import CorruptArtifactError
+    from g2p.analysis.tables import checked_metrics, read_metrics
+    from g2p.artifacts.parquet import INTEGRITY_MISMATCH, CorruptArtifactError, rebuild_command
+
+    def refused(exc: CorruptArtifactError) -> ConfigError:  # a bad FILE, as every other one compare refuses
+        return ConfigError(f"{path}: {exc.what}. The file is damaged: if it is a pipeline run's own, rebuild it with "
+                           f"{rebuild_command(path)}; if not, write it again from what it was made from")
 
     try:
         t = read_metrics(path)  # verified: checksums, integrity record, the metrics columns
-    except CorruptArtifactError as exc:  # a bad FILE, as every other one compare refuses
-        raise ConfigError(str(exc)) from None
+    except CorruptArtifactError as exc:
+        if exc.what != INTEGRITY_MISMATCH:
+            raise refused(exc) from None
+        # Its pages are sound but its rows are not the record's: a table written from a metrics file
+        # (pyarrow keeps the footer's metadata), e.g. one refinement's rows. Read as a table of its own.
+        try:
+            t = checked_metrics(_read(path), path)
+        except CorruptArtifactError as bad:
+            raise refused(bad) from None
+        print(f"compare: {path} carries the integrity record of the pipeline metrics file it was written from, which "
+              f"its rows no longer match (a filtered or edited copy): read as a metrics table of its own, unverified",
+              file=sys.stderr)
     experiments = ", ".join(repr(e) for e in sorted(set(t[S.EXPERIMENT].to_pylist())))
     conditions = sorted(set(t[S.CONDITION].to_pylist()))
     if len(conditions) > 1:
@@ -290,7 +311,7 @@ def read_errors(path: str | Path, unit: str = "rad") -> pa.Table:
                           "(leave out a run that diverged: an empty cell in the wide layout)")
     bad = np.flatnonzero((err < 0) | (err > MAX_ERROR / scale))
     if bad.size:
-        other = "" if unit == "deg" else " (errors in degrees: --unit deg)"
+        other = "" if unit == "deg" or err[bad[0]] < 0 else " (errors in degrees: --unit deg)"
         raise ConfigError(f"{path}: error is {err[bad[0]]} at {at(bad[0])}; allowed: a tracking error "
                           f"(an RMSE of joint angles) in {unit}, 0..{MAX_ERROR / scale:.4g}{other}")
     if scale != 1.0:
@@ -380,7 +401,8 @@ def compare_file(path: str | Path, cfg: Mapping[str, Any], unit: str = "rad") ->
             raise ConfigError(f"{head}the one input {'/'.join(inputs[0])}; allowed: a file of two inputs per task or more")
         raise ConfigError(f"{head}{', '.join(f'{c}/{m}' for c, m in inputs)}; allowed: compare two of them with --pair A B, "
                           f"e.g. g2p compare {path} --pair {'/'.join(inputs[-1])} {'/'.join(inputs[0])}")
-    rows = []
+    rows: list[dict] = []
+    notes: list[str] = []
     for i, pair in enumerate(settings.pairs):
         if absent[pair.id]:
             continue
@@ -406,12 +428,17 @@ def compare_file(path: str | Path, cfg: Mapping[str, Any], unit: str = "rad") ->
         if not done:
             raise ConfigError(f"{path}: pair {pair.id!r}: no trial has an error under both {need[0]} and {need[1]}"
                               + (" at the same refinement" if len(refinements) > 1 else ""))
+        if rows[-1][S.REFINEMENT] != refinements[-1]:
+            notes.append(f"pair {pair.id}: no task has both its inputs at refinement {refinements[-1]}, the file's last, "
+                         f"so its last-refinement tests (and the published p beside them) are not computed; its last "
+                         f"compared refinement is {rows[-1][S.REFINEMENT]}")
     used = {(a.controller, a.map) for p in settings.pairs for a in (p.a, p.b)}
     rows_of = Counter((c, m) for _, _, c, m in err)
     unused = {x: rows_of[x] for x in inputs if x not in used}
     out = pa.Table.from_pylist(rows, schema=S.STATS_SCHEMA)
     return out.replace_schema_metadata({UNUSED_KEY: json.dumps([[c, m, n] for (c, m), n in unused.items()]),
-                                        SKIPPED_KEY: json.dumps({k: v for k, v in absent.items() if v})})
+                                        SKIPPED_KEY: json.dumps({k: v for k, v in absent.items() if v}),
+                                        NOTES_KEY: json.dumps(notes)})
 
 
 def _lower(row: Mapping[str, Any]) -> str:
@@ -448,6 +475,7 @@ def format_comparison(table: pa.Table, cfg: Mapping[str, Any], unit: str = "rad"
                      f"{r[S.TEST]:<20} {r[S.STATISTIC]:>10.4g} {r[S.P_VALUE]:>11.4e}{'*' if r[S.SIGNIFICANT] else ' '} "
                      f"{'' if pub is None else f'{pub:.4e}':>11}  {_lower(r):<10}  {r[S.EFFECT_SIZE_NAME]} "
                      f"{r[S.EFFECT_SIZE]:.3f}{note}")
+    lines += json.loads((table.schema.metadata or {}).get(NOTES_KEY.encode(), b"[]"))
     skipped = json.loads((table.schema.metadata or {}).get(SKIPPED_KEY.encode(), b"{}"))
     for pid, need in skipped.items():
         lines.append(f"not compared: pair {pid} (stats.pairs) needs {', '.join(f'{c}/{m}' for c, m in need)}, "

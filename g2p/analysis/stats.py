@@ -98,6 +98,11 @@ def _anova(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float, str]:
         return math.nan, math.nan, math.nan, TOO_FEW
     if np.ptp(a) == 0 and np.ptp(b) == 0:
         return math.nan, math.nan, math.nan, ZERO_WITHIN
+    if np.array_equal(np.sort(a), np.sort(b)):
+        # The same values in both groups (two maps not yet refined apart): no variance between them,
+        # F = 0 and p = 1 exactly, where scipy's sums of squares leave a rounding residue of either
+        # sign (F = -8e-32 gave p = NaN).
+        return 0.0, 1.0, 0.0, OK
     res = sps.f_oneway(a, b)
     grand = np.concatenate([a, b]).mean()
     ss_between = a.size * ((a.mean() - grand) ** 2 + (b.mean() - grand) ** 2)

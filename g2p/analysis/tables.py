@@ -222,7 +222,11 @@ def read_metrics(path: str | Path, name: str | None = None) -> pa.Table:
     (CorruptArtifactError naming the file) when it is not one: columns of METRICS_SCHEMA, runs of
     experiment `name` only (if given), and a finite error in every run not marked diverged (a NaN
     there would be dropped from a mean without being counted)."""
-    table = read_table(path)
+    return checked_metrics(read_table(path), path, name)
+
+
+def checked_metrics(table: pa.Table, path: str | Path, name: str | None = None) -> pa.Table:
+    """`read_metrics`'s checks of a metrics table read from `path` (its columns, experiment and errors)."""
     lacking = [f.name for f in S.METRICS_SCHEMA if f.name not in table.column_names and f.name != S.LEARNER]
     if lacking:
         raise corrupt(path, f"it lacks the metrics columns {lacking} (is it a metrics file? columns: "

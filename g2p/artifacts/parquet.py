@@ -87,6 +87,10 @@ class CorruptArtifactError(ValueError):
     """An artifact that fails its integrity checks (the message names the file)."""
 
 
+# What `read_table` says of a file whose schema, g2p metadata or row count are not its record's.
+INTEGRITY_MISMATCH = "its schema, metadata or row count differ from its integrity record"
+
+
 def rebuild_command(target: str | Path) -> str:
     """How the pipeline makes `target` (a file or a rule) again, with everything computed from it."""
     return (f"`snakemake --cores all all --forcerun {target}` with the run's own --config overrides, if it had any "
@@ -99,6 +103,7 @@ def corrupt(path: str | Path, what: str, remedy: str | None = None) -> CorruptAr
     (`remedy`; by default the pipeline's --forcerun)."""
     remedy = remedy or (f"The file is damaged (or was not written by this version of g2p): rebuild it and everything "
                         f"computed from it with {rebuild_command(path)}")
+    what = " ".join(str(what).split())  # one line: a library's message (thrift's, say) may hold line breaks
     exc = CorruptArtifactError(f"{path}: {what}. {remedy}")
     exc.what = what  # what is wrong, without the file and the remedy
     return exc
@@ -198,7 +203,7 @@ def _open_verified(path: str | Path) -> tuple[pq.ParquetFile, dict[str, str], in
     if record is None:
         raise corrupt(path, f"it has no {INTEGRITY_KEY} record")
     if record != _integrity(schema, meta, rows) or group_rows != rows:
-        raise corrupt(path, "its schema, metadata or row count differ from its integrity record")
+        raise corrupt(path, INTEGRITY_MISMATCH)
     return pf, meta, rows
 
 

@@ -162,18 +162,20 @@ def shared_sources(cfg: dict, name: str, runs: Sequence[RunSpec], sources: dict[
     return shared, sorted(diverged)
 
 
-def learner_map(cfg: dict, learner: int, path: str | Path) -> MapBank:
+def learner_map(cfg: dict, learner: int, path: str | Path, inertia: str) -> MapBank:
     """Learner `learner`'s main map from `path`, refused (CorruptArtifactError naming the file) when
-    the file says it is another learner's: a map trained under another seed key or study seed."""
-    from g2p.experiments.spec import main_seed_key
+    the file says it is another's: a map trained under another seed key or study seed, or from the
+    babbling of another plant's link inertia or of another duration."""
+    from g2p.experiments.spec import main_map_identity
 
     bank = MapBank.load(path)
-    want = {"seed_key": main_seed_key(cfg, learner), "seed": cfg["seed"]}
+    want = main_map_identity(cfg, learner, inertia)
     have = {k: bank.meta.get(k) for k in want}
     if have != want:
-        raise corrupt(path, f"it holds the map of seed key {have['seed_key']}, study seed {have['seed']}, where "
-                            f"learner {learner} needs seed key {want['seed_key']}, seed {want['seed']} (a map of "
-                            f"another learner or study)")
+        said = ", ".join(f"{k} {have[k]}" for k in want)
+        needed = ", ".join(f"{k} {want[k]}" for k in want if have[k] != want[k])
+        raise corrupt(path, f"it holds the map of {said}, where learner {learner} needs {needed} (a map of another "
+                            f"learner, study or plant)")
     return bank
 
 
@@ -189,9 +191,10 @@ def run_evaluate(cfg: dict, name: str, shard_learners: Sequence[int], trials: Se
     every = list(experiment_runs(cfg, name, trials, learner_ids=shard_learners))
     runs = computed(cfg, name, every)
     shared, shared_diverged = shared_sources(cfg, name, every, sources or {})
-    maps = MapBank.concat([learner_map(cfg, int(m), p) for m, p in zip(shard_learners, map_paths)])
+    inertia = link_inertia(cfg, name)
+    maps = MapBank.concat([learner_map(cfg, int(m), p, inertia) for m, p in zip(shard_learners, map_paths)])
     slot = {int(m): i for i, m in enumerate(shard_learners)}
-    plant = plant_cfg(cfg, link_inertia(cfg, name))
+    plant = plant_cfg(cfg, inertia)
     prog = Progress(f"evaluate {name} learners {list(shard_learners)} trials {trials[0]}..{trials[-1]} ({len(runs)} runs)")
     result = simulate(to_trials(cfg, runs, [slot[r.learner] for r in runs], plant), maps,
                       **simulation_options(cfg), progress=prog) if runs else None

@@ -9,7 +9,7 @@ import numpy as np
 import pyarrow as pa
 
 from g2p.artifacts import schema as S
-from g2p.artifacts.parquet import provenance, read_table, write_table
+from g2p.artifacts.parquet import corrupt, provenance, read_meta, read_table, write_table
 from g2p.babbling import BabblingData, babble
 from g2p.config import config_hash
 from g2p.experiments.spec import plant_cfg
@@ -32,6 +32,23 @@ def read_babbling(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     t = read_table(path)
     return (np.column_stack([t[c].to_numpy() for c in S.KINEMATICS]),
             np.column_stack([t[c].to_numpy() for c in S.ACT]))
+
+
+def _babbling_identity(cfg: dict, path: str | Path, seed_key: int) -> dict:
+    """What a map learns from, as its babbling file records it (its plant's link inertia and the
+    babbling duration, carried into the map's metadata for `evaluate.learner_map` to check); a
+    file of another learner or study is refused."""
+    meta = read_meta(path)
+    try:
+        have = {"seed_key": int(meta["g2p.seed_key"]), "seed": int(meta["g2p.seed"])}
+        identity = {"link_inertia": str(meta["g2p.link_inertia"]), "babbling_duration": float(meta["g2p.duration"])}
+    except (KeyError, ValueError) as exc:
+        raise corrupt(path, f"its metadata lacks what made it ({exc})") from exc
+    want = {"seed_key": int(seed_key), "seed": int(cfg["seed"])}
+    if have != want:
+        raise corrupt(path, f"it holds the babbling of seed key {have['seed_key']}, study seed {have['seed']}, where this "
+                            f"map needs seed key {want['seed_key']}, seed {want['seed']} (another learner's or study's)")
+    return identity
 
 
 def run_babble(cfg: dict, duration: float, seed_key: int, inertia: str, out: str | Path) -> Path:
@@ -60,6 +77,7 @@ def run_train_maps(cfg: dict, babbling_paths: Sequence[str | Path], seed_keys: S
         raise ValueError(f"train_maps: {len(babbling_paths)} babbling files, {len(seed_keys)} seed keys and "
                          f"{len(outs)} outputs; give one of each per map, at least one")
     data = [read_babbling(p) for p in babbling_paths]
+    babbled = [_babbling_identity(cfg, p, k) for p, k in zip(babbling_paths, seed_keys)]
     prog = Progress(f"train_map {', '.join(Path(o).name for o in outs)}")
     maps = init_maps(len(outs), [cfg_rng(cfg, "main_init", k) for k in seed_keys], cfg["map"]["hidden"],
                      cfg["map"]["dtype"])
@@ -68,7 +86,7 @@ def run_train_maps(cfg: dict, babbling_paths: Sequence[str | Path], seed_keys: S
     for i, (k, out, (x, _)) in enumerate(zip(seed_keys, outs, data)):
         prog.note(f"{Path(out).name}: {res.epochs[i]} epochs, final loss {res.loss_curves[i][-1]:.6f}")
         one = res.maps.select([i])
-        one.meta = {"config_hash": config_hash(cfg), "seed": cfg["seed"], "seed_key": int(k),
+        one.meta = {"config_hash": config_hash(cfg), "seed": cfg["seed"], "seed_key": int(k), **babbled[i],
                     "samples": int(x.shape[0]), "loss_curve": res.loss_curves[i].tolist()}
         written.append(one.save(out))
     return written

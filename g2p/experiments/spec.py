@@ -121,6 +121,13 @@ def main_babbling_path(cfg: dict, learner: int, inertia: str) -> str:
     return paths.babbling(float(cfg["main_map"]["babbling_duration"]), main_seed_key(cfg, learner), inertia)
 
 
+def main_map_identity(cfg: dict, learner: int, inertia: str) -> dict:
+    """What learner `learner`'s main map for plants of link inertia `inertia` is, as its metadata
+    says (train_map writes it, from the babbling file it learnt from; evaluate checks it)."""
+    return {"seed_key": main_seed_key(cfg, learner), "seed": cfg["seed"], "link_inertia": inertia,
+            "babbling_duration": float(cfg["main_map"]["babbling_duration"])}
+
+
 def main_map_path(cfg: dict, learner: int, inertia: str) -> str:
     return paths.inverse_map(float(cfg["main_map"]["babbling_duration"]), main_seed_key(cfg, learner), inertia)
 
