@@ -255,7 +255,8 @@ def _compose(overrides: list[str], conf_dir: Path) -> DictConfig:
                 except Exception:
                     return None
 
-            raise _unknown_key(exc, task_of) or ConfigError(f"cannot apply overrides {rest}: {exc}") from exc
+            said = " ".join(str(exc).split())  # one line: Hydra's parse errors add a line of its docs' address
+            raise _unknown_key(exc, task_of) or ConfigError(f"cannot apply overrides {rest}: {said}") from exc
     return cfg
 
 
