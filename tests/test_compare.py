@@ -493,3 +493,12 @@ def test_another_separator_is_named(cfg, tmp_path, text, said):
     (tmp_path / "e.csv").write_text(text)
     with pytest.raises(ConfigError, match=re.escape(said)):
         compare_file(tmp_path / "e.csv", cfg)
+
+
+def test_a_parquet_file_with_a_column_twice_is_named(cfg, tmp_path):
+    t = pa.Table.from_arrays([pa.array([0, 1]), pa.array([0.1, 0.2]), pa.array([0.1, 0.3])],
+                             names=["trial", "open/ol_map", "open/ol_map"])
+    pq.write_table(t, tmp_path / "dup.parquet")
+    with pytest.raises(ConfigError, match=r"dup.parquet: columns \['open/ol_map'\] appear more than once; allowed: each "
+                                          r"column once$"):
+        compare_file(tmp_path / "dup.parquet", cfg)

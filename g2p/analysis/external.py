@@ -106,11 +106,16 @@ def _read(path: Path) -> pa.Table:
     elif path.suffix.lower() == ".parquet":
         import pyarrow.parquet as pq
 
+        damaged = (pa.ArrowException, OSError, UnicodeDecodeError, ValueError)  # what a damaged file raises
         try:
-            table = pq.read_table(path, page_checksum_verification=True)  # a file written with checksums is checked
-        except (pa.ArrowException, OSError, UnicodeDecodeError, ValueError) as exc:  # a damaged file: any of them
+            names = pq.read_schema(path).names
+            twice = sorted({c for c in names if names.count(c) > 1})  # pyarrow's reader would name its internals
+            table = None if twice else pq.read_table(path, page_checksum_verification=True)  # checksums checked
+        except damaged as exc:
             raise ConfigError(f"{path}: not a readable Parquet table (damaged, or not Parquet): "
                               f"{type(exc).__name__}: {' '.join(str(exc).split())}") from None
+        if twice:
+            raise ConfigError(f"{path}: columns {twice} appear more than once; allowed: each column once")
     else:
         raise ConfigError(f"{path}: suffix {path.suffix!r}; allowed: .csv or .parquet")
     try:
