@@ -30,7 +30,7 @@ from mujoco import rollout
 
 from g2p import config, tasks
 from g2p.babbling import babble
-from g2p.experiments.spec import link_inertia, main_seed_key, plant_cfg, simulation_options, task_params
+from g2p.experiments.spec import link_inertia, main_map_identity, plant_cfg, simulation_options, task_params
 from g2p.inverse_map import N_IN, N_OUT, init_maps
 from g2p.kernel import KERNELS, KernelUnavailable
 from g2p.kernel import load as kernel_load
@@ -174,19 +174,22 @@ def run_bench(overrides: list[str] | None = None) -> dict:
     bc, b, m = cfg["bench"], cfg["babbling"], cfg["map"]
     torch.set_num_threads(int(cfg["pipeline"]["torch_threads"]))  # as a pipeline job runs
     # the babbling on the pipeline's babbling plant, the closed loops on the benchmarked experiment's
-    bleg = Leg.load(b["plant"], cfg["plant"])
-    leg = Leg.load(cfg["experiment"][name]["plant"], plant_cfg(cfg, link_inertia(cfg, name)))
+    inertia = link_inertia(cfg, name)
+    bleg = Leg.load(b["plant"], plant_cfg(cfg, inertia))
+    leg = Leg.load(cfg["experiment"][name]["plant"], plant_cfg(cfg, inertia))
     data = babble(bleg, cfg_rng(cfg, "bench", 0), duration=float(bc["babbling_duration"]),
                   switch_probability=b["switch_probability"], initial_level=b["initial_level"],
                   drop_samples=b["drop_samples"])
     maps = train(init_maps(1, [cfg_rng(cfg, "bench", 1)], m["hidden"], m["dtype"]), [(data.kinematics, data.activations)],
                  [cfg_rng(cfg, "bench", 2)], m).maps
-    # run_evaluate runs it as learner 0, whose map file names its seed key and study seed
-    maps.meta = {"bench": True, "seed_key": main_seed_key(cfg, 0), "seed": cfg["seed"]}
+    # run_evaluate runs it as learner 0 of a study whose main maps babble bench.babbling_duration s,
+    # and checks the map file says so (seed key, study seed, link inertia, babbling duration)
+    ecfg = {**cfg, "main_map": {**cfg["main_map"], "babbling_duration": float(bc["babbling_duration"])}}
+    maps.meta = {"bench": True, **main_map_identity(ecfg, 0, inertia)}
     out: dict = {}
     _lockstep(cfg, bc, name, leg, maps, cfg_rng(cfg, "bench", 3), out)
     _training(cfg, bc, data, cfg_rng(cfg, "bench", 4), out)
-    _evaluation(cfg, bc, name, maps, out)
+    _evaluation(ecfg, bc, name, maps, out)
     return out
 
 
