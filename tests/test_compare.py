@@ -126,7 +126,8 @@ def test_a_pair_the_file_lacks_is_named_and_any_two_inputs_compare_with_pair(tmp
     assert f"{sps.ttest_rel(closed, opened).pvalue:.4e}" in t and t.split()[-3] == "A", t  # lower mean: A (closed)
     for bad, said in ((["closed/main", "closed/main"], "compares 'closed/main' with itself"),
                       (["closed", "open/main"], "--pair 1, input A: 'closed' is not an input; allowed: controller/map"),
-                      (["closed/main", "closd/main"], "closed_main_vs_closd_main needs closd/main")):
+                      (["closed/main", "closd/main"], "closed_main_vs_closd_main needs closd/main"),
+                      (["closed/main", "open/main", "--pair", "closed/main", "open/main"], "is given twice")):
         assert cli_main(["compare", str(path), "--pair", *bad]) == 2
         assert said in capsys.readouterr().err
     # a configured pair whose inputs the file lacks is left out and named; the other is compared

@@ -332,7 +332,7 @@ def read_errors(path: str | Path, unit: str = "rad") -> pa.Table:
     return t
 
 
-def parse_input(text: str, what: str) -> tuple[str, str]:
+def _parse_input(text: str, what: str) -> tuple[str, str]:
     """A `--pair` input, `controller/map` as the wide layout names a column (e.g. closed/main)."""
     controller, sep, map_ = str(text).strip().partition("/")
     if not sep or not controller.strip() or not map_.strip() or "/" in map_:
@@ -370,13 +370,15 @@ def compare_config(overrides: Sequence[str] = (), pairs: Sequence[Sequence[str]]
         stats = cfg["stats"]
         given = []
         for i, (a, b) in enumerate(pairs):
-            arms = [parse_input(x, f"--pair {i + 1}, input {r}") for x, r in ((a, "A"), (b, "B"))]
+            arms = [_parse_input(x, f"--pair {i + 1}, input {r}") for x, r in ((a, "A"), (b, "B"))]
             if arms[0] == arms[1]:
                 raise ConfigError(f"--pair {a} {b}: compares {a!r} with itself; allowed: two different inputs")
             for controller, map_ in arms:
                 stats["labels"]["controller"].setdefault(controller, controller)
                 stats["labels"]["map"].setdefault(map_, map_)
             pid = f"{'_'.join(arms[0])}_vs_{'_'.join(arms[1])}"
+            if any(g["id"] == pid for g in given):
+                raise ConfigError(f"--pair {a} {b}: is given twice; allowed: each pair once")
             given.append({"id": pid, "a": dict(zip(("controller", "map"), arms[0])),
                           "b": dict(zip(("controller", "map"), arms[1])), "published_anova_p": None})
         stats["pairs"] = given
