@@ -25,7 +25,7 @@ import numpy as np
 import yaml
 
 from g2p import tasks
-from g2p.config import SCHEMA, ConfigError
+from g2p.config import CONF_DIR, SCHEMA, ConfigError
 from g2p.experiments.spec import closed_conditions, task_params, trial_length
 
 
@@ -67,6 +67,15 @@ def _schema_error(e: jsonschema.ValidationError) -> ConfigError:
         extra = sorted(set(e.instance) - set(allowed))
         return ConfigError(f"config key {_key([*e.absolute_path, extra[0]])} is not a known key; allowed keys of "
                            f"{where}: {allowed}")
+    if e.validator == "required" and isinstance(e.instance, Mapping):  # name the missing key, not its parent
+        missing = [k for k in e.validator_value if k not in e.instance][0]
+        path = [*e.absolute_path, missing]
+        what = _description(path)
+        group = (f"; it is a config group: conf/{missing}/default.yaml, listed as `- {missing}: default` in "
+                 f"conf/config.yaml's defaults, as the repository's conf/ has it") if not e.absolute_path and (
+                     CONF_DIR / missing).is_dir() else ""
+        return ConfigError(f"config key {_key(path)} is missing; allowed: a value for it"
+                           + (f" ({_key(path)} is {what})" if what else "") + group)
     desc = e.schema.get("description") or _description(e.absolute_path)
     if desc and "registered task" in desc:  # a name that is not a string never reaches the registry's check
         desc += f" (registered: {sorted(tasks.names())}, or a task of your own: README, 'Adding a task')"

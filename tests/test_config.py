@@ -283,3 +283,20 @@ def test_a_task_key_of_the_wrong_type_lists_the_registered_tasks():
     with pytest.raises(ConfigError, match=r"^config key demo\.task: 10 is not of type 'string' .*demo\.task is a "
                                           r"registered task \(registered: \['cyclical', 'point_to_point', 'posture'"):
         g2p.config.load(["preset=quick", "demo.task=10"])
+
+
+def test_a_conf_dir_without_a_group_names_it_and_where_it_goes(tmp_path):
+    """A conf/ of one's own copied before a group existed (conf/resources, say): the missing key is
+    named, with what it is and where the repository's conf/ has it, not the root's description."""
+    import shutil
+
+    conf = tmp_path / "conf"
+    shutil.copytree(g2p.config.CONF_DIR, conf)
+    shutil.rmtree(conf / "resources")
+    (conf / "config.yaml").write_text("\n".join(ln for ln in (conf / "config.yaml").read_text().splitlines()
+                                                if not ln.strip().startswith("- resources:")) + "\n")
+    with pytest.raises(ConfigError) as err:
+        g2p.config.load([], conf_dir=conf)
+    assert str(err.value).startswith("config key resources is missing; allowed: a value for it (resources is what each "
+                                     "rule's jobs ask their executor for"), err.value
+    assert "it is a config group: conf/resources/default.yaml, listed as `- resources: default`" in str(err.value)
