@@ -136,7 +136,7 @@ def test_a_pair_the_file_lacks_is_named_and_any_two_inputs_compare_with_pair(tmp
     assert cli_main(["compare", str(half), "stats.n_boot=200"]) == 0
     out = capsys.readouterr().out
     assert sum("closed_loop_cl_map_vs_ol_map" in ln for ln in out.splitlines()) == 4, out  # its legend and 3 tests
-    assert ("not compared: pair open_loop_ol_map_vs_cl_map (stats.pairs) needs open/ol_map, open/cl_map, which the "
+    assert ("not compared: pair open_loop_ol_map_vs_cl_map needs open/ol_map, open/cl_map, which the "
             "file does not have") in out, out
 
 
@@ -335,7 +335,7 @@ def test_what_a_researcher_hands_it_is_read_or_refused_by_name(cfg, tmp_path, ca
     # A misspelt input is compared by no pair: the printout names it and its rows.
     (tmp_path / "typo.csv").write_text(text + "3,closd,ol_map,0.2\n")
     assert cli_main(["compare", str(tmp_path / "typo.csv"), "stats.n_boot=200"]) == 0
-    assert capsys.readouterr().out.splitlines()[-1] == "left out, compared by no pair (stats.pairs): (closd, ol_map) 1 row(s)"
+    assert capsys.readouterr().out.splitlines()[-1] == "left out, compared by no pair: (closd, ol_map) 1 row(s)"
     wide = tmp_path / "wide.csv"
     wide.write_text("trial,open/ol_map,closed/cl_map\n0,0.3,0.1\n1,0.2,nan\n")
     with pytest.raises(ConfigError, match=r"error is nan at row 1 \(counted from 0 below the header\), column 'closed/cl_map'"):
@@ -503,3 +503,36 @@ def test_a_parquet_file_with_a_column_twice_is_named(cfg, tmp_path):
     with pytest.raises(ConfigError, match=r"dup.parquet: columns \['open/ol_map'\] appear more than once; allowed: each "
                                           r"column once$"):
         compare_file(tmp_path / "dup.parquet", cfg)
+
+
+def test_spreadsheet_exports_and_a_task_missing_from_both_inputs(cfg, tmp_path, capsys):
+    """A spreadsheet's trailing empty rows are nothing; a task the file has but a pair lacks both
+    inputs of counts as unpaired (as the statistics stage counts it); R's row-name column, a
+    semicolon export with decimal commas, degrees read as rad and a --pair that is a configured
+    pair are each said what they are."""
+    errs = errors(n=10)
+    wide = write_wide(tmp_path / "w.csv", errs, blank={(3, "closed", "cl_map"), (3, "closed", "ol_map")})
+    wide.write_text(wide.read_text() + ",,,,\n,,,,\n")
+    got = {(r[S_PAIR], r["test"]): r for r in compare_file(wide, cfg).to_pylist()}
+    closed = got[("closed_loop_cl_map_vs_ol_map", "paired_t")]
+    assert (closed["n"], closed["n_dropped"]) == (9, 1), closed  # trial 3 is in the file, without both inputs
+    assert (got[("open_loop_ol_map_vs_cl_map", "paired_t")]["n"], got[("open_loop_ol_map_vs_cl_map", "paired_t")]["n_dropped"]) == (10, 0)
+    (tmp_path / "r.csv").write_text('"","open/ol_map","closed/cl_map"\n"1",0.1,0.2\n')
+    with pytest.raises(ConfigError, match=r"an unnamed column: the row names R's write.csv writes; name it trial"):
+        compare_file(tmp_path / "r.csv", cfg)
+    (tmp_path / "s.csv").write_text("trial;open/ol_map;closed/cl_map\n1;0,145281;0,2\n")
+    with pytest.raises(ConfigError, match=r"has semicolons between columns; allowed: a CSV with commas between columns "
+                                          r"and points as decimal marks"):
+        compare_file(tmp_path / "s.csv", cfg)
+    pq.write_table(pa.table({"open/ol_map": [0.1, float("nan")], "closed/cl_map": [0.2, 0.3]}), tmp_path / "n.parquet")
+    with pytest.raises(ConfigError, match=r"error is nan at row 1 .*: a null in the wide layout, its row left out in the long one"):
+        compare_file(tmp_path / "n.parquet", cfg)
+    deg = {k: 1.5 + v for k, v in errs.items()}  # every error above 1 "rad" (degrees of small errors, say)
+    compare_file(write_wide(tmp_path / "d.csv", deg), cfg)
+    assert "every error is above 1 rad" in capsys.readouterr().err
+    assert cli_main(["compare", str(wide), "--pair", "closed/cl_map", "closed/ol_map", "stats.n_boot=200"]) == 0
+    anova = [ln for ln in capsys.readouterr().out.splitlines() if "anova_f_oneway" in ln]
+    assert len(anova) == 1 and anova[0].startswith("closed_loop_cl_map_vs_ol_map") and "1.0234e-07" in anova[0], anova
+
+
+S_PAIR = "pair_id"

@@ -57,6 +57,7 @@ UNUSED_KEY = "g2p.unused_inputs"  # compare_file's table: the file's inputs no p
 SKIPPED_KEY = "g2p.skipped_pairs"  # and the configured pairs it could not compare, with the inputs the file lacks
 NOTES_KEY = "g2p.compare_notes"  # and what else the printout says under the table (a pair without the last refinement)
 MAX_ERROR = 2 * math.pi  # rad: no joint-angle RMSE exceeds a full turn (a larger value is degrees, or not an error)
+DEGREES_HINT = 1.0  # rad: a file whose every error is above it may be in degrees (said, not refused)
 UNITS = {"rad": 1.0, "deg": math.pi / 180}  # rad per unit of a file's errors
 
 
@@ -95,9 +96,18 @@ def _read(path: Path) -> pa.Table:
             # finite), so a NaN-marked run is never taken for a run that is absent.
             table = csv.read_csv(path, convert_options=csv.ConvertOptions(null_values=[""], strings_can_be_null=True))
         except pa.ArrowInvalid as exc:
-            raise ConfigError(f"{path}: not a readable CSV table: {exc}") from None
+            header = raw.decode("utf-8").splitlines()[0] if raw.strip() else ""
+            sep = next((name for d, name in ((";", "semicolons"), ("\t", "tabs")) if d in header and "," not in header), None)
+            if sep:  # a locale's export: another separator, decimal commas
+                raise ConfigError(f"{path}: its header {header!r} has {sep} between columns; allowed: a CSV with commas "
+                                  f"between columns and points as decimal marks") from None
+            raise ConfigError(f"{path}: not a readable CSV table: {' '.join(str(exc).split())}") from None
         except UnicodeDecodeError:
             raise ConfigError(f"{path}: not UTF-8 text; allowed: a UTF-8 CSV table") from None
+        if table.num_columns > 1 and table.num_rows:  # a spreadsheet's trailing empty rows (",,,,"): nothing in them
+            blank = np.logical_and.reduce([c.is_null().to_numpy(zero_copy_only=False) for c in table.columns])
+            filled = np.flatnonzero(~blank)
+            table = table.slice(0, int(filled[-1]) + 1 if filled.size else 0)
         sep = [name for d, name in ((";", "semicolons"), ("\t", "tabs"), ("|", "bars"))
                if table.num_columns == 1 and d in table.column_names[0]]
         if sep:  # one column whose name holds another separator: a spreadsheet's export in another locale
@@ -288,7 +298,10 @@ def read_errors(path: str | Path, unit: str = "rad") -> pa.Table:
     known = set(inputs) | {TRIAL, REFINEMENT} | (set() if inputs else set(COLUMNS))
     unknown = [c for c in names if c not in known]
     if unknown:
-        raise ConfigError(f"{path}: columns {unknown} are not part of a layout (has {names}); allowed layouts: {LAYOUTS}")
+        unnamed = (" (an unnamed column: the row names R's write.csv writes; name it trial, or write without them: "
+                   "row.names = FALSE)") if "" in unknown else ""
+        raise ConfigError(f"{path}: columns {unknown} are not part of a layout (has {names}){unnamed}; allowed layouts: "
+                          f"{LAYOUTS}")
     out = _wide(path, table, inputs) if inputs else _long(path, table)
     row, column = out.pop("_row", None), out.pop("_column", None)
     row = np.arange(len(out[ERROR])) if row is None else row.to_numpy()  # the file's row of each error
@@ -312,13 +325,17 @@ def read_errors(path: str | Path, unit: str = "rad") -> pa.Table:
     err = t[ERROR].to_numpy()
     bad = np.flatnonzero(~np.isfinite(err))
     if bad.size:
-        raise ConfigError(f"{path}: error is {err[bad[0]]} at {at(bad[0])}; allowed: finite errors in {unit} "
-                          "(leave out a run that diverged: an empty cell in the wide layout)")
+        missing = "a null" if path.suffix.lower() == ".parquet" else "an empty cell"
+        raise ConfigError(f"{path}: error is {err[bad[0]]} at {at(bad[0])}; allowed: finite errors in {unit} (leave out "
+                          f"a run that diverged: {missing} in the wide layout, its row left out in the long one)")
     bad = np.flatnonzero((err < 0) | (err > MAX_ERROR / scale))
     if bad.size:
         other = "" if unit == "deg" or err[bad[0]] < 0 else " (errors in degrees: --unit deg)"
         raise ConfigError(f"{path}: error is {err[bad[0]]} at {at(bad[0])}; allowed: a tracking error "
                           f"(an RMSE of joint angles) in {unit}, 0..{MAX_ERROR / scale:.4g}{other}")
+    if unit == "rad" and err.min() > DEGREES_HINT:  # plausible rad, but not for every task at once
+        print(f"compare: {path}: every error is above {DEGREES_HINT:g} rad (the smallest {err.min():.4g}); if they are "
+              f"degrees, pass --unit deg (the p-values are the same either way, the means are not)", file=sys.stderr)
     if scale != 1.0:
         t = t.set_column(t.column_names.index(ERROR), ERROR, pa.array(err * scale, pa.float64()))
     keys = list(zip(*(t[c].to_pylist() for c in (REFINEMENT, TRIAL, CONTROLLER, MAP))))
@@ -368,6 +385,7 @@ def compare_config(overrides: Sequence[str] = (), pairs: Sequence[Sequence[str]]
     checks.validate_section(cfg, "stats")
     if pairs:
         stats = cfg["stats"]
+        configured = {tuple((p[r]["controller"], p[r]["map"]) for r in "ab"): p for p in stats["pairs"]}
         given = []
         for i, (a, b) in enumerate(pairs):
             arms = [_parse_input(x, f"--pair {i + 1}, input {r}") for x, r in ((a, "A"), (b, "B"))]
@@ -379,8 +397,9 @@ def compare_config(overrides: Sequence[str] = (), pairs: Sequence[Sequence[str]]
             pid = f"{'_'.join(arms[0])}_vs_{'_'.join(arms[1])}"
             if any(g["id"] == pid for g in given):
                 raise ConfigError(f"--pair {a} {b}: is given twice; allowed: each pair once")
-            given.append({"id": pid, "a": dict(zip(("controller", "map"), arms[0])),
-                          "b": dict(zip(("controller", "map"), arms[1])), "published_anova_p": None})
+            given.append(configured.get(tuple(arms)) or {  # a configured pair keeps its id and published p
+                "id": pid, "a": dict(zip(("controller", "map"), arms[0])), "b": dict(zip(("controller", "map"), arms[1])),
+                "published_anova_p": None})
         stats["pairs"] = given
     load_settings(cfg)
     return cfg
@@ -396,8 +415,10 @@ def compare_file(path: str | Path, cfg: Mapping[str, Any], unit: str = "rad") ->
     inputs = sorted({(c, m) for _, _, c, m in err})
     refinements = sorted({r for r, *_ in err})
     trials_of: dict[tuple, set] = {}  # (refinement, controller, map) -> its trials
+    tasks_at: dict[int, set] = {}  # refinement -> the trials the file has an error of, under any input
     for r, tr, c, m in err:
         trials_of.setdefault((r, c, m), set()).add(tr)
+        tasks_at.setdefault(r, set()).add(tr)
     # every pair's inputs before any pair's bootstrap: a pair the file lacks an input of is left out
     # and named under the table (a file of one experiment's rows need not hold every configured pair)
     absent = {p.id: [x for x in ((a.controller, a.map) for a in (p.a, p.b)) if x not in inputs] for p in settings.pairs}
@@ -422,7 +443,7 @@ def compare_file(path: str | Path, cfg: Mapping[str, Any], unit: str = "rad") ->
                 continue
             a = np.array([err[(r, tr, *need[0])] for tr in trials])
             b = np.array([err[(r, tr, *need[1])] for tr in trials])
-            only = len(has[0] | has[1]) - len(trials)
+            only = len(tasks_at[r]) - len(trials)  # the file's tasks at r without both (the stage counts them so)
             rng = streams.rng(settings.bootstrap_seed, "compare_bootstrap", i, r)
             if batch_size(2 * len(trials), settings.n_boot, settings.bootstrap_max_values):  # long work: say so
                 print(f"compare: pair {pair.id}" + (f", refinement {r}" if len(refinements) > 1 else "") +
@@ -430,7 +451,7 @@ def compare_file(path: str | Path, cfg: Mapping[str, Any], unit: str = "rad") ->
                       f"{settings.bootstrap_max_values:,} values", file=sys.stderr, flush=True)
             rows += compare_paired(a, b, pair.a, pair.b, settings, rng, pair_id=pair.id, refinement=r,
                                    last_refinement=r == refinements[-1], n_dropped=only,
-                                   dropped=f"{only} trial(s) with only one of the two inputs" if only else "")
+                                   dropped=f"{only} trial(s) without both inputs" if only else "")
             done += 1
         if not done:
             raise ConfigError(f"{path}: pair {pair.id!r}: no trial has an error under both {need[0]} and {need[1]}"
@@ -467,7 +488,8 @@ def format_comparison(table: pa.Table, cfg: Mapping[str, Any], unit: str = "rad"
     ref_head = f"{'ref':>4} " if per_ref else ""
     rows = table.to_pylist()
     legend = {r[S.PAIR_ID]: f"{r[S.PAIR_ID]}: A = {r[S.INPUT_A]}, B = {r[S.INPUT_B]}" for r in rows}
-    lines = [f"errors in {unit}; * p < alpha = {settings.alpha:g}; unpaired: tasks with only one of the pair's inputs",
+    lines = [f"errors in {unit}; * p < alpha = {settings.alpha:g}; unpaired: the file's tasks without both of the pair's "
+             "inputs (every test, the ANOVA too, runs on the tasks with both)",
              *legend.values(),
              f"{'pair':<34} {ref_head}{'n':>5} {'unpaired':>8} {'mean A':>8} {'mean B':>8} "
              f"{'A - B [' + level + ' interval]':>28} {'test':<20} {'statistic':>10} {'p':>12} {'published p':>11}  "
@@ -485,10 +507,10 @@ def format_comparison(table: pa.Table, cfg: Mapping[str, Any], unit: str = "rad"
     lines += json.loads((table.schema.metadata or {}).get(NOTES_KEY.encode(), b"[]"))
     skipped = json.loads((table.schema.metadata or {}).get(SKIPPED_KEY.encode(), b"{}"))
     for pid, need in skipped.items():
-        lines.append(f"not compared: pair {pid} (stats.pairs) needs {', '.join(f'{c}/{m}' for c, m in need)}, "
+        lines.append(f"not compared: pair {pid} needs {', '.join(f'{c}/{m}' for c, m in need)}, "
                      "which the file does not have")
     unused = json.loads((table.schema.metadata or {}).get(UNUSED_KEY.encode(), b"[]"))
     if unused:  # a misspelt input, or one the configured pairs do not compare
-        lines.append("left out, compared by no pair (stats.pairs): " + ", ".join(
+        lines.append("left out, compared by no pair: " + ", ".join(
             f"({c}, {m}) {n} row(s)" for c, m, n in unused))
     return "\n".join(lines)
