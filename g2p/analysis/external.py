@@ -40,6 +40,7 @@ from g2p.analysis.bootstrap import batch_size
 from g2p.analysis.stats import OK, compare_paired
 from g2p.analysis.stats_settings import ANOVA, STATS_KEYS, load_settings
 from g2p.artifacts import schema as S
+from g2p.artifacts.parquet import INTEGRITY_MISMATCH, READ_ERRORS, CorruptArtifactError, rebuild_command
 from g2p.config import ConfigError
 
 TRIAL, CONTROLLER, MAP, ERROR, REFINEMENT = S.TRIAL, S.CONTROLLER, S.MAP, S.ERROR, S.REFINEMENT
@@ -116,12 +117,11 @@ def _read(path: Path) -> pa.Table:
     elif path.suffix.lower() == ".parquet":
         import pyarrow.parquet as pq
 
-        damaged = (pa.ArrowException, OSError, UnicodeDecodeError, ValueError)  # what a damaged file raises
         try:
             names = pq.read_schema(path).names
             twice = sorted({c for c in names if names.count(c) > 1})  # pyarrow's reader would name its internals
             table = None if twice else pq.read_table(path, page_checksum_verification=True)  # checksums checked
-        except damaged as exc:
+        except READ_ERRORS as exc:  # what a damaged file raises
             raise ConfigError(f"{path}: not a readable Parquet table (damaged, or not Parquet): "
                               f"{type(exc).__name__}: {' '.join(str(exc).split())}") from None
         if twice:
@@ -222,7 +222,7 @@ def _is_pipeline_metrics(path: Path) -> bool:
 
     try:
         schema = pq.read_schema(path)
-    except (pa.ArrowException, OSError, UnicodeDecodeError, ValueError):  # not a readable footer: `_read` says so
+    except READ_ERRORS:  # not a readable footer: `_read` says so
         return False
     return (INTEGRITY_KEY.encode() in (schema.metadata or {})
             and {S.EXPERIMENT, S.CONDITION, S.DIVERGED, S.ERROR, S.TRIAL, S.CONTROLLER, S.MAP} <= set(schema.names))
@@ -234,7 +234,6 @@ def _from_pipeline_metrics(path: Path) -> pa.Table:
     as the stage drops it). One error per task and input: a file of several learners per task or
     several conditions is refused (the stage's own report covers those: reports/stats.md, report.md)."""
     from g2p.analysis.tables import checked_metrics, read_metrics
-    from g2p.artifacts.parquet import INTEGRITY_MISMATCH, CorruptArtifactError, rebuild_command
 
     def refused(exc: CorruptArtifactError) -> ConfigError:  # a bad FILE, as every other one compare refuses
         return ConfigError(f"{path}: {exc.what}. The file is damaged: if it is a pipeline run's own, rebuild it with "

@@ -183,7 +183,7 @@ class ParquetSink:
 
 
 # What a damaged file can raise while pyarrow parses or decodes it.
-_READ_ERRORS = (pa.ArrowException, OSError, ValueError, KeyError, IndexError, UnicodeDecodeError)
+READ_ERRORS = (pa.ArrowException, OSError, ValueError, KeyError, IndexError, UnicodeDecodeError)
 
 
 def _open_verified(path: str | Path) -> tuple[pq.ParquetFile, dict[str, str], int]:
@@ -197,7 +197,7 @@ def _open_verified(path: str | Path) -> tuple[pq.ParquetFile, dict[str, str], in
         meta = {k.decode(): v.decode() for k, v in (md.metadata or {}).items() if k.startswith(b"g2p.")}
         schema, rows = pf.schema_arrow, md.num_rows
         group_rows = sum(md.row_group(i).num_rows for i in range(md.num_row_groups))
-    except _READ_ERRORS as exc:
+    except READ_ERRORS as exc:
         raise corrupt(path, f"its footer cannot be read ({exc})") from exc
     record = meta.pop(INTEGRITY_KEY, None)
     if record is None:
@@ -231,7 +231,7 @@ def read_table(path: str | Path, columns: list[str] | None = None, filters=None)
     if filters is None:
         try:
             table = pf.read(columns=need)
-        except _READ_ERRORS as exc:
+        except READ_ERRORS as exc:
             raise corrupt(path, f"its data fails verification ({exc})") from exc
         if table.num_rows != rows:
             raise corrupt(path, f"{table.num_rows} rows read, its integrity record says {rows}")
@@ -260,7 +260,7 @@ def _row_groups(pf: pq.ParquetFile, path: str | Path, rows: int, columns: list[s
     for i in range(pf.num_row_groups):
         try:
             group = pf.read_row_group(i, columns=list(columns))
-        except _READ_ERRORS as exc:
+        except READ_ERRORS as exc:
             raise corrupt(path, f"its data fails verification in row group {i} ({exc})") from exc
         seen += group.num_rows
         yield group
