@@ -88,20 +88,21 @@ def _read(path: Path) -> pa.Table:
             raise ConfigError(f"{path}: holds NUL bytes: a binary file (a spreadsheet, an archive) or UTF-16 text, not "
                               f"a CSV; allowed: a UTF-8 CSV table (a spreadsheet saves one as 'CSV UTF-8')")
         try:
-            raw.decode("utf-8")
+            text = raw.decode("utf-8")
         except UnicodeDecodeError as exc:
             raise ConfigError(f"{path}: byte {exc.start} is not UTF-8 ({raw[max(exc.start - 10, 0):exc.start + 10]!r}); "
                               f"allowed: a UTF-8 CSV table (save it as UTF-8, not Latin-1 or a code page)") from None
+        header = text.removeprefix("\ufeff").partition("\n")[0].rstrip("\r")  # after a byte-order mark
+        sep = next((name for d, name in ((";", "semicolons"), ("\t", "tabs"), ("|", "bars"))
+                    if d in header and "," not in header), None)
+        if sep:  # a spreadsheet's export in another locale: another separator (and decimal commas)
+            raise ConfigError(f"{path}: its header {header!r} is one column with {sep} in it: the file has {sep} between "
+                              f"columns; allowed: a CSV with commas between columns and points as decimal marks")
         try:
             # Only an empty cell is missing: 'nan', 'NaN' and 'inf' stay numbers (refused below as not
             # finite), so a NaN-marked run is never taken for a run that is absent.
             table = csv.read_csv(path, convert_options=csv.ConvertOptions(null_values=[""], strings_can_be_null=True))
         except pa.ArrowInvalid as exc:
-            header = raw.decode("utf-8").splitlines()[0] if raw.strip() else ""
-            sep = next((name for d, name in ((";", "semicolons"), ("\t", "tabs")) if d in header and "," not in header), None)
-            if sep:  # a locale's export: another separator, decimal commas
-                raise ConfigError(f"{path}: its header {header!r} has {sep} between columns; allowed: a CSV with commas "
-                                  f"between columns and points as decimal marks") from None
             raise ConfigError(f"{path}: not a readable CSV table: {' '.join(str(exc).split())}") from None
         except UnicodeDecodeError:
             raise ConfigError(f"{path}: not UTF-8 text; allowed: a UTF-8 CSV table") from None
@@ -109,11 +110,6 @@ def _read(path: Path) -> pa.Table:
             blank = np.logical_and.reduce([c.is_null().to_numpy(zero_copy_only=False) for c in table.columns])
             filled = np.flatnonzero(~blank)
             table = table.slice(0, int(filled[-1]) + 1 if filled.size else 0)
-        sep = [name for d, name in ((";", "semicolons"), ("\t", "tabs"), ("|", "bars"))
-               if table.num_columns == 1 and d in table.column_names[0]]
-        if sep:  # one column whose name holds another separator: a spreadsheet's export in another locale
-            raise ConfigError(f"{path}: its header {table.column_names[0]!r} is one column with {sep[0]} in it; allowed: "
-                              f"a CSV with commas between columns (and points as decimal marks)")
     elif path.suffix.lower() == ".parquet":
         import pyarrow.parquet as pq
 
