@@ -348,13 +348,12 @@ def html_targets():
 if _REPORTING and workflow.is_main_process and not config.get(g2p_robustness.MEMBER_KEY):
     _damaged = [(p, why) for p in record_targets() if Path(p).is_file()
                 and (why := g2p_record.recording_damage(p, need_digest=True))]
-    # ...and so is a damaged metrics or statistics table, which the report's numbers came from.
     for _p in [g2p_paths.metrics(e) for e in EXPERIMENTS] + [g2p_paths.stats(CFG["stats"]["experiment"])]:
         if Path(_p).is_file():
             try:
                 g2p_parquet.read_table(_p)
             except g2p_parquet.CorruptArtifactError as _exc:
-                _damaged.append((_p, getattr(_exc, "what", str(_exc))))
+                _damaged.append((_p, _exc.what))  # every CorruptArtifactError is parquet.corrupt's
     if _damaged:
         _which = "; ".join(f"{p}: {why}" for p, why in _damaged)
         _remake = g2p_parquet.rebuild_command(" ".join(p for p, _ in _damaged))
